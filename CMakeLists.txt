@@ -1,0 +1,50 @@
+cmake_minimum_required(VERSION 3.25)
+project(hullform VERSION 0.1.0 LANGUAGES C CXX)
+
+# Release unless told otherwise: the geometry kernel is the hot path of every tool.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(HULLFORM_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(HULLFORM_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+option(HULLFORM_BENCH "Build bench/ programs (peers: SISL, OpenCASCADE)" ON)
+option(HULLFORM_WERROR "Treat warnings on project code as errors" ON)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(HullformHelpers)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(Threads REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(OpenCASCADE REQUIRED)
+find_package(CLI11 QUIET)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(GTest REQUIRED)
+
+enable_testing()
+
+# Where tests and the demo find shipped data.
+set(HULLFORM_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
+set(HULLFORM_SHARED_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../shared/data)
+
+add_subdirectory(core)
+add_subdirectory(geometry)
+add_subdirectory(io)
+add_subdirectory(tools)
+add_subdirectory(tests)
+if(HULLFORM_BENCH)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
+    add_subdirectory(bench)
+  endif()
+endif()
+if(HULLFORM_FUZZ)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/CMakeLists.txt)
+    add_subdirectory(fuzz)
+  endif()
+endif()

@@ -1,0 +1,23 @@
+# libFuzzer targets, one per parser (built only with -DHULLFORM_FUZZ=ON and clang; see
+# scripts/fuzz-short). The libraries they call are instrumented too, so the fuzzer sees
+# coverage inside them and ASan/UBSan catch errors there.
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "HULLFORM_FUZZ=ON needs clang (-DCMAKE_CXX_COMPILER=clang++)")
+endif()
+
+set(HF_FUZZ_SANITIZERS -fsanitize=address,undefined -fno-sanitize-recover=undefined
+                       -fno-omit-frame-pointer)
+foreach(lib hullform_io hullform_geometry)
+  target_compile_options(${lib} PRIVATE -fsanitize=fuzzer-no-link ${HF_FUZZ_SANITIZERS})
+endforeach()
+
+function(hf_add_fuzzer name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE hullform::io)
+  target_compile_options(${name} PRIVATE -fsanitize=fuzzer ${HF_FUZZ_SANITIZERS})
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer ${HF_FUZZ_SANITIZERS})
+endfunction()
+
+hf_add_fuzzer(fuzz_surface_yaml)
+hf_add_fuzzer(fuzz_points_text)
+hf_add_fuzzer(fuzz_ply)

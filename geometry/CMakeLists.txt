@@ -1,0 +1,14 @@
+find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp REQUIRED)
+
+hf_add_library(NAME geometry
+  SRCS
+    src/bspline_basis.cpp
+    src/bspline_curve.cpp
+    src/bspline_surface.cpp
+    src/bezier_patches.cpp
+    src/footpoint.cpp
+    src/deviation.cpp
+    src/sampling.cpp
+  PUBLIC_DEPS hullform::core Eigen3::Eigen
+  PRIVATE_DEPS Threads::Threads)
+target_include_directories(hullform_geometry SYSTEM PRIVATE ${NANOFLANN_INCLUDE_DIR})

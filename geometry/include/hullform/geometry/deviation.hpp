@@ -1,0 +1,50 @@
+#pragma once
+/// \file
+/// Deviation statistics over a set of footpoints (or signed deviations): the numbers a
+/// shipyard accepts a plate by.
+
+#include <span>
+#include <vector>
+
+#include "hullform/geometry/footpoint.hpp"
+
+namespace hullform::geometry {
+
+/// A histogram of signed deviation with equal-width bins over [min_mm, max_mm].
+struct Histogram {
+  double min_mm = 0;
+  double max_mm = 0;
+  std::vector<std::size_t> counts;
+  [[nodiscard]] double bin_width_mm() const {
+    return counts.empty() ? 0.0 : (max_mm - min_mm) / static_cast<double>(counts.size());
+  }
+};
+
+/// Statistics of minimum distances (unsigned) and signed deviations.
+struct DeviationStats {
+  std::size_t count = 0;
+  double max_mm = 0;          ///< max of minimum distances
+  double rms_mm = 0;          ///< root mean square of distances
+  double mean_signed_mm = 0;  ///< mean of signed distances
+  double mean_abs_mm = 0;     ///< mean of distances
+  double min_signed_mm = 0;   ///< most negative signed distance
+  double max_signed_mm = 0;   ///< most positive signed distance
+  double p50_mm = 0;          ///< percentiles of distance (linear interpolation)
+  double p90_mm = 0;
+  double p95_mm = 0;
+  double p99_mm = 0;
+  Histogram histogram;        ///< of signed distance
+};
+
+/// Percentile q in [0, 100] of values (linear interpolation between order statistics);
+/// 0 for an empty set.
+[[nodiscard]] double percentile(std::vector<double> values, double q);
+
+/// Statistics from signed distances (|d| is the distance). Empty input gives count = 0 and zeros.
+[[nodiscard]] DeviationStats deviation_stats(std::span<const double> signed_distances_mm,
+                                             int histogram_bins = 20);
+/// Statistics from footpoints.
+[[nodiscard]] DeviationStats deviation_stats(std::span<const Footpoint> footpoints,
+                                             int histogram_bins = 20);
+
+}  // namespace hullform::geometry

@@ -1,0 +1,17 @@
+# hullform_io: surface files (native YAML, IGES/STEP through OpenCASCADE) and point files
+# (XYZ/CSV text, PLY).
+hf_add_library(NAME io
+  SRCS
+    src/file_util.cpp
+    src/occt_surface.cpp
+    src/point_file.cpp
+    src/point_ply.cpp
+    src/point_text.cpp
+    src/surface_cad.cpp
+    src/surface_file.cpp
+    src/surface_yaml.cpp
+  PUBLIC_DEPS hullform::core hullform::geometry TKernel TKMath TKG3d
+  PRIVATE_DEPS yaml-cpp TKXSBase TKIGES TKSTEP TKSTEPBase TKGeomBase TKBRep)
+# occt_surface.hpp includes OpenCASCADE headers, so users need them too (as system headers:
+# OpenCASCADE's own code does not pass our warning flags).
+target_include_directories(hullform_io SYSTEM PUBLIC ${OpenCASCADE_INCLUDE_DIR})

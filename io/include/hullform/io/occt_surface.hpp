@@ -1,0 +1,32 @@
+#pragma once
+/// \file
+/// Conversion between hullform's BSplineSurface and OpenCASCADE's Geom_BSplineSurface.
+/// OpenCASCADE stores 1-based pole arrays and distinct knots with multiplicities; hullform
+/// stores a row-major net (u-index major) and flat clamped knot vectors. Both conversions are
+/// exact: no pole, weight or knot changes value (except the explicit unit scale of from_occt).
+
+#include <Geom_BSplineSurface.hxx>
+#include <Standard_Handle.hxx>
+
+#include "hullform/geometry/bspline_surface.hpp"
+
+namespace hullform::io {
+
+/// The same surface as an OpenCASCADE B-spline (non-periodic, same knots, poles and weights;
+/// rational when `surface.is_rational()`). Coordinates are copied as they are (mm).
+/// Throws Standard_Failure only if OpenCASCADE rejects a knot vector that hullform accepts
+/// (two distinct knots closer than OpenCASCADE's resolution).
+[[nodiscard]] opencascade::handle<Geom_BSplineSurface> to_occt(
+    const geometry::BSplineSurface& surface);
+
+/// The same surface as a hullform BSplineSurface, every coordinate multiplied by
+/// `scale_to_mm` (1.0 when `surface` is already in millimetres; 1000.0 for metres).
+/// Periodic directions are made non-periodic first, and a direction whose end knots are not
+/// clamped is restricted to its parametric bounds (OpenCASCADE's Segment), which gives clamped
+/// knots without changing the shape. Weights are kept only when the surface is rational.
+/// Throws std::logic_error if the result still is not a valid definition (not expected for any
+/// surface OpenCASCADE accepts).
+[[nodiscard]] geometry::BSplineSurface from_occt(const Geom_BSplineSurface& surface,
+                                                 double scale_to_mm = 1.0);
+
+}  // namespace hullform::io

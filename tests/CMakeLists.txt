@@ -1,0 +1,6 @@
+include(GoogleTest)
+foreach(area geometry io tools)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()

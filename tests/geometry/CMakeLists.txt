@@ -1,0 +1,6 @@
+# Geometry kernel tests: known answers on exact NURBS shapes and properties over the corpus in
+# shapes.hpp (seeded; every failure prints its seed and inputs).
+hf_add_test(NAME geometry_surface   SRCS surface_test.cpp   DEPS hullform::geometry)
+hf_add_test(NAME geometry_footpoint SRCS footpoint_test.cpp DEPS hullform::geometry)
+hf_add_test(NAME geometry_deviation SRCS deviation_test.cpp DEPS hullform::geometry)
+hf_add_test(NAME geometry_sampling  SRCS sampling_test.cpp  DEPS hullform::geometry)

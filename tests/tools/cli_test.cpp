@@ -1,0 +1,244 @@
+// End-to-end tests of the `hullform` command line: the binary is run as a user runs it.
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "hullform/geometry/footpoint.hpp"
+#include "hullform/io/point_file.hpp"
+#include "hullform/io/surface_file.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using hullform::geometry::Vec3;
+
+struct CliRun {
+  int status = -1;
+  std::string out;
+  std::string err;
+};
+
+// Runs `hullform ARGS` with stdout and stderr captured to files.
+CliRun run_cli(const std::string& args) {
+  static int counter = 0;
+  const fs::path dir = fs::temp_directory_path() / ("hullform_cli_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const fs::path out = dir / ("out" + std::to_string(counter) + ".txt");
+  const fs::path err = dir / ("err" + std::to_string(counter++) + ".txt");
+  const std::string command = std::string(HULLFORM_CLI) + " " + args + " >" + out.string() +
+                              " 2>" + err.string();
+  const int raw = std::system(command.c_str());
+  CliRun run;
+  run.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  std::stringstream o, e;
+  o << std::ifstream(out).rdbuf();
+  e << std::ifstream(err).rdbuf();
+  run.out = o.str();
+  run.err = e.str();
+  return run;
+}
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("hullform_cli_test_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  [[nodiscard]] std::string path(const std::string& name) const { return (dir_ / name).string(); }
+
+  const std::string plate_ = std::string(HULLFORM_DATA_DIR) + "/samples/plate.yaml";
+  const std::string hull_ = std::string(HULLFORM_SHARED_DATA_DIR) + "/ship_part4.igs";
+  fs::path dir_;
+};
+
+std::vector<std::string> lines(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream in(text);
+  for (std::string line; std::getline(in, line);) out.push_back(line);
+  return out;
+}
+
+std::vector<std::string> fields(const std::string& line) {
+  std::vector<std::string> out;
+  std::stringstream in(line);
+  for (std::string field; std::getline(in, field, ',');) out.push_back(field);
+  return out;
+}
+
+TEST_F(Cli, ProjectWritesOneExactRowPerPointInInputOrder) {
+  auto plate = hullform::io::read_surface(plate_);
+  ASSERT_TRUE(plate) << plate.error().message;
+  const auto& s = plate->surface;
+  // Points at known offsets along the normal at known parameters, one beyond an edge.
+  const std::array<std::array<double, 3>, 4> cases = {{{0.25, 0.5, 3.0},
+                                                      {0.75, 0.1, -7.5},
+                                                      {0.5, 0.5, 0.0},
+                                                      {0.9, 0.8, 42.0}}};
+  std::vector<Vec3> points;
+  for (const auto& c : cases) points.push_back(s.point(c[0], c[1]) + c[2] * s.normal(c[0], c[1]));
+  points.push_back(s.point(1.0, 0.5) + 50.0 * s.derivatives(1.0, 0.5).du.normalized());
+  ASSERT_TRUE(hullform::io::write_points_xyz(points, path("points.xyz")));
+
+  const CliRun run = run_cli("project " + plate_ + " " + path("points.xyz"));
+  ASSERT_EQ(run.status, 0) << run.err;
+  const auto rows = lines(run.out);
+  ASSERT_EQ(rows.size(), points.size() + 1);
+  EXPECT_EQ(rows[0], "u,v,x,y,z,distance_mm,signed_mm,region");
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const auto f = fields(rows[i + 1]);
+    ASSERT_EQ(f.size(), 8U) << rows[i + 1];
+    EXPECT_NEAR(std::stod(f[0]), cases[i][0], 1e-9);
+    EXPECT_NEAR(std::stod(f[1]), cases[i][1], 1e-9);
+    EXPECT_NEAR(std::stod(f[5]), std::abs(cases[i][2]), 1e-9);
+    EXPECT_NEAR(std::stod(f[6]), cases[i][2], 1e-9);
+    EXPECT_EQ(f[7], "interior");
+  }
+  const auto beyond = fields(rows.back());
+  EXPECT_DOUBLE_EQ(std::stod(beyond[0]), 1.0);
+  EXPECT_NEAR(std::stod(beyond[5]), 50.0, 1e-9);
+  EXPECT_EQ(beyond[7], "edge");
+}
+
+TEST_F(Cli, SampleThenProjectSummaryRecoversNoiseFreeScan) {
+  const CliRun sample = run_cli("sample " + plate_ + " --count 2000 --seed 5 --out " + path("s.ply"));
+  ASSERT_EQ(sample.status, 0) << sample.err;
+  const CliRun summary = run_cli("project " + plate_ + " " + path("s.ply") + " --summary");
+  ASSERT_EQ(summary.status, 0) << summary.err;
+  const auto j = nlohmann::json::parse(summary.out);
+  EXPECT_EQ(j["count"], 2000);
+  EXPECT_LT(j["max_mm"].get<double>(), 1e-9);
+  for (const char* key : {"rms_mm", "mean_signed_mm", "p50_mm", "p95_mm", "p99_mm"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+}
+
+TEST_F(Cli, SampleNoiseShowsInSummaryStatistics) {
+  const CliRun sample = run_cli("sample " + plate_ + " --count 5000 --noise-mm 0.5 --seed 9 --out " +
+                             path("s.xyz"));
+  ASSERT_EQ(sample.status, 0) << sample.err;
+  const CliRun summary = run_cli("project " + plate_ + " " + path("s.xyz") + " --summary");
+  ASSERT_EQ(summary.status, 0) << summary.err;
+  const auto j = nlohmann::json::parse(summary.out);
+  // 5000 draws of N(0, 0.5): the RMS lies within a few percent of sigma.
+  EXPECT_NEAR(j["rms_mm"].get<double>(), 0.5, 0.03);
+  EXPECT_NEAR(j["mean_signed_mm"].get<double>(), 0.0, 0.03);
+}
+
+TEST_F(Cli, SamplePrintsTheTransformItApplied) {
+  const CliRun sample = run_cli("sample " + plate_ +
+                             " --count 500 --seed 2 --rotate-deg 10,-20,135 "
+                             "--translate-mm 5000,2000,300 --out " + path("moved.ply"));
+  ASSERT_EQ(sample.status, 0) << sample.err;
+  const auto j = nlohmann::json::parse(sample.out);
+  Eigen::Matrix4d m;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m(r, c) = j["scan_from_design"][r][c].get<double>();
+  Eigen::Isometry3d scan_from_design(m);
+  auto points = hullform::io::read_points(path("moved.ply"));
+  ASSERT_TRUE(points) << points.error().message;
+  auto plate = hullform::io::read_surface(plate_);
+  ASSERT_TRUE(plate);
+  const hullform::geometry::FootpointSolver solver(plate->surface);
+  double worst = 0;
+  for (const Vec3& p : *points) {
+    worst = std::max(worst, solver.project(scan_from_design.inverse() * p).distance_mm);
+  }
+  EXPECT_LT(worst, 1e-8) << "points moved back by the printed transform lie on the design";
+  EXPECT_NEAR(m(0, 3), 5000, 1e-12);
+  EXPECT_NEAR((m.topLeftCorner<3, 3>().determinant()), 1.0, 1e-12);
+}
+
+TEST_F(Cli, GridSampleGivesProfiles) {
+  const CliRun sample =
+      run_cli("sample " + plate_ + " --count 400 --grid --out " + path("grid.xyz"));
+  ASSERT_EQ(sample.status, 0) << sample.err;
+  auto points = hullform::io::read_points(path("grid.xyz"));
+  ASSERT_TRUE(points);
+  EXPECT_NEAR(static_cast<double>(points->size()), 400.0, 40.0);
+  // The first profile starts at the design's corner (u, v) = (0, 0).
+  auto plate = hullform::io::read_surface(plate_);
+  EXPECT_LT(((*points)[0] - plate->surface.point(0, 0)).norm(), 1e-9);
+}
+
+TEST_F(Cli, ExtractCutsAnExactSubPatchInMillimetres) {
+  const CliRun run = run_cli("extract " + hull_ + " --surface 2 --u 0.2,0.6 --v 0.3,0.7 --out " +
+                          path("plate.yaml"));
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_NE(run.err.find("surface 2"), std::string::npos) << run.err;
+  auto hull = hullform::io::read_surface(hull_, 2);
+  auto plate = hullform::io::read_surface(path("plate.yaml"));
+  ASSERT_TRUE(hull) << hull.error().message;
+  ASSERT_TRUE(plate) << plate.error().message;
+  const auto hd = hull->surface.domain();
+  const auto pd = plate->surface.domain();
+  double worst = 0;
+  for (int i = 0; i <= 10; ++i) {
+    for (int j = 0; j <= 10; ++j) {
+      const double a = i / 10.0;
+      const double b = j / 10.0;
+      const double hu = hd.u_min + (0.2 + 0.4 * a) * (hd.u_max - hd.u_min);
+      const double hv = hd.v_min + (0.3 + 0.4 * b) * (hd.v_max - hd.v_min);
+      const double pu = pd.u_min + a * (pd.u_max - pd.u_min);
+      const double pv = pd.v_min + b * (pd.v_max - pd.v_min);
+      worst = std::max(worst, (hull->surface.point(hu, hv) - plate->surface.point(pu, pv)).norm());
+    }
+  }
+  EXPECT_LT(worst, 1e-6) << "mm, on a hull tens of metres long";
+  // The hull file is in metres: the plate is metres across, in millimetres.
+  EXPECT_GT(plate->surface.control_box().size().maxCoeff(), 100.0);
+}
+
+TEST_F(Cli, InfoJsonReportsTheSamplePlate) {
+  const CliRun run = run_cli("info " + plate_ + " --json");
+  ASSERT_EQ(run.status, 0) << run.err;
+  const auto j = nlohmann::json::parse(run.out);
+  EXPECT_EQ(j["degree"][0], 3);
+  EXPECT_EQ(j["control_net"][0], 6);
+  EXPECT_NEAR((j["bounding_box_mm"]["size"][0].get<double>()), 949.0, 1e-6);
+  EXPECT_NEAR((j["bounding_box_mm"]["size"][1].get<double>()), 799.0, 1e-6);
+  // Doubly curved with both signs of Gaussian curvature (a bowl and a saddle part).
+  EXPECT_LT(j["gaussian_curvature_per_mm2"][0].get<double>(), 0.0);
+  EXPECT_GT(j["gaussian_curvature_per_mm2"][1].get<double>(), 0.0);
+  EXPECT_GT(j["area_mm2"].get<double>(), 949.0 * 799.0);
+}
+
+TEST_F(Cli, MissingFileIsAClearErrorNamingIt) {
+  const CliRun run = run_cli("project " + plate_ + " " + path("nope.xyz"));
+  EXPECT_EQ(run.status, 1);
+  EXPECT_NE(run.err.find("nope.xyz"), std::string::npos) << run.err;
+  EXPECT_TRUE(run.out.empty());
+}
+
+TEST_F(Cli, SurfaceIndexOutOfRangeSaysHowManyThereAre) {
+  const CliRun run = run_cli("info " + hull_ + " --surface 99");
+  EXPECT_EQ(run.status, 1);
+  EXPECT_NE(run.err.find("6"), std::string::npos) << run.err;
+}
+
+TEST_F(Cli, BadWindowIsAUsageError) {
+  const CliRun run =
+      run_cli("extract " + hull_ + " --u 0.6,0.2 --v 0,1 --out " + path("p.yaml"));
+  EXPECT_EQ(run.status, 2);
+  EXPECT_FALSE(fs::exists(path("p.yaml")));
+}
+
+TEST_F(Cli, UnknownCommandIsAUsageError) {
+  EXPECT_EQ(run_cli("frobnicate").status, 2);
+}
+
+}  // namespace

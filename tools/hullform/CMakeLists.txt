@@ -1,0 +1,7 @@
+find_package(CLI11 CONFIG QUIET)
+add_executable(hullform main.cpp commands.cpp output.cpp)
+target_link_libraries(hullform PRIVATE hullform::geometry hullform::io nlohmann_json::nlohmann_json)
+if(TARGET CLI11::CLI11)
+  target_link_libraries(hullform PRIVATE CLI11::CLI11)
+endif()
+hf_project_options(hullform)

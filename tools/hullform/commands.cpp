@@ -1,0 +1,287 @@
+#include "commands.hpp"
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <memory>
+#include <numbers>
+
+#include <nlohmann/json.hpp>
+
+#include "hullform/geometry/deviation.hpp"
+#include "hullform/geometry/footpoint.hpp"
+#include "hullform/geometry/sampling.hpp"
+#include "hullform/io/point_file.hpp"
+#include "hullform/io/surface_file.hpp"
+#include "output.hpp"
+
+namespace hullform::tools {
+namespace {
+
+using geometry::BSplineSurface;
+using geometry::Vec3;
+using nlohmann::ordered_json;
+
+int report_error(const char* command, const Error& error) {
+  std::fprintf(stderr, "hullform %s: error: %s\n", command, error.message.c_str());
+  return kExitBadInput;
+}
+
+// Loads a surface and tells the user on stderr which one was taken and from which unit.
+Result<io::LoadedSurface> load_surface(const char* command, const std::string& file, int index) {
+  auto loaded = io::read_surface(file, index);
+  if (loaded) {
+    std::fprintf(stderr, "hullform %s: %s: %s\n", command, file.c_str(),
+                 loaded->description.c_str());
+  }
+  return loaded;
+}
+
+// Ranges of a quantity over a sampling grid.
+struct Range {
+  double min = std::numeric_limits<double>::infinity();
+  double max = -std::numeric_limits<double>::infinity();
+  void add(double x) {
+    min = std::min(min, x);
+    max = std::max(max, x);
+  }
+};
+
+// Grid parameters along one direction: 8 per Bezier span, at least 33.
+std::vector<double> grid_parameters(const std::vector<double>& breaks) {
+  const int spans = static_cast<int>(breaks.size()) - 1;
+  const int per_span = std::max(8, (32 + spans - 1) / spans);
+  std::vector<double> out;
+  for (int s = 0; s < spans; ++s) {
+    for (int k = 0; k < per_span; ++k) {
+      out.push_back(breaks[static_cast<std::size_t>(s)] +
+                    (breaks[static_cast<std::size_t>(s + 1)] - breaks[static_cast<std::size_t>(s)]) *
+                        k / per_span);
+    }
+  }
+  out.push_back(breaks.back());
+  return out;
+}
+
+ordered_json range_json(const Range& r) { return ordered_json::array({r.min, r.max}); }
+
+}  // namespace
+
+int run_info(const InfoOptions& options) {
+  auto loaded = load_surface("info", options.surface_file, options.surface_index);
+  if (!loaded) return report_error("info", loaded.error());
+  const BSplineSurface& s = loaded->surface;
+  geometry::Box3 box;
+  Range gaussian, mean, k1, k2;
+  for (double u : grid_parameters(s.breakpoints_u())) {
+    for (double v : grid_parameters(s.breakpoints_v())) {
+      box.extend(s.point(u, v));
+      const geometry::Curvatures c = s.curvatures(u, v);
+      gaussian.add(c.gaussian_per_mm2);
+      mean.add(c.mean_per_mm);
+      k1.add(c.k1_per_mm);
+      k2.add(c.k2_per_mm);
+    }
+  }
+  const geometry::ParamDomain d = s.domain();
+  ordered_json j;
+  j["file"] = options.surface_file;
+  j["surface"] = loaded->index;
+  j["surfaces_in_file"] = loaded->available;
+  j["format"] = loaded->source_format;
+  j["file_unit"] = loaded->source_unit;
+  j["degree"] = {s.degree_u(), s.degree_v()};
+  j["control_net"] = {s.count_u(), s.count_v()};
+  j["bezier_spans"] = {s.breakpoints_u().size() - 1, s.breakpoints_v().size() - 1};
+  j["rational"] = s.is_rational();
+  j["domain"] = {{"u", {d.u_min, d.u_max}}, {"v", {d.v_min, d.v_max}}};
+  j["bounding_box_mm"] = {{"min", {box.min.x(), box.min.y(), box.min.z()}},
+                          {"max", {box.max.x(), box.max.y(), box.max.z()}},
+                          {"size", {box.size().x(), box.size().y(), box.size().z()}}};
+  j["area_mm2"] = s.area_mm2();
+  j["gaussian_curvature_per_mm2"] = range_json(gaussian);
+  j["mean_curvature_per_mm"] = range_json(mean);
+  j["k1_per_mm"] = range_json(k1);
+  j["k2_per_mm"] = range_json(k2);
+  if (options.json) {
+    std::printf("%s\n", j.dump(2).c_str());
+    return kExitOk;
+  }
+  const auto size = box.size();
+  std::printf("surface        %d of %d (%s, file unit %s)\n", loaded->index, loaded->available,
+              loaded->source_format.c_str(), loaded->source_unit.c_str());
+  std::printf("degree         %d x %d%s\n", s.degree_u(), s.degree_v(),
+              s.is_rational() ? " (rational)" : "");
+  std::printf("control net    %d x %d, %zu x %zu Bezier spans\n", s.count_u(), s.count_v(),
+              s.breakpoints_u().size() - 1, s.breakpoints_v().size() - 1);
+  std::printf("domain         u [%g, %g]  v [%g, %g]\n", d.u_min, d.u_max, d.v_min, d.v_max);
+  std::printf("bounding box   %.3f x %.3f x %.3f mm  from (%.3f, %.3f, %.3f) to (%.3f, %.3f, %.3f)\n",
+              size.x(), size.y(), size.z(), box.min.x(), box.min.y(), box.min.z(), box.max.x(),
+              box.max.y(), box.max.z());
+  std::printf("area           %.1f mm^2 (%.4f m^2)\n", s.area_mm2(), s.area_mm2() * 1e-6);
+  std::printf("Gaussian K     %.4g .. %.4g 1/mm^2\n", gaussian.min, gaussian.max);
+  std::printf("mean H         %.4g .. %.4g 1/mm\n", mean.min, mean.max);
+  std::printf("principal k1   %.4g .. %.4g 1/mm (radius >= %.4g mm)\n", k1.min, k1.max,
+              1.0 / std::max({std::abs(k1.min), std::abs(k1.max), 1e-300}));
+  std::printf("principal k2   %.4g .. %.4g 1/mm\n", k2.min, k2.max);
+  return kExitOk;
+}
+
+int run_project(const ProjectOptions& options) {
+  auto loaded = load_surface("project", options.surface_file, options.surface_index);
+  if (!loaded) return report_error("project", loaded.error());
+  auto points = io::read_points(options.points_file);
+  if (!points) return report_error("project", points.error());
+  const geometry::FootpointSolver solver(loaded->surface);
+  const std::vector<geometry::Footpoint> footpoints = solver.project_all(*points, options.threads);
+
+  std::FILE* out = stdout;
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(nullptr, &std::fclose);
+  std::filesystem::path temp;
+  if (!options.out_file.empty()) {
+    temp = options.out_file + ".partial";
+    file.reset(std::fopen(temp.c_str(), "wb"));
+    if (!file) {
+      return report_error("project", Error{ErrorCode::IoError,
+                                           "cannot write " + options.out_file + ": " +
+                                               std::strerror(errno)});
+    }
+    out = file.get();
+  }
+  bool ok = true;
+  if (options.summary) {
+    const geometry::DeviationStats stats = geometry::deviation_stats(footpoints);
+    ordered_json j;
+    j["count"] = stats.count;
+    j["max_mm"] = stats.max_mm;
+    j["rms_mm"] = stats.rms_mm;
+    j["mean_signed_mm"] = stats.mean_signed_mm;
+    j["mean_abs_mm"] = stats.mean_abs_mm;
+    j["p50_mm"] = stats.p50_mm;
+    j["p90_mm"] = stats.p90_mm;
+    j["p95_mm"] = stats.p95_mm;
+    j["p99_mm"] = stats.p99_mm;
+    j["min_signed_mm"] = stats.min_signed_mm;
+    j["max_signed_mm"] = stats.max_signed_mm;
+    std::size_t interior = 0, edge = 0, corner = 0;
+    for (const auto& fp : footpoints) {
+      interior += fp.region == geometry::FootpointRegion::Interior;
+      edge += fp.region == geometry::FootpointRegion::Edge;
+      corner += fp.region == geometry::FootpointRegion::Corner;
+    }
+    j["regions"] = {{"interior", interior}, {"edge", edge}, {"corner", corner}};
+    ok = write_all(out, j.dump() + "\n");
+  } else {
+    std::string buffer = "u,v,x,y,z,distance_mm,signed_mm,region\n";
+    for (const geometry::Footpoint& fp : footpoints) {
+      for (double value : {fp.u, fp.v, fp.point.x(), fp.point.y(), fp.point.z(), fp.distance_mm,
+                           fp.signed_distance_mm}) {
+        append_exact(buffer, value);
+        buffer += ',';
+      }
+      buffer += geometry::to_string(fp.region);
+      buffer += '\n';
+      if (buffer.size() > (1U << 20)) {
+        ok = ok && write_all(out, buffer);
+        buffer.clear();
+      }
+    }
+    ok = ok && write_all(out, buffer);
+  }
+  if (file) {
+    ok = ok && std::fflush(file.get()) == 0;
+    file.reset();
+    std::error_code ec;
+    if (ok) std::filesystem::rename(temp, options.out_file, ec);
+    if (!ok || ec) {
+      std::filesystem::remove(temp, ec);
+      return report_error("project", Error{ErrorCode::IoError, "cannot write " + options.out_file});
+    }
+  } else {
+    ok = ok && std::fflush(stdout) == 0;
+    if (!ok) return report_error("project", Error{ErrorCode::IoError, "cannot write to stdout"});
+  }
+  return kExitOk;
+}
+
+int run_extract(const ExtractOptions& options) {
+  const auto in_unit = [](const std::array<double, 2>& w) {
+    return w[0] >= 0.0 && w[1] <= 1.0 && w[0] < w[1];
+  };
+  if (!in_unit(options.u_window) || !in_unit(options.v_window)) {
+    std::fprintf(stderr,
+                 "hullform extract: error: --u and --v take A,B with 0 <= A < B <= 1 (parameters "
+                 "normalised over the surface's own range)\n");
+    return kExitUsage;
+  }
+  auto loaded = load_surface("extract", options.hull_file, options.surface_index);
+  if (!loaded) return report_error("extract", loaded.error());
+  const BSplineSurface& hull = loaded->surface;
+  const geometry::ParamDomain d = hull.domain();
+  const auto at_u = [&](double t) { return d.u_min + t * (d.u_max - d.u_min); };
+  const auto at_v = [&](double t) { return d.v_min + t * (d.v_max - d.v_min); };
+  const BSplineSurface plate = hull.sub_patch(at_u(options.u_window[0]), at_u(options.u_window[1]),
+                                              at_v(options.v_window[0]), at_v(options.v_window[1]));
+  if (auto written = io::write_surface_yaml(plate, options.out_file); !written) {
+    return report_error("extract", written.error());
+  }
+  const geometry::Box3 box = plate.control_box();
+  std::printf("wrote %s: degree %d x %d, net %d x %d, about %.1f x %.1f x %.1f mm, area %.4f m^2\n",
+              options.out_file.c_str(), plate.degree_u(), plate.degree_v(), plate.count_u(),
+              plate.count_v(), box.size().x(), box.size().y(), box.size().z(),
+              plate.area_mm2() * 1e-6);
+  return kExitOk;
+}
+
+int run_sample(const SampleCommandOptions& options) {
+  if (options.count == 0 || !(options.noise_mm >= 0.0)) {
+    std::fprintf(stderr, "hullform sample: error: --count must be > 0 and --noise-mm >= 0\n");
+    return kExitUsage;
+  }
+  auto loaded = load_surface("sample", options.surface_file, options.surface_index);
+  if (!loaded) return report_error("sample", loaded.error());
+  constexpr double kRadPerDeg = std::numbers::pi / 180.0;
+  // scan = Rz * Ry * Rx * design + t: rotations about the design frame's fixed axes, X first.
+  Eigen::Isometry3d scan_from_design = Eigen::Isometry3d::Identity();
+  scan_from_design.linear() =
+      (Eigen::AngleAxisd(options.rotate_deg[2] * kRadPerDeg, Vec3::UnitZ()) *
+       Eigen::AngleAxisd(options.rotate_deg[1] * kRadPerDeg, Vec3::UnitY()) *
+       Eigen::AngleAxisd(options.rotate_deg[0] * kRadPerDeg, Vec3::UnitX()))
+          .toRotationMatrix();
+  scan_from_design.translation() =
+      Vec3(options.translate_mm[0], options.translate_mm[1], options.translate_mm[2]);
+  geometry::SampleOptions sample;
+  sample.count = options.count;
+  sample.grid = options.grid;
+  sample.noise_sigma_mm = options.noise_mm;
+  sample.seed = options.seed;
+  const auto samples = geometry::sample_surface(loaded->surface, sample, scan_from_design);
+  std::vector<Vec3> points;
+  points.reserve(samples.size());
+  for (const auto& s : samples) points.push_back(s.point);
+  const std::string ext = std::filesystem::path(options.out_file).extension().string();
+  std::string lower = ext;
+  std::transform(lower.begin(), lower.end(), lower.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  const Result<void> written = lower == ".ply" ? io::write_points_ply(points, options.out_file)
+                                               : io::write_points_xyz(points, options.out_file);
+  if (!written) return report_error("sample", written.error());
+  ordered_json j;
+  j["points"] = points.size();
+  j["out"] = options.out_file;
+  j["grid"] = options.grid;
+  j["noise_mm"] = options.noise_mm;
+  j["seed"] = options.seed;
+  j["rotate_deg"] = options.rotate_deg;
+  j["translate_mm"] = options.translate_mm;
+  j["scan_from_design"] = ordered_json::parse(matrix_rows(scan_from_design));
+  std::printf("%s\n", j.dump().c_str());
+  return kExitOk;
+}
+
+}  // namespace hullform::tools

@@ -1,0 +1,72 @@
+// hullform: the offline command line of the line-heating cell's geometry.
+
+#include <CLI/CLI.hpp>
+
+#include "commands.hpp"
+
+namespace {
+
+// "A,B" into two numbers (CLI11 parses the comma list; this checks the count).
+template <std::size_t N>
+void add_tuple(CLI::App* app, const std::string& name, std::array<double, N>& target,
+               const std::string& help) {
+  app->add_option(name, target, help)->delimiter(',');
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace hullform::tools;
+  CLI::App app{"hullform: geometry of the line-heating forming cell (Park, Shin & Ko 2007).\n"
+               "Lengths in millimetres; surfaces from native YAML, IGES or STEP; points from "
+               "XYZ/CSV or PLY."};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "hullform 0.1.0");
+
+  InfoOptions info;
+  auto* info_cmd = app.add_subcommand("info", "Degrees, net size, bounding box, area and curvature ranges of a surface");
+  info_cmd->add_option("SURFACE", info.surface_file, "surface file (.yaml, .igs/.iges, .stp/.step)")->required();
+  info_cmd->add_option("--surface", info.surface_index, "which B-spline surface of the file (from 0, file order)")->check(CLI::NonNegativeNumber);
+  info_cmd->add_flag("--json", info.json, "print one JSON object");
+
+  ProjectOptions project;
+  auto* project_cmd = app.add_subcommand("project", "Footpoint of every point on the surface: CSV u,v,x,y,z,distance_mm,signed_mm,region");
+  project_cmd->add_option("SURFACE", project.surface_file, "surface file")->required();
+  project_cmd->add_option("POINTS", project.points_file, "point file (.xyz/.txt/.csv/.asc or .ply)")->required();
+  project_cmd->add_option("--surface", project.surface_index, "which B-spline surface of the file")->check(CLI::NonNegativeNumber);
+  project_cmd->add_flag("--summary", project.summary, "print only the deviation statistics as one JSON object");
+  project_cmd->add_option("--threads", project.threads, "worker threads (0: all cores); results do not depend on it")->check(CLI::NonNegativeNumber);
+  project_cmd->add_option("--out", project.out_file, "write to this file instead of stdout");
+
+  ExtractOptions extract;
+  auto* extract_cmd = app.add_subcommand("extract", "Cut a plate from a hull surface as an exact sub-patch, in millimetres");
+  extract_cmd->add_option("HULL", extract.hull_file, "hull surface file")->required();
+  extract_cmd->add_option("--surface", extract.surface_index, "which B-spline surface of the file")->check(CLI::NonNegativeNumber);
+  add_tuple(extract_cmd, "--u", extract.u_window, "A,B: u window, normalised to [0,1]");
+  add_tuple(extract_cmd, "--v", extract.v_window, "C,D: v window, normalised to [0,1]");
+  extract_cmd->add_option("--out", extract.out_file, "plate file to write (.yaml)")->required();
+
+  SampleCommandOptions sample;
+  auto* sample_cmd = app.add_subcommand("sample", "Synthetic scan of a surface (random or gridded profiles), optionally moved rigidly");
+  sample_cmd->add_option("SURFACE", sample.surface_file, "surface file")->required();
+  sample_cmd->add_option("--surface", sample.surface_index, "which B-spline surface of the file")->check(CLI::NonNegativeNumber);
+  sample_cmd->add_option("--count", sample.count, "number of points")->required();
+  sample_cmd->add_option("--noise-mm", sample.noise_mm, "Gaussian noise along the normal, sigma in mm");
+  sample_cmd->add_option("--seed", sample.seed, "random seed");
+  add_tuple(sample_cmd, "--rotate-deg", sample.rotate_deg, "RX,RY,RZ: rotations about the fixed X, Y, Z axes, applied in that order");
+  add_tuple(sample_cmd, "--translate-mm", sample.translate_mm, "X,Y,Z: translation after the rotation");
+  sample_cmd->add_flag("--grid", sample.grid, "profiles: rows of points at even parameter steps");
+  sample_cmd->add_option("--out", sample.out_file, "point file to write (.ply binary, else XYZ text)")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int status = app.exit(e);
+    return status == 0 ? kExitOk : kExitUsage;
+  }
+  if (*info_cmd) return run_info(info);
+  if (*project_cmd) return run_project(project);
+  if (*extract_cmd) return run_extract(extract);
+  if (*sample_cmd) return run_sample(sample);
+  return kExitUsage;
+}

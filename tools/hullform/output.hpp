@@ -1,0 +1,23 @@
+#pragma once
+// Text output helpers of the command line: exact numbers, buffered CSV, transforms.
+
+#include <cstdio>
+#include <string>
+
+#include <Eigen/Geometry>
+
+namespace hullform::tools {
+
+/// Shortest text that reads back as exactly `value` (std::to_chars round trip).
+std::string exact(double value);
+
+/// Appends exact(value) to `out`.
+void append_exact(std::string& out, double value);
+
+/// A rigid transform as "[[r00, r01, r02, t0], ...]" rows, row-major 4x4.
+std::string matrix_rows(const Eigen::Isometry3d& transform);
+
+/// Writes `text` to `file`, failing loudly (a full disk must not pass silently).
+bool write_all(std::FILE* file, const std::string& text);
+
+}  // namespace hullform::tools
