@@ -242,3 +242,20 @@ TEST_F(Cli, UnknownCommandIsAUsageError) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST_F(Cli, SummaryWithOutWritesTheCsvAndPrintsTheStatistics) {
+  const CliRun sample = run_cli("sample " + plate_ + " --count 300 --seed 4 --out " + path("s.xyz"));
+  ASSERT_EQ(sample.status, 0) << sample.err;
+  const CliRun run = run_cli("project " + plate_ + " " + path("s.xyz") + " --summary --out " +
+                             path("d.csv"));
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_EQ(nlohmann::json::parse(run.out)["count"], 300);
+  std::stringstream csv;
+  csv << std::ifstream(path("d.csv")).rdbuf();
+  EXPECT_EQ(lines(csv.str()).size(), 301U);
+  EXPECT_FALSE(fs::exists(path("d.csv.partial")));
+}
+
+}  // namespace

@@ -10,6 +10,7 @@
 #include <limits>
 #include <memory>
 #include <numbers>
+#include <span>
 
 #include <nlohmann/json.hpp>
 
@@ -132,6 +133,69 @@ int run_info(const InfoOptions& options) {
   return kExitOk;
 }
 
+namespace {
+
+// The --summary object: the kernel's deviation statistics plus where the footpoints lie.
+ordered_json summary_json(std::span<const geometry::Footpoint> footpoints) {
+  const geometry::DeviationStats stats = geometry::deviation_stats(footpoints);
+  ordered_json j;
+  j["count"] = stats.count;
+  j["max_mm"] = stats.max_mm;
+  j["rms_mm"] = stats.rms_mm;
+  j["mean_signed_mm"] = stats.mean_signed_mm;
+  j["mean_abs_mm"] = stats.mean_abs_mm;
+  j["p50_mm"] = stats.p50_mm;
+  j["p90_mm"] = stats.p90_mm;
+  j["p95_mm"] = stats.p95_mm;
+  j["p99_mm"] = stats.p99_mm;
+  j["min_signed_mm"] = stats.min_signed_mm;
+  j["max_signed_mm"] = stats.max_signed_mm;
+  std::size_t counts[3] = {0, 0, 0};
+  for (const auto& fp : footpoints) ++counts[static_cast<int>(fp.region)];
+  j["regions"] = {{"interior", counts[0]}, {"edge", counts[1]}, {"corner", counts[2]}};
+  return j;
+}
+
+// Writes the per-point CSV to `out` in 1 MiB blocks; false when a write fails.
+bool write_footpoint_csv(std::FILE* out, std::span<const geometry::Footpoint> footpoints) {
+  std::string buffer = "u,v,x,y,z,distance_mm,signed_mm,region\n";
+  for (const geometry::Footpoint& fp : footpoints) {
+    for (double value : {fp.u, fp.v, fp.point.x(), fp.point.y(), fp.point.z(), fp.distance_mm,
+                         fp.signed_distance_mm}) {
+      append_exact(buffer, value);
+      buffer += ',';
+    }
+    buffer += geometry::to_string(fp.region);
+    buffer += '\n';
+    if (buffer.size() > (1U << 20)) {
+      if (!write_all(out, buffer)) return false;
+      buffer.clear();
+    }
+  }
+  return write_all(out, buffer) && std::fflush(out) == 0;
+}
+
+// Writes the CSV to `file` through a temporary name, so a failed run leaves no half file.
+Result<void> write_footpoint_csv_file(const std::string& file,
+                                      std::span<const geometry::Footpoint> footpoints) {
+  const std::filesystem::path temp = file + ".partial";
+  std::FILE* out = std::fopen(temp.c_str(), "wb");
+  if (out == nullptr) {
+    return make_error(ErrorCode::IoError, "cannot write " + file + ": " + std::strerror(errno));
+  }
+  const bool written = write_footpoint_csv(out, footpoints);
+  const bool closed = std::fclose(out) == 0;
+  std::error_code ec;
+  if (written && closed) std::filesystem::rename(temp, file, ec);
+  if (!written || !closed || ec) {
+    std::filesystem::remove(temp, ec);
+    return make_error(ErrorCode::IoError, "cannot write " + file);
+  }
+  return {};
+}
+
+}  // namespace
+
 int run_project(const ProjectOptions& options) {
   auto loaded = load_surface("project", options.surface_file, options.surface_index);
   if (!loaded) return report_error("project", loaded.error());
@@ -140,72 +204,15 @@ int run_project(const ProjectOptions& options) {
   const geometry::FootpointSolver solver(loaded->surface);
   const std::vector<geometry::Footpoint> footpoints = solver.project_all(*points, options.threads);
 
-  std::FILE* out = stdout;
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(nullptr, &std::fclose);
-  std::filesystem::path temp;
+  // CSV to --out when given, else to stdout unless only the summary is asked for.
   if (!options.out_file.empty()) {
-    temp = options.out_file + ".partial";
-    file.reset(std::fopen(temp.c_str(), "wb"));
-    if (!file) {
-      return report_error("project", Error{ErrorCode::IoError,
-                                           "cannot write " + options.out_file + ": " +
-                                               std::strerror(errno)});
+    if (auto written = write_footpoint_csv_file(options.out_file, footpoints); !written) {
+      return report_error("project", written.error());
     }
-    out = file.get();
+  } else if (!options.summary && !write_footpoint_csv(stdout, footpoints)) {
+    return report_error("project", Error{ErrorCode::IoError, "cannot write to stdout"});
   }
-  bool ok = true;
-  if (options.summary) {
-    const geometry::DeviationStats stats = geometry::deviation_stats(footpoints);
-    ordered_json j;
-    j["count"] = stats.count;
-    j["max_mm"] = stats.max_mm;
-    j["rms_mm"] = stats.rms_mm;
-    j["mean_signed_mm"] = stats.mean_signed_mm;
-    j["mean_abs_mm"] = stats.mean_abs_mm;
-    j["p50_mm"] = stats.p50_mm;
-    j["p90_mm"] = stats.p90_mm;
-    j["p95_mm"] = stats.p95_mm;
-    j["p99_mm"] = stats.p99_mm;
-    j["min_signed_mm"] = stats.min_signed_mm;
-    j["max_signed_mm"] = stats.max_signed_mm;
-    std::size_t interior = 0, edge = 0, corner = 0;
-    for (const auto& fp : footpoints) {
-      interior += fp.region == geometry::FootpointRegion::Interior;
-      edge += fp.region == geometry::FootpointRegion::Edge;
-      corner += fp.region == geometry::FootpointRegion::Corner;
-    }
-    j["regions"] = {{"interior", interior}, {"edge", edge}, {"corner", corner}};
-    ok = write_all(out, j.dump() + "\n");
-  } else {
-    std::string buffer = "u,v,x,y,z,distance_mm,signed_mm,region\n";
-    for (const geometry::Footpoint& fp : footpoints) {
-      for (double value : {fp.u, fp.v, fp.point.x(), fp.point.y(), fp.point.z(), fp.distance_mm,
-                           fp.signed_distance_mm}) {
-        append_exact(buffer, value);
-        buffer += ',';
-      }
-      buffer += geometry::to_string(fp.region);
-      buffer += '\n';
-      if (buffer.size() > (1U << 20)) {
-        ok = ok && write_all(out, buffer);
-        buffer.clear();
-      }
-    }
-    ok = ok && write_all(out, buffer);
-  }
-  if (file) {
-    ok = ok && std::fflush(file.get()) == 0;
-    file.reset();
-    std::error_code ec;
-    if (ok) std::filesystem::rename(temp, options.out_file, ec);
-    if (!ok || ec) {
-      std::filesystem::remove(temp, ec);
-      return report_error("project", Error{ErrorCode::IoError, "cannot write " + options.out_file});
-    }
-  } else {
-    ok = ok && std::fflush(stdout) == 0;
-    if (!ok) return report_error("project", Error{ErrorCode::IoError, "cannot write to stdout"});
-  }
+  if (options.summary) std::printf("%s\n", summary_json(footpoints).dump().c_str());
   return kExitOk;
 }
 

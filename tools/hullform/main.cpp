@@ -34,9 +34,9 @@ int main(int argc, char** argv) {
   project_cmd->add_option("SURFACE", project.surface_file, "surface file")->required();
   project_cmd->add_option("POINTS", project.points_file, "point file (.xyz/.txt/.csv/.asc or .ply)")->required();
   project_cmd->add_option("--surface", project.surface_index, "which B-spline surface of the file")->check(CLI::NonNegativeNumber);
-  project_cmd->add_flag("--summary", project.summary, "print only the deviation statistics as one JSON object");
+  project_cmd->add_flag("--summary", project.summary, "print the deviation statistics as one JSON object (instead of the CSV, or beside --out)");
   project_cmd->add_option("--threads", project.threads, "worker threads (0: all cores); results do not depend on it")->check(CLI::NonNegativeNumber);
-  project_cmd->add_option("--out", project.out_file, "write to this file instead of stdout");
+  project_cmd->add_option("--out", project.out_file, "write the CSV to this file instead of stdout");
 
   ExtractOptions extract;
   auto* extract_cmd = app.add_subcommand("extract", "Cut a plate from a hull surface as an exact sub-patch, in millimetres");
