@@ -65,58 +65,68 @@ const char* to_string(FootpointRegion region) {
 
 struct FootpointSolver::Impl {
   Impl(BSplineSurface s, FootpointOptions o)
-      : surface(std::move(s)), options(o), patches(surface) {
-    domain = surface.domain();
-    const std::vector<double> us = seed_parameters(surface.breakpoints_u(),
-                                                   options.samples_per_span,
-                                                   options.min_samples_per_direction);
-    const std::vector<double> vs = seed_parameters(surface.breakpoints_v(),
-                                                   options.samples_per_span,
-                                                   options.min_samples_per_direction);
+      : surface(std::move(s)), options(o), patches(surface), domain(surface.domain()) {
+    seed_u = seed_parameters(surface.breakpoints_u(), options.samples_per_span,
+                             options.min_samples_per_direction);
+    seed_v = seed_parameters(surface.breakpoints_v(), options.samples_per_span,
+                             options.min_samples_per_direction);
+    const Box3 box = build_seeds();
+    seed_reach_mm = measure_seed_reach();
+    seed_step_u = max_gap(seed_u);
+    seed_step_v = max_gap(seed_v);
+    // Steps below this many mm are rounding noise for a surface of this size.
+    const double diagonal_mm = std::max(1.0, box.size().norm());
+    step_tolerance_mm = 1e-13 * diagonal_mm;
+    find_collapsed_edges(1e-12 * diagonal_mm);
+    tree = std::make_unique<SampleTree>(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  }
+
+  // Seed samples on the parameter grid seed_u x seed_v, with their derivatives; returns
+  // their bounding box.
+  Box3 build_seeds() {
     Box3 box;
-    for (double u : us) {
-      for (double v : vs) {
+    for (double u : seed_u) {
+      for (double v : seed_v) {
         seeds.push_back(patches.derivatives(u, v));
         cloud.points.push_back(seeds.back().point);
         seeds_uv.emplace_back(u, v);
         box.extend(cloud.points.back());
       }
     }
-    // The farthest any surface point can be from its nearest seed: half a cell's diagonal,
-    // with a margin for the bulge of the surface between samples.
-    const std::size_t nv = vs.size();
-    for (std::size_t i = 0; i + 1 < us.size(); ++i) {
+    return box;
+  }
+
+  // The farthest a surface point can be from its nearest seed: half a grid cell's diagonal,
+  // with a margin for the bulge of the surface between samples.
+  [[nodiscard]] double measure_seed_reach() const {
+    const std::size_t nv = seed_v.size();
+    double longest_diagonal_mm = 0;
+    for (std::size_t i = 0; i + 1 < seed_u.size(); ++i) {
       for (std::size_t j = 0; j + 1 < nv; ++j) {
-        const Vec3& a = cloud.points[i * nv + j];
-        const Vec3& b = cloud.points[(i + 1) * nv + j + 1];
-        const Vec3& c = cloud.points[i * nv + j + 1];
-        const Vec3& e = cloud.points[(i + 1) * nv + j];
-        seed_reach_mm = std::max({seed_reach_mm, (a - b).norm(), (c - e).norm()});
+        const auto& at = cloud.points;
+        longest_diagonal_mm =
+            std::max({longest_diagonal_mm, (at[i * nv + j] - at[(i + 1) * nv + j + 1]).norm(),
+                      (at[i * nv + j + 1] - at[(i + 1) * nv + j]).norm()});
       }
     }
-    seed_reach_mm *= 0.75;
-    seed_u = us;
-    seed_v = vs;
-    // Collapsed edges: every control point of the boundary row (column) is the same point.
-    const double tolerance_mm = 1e-12 * std::max(1.0, box.size().norm());
+    return 0.75 * longest_diagonal_mm;
+  }
+
+  // Marks boundary rows (columns) of the net whose control points are all one point.
+  void find_collapsed_edges(double tolerance_mm) {
     const auto row_collapsed = [&](bool u_row, int index) {
       const int count = u_row ? surface.count_v() : surface.count_u();
-      const Vec3& first = u_row ? surface.control_point(index, 0) : surface.control_point(0, index);
+      const auto at = [&](int k) {
+        return u_row ? surface.control_point(index, k) : surface.control_point(k, index);
+      };
       for (int k = 1; k < count; ++k) {
-        const Vec3& q = u_row ? surface.control_point(index, k) : surface.control_point(k, index);
-        if ((q - first).norm() > tolerance_mm) return false;
+        if ((at(k) - at(0)).norm() > tolerance_mm) return false;
       }
       return true;
     };
     collapsed = {row_collapsed(true, 0), row_collapsed(true, surface.count_u() - 1),
                  row_collapsed(false, 0), row_collapsed(false, surface.count_v() - 1)};
     collapsed_any = collapsed[0] || collapsed[1] || collapsed[2] || collapsed[3];
-    seed_step_u = max_gap(us);
-    seed_step_v = max_gap(vs);
-    // Steps below this many mm are rounding noise for a surface of this size.
-    const double diagonal_mm = box.size().norm();
-    step_tolerance_mm = 1e-13 * std::max(1.0, diagonal_mm);
-    tree = std::make_unique<SampleTree>(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
   }
 
   // The cold answer: Newton from the nearest seed sample, and from any of the next-nearest
