@@ -436,11 +436,7 @@ SetSummary report(const std::string& title, const QuerySet& q, const std::vector
   SetSummary sum;
   sum.hf1_throughput = hf1.throughput();
   sum.sisl_throughput = sisl_tp;
-  for (const Run& r : runs) {
-    if (!r.is_peer && r.name.find("cold") != std::string::npos) {
-      sum.hf_all_throughput = std::max(sum.hf_all_throughput, r.throughput());
-    }
-  }
+  sum.hf_all_throughput = runs[1].throughput();  // cold on all cores (bench_set's order)
   for (std::size_t i = 0; i < q.points.size(); ++i) {
     double best = std::numeric_limits<double>::infinity();
     for (const Run& r : runs) {
