@@ -2,6 +2,7 @@
 # (XYZ/CSV text, PLY).
 hf_add_library(NAME io
   SRCS
+    src/child_process.cpp
     src/file_util.cpp
     src/occt_surface.cpp
     src/point_file.cpp

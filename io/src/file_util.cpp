@@ -21,8 +21,8 @@ namespace {
 std::string os_message(int err) { return std::generic_category().message(err); }
 
 Error open_error(const std::filesystem::path& file, int err, std::string_view what) {
-  const ErrorCode code = (err == ENOENT || err == ENOTDIR) ? ErrorCode::NotFound
-                                                            : ErrorCode::IoError;
+  const ErrorCode code =
+      (err == ENOENT || err == ENOTDIR) ? ErrorCode::NotFound : ErrorCode::IoError;
   return Error{code, file.string() + ": cannot " + std::string(what) + ": " + os_message(err)};
 }
 
@@ -124,9 +124,8 @@ Result<AtomicWriter> AtomicWriter::create(const std::filesystem::path& target) {
   const int fd = ::mkstemp(pattern.data());
   if (fd < 0) {
     const int err = errno;
-    return make_error(ErrorCode::IoError,
-                      target.string() + ": cannot create a file in " + dir.string() + ": " +
-                          os_message(err));
+    return make_error(ErrorCode::IoError, target.string() + ": cannot create a file in " +
+                                              dir.string() + ": " + os_message(err));
   }
   // mkstemp makes 0600; give the file the target's mode, or rw-r--r-- for a new file.
   struct stat info {};
@@ -178,7 +177,8 @@ Result<void> AtomicWriter::flush() {
       if (errno == EINTR) continue;
       const int err = errno;
       abandon();
-      return make_error(ErrorCode::IoError, target_.string() + ": cannot write: " + os_message(err));
+      return make_error(ErrorCode::IoError,
+                        target_.string() + ": cannot write: " + os_message(err));
     }
     p += put;
     left -= static_cast<std::size_t>(put);

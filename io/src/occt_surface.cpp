@@ -1,15 +1,14 @@
 #include "hullform/io/occt_surface.hpp"
 
-#include <stdexcept>
-#include <string>
-#include <vector>
-
 #include <Standard_Failure.hxx>
 #include <TColStd_Array1OfInteger.hxx>
 #include <TColStd_Array1OfReal.hxx>
 #include <TColStd_Array2OfReal.hxx>
 #include <TColgp_Array2OfPnt.hxx>
 #include <gp_Pnt.hxx>
+#include <stdexcept>
+#include <string>
+#include <vector>
 
 namespace hullform::io {
 namespace {

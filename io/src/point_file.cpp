@@ -1,5 +1,7 @@
 // Point files: dispatch on extension, and the writers.
 
+#include "hullform/io/point_file.hpp"
+
 #include <bit>
 #include <cmath>
 #include <cstdint>
@@ -7,7 +9,6 @@
 #include <string>
 
 #include "file_util.hpp"
-#include "hullform/io/point_file.hpp"
 
 namespace hullform::io {
 namespace {
@@ -55,9 +56,8 @@ Result<std::vector<geometry::Vec3>> read_points(const std::filesystem::path& fil
   const bool text = ext == ".xyz" || ext == ".txt" || ext == ".csv" || ext == ".asc";
   const bool ply = ext == ".ply";
   if (!text && !ply) {
-    return make_error(ErrorCode::Unsupported,
-                      file.string() + ": unknown point file type '" + ext +
-                          "' (expected .xyz, .txt, .csv, .asc or .ply)");
+    return make_error(ErrorCode::Unsupported, file.string() + ": unknown point file type '" + ext +
+                                                  "' (expected .xyz, .txt, .csv, .asc or .ply)");
   }
   auto input = detail::InputFile::open(file);
   if (!input) return tl::unexpected(input.error());

@@ -55,13 +55,17 @@ std::optional<PlyType> parse_type(std::string_view name) {
 std::size_t type_size(PlyType type) {
   switch (type) {
     case PlyType::Int8:
-    case PlyType::UInt8: return 1;
+    case PlyType::UInt8:
+      return 1;
     case PlyType::Int16:
-    case PlyType::UInt16: return 2;
+    case PlyType::UInt16:
+      return 2;
     case PlyType::Int32:
     case PlyType::UInt32:
-    case PlyType::Float32: return 4;
-    case PlyType::Float64: return 8;
+    case PlyType::Float32:
+      return 4;
+    case PlyType::Float64:
+      return 8;
   }
   return 1;
 }
@@ -95,8 +99,8 @@ class PlyReader {
  private:
   // === Header
 
-  Error header_error(std::size_t line, const std::string& what, ErrorCode code =
-                                                                    ErrorCode::InvalidInput) {
+  Error header_error(std::size_t line, const std::string& what,
+                     ErrorCode code = ErrorCode::InvalidInput) {
     return Error{code, std::string(source_) + ":" + std::to_string(line) + ": " + what};
   }
 
@@ -108,11 +112,12 @@ class PlyReader {
     for (;;) {
       if (pos >= bytes_.size()) {
         if (line == 0) {
-          return make_error(ErrorCode::InvalidInput, std::string(source_) +
-                                                         ": no points (the file is empty)");
+          return make_error(ErrorCode::InvalidInput,
+                            std::string(source_) + ": no points (the file is empty)");
         }
-        return tl::unexpected(header_error(line, "expected 'end_header', found the end of "
-                                                 "the file"));
+        return tl::unexpected(header_error(line,
+                                           "expected 'end_header', found the end of "
+                                           "the file"));
       }
       ++line;
       const std::size_t nl = bytes_.find('\n', pos);
@@ -143,9 +148,9 @@ class PlyReader {
       if (key == "format") {
         if (have_format) return tl::unexpected(header_error(line, "a second 'format' line"));
         if (w.size() != 3) {
-          return tl::unexpected(
-              header_error(line, "expected 'format ascii|binary_little_endian|"
-                                 "binary_big_endian 1.0'"));
+          return tl::unexpected(header_error(line,
+                                             "expected 'format ascii|binary_little_endian|"
+                                             "binary_big_endian 1.0'"));
         }
         if (w[1] == "ascii") {
           header.format = PlyFormat::Ascii;
@@ -154,9 +159,11 @@ class PlyReader {
         } else if (w[1] == "binary_big_endian") {
           header.format = PlyFormat::BinaryBigEndian;
         } else {
-          return tl::unexpected(header_error(line, "expected format ascii, "
-                                                   "binary_little_endian or binary_big_endian, "
-                                                   "found " + detail::quoted_excerpt(w[1])));
+          return tl::unexpected(header_error(line,
+                                             "expected format ascii, "
+                                             "binary_little_endian or binary_big_endian, "
+                                             "found " +
+                                                 detail::quoted_excerpt(w[1])));
         }
         if (w[2] != "1.0") {
           return tl::unexpected(header_error(
@@ -176,10 +183,9 @@ class PlyReader {
         const char* first = w[2].data();
         const char* last = first + w[2].size();
         const auto [end, ec] = std::from_chars(first, last, element.count);
-        if (ec != std::errc() || end != last ||
-            element.count > (std::uint64_t{1} << 62)) {
-          return tl::unexpected(header_error(line, "expected an element count, found " +
-                                                       detail::quoted_excerpt(w[2])));
+        if (ec != std::errc() || end != last || element.count > (std::uint64_t{1} << 62)) {
+          return tl::unexpected(header_error(
+              line, "expected an element count, found " + detail::quoted_excerpt(w[2])));
         }
         header.elements.push_back(std::move(element));
         continue;
@@ -197,13 +203,17 @@ class PlyReader {
           const auto count_type = parse_type(w[2]);
           const auto item_type = parse_type(w[3]);
           if (!count_type || !item_type) {
-            return tl::unexpected(header_error(
-                line, "expected a PLY type (char uchar short ushort int uint float double), "
-                      "found " + detail::quoted_excerpt(!count_type ? w[2] : w[3])));
+            return tl::unexpected(
+                header_error(line,
+                             "expected a PLY type (char uchar short ushort int uint float double), "
+                             "found " +
+                                 detail::quoted_excerpt(!count_type ? w[2] : w[3])));
           }
           if (!is_integer(*count_type)) {
-            return tl::unexpected(header_error(line, "expected an integer list count type, "
-                                                     "found " + detail::quoted_excerpt(w[2])));
+            return tl::unexpected(header_error(line,
+                                               "expected an integer list count type, "
+                                               "found " +
+                                                   detail::quoted_excerpt(w[2])));
           }
           property.is_list = true;
           property.count_type = *count_type;
@@ -215,9 +225,11 @@ class PlyReader {
           }
           const auto type = parse_type(w[1]);
           if (!type) {
-            return tl::unexpected(header_error(
-                line, "expected a PLY type (char uchar short ushort int uint float double), "
-                      "found " + detail::quoted_excerpt(w[1])));
+            return tl::unexpected(
+                header_error(line,
+                             "expected a PLY type (char uchar short ushort int uint float double), "
+                             "found " +
+                                 detail::quoted_excerpt(w[1])));
           }
           property.type = *type;
           property.name = std::string(w[2]);
@@ -225,9 +237,9 @@ class PlyReader {
         header.elements.back().properties.push_back(std::move(property));
         continue;
       }
-      return tl::unexpected(header_error(
-          line, "expected format, element, property, comment or end_header, found " +
-                    detail::quoted_excerpt(key)));
+      return tl::unexpected(
+          header_error(line, "expected format, element, property, comment or end_header, found " +
+                                 detail::quoted_excerpt(key)));
     }
   }
 
@@ -259,9 +271,9 @@ class PlyReader {
             vertex.line, std::string("element 'vertex' has no property '") + names[k] + "'"));
       }
       if (vertex.properties[static_cast<std::size_t>(xyz[k])].is_list) {
-        return tl::unexpected(header_error(
-            vertex.line, std::string("vertex property '") + names[k] + "' is a list",
-            ErrorCode::Unsupported));
+        return tl::unexpected(
+            header_error(vertex.line, std::string("vertex property '") + names[k] + "' is a list",
+                         ErrorCode::Unsupported));
       }
     }
     if (vertex.count == 0) {
@@ -313,14 +325,22 @@ class PlyReader {
 
   double load_as_double(std::size_t offset, PlyType type) const {
     switch (type) {
-      case PlyType::Int8: return load<std::int8_t>(offset);
-      case PlyType::UInt8: return load<std::uint8_t>(offset);
-      case PlyType::Int16: return load<std::int16_t>(offset);
-      case PlyType::UInt16: return load<std::uint16_t>(offset);
-      case PlyType::Int32: return load<std::int32_t>(offset);
-      case PlyType::UInt32: return load<std::uint32_t>(offset);
-      case PlyType::Float32: return static_cast<double>(load<float>(offset));
-      case PlyType::Float64: return load<double>(offset);
+      case PlyType::Int8:
+        return load<std::int8_t>(offset);
+      case PlyType::UInt8:
+        return load<std::uint8_t>(offset);
+      case PlyType::Int16:
+        return load<std::int16_t>(offset);
+      case PlyType::UInt16:
+        return load<std::uint16_t>(offset);
+      case PlyType::Int32:
+        return load<std::int32_t>(offset);
+      case PlyType::UInt32:
+        return load<std::uint32_t>(offset);
+      case PlyType::Float32:
+        return static_cast<double>(load<float>(offset));
+      case PlyType::Float64:
+        return load<double>(offset);
     }
     return 0.0;
   }
@@ -343,11 +363,18 @@ class PlyReader {
         count = static_cast<std::uint64_t>(v);
         return v >= 0;
       }
-      case PlyType::UInt8: count = load<std::uint8_t>(offset); return true;
-      case PlyType::UInt16: count = load<std::uint16_t>(offset); return true;
-      case PlyType::UInt32: count = load<std::uint32_t>(offset); return true;
+      case PlyType::UInt8:
+        count = load<std::uint8_t>(offset);
+        return true;
+      case PlyType::UInt16:
+        count = load<std::uint16_t>(offset);
+        return true;
+      case PlyType::UInt32:
+        count = load<std::uint32_t>(offset);
+        return true;
       case PlyType::Float32:
-      case PlyType::Float64: break;  // rejected in the header
+      case PlyType::Float64:
+        break;  // rejected in the header
     }
     return false;
   }
@@ -414,8 +441,8 @@ class PlyReader {
       if (const auto stride = fixed_stride(element)) {
         const std::uint64_t available = (bytes_.size() - pos) / *stride;
         if (element.count > available) {
-          return tl::unexpected(truncated(pos + static_cast<std::size_t>(available) * *stride,
-                                          element, available));
+          return tl::unexpected(
+              truncated(pos + static_cast<std::size_t>(available) * *stride, element, available));
         }
         pos += static_cast<std::size_t>(element.count) * *stride;
         continue;
@@ -475,8 +502,8 @@ class PlyReader {
 
   Error non_finite(std::size_t offset, std::uint64_t vertex, const double v[3]) const {
     const char* axis = !std::isfinite(v[0]) ? "x" : !std::isfinite(v[1]) ? "y" : "z";
-    return binary_error(offset, "vertex " + std::to_string(vertex) + " has a non-finite " +
-                                    axis + " (expected finite numbers)");
+    return binary_error(offset, "vertex " + std::to_string(vertex) + " has a non-finite " + axis +
+                                    " (expected finite numbers)");
   }
 
   // === Ascii
@@ -546,15 +573,15 @@ class PlyReader {
         if (xyz[axis] != static_cast<int>(k)) continue;
         double value = 0;
         if (!detail::parse_double(token, value)) {
-          error = ascii_error("expected a number for property '" + p.name + "' of vertex " +
-                              std::to_string(instance) + ", found " +
-                              detail::quoted_excerpt(token));
+          error =
+              ascii_error("expected a number for property '" + p.name + "' of vertex " +
+                          std::to_string(instance) + ", found " + detail::quoted_excerpt(token));
           return false;
         }
         if (!std::isfinite(value)) {
-          error = ascii_error("expected a finite number for property '" + p.name +
-                              "' of vertex " + std::to_string(instance) + ", found " +
-                              detail::quoted_excerpt(token));
+          error =
+              ascii_error("expected a finite number for property '" + p.name + "' of vertex " +
+                          std::to_string(instance) + ", found " + detail::quoted_excerpt(token));
           return false;
         }
         xyz_out[axis] = value;

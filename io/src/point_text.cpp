@@ -129,9 +129,9 @@ Result<std::vector<geometry::Vec3>> parse_points_text(std::string_view text,
   }
 
   if (points.empty()) {
-    std::string why = text.empty()      ? "the file is empty"
-                      : had_header      ? "only a header line"
-                                        : "only blank or comment lines";
+    std::string why = text.empty() ? "the file is empty"
+                      : had_header ? "only a header line"
+                                   : "only blank or comment lines";
     return make_error(ErrorCode::InvalidInput,
                       std::string(source_name) + ": no points (" + why + ")");
   }

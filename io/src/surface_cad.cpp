@@ -9,19 +9,6 @@
 #include <fcntl.h>
 #include <unistd.h>
 
-#include <algorithm>
-#include <cctype>
-#include <cerrno>
-#include <cmath>
-#include <deque>
-#include <memory>
-#include <mutex>
-#include <optional>
-#include <set>
-#include <string>
-#include <system_error>
-#include <vector>
-
 #include <Geom_BSplineSurface.hxx>
 #include <Geom_BoundedSurface.hxx>
 #include <IGESControl_Reader.hxx>
@@ -61,7 +48,26 @@
 #include <TColStd_Array2OfReal.hxx>
 #include <TColgp_Array2OfPnt.hxx>
 #include <TCollection_HAsciiString.hxx>
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <charconv>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <cstring>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <set>
+#include <string>
+#include <system_error>
+#include <vector>
 
+#include "child_process.hpp"
+#include "file_util.hpp"
 #include "hullform/io/occt_surface.hpp"
 #include "surface_formats.hpp"
 
@@ -75,11 +81,12 @@ std::mutex& occt_mutex() {
   return mutex;
 }
 
-// Holds the OpenCASCADE lock and removes the default messenger's printers (which write to
-// stdout) while a file is read; restores them afterwards.
+// Removes the default messenger's printers (which write to stdout) while a file is read and
+// restores them afterwards; in-process it also holds the OpenCASCADE lock.
 class OcctSession {
  public:
-  OcctSession() : lock_(occt_mutex()) {
+  explicit OcctSession(bool lock) {
+    if (lock) lock_ = std::unique_lock<std::mutex>(occt_mutex());
     Message_SequenceOfPrinters& printers = Message::DefaultMessenger()->ChangePrinters();
     saved_ = printers;
     printers.Clear();
@@ -89,7 +96,7 @@ class OcctSession {
   ~OcctSession() { Message::DefaultMessenger()->ChangePrinters() = saved_; }
 
  private:
-  std::lock_guard<std::mutex> lock_;
+  std::unique_lock<std::mutex> lock_;
   Message_SequenceOfPrinters saved_;
 };
 
@@ -106,8 +113,8 @@ Result<void> check_readable(const std::filesystem::path& file) {
   const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) {
     const int err = errno;
-    return make_error(ErrorCode::IoError, file.string() + ": cannot open: " +
-                                              std::generic_category().message(err));
+    return make_error(ErrorCode::IoError,
+                      file.string() + ": cannot open: " + std::generic_category().message(err));
   }
   ::close(fd);
   return {};
@@ -210,17 +217,28 @@ struct IgesUnit {
 
 std::optional<IgesUnit> iges_unit_from_flag(int flag) {
   switch (flag) {
-    case 1: return IgesUnit{"in", 25.4};
-    case 2: return IgesUnit{"mm", 1.0};
-    case 4: return IgesUnit{"ft", 304.8};
-    case 5: return IgesUnit{"mi", 1609344.0};
-    case 6: return IgesUnit{"m", 1000.0};
-    case 7: return IgesUnit{"km", 1000000.0};
-    case 8: return IgesUnit{"mil", 0.0254};
-    case 9: return IgesUnit{"um", 0.001};
-    case 10: return IgesUnit{"cm", 10.0};
-    case 11: return IgesUnit{"uin", 0.0000254};
-    default: return std::nullopt;
+    case 1:
+      return IgesUnit{"in", 25.4};
+    case 2:
+      return IgesUnit{"mm", 1.0};
+    case 4:
+      return IgesUnit{"ft", 304.8};
+    case 5:
+      return IgesUnit{"mi", 1609344.0};
+    case 6:
+      return IgesUnit{"m", 1000.0};
+    case 7:
+      return IgesUnit{"km", 1000000.0};
+    case 8:
+      return IgesUnit{"mil", 0.0254};
+    case 9:
+      return IgesUnit{"um", 0.001};
+    case 10:
+      return IgesUnit{"cm", 10.0};
+    case 11:
+      return IgesUnit{"uin", 0.0000254};
+    default:
+      return std::nullopt;
   }
 }
 
@@ -239,6 +257,128 @@ std::optional<IgesUnit> iges_unit_from_name(const std::string& raw) {
   return std::nullopt;
 }
 
+// Checks the fixed-format structure of an IGES file (80-column records, sections S G D P T in
+// order, the terminate section's counts, directory entries pointing inside the parameter
+// section) before OpenCASCADE parses it: its parser is not safe on truncated or foreign files.
+Result<void> check_iges_structure(std::string_view bytes, const std::filesystem::path& file) {
+  const auto at = [&](std::size_t line) {
+    return file.string() + ":" + std::to_string(line) + ": ";
+  };
+  const auto fail = [&](std::size_t line, const std::string& what) {
+    return make_error(ErrorCode::InvalidInput, at(line) + what);
+  };
+  if (bytes.empty()) return make_error(ErrorCode::InvalidInput, file.string() + ": empty file");
+  constexpr std::string_view kSections = "SGDPT";
+  std::vector<std::string_view> lines;
+  std::vector<char> section;
+  std::size_t counts[5] = {0, 0, 0, 0, 0};
+  std::size_t current = 0;
+  std::size_t pos = 0;
+  while (pos < bytes.size()) {
+    std::size_t end = bytes.find('\n', pos);
+    if (end == std::string_view::npos) end = bytes.size();
+    std::string_view line = bytes.substr(pos, end - pos);
+    pos = end + 1;
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    const std::size_t number = lines.size() + 1;
+    if (line.empty() && pos >= bytes.size()) break;
+    if (line.size() < 73 && pos >= bytes.size() && number > 1) {
+      return fail(number, "truncated IGES file: the last line is cut short (" +
+                              std::to_string(line.size()) + " of 80 columns)");
+    }
+    if (line.size() < 73 || line.size() > 80) {
+      return fail(number, "expected an 80-column IGES record, found " +
+                              std::to_string(line.size()) +
+                              " characters (not an IGES file, "
+                              "or a compressed/binary one, which is not supported)");
+    }
+    const char letter = line[72];
+    const std::size_t kind = kSections.find(letter);
+    if (kind == std::string_view::npos) {
+      return fail(number, "expected a section letter (S, G, D, P or T) in column 73, found " +
+                              quoted_excerpt(std::string_view(&line[72], 1)));
+    }
+    if (kind < current) {
+      return fail(number, std::string("expected the ") + kSections[current] +
+                              " section or a later one, found a line of section " + letter);
+    }
+    if (counts[4] > 0) return fail(number, "expected the end of the file after the T line");
+    current = kind;
+    ++counts[kind];
+    lines.push_back(line);
+    section.push_back(letter);
+  }
+  if (counts[4] != 1) {
+    return make_error(ErrorCode::InvalidInput,
+                      file.string() + ": truncated IGES file: no terminate (T) line at the end");
+  }
+  const std::string_view t = lines.back();
+  const auto field = [](std::string_view line, std::size_t column, std::size_t width, long& value) {
+    std::string_view f = line.substr(column, width);
+    while (!f.empty() && f.front() == ' ') f.remove_prefix(1);
+    while (!f.empty() && f.back() == ' ') f.remove_suffix(1);
+    value = 0;
+    if (f.empty()) return true;
+    const auto [end, ec] = std::from_chars(f.data(), f.data() + f.size(), value);
+    return ec == std::errc() && end == f.data() + f.size();
+  };
+  for (std::size_t k = 0; k < 4; ++k) {
+    long declared = 0;
+    if (t[k * 8] != kSections[k] || !field(t, k * 8 + 1, 7, declared) ||
+        declared != static_cast<long>(counts[k])) {
+      return fail(lines.size(),
+                  std::string("the terminate line does not match the file: section ") +
+                      kSections[k] + " has " + std::to_string(counts[k]) +
+                      " lines (truncated or edited file?)");
+    }
+  }
+  if (counts[1] == 0) return fail(lines.size(), "expected a global (G) section");
+  if (counts[2] % 2 != 0) {
+    return fail(counts[0] + counts[1] + counts[2],
+                "expected directory entries of two lines each, found an odd number of D lines");
+  }
+  const std::size_t d_first = counts[0] + counts[1];  // index of the first D line
+  const std::size_t p_first = d_first + counts[2];
+  const long p_count = static_cast<long>(counts[3]);
+  for (std::size_t d = 0; d < counts[2]; d += 2) {
+    const std::string_view one = lines[d_first + d];
+    const std::string_view two = lines[d_first + d + 1];
+    const std::size_t line_number = d_first + d + 1;
+    long type = 0, type2 = 0, pointer = 0, param_lines = 0;
+    if (one.size() < 16 || two.size() < 32 || !field(one, 0, 8, type) || !field(two, 0, 8, type2) ||
+        !field(one, 8, 8, pointer) || !field(two, 24, 8, param_lines)) {
+      return fail(line_number,
+                  "expected a directory entry (entity type, parameter pointer, "
+                  "line count in 8-column fields)");
+    }
+    if (type != type2) {
+      return fail(line_number,
+                  "the two lines of this directory entry name different entity "
+                  "types (" +
+                      std::to_string(type) + ", " + std::to_string(type2) + ")");
+    }
+    if (type == 0) continue;  // null entity
+    if (pointer < 1 || param_lines < 1 || pointer + param_lines - 1 > p_count) {
+      return fail(line_number,
+                  "directory entry " + std::to_string(d + 1) + " (type " + std::to_string(type) +
+                      ") points outside the parameter "
+                      "section (lines " +
+                      std::to_string(pointer) + " to " + std::to_string(pointer + param_lines - 1) +
+                      " of " + std::to_string(p_count) + ")");
+    }
+    for (long k = pointer; k < pointer + param_lines; ++k) {
+      const std::string_view pl = lines[p_first + static_cast<std::size_t>(k - 1)];
+      long back = 0;
+      if (pl.size() < 72 || !field(pl, 64, 8, back) || back != static_cast<long>(d + 1)) {
+        return fail(p_first + static_cast<std::size_t>(k),
+                    "expected parameter data of directory entry " + std::to_string(d + 1) +
+                        " (columns 65-72)");
+      }
+    }
+  }
+  return {};
+}
+
 struct IgesFile {
   // The reader owns the work session; destroying it clears the model's global section.
   std::unique_ptr<IGESControl_Reader> reader;
@@ -247,7 +387,12 @@ struct IgesFile {
 };
 
 Result<IgesFile> open_iges(const std::filesystem::path& file) {
-  if (auto ok = check_readable(file); !ok) return tl::unexpected(ok.error());
+  {
+    auto input = InputFile::open(file);
+    if (!input) return tl::unexpected(input.error());
+    if (auto ok = check_iges_structure(input->bytes(), file); !ok)
+      return tl::unexpected(ok.error());
+  }
   IgesFile out;
   out.reader = std::make_unique<IGESControl_Reader>();
   const IFSelect_ReturnStatus status = out.reader->ReadFile(file.c_str());
@@ -272,10 +417,10 @@ Result<IgesUnit> iges_unit(const IGESData_IGESModel& model, const std::filesyste
   const std::string unit_name = name.IsNull() ? std::string() : std::string(name->ToCString());
   if (flag == 3 || !iges_unit_from_flag(flag)) {
     if (auto unit = iges_unit_from_name(unit_name)) return *unit;
-    return make_error(ErrorCode::Unsupported,
-                      file.string() + ": IGES global section: unit flag " +
-                          std::to_string(flag) + " with unit name '" + unit_name +
-                          "' is not a length unit hullform knows");
+    return make_error(ErrorCode::Unsupported, file.string() + ": IGES global section: unit flag " +
+                                                  std::to_string(flag) + " with unit name '" +
+                                                  unit_name +
+                                                  "' is not a length unit hullform knows");
   }
   return *iges_unit_from_flag(flag);
 }
@@ -347,22 +492,38 @@ std::optional<LengthUnit> si_length(const StepBasic_SiUnit& si) {
   if (si.Name() != StepBasic_sunMetre) return std::nullopt;
   if (!si.HasPrefix()) return LengthUnit{"m", 1000.0};
   switch (si.Prefix()) {
-    case StepBasic_spExa: return LengthUnit{"Em", 1e21};
-    case StepBasic_spPeta: return LengthUnit{"Pm", 1e18};
-    case StepBasic_spTera: return LengthUnit{"Tm", 1e15};
-    case StepBasic_spGiga: return LengthUnit{"Gm", 1e12};
-    case StepBasic_spMega: return LengthUnit{"Mm", 1e9};
-    case StepBasic_spKilo: return LengthUnit{"km", 1e6};
-    case StepBasic_spHecto: return LengthUnit{"hm", 1e5};
-    case StepBasic_spDeca: return LengthUnit{"dam", 1e4};
-    case StepBasic_spDeci: return LengthUnit{"dm", 100.0};
-    case StepBasic_spCenti: return LengthUnit{"cm", 10.0};
-    case StepBasic_spMilli: return LengthUnit{"mm", 1.0};
-    case StepBasic_spMicro: return LengthUnit{"um", 1e-3};
-    case StepBasic_spNano: return LengthUnit{"nm", 1e-6};
-    case StepBasic_spPico: return LengthUnit{"pm", 1e-9};
-    case StepBasic_spFemto: return LengthUnit{"fm", 1e-12};
-    case StepBasic_spAtto: return LengthUnit{"am", 1e-15};
+    case StepBasic_spExa:
+      return LengthUnit{"Em", 1e21};
+    case StepBasic_spPeta:
+      return LengthUnit{"Pm", 1e18};
+    case StepBasic_spTera:
+      return LengthUnit{"Tm", 1e15};
+    case StepBasic_spGiga:
+      return LengthUnit{"Gm", 1e12};
+    case StepBasic_spMega:
+      return LengthUnit{"Mm", 1e9};
+    case StepBasic_spKilo:
+      return LengthUnit{"km", 1e6};
+    case StepBasic_spHecto:
+      return LengthUnit{"hm", 1e5};
+    case StepBasic_spDeca:
+      return LengthUnit{"dam", 1e4};
+    case StepBasic_spDeci:
+      return LengthUnit{"dm", 100.0};
+    case StepBasic_spCenti:
+      return LengthUnit{"cm", 10.0};
+    case StepBasic_spMilli:
+      return LengthUnit{"mm", 1.0};
+    case StepBasic_spMicro:
+      return LengthUnit{"um", 1e-3};
+    case StepBasic_spNano:
+      return LengthUnit{"nm", 1e-6};
+    case StepBasic_spPico:
+      return LengthUnit{"pm", 1e-9};
+    case StepBasic_spFemto:
+      return LengthUnit{"fm", 1e-12};
+    case StepBasic_spAtto:
+      return LengthUnit{"am", 1e-15};
   }
   return std::nullopt;
 }
@@ -401,8 +562,8 @@ std::optional<LengthUnit> length_unit(const opencascade::handle<StepBasic_NamedU
 std::optional<LengthUnit> context_length_unit(
     const opencascade::handle<StepRepr_RepresentationContext>& context) {
   opencascade::handle<StepRepr_GlobalUnitAssignedContext> units;
-  if (auto c = opencascade::handle<StepGeom_GeomRepContextAndGlobUnitAssCtxAndGlobUncertaintyAssCtx>::
-          DownCast(context);
+  if (auto c = opencascade::handle<
+          StepGeom_GeomRepContextAndGlobUnitAssCtxAndGlobUncertaintyAssCtx>::DownCast(context);
       !c.IsNull()) {
     units = c->GlobalUnitAssignedContext();
   } else if (auto c2 = opencascade::handle<
@@ -456,8 +617,7 @@ std::optional<LengthUnit> step_unit_of(StepFile& step,
   while (!queue.empty() && seen.size() < kMaxVisited) {
     const opencascade::handle<Standard_Transient> current = queue.front();
     queue.pop_front();
-    if (auto rep = opencascade::handle<StepRepr_Representation>::DownCast(current);
-        !rep.IsNull()) {
+    if (auto rep = opencascade::handle<StepRepr_Representation>::DownCast(current); !rep.IsNull()) {
       if (auto unit = context_length_unit(rep->ContextOfItems())) return unit;
       continue;
     }
@@ -472,8 +632,8 @@ Result<LengthUnit> step_unit(StepFile& step, int index, bool& assumed) {
   assumed = false;
   std::set<LengthUnit> distinct;
   for (int i = 1; i <= step.model->NbEntities(); ++i) {
-    auto context = opencascade::handle<StepRepr_RepresentationContext>::DownCast(
-        step.model->Value(i));
+    auto context =
+        opencascade::handle<StepRepr_RepresentationContext>::DownCast(step.model->Value(i));
     if (context.IsNull()) continue;
     if (auto unit = context_length_unit(context)) distinct.insert(*unit);
   }
@@ -536,12 +696,14 @@ Result<LoadedSurface> convert_step(StepFile& step, int index, const std::filesys
   opencascade::handle<Geom_BSplineSurface> occt;
   {
     UnitFactorsPinned pinned;
-    occt = opencascade::handle<Geom_BSplineSurface>::DownCast(StepToGeom::MakeBoundedSurface(entity));
+    occt =
+        opencascade::handle<Geom_BSplineSurface>::DownCast(StepToGeom::MakeBoundedSurface(entity));
   }
   if (occt.IsNull()) {
     return make_error(ErrorCode::InvalidInput,
-                      where + ": OpenCASCADE could not build the surface (bad degrees, knots, "
-                              "weights or control points)");
+                      where +
+                          ": OpenCASCADE could not build the surface (bad degrees, knots, "
+                          "weights or control points)");
   }
   geometry::BSplineSurface surface = from_occt(*occt, unit->mm);
   for (const geometry::Vec3& point : surface.control_points()) {
@@ -556,11 +718,11 @@ Result<LoadedSurface> convert_step(StepFile& step, int index, const std::filesys
   return out;
 }
 
-// Runs `body` with OpenCASCADE locked and silent, turning its exceptions into errors.
+// Runs `body` with OpenCASCADE silent, turning its exceptions into errors.
 template <typename T, typename Body>
-Result<T> guarded(const std::filesystem::path& file, const char* format, Body&& body) {
+Result<T> guarded(const std::filesystem::path& file, const char* format, bool lock, Body&& body) {
   try {
-    OcctSession session;
+    OcctSession session(lock);
     return body();
   } catch (const Standard_Failure& e) {
     return make_error(ErrorCode::InvalidInput, file.string() + ": cannot read the " + format +
@@ -568,7 +730,222 @@ Result<T> guarded(const std::filesystem::path& file, const char* format, Body&& 
   } catch (const std::exception& e) {
     return make_error(ErrorCode::InvalidInput,
                       file.string() + ": cannot read the " + format + " file: " + e.what());
+  } catch (...) {
+    return make_error(ErrorCode::Internal,
+                      file.string() + ": unknown exception reading the " + format + " file");
   }
+}
+
+// === Results across the process boundary
+
+class WireOut {
+ public:
+  void i32(std::int32_t v) { raw(&v, sizeof v); }
+  void f64(double v) { raw(&v, sizeof v); }
+  void str(const std::string& v) {
+    u64(v.size());
+    bytes_ += v;
+  }
+  void f64s(const std::vector<double>& v) {
+    u64(v.size());
+    raw(v.data(), v.size() * sizeof(double));
+  }
+  void u64(std::uint64_t v) { raw(&v, sizeof v); }
+  void raw(const void* p, std::size_t n) {
+    if (n > 0) bytes_.append(static_cast<const char*>(p), n);
+  }
+  [[nodiscard]] std::string finish() {
+    bytes_ += "HFEND";
+    return std::move(bytes_);
+  }
+
+ private:
+  std::string bytes_ = "HFWIRE1";
+};
+
+class WireIn {
+ public:
+  explicit WireIn(std::string_view bytes) : bytes_(bytes) {
+    ok_ = take(7) == "HFWIRE1" && bytes_.size() >= 5 && bytes_.substr(bytes_.size() - 5) == "HFEND";
+    if (ok_) bytes_.remove_suffix(5);
+  }
+  [[nodiscard]] bool ok() const { return ok_; }
+  [[nodiscard]] bool done() const { return ok_ && bytes_.empty(); }
+  std::int32_t i32() { return pod<std::int32_t>(); }
+  double f64() { return pod<double>(); }
+  std::uint64_t u64() { return pod<std::uint64_t>(); }
+  std::string str() {
+    const std::uint64_t n = u64();
+    if (!ok_ || n > bytes_.size()) return fail<std::string>();
+    return std::string(take(static_cast<std::size_t>(n)));
+  }
+  std::vector<double> f64s() {
+    const std::uint64_t n = u64();
+    if (!ok_ || n > bytes_.size() / sizeof(double)) return fail<std::vector<double>>();
+    std::vector<double> out(static_cast<std::size_t>(n));
+    if (!out.empty()) {
+      std::memcpy(out.data(), take(out.size() * sizeof(double)).data(),
+                  out.size() * sizeof(double));
+    }
+    return out;
+  }
+
+ private:
+  template <typename T>
+  T fail() {
+    ok_ = false;
+    return T{};
+  }
+  template <typename T>
+  T pod() {
+    if (!ok_ || bytes_.size() < sizeof(T)) return fail<T>();
+    T v;
+    std::memcpy(&v, take(sizeof(T)).data(), sizeof(T));
+    return v;
+  }
+  std::string_view take(std::size_t n) {
+    if (n > bytes_.size()) {
+      ok_ = false;
+      return {};
+    }
+    const std::string_view out = bytes_.substr(0, n);
+    bytes_.remove_prefix(n);
+    return out;
+  }
+
+  std::string_view bytes_;
+  bool ok_ = true;
+};
+
+void encode_error(WireOut& out, const Error& error) {
+  out.i32(0);
+  out.i32(static_cast<std::int32_t>(error.code));
+  out.str(error.message);
+}
+
+std::string encode(const Result<int>& result) {
+  WireOut out;
+  if (!result) {
+    encode_error(out, result.error());
+  } else {
+    out.i32(1);
+    out.i32(*result);
+  }
+  return out.finish();
+}
+
+std::string encode(const Result<LoadedSurface>& result) {
+  WireOut out;
+  if (!result) {
+    encode_error(out, result.error());
+    return out.finish();
+  }
+  const LoadedSurface& l = *result;
+  const geometry::BSplineSurface& s = l.surface;
+  out.i32(1);
+  out.i32(s.degree_u());
+  out.i32(s.degree_v());
+  out.i32(s.count_u());
+  out.i32(s.count_v());
+  out.f64s(s.knots_u());
+  out.f64s(s.knots_v());
+  out.u64(s.control_points().size());
+  for (const geometry::Vec3& p : s.control_points()) out.raw(p.data(), 3 * sizeof(double));
+  out.f64s(s.weights());
+  out.i32(l.index);
+  out.i32(l.available);
+  out.str(l.source_format);
+  out.str(l.source_unit);
+  out.f64(l.scale_to_mm);
+  out.str(l.description);
+  return out.finish();
+}
+
+template <typename T>
+Result<T> decode(std::string_view bytes, const std::filesystem::path& file);
+
+Error garbled(const std::filesystem::path& file) {
+  return Error{ErrorCode::Internal, file.string() + ": the reader process sent a garbled answer"};
+}
+
+template <>
+Result<int> decode<int>(std::string_view bytes, const std::filesystem::path& file) {
+  WireIn in(bytes);
+  const std::int32_t ok = in.i32();
+  if (ok == 0) {
+    const auto code = static_cast<ErrorCode>(in.i32());
+    std::string message = in.str();
+    if (!in.done()) return tl::unexpected(garbled(file));
+    return make_error(code, std::move(message));
+  }
+  const std::int32_t count = in.i32();
+  if (!in.done()) return tl::unexpected(garbled(file));
+  return count;
+}
+
+template <>
+Result<LoadedSurface> decode<LoadedSurface>(std::string_view bytes,
+                                            const std::filesystem::path& file) {
+  WireIn in(bytes);
+  const std::int32_t ok = in.i32();
+  if (ok == 0) {
+    const auto code = static_cast<ErrorCode>(in.i32());
+    std::string message = in.str();
+    if (!in.done()) return tl::unexpected(garbled(file));
+    return make_error(code, std::move(message));
+  }
+  const int p = in.i32(), q = in.i32(), n_u = in.i32(), n_v = in.i32();
+  std::vector<double> knots_u = in.f64s();
+  std::vector<double> knots_v = in.f64s();
+  const std::uint64_t count = in.u64();
+  std::vector<geometry::Vec3> points;
+  if (in.ok() && count <= bytes.size() / 24) {
+    points.reserve(static_cast<std::size_t>(count));
+    for (std::uint64_t k = 0; k < count && in.ok(); ++k) {
+      const double x = in.f64(), y = in.f64(), z = in.f64();
+      points.emplace_back(x, y, z);
+    }
+  }
+  std::vector<double> weights = in.f64s();
+  const int index = in.i32(), available = in.i32();
+  std::string format = in.str(), unit = in.str();
+  const double scale = in.f64();
+  std::string description = in.str();
+  if (!in.done() || points.size() != count ||
+      geometry::BSplineSurface::check_definition(p, q, knots_u, knots_v, n_u, n_v, points,
+                                                 weights)) {
+    return tl::unexpected(garbled(file));
+  }
+  return LoadedSurface{geometry::BSplineSurface(p, q, std::move(knots_u), std::move(knots_v), n_u,
+                                                n_v, std::move(points), std::move(weights)),
+                       index,
+                       available,
+                       std::move(format),
+                       std::move(unit),
+                       scale,
+                       std::move(description)};
+}
+
+// HULLFORM_OCCT_IN_PROCESS=1 runs OpenCASCADE in this process (for debugging it).
+bool in_process() {
+  const char* value = std::getenv("HULLFORM_OCCT_IN_PROCESS");
+  return value != nullptr && *value != '\0' && std::string_view(value) != "0";
+}
+
+constexpr std::chrono::seconds kReaderTimeout{600};
+
+// Runs `body` (which uses OpenCASCADE) in a child process: OpenCASCADE's IGES parser can crash
+// on damaged files and keeps static state that makes a later read crash, so it never runs in
+// the caller's process.
+template <typename T, typename Body>
+Result<T> isolated(const std::filesystem::path& file, const char* format, Body&& body) {
+  if (auto ok = check_readable(file); !ok) return tl::unexpected(ok.error());
+  if (in_process()) return guarded<T>(file, format, true, body);
+  std::lock_guard<std::mutex> lock(occt_mutex());  // no other io thread inside OpenCASCADE
+  auto bytes = run_in_child([&]() { return encode(guarded<T>(file, format, false, body)); },
+                            kReaderTimeout, file.string() + ": reading the " + format + " file");
+  if (!bytes) return tl::unexpected(bytes.error());
+  return decode<T>(*bytes, file);
 }
 
 }  // namespace
@@ -582,7 +959,7 @@ Error index_out_of_range(const std::filesystem::path& file, int index, int avail
 }
 
 Result<LoadedSurface> read_iges(const std::filesystem::path& file, int surface_index) {
-  return guarded<LoadedSurface>(file, "IGES", [&]() -> Result<LoadedSurface> {
+  return isolated<LoadedSurface>(file, "IGES", [&]() -> Result<LoadedSurface> {
     auto iges = open_iges(file);
     if (!iges) return tl::unexpected(iges.error());
     const int available = static_cast<int>(iges->surfaces.size());
@@ -594,7 +971,7 @@ Result<LoadedSurface> read_iges(const std::filesystem::path& file, int surface_i
 }
 
 Result<int> count_iges(const std::filesystem::path& file) {
-  return guarded<int>(file, "IGES", [&]() -> Result<int> {
+  return isolated<int>(file, "IGES", [&]() -> Result<int> {
     auto iges = open_iges(file);
     if (!iges) return tl::unexpected(iges.error());
     return static_cast<int>(iges->surfaces.size());
@@ -602,7 +979,7 @@ Result<int> count_iges(const std::filesystem::path& file) {
 }
 
 Result<LoadedSurface> read_step(const std::filesystem::path& file, int surface_index) {
-  return guarded<LoadedSurface>(file, "STEP", [&]() -> Result<LoadedSurface> {
+  return isolated<LoadedSurface>(file, "STEP", [&]() -> Result<LoadedSurface> {
     auto step = open_step(file);
     if (!step) return tl::unexpected(step.error());
     const int available = static_cast<int>(step->surfaces.size());
@@ -614,7 +991,7 @@ Result<LoadedSurface> read_step(const std::filesystem::path& file, int surface_i
 }
 
 Result<int> count_step(const std::filesystem::path& file) {
-  return guarded<int>(file, "STEP", [&]() -> Result<int> {
+  return isolated<int>(file, "STEP", [&]() -> Result<int> {
     auto step = open_step(file);
     if (!step) return tl::unexpected(step.error());
     return static_cast<int>(step->surfaces.size());

@@ -26,19 +26,16 @@ struct YamlSurface {
 [[nodiscard]] double unit_to_mm(std::string_view unit);
 
 /// IGES: B-spline surface entity (type 128) number `surface_index` in directory order.
-[[nodiscard]] Result<LoadedSurface> read_iges(const std::filesystem::path& file,
-                                              int surface_index);
+[[nodiscard]] Result<LoadedSurface> read_iges(const std::filesystem::path& file, int surface_index);
 /// IGES count of type-128 entities.
 [[nodiscard]] Result<int> count_iges(const std::filesystem::path& file);
 
 /// STEP: B_SPLINE_SURFACE entity (any subtype) number `surface_index` in file order.
-[[nodiscard]] Result<LoadedSurface> read_step(const std::filesystem::path& file,
-                                              int surface_index);
+[[nodiscard]] Result<LoadedSurface> read_step(const std::filesystem::path& file, int surface_index);
 /// STEP count of B_SPLINE_SURFACE entities.
 [[nodiscard]] Result<int> count_step(const std::filesystem::path& file);
 
 /// The NotFound error for an index outside [0, available).
-[[nodiscard]] Error index_out_of_range(const std::filesystem::path& file, int index,
-                                       int available);
+[[nodiscard]] Error index_out_of_range(const std::filesystem::path& file, int index, int available);
 
 }  // namespace hullform::io::detail

@@ -20,16 +20,21 @@ namespace hullform::io {
 namespace detail {
 namespace {
 
-constexpr std::array<std::string_view, 7> kKeys = {
-    "kind", "units", "degree", "knots_u", "knots_v", "control_points", "weights"};
+constexpr std::array<std::string_view, 7> kKeys = {"kind",    "units",          "degree", "knots_u",
+                                                   "knots_v", "control_points", "weights"};
 
 const char* node_kind(const YAML::Node& node) {
   switch (node.Type()) {
-    case YAML::NodeType::Null: return "nothing (null)";
-    case YAML::NodeType::Scalar: return "a scalar";
-    case YAML::NodeType::Sequence: return "a list";
-    case YAML::NodeType::Map: return "a mapping";
-    case YAML::NodeType::Undefined: return "nothing";
+    case YAML::NodeType::Null:
+      return "nothing (null)";
+    case YAML::NodeType::Scalar:
+      return "a scalar";
+    case YAML::NodeType::Sequence:
+      return "a list";
+    case YAML::NodeType::Map:
+      return "a mapping";
+    case YAML::NodeType::Undefined:
+      return "nothing";
   }
   return "something else";
 }
@@ -87,9 +92,9 @@ class YamlSurfaceParser {
     const std::string owned(text);
     const YAML::Node root = YAML::Load(owned);
     if (!root.IsDefined() || root.IsNull()) {
-      return make_error(ErrorCode::InvalidInput,
-                        std::string(source_) + ":1:1: expected a mapping with 'kind: "
-                                               "bspline-surface', found an empty document");
+      return make_error(ErrorCode::InvalidInput, std::string(source_) +
+                                                     ":1:1: expected a mapping with 'kind: "
+                                                     "bspline-surface', found an empty document");
     }
     if (const auto second = second_document(owned)) {
       return make_error(ErrorCode::InvalidInput, std::string(source_) + ":" +
@@ -100,7 +105,8 @@ class YamlSurfaceParser {
     }
     if (!root.IsMap()) {
       return fail(root, std::string("expected a mapping (kind, units, degree, knots_u, "
-                                    "knots_v, control_points), found ") + node_kind(root));
+                                    "knots_v, control_points), found ") +
+                            node_kind(root));
     }
 
     std::array<std::optional<YAML::Node>, kKeys.size()> slots;
@@ -128,18 +134,20 @@ class YamlSurfaceParser {
     const YAML::Node& kind = *slots[0];
     if (!kind.IsScalar()) return fail(kind, "expected kind: bspline-surface");
     if (kind.Scalar() != "bspline-surface") {
-      return fail(kind, "kind " + quoted_excerpt(kind.Scalar()) +
-                            " is not supported (expected bspline-surface)",
-                  ErrorCode::Unsupported);
+      return fail(
+          kind,
+          "kind " + quoted_excerpt(kind.Scalar()) + " is not supported (expected bspline-surface)",
+          ErrorCode::Unsupported);
     }
     const YAML::Node& units = *slots[1];
     if (!units.IsScalar()) return fail(units, "expected a length unit (mm, cm, m or in)");
     const std::string unit = units.Scalar();
     const double scale_to_mm = unit_to_mm(unit);
     if (scale_to_mm == 0.0) {
-      return fail(units, "unit " + quoted_excerpt(units.Scalar()) +
-                             " is not supported (expected mm, cm, m or in)",
-                  ErrorCode::Unsupported);
+      return fail(
+          units,
+          "unit " + quoted_excerpt(units.Scalar()) + " is not supported (expected mm, cm, m or in)",
+          ErrorCode::Unsupported);
     }
 
     // degree
@@ -170,23 +178,21 @@ class YamlSurfaceParser {
       const YAML::Node row = net[static_cast<std::size_t>(i)];
       if (!row.IsSequence() || row.size() == 0) {
         return fail(row, "expected row " + std::to_string(i) +
-                             " of control_points: a list of [x, y, z], found " +
-                             node_kind(row));
+                             " of control_points: a list of [x, y, z], found " + node_kind(row));
       }
       if (n_v < 0) {
         n_v = static_cast<int>(row.size());
         points.reserve(static_cast<std::size_t>(n_u) * static_cast<std::size_t>(n_v));
       } else if (static_cast<int>(row.size()) != n_v) {
-        return fail(row, "expected " + std::to_string(n_v) + " points in row " +
-                             std::to_string(i) + " of control_points (like row 0), found " +
+        return fail(row, "expected " + std::to_string(n_v) + " points in row " + std::to_string(i) +
+                             " of control_points (like row 0), found " +
                              std::to_string(row.size()));
       }
       for (int j = 0; j < n_v; ++j) {
         const YAML::Node point = row[static_cast<std::size_t>(j)];
         if (!point.IsSequence() || point.size() != 3) {
-          return fail(point, "expected a point [x, y, z] at control_points[" +
-                                 std::to_string(i) + "][" + std::to_string(j) + "], found " +
-                                 node_kind(point) +
+          return fail(point, "expected a point [x, y, z] at control_points[" + std::to_string(i) +
+                                 "][" + std::to_string(j) + "], found " + node_kind(point) +
                                  (point.IsSequence() ? " of " + std::to_string(point.size())
                                                      : std::string()));
         }
@@ -213,17 +219,18 @@ class YamlSurfaceParser {
       for (int i = 0; i < n_u; ++i) {
         const YAML::Node row = w[static_cast<std::size_t>(i)];
         if (!row.IsSequence() || static_cast<int>(row.size()) != n_v) {
-          return fail(row, "expected " + std::to_string(n_v) + " weights in row " +
-                               std::to_string(i) + " of weights, found " + node_kind(row) +
-                               (row.IsSequence() ? " of " + std::to_string(row.size())
-                                                 : std::string()));
+          return fail(row,
+                      "expected " + std::to_string(n_v) + " weights in row " + std::to_string(i) +
+                          " of weights, found " + node_kind(row) +
+                          (row.IsSequence() ? " of " + std::to_string(row.size()) : std::string()));
         }
         for (int j = 0; j < n_v; ++j) {
           const YAML::Node value = row[static_cast<std::size_t>(j)];
           double weight = 0;
           if (auto ok = number(value, "a weight", weight); !ok) return tl::unexpected(ok.error());
           if (!(weight > 0)) {
-            return fail(value, "expected a positive weight, found " + quoted_excerpt(value.Scalar()));
+            return fail(value,
+                        "expected a positive weight, found " + quoted_excerpt(value.Scalar()));
           }
           weights.push_back(weight);
         }
@@ -237,12 +244,12 @@ class YamlSurfaceParser {
     if (auto ok = knot_count(*slots[4], "knots_v", knots_v.size(), n_v, q, "n_v"); !ok) {
       return tl::unexpected(ok.error());
     }
-    if (auto problem = geometry::BSplineSurface::check_definition(p, q, knots_u, knots_v, n_u,
-                                                                  n_v, points, weights)) {
+    if (auto problem = geometry::BSplineSurface::check_definition(p, q, knots_u, knots_v, n_u, n_v,
+                                                                  points, weights)) {
       return fail(net, "invalid surface: " + *problem);
     }
-    return YamlSurface{geometry::BSplineSurface(p, q, std::move(knots_u), std::move(knots_v),
-                                                n_u, n_v, std::move(points), std::move(weights)),
+    return YamlSurface{geometry::BSplineSurface(p, q, std::move(knots_u), std::move(knots_v), n_u,
+                                                n_v, std::move(points), std::move(weights)),
                        unit, scale_to_mm};
   }
 
@@ -280,7 +287,8 @@ class YamlSurfaceParser {
   }
 
   Result<void> degree_value(const YAML::Node& node, int& value) const {
-    if (!node.IsScalar()) return fail(node, std::string("expected an integer degree, found ") + node_kind(node));
+    if (!node.IsScalar())
+      return fail(node, std::string("expected an integer degree, found ") + node_kind(node));
     const std::string& s = node.Scalar();
     const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), value);
     if (ec != std::errc() || end != s.data() + s.size()) {

@@ -41,7 +41,9 @@ class TempDir {
   }
 
   [[nodiscard]] const std::filesystem::path& path() const { return path_; }
-  [[nodiscard]] std::filesystem::path operator/(std::string_view name) const { return path_ / name; }
+  [[nodiscard]] std::filesystem::path operator/(std::string_view name) const {
+    return path_ / name;
+  }
 
   /// Names of every entry in the directory (to check no temporary file is left behind).
   [[nodiscard]] std::vector<std::string> entries() const {
@@ -95,9 +97,9 @@ inline ::testing::AssertionResult same_definition(const geometry::BSplineSurface
     return ::testing::AssertionFailure() << "degrees differ";
   }
   if (a.count_u() != b.count_u() || a.count_v() != b.count_v()) {
-    return ::testing::AssertionFailure() << "net sizes differ: " << a.count_u() << "x"
-                                         << a.count_v() << " vs " << b.count_u() << "x"
-                                         << b.count_v();
+    return ::testing::AssertionFailure()
+           << "net sizes differ: " << a.count_u() << "x" << a.count_v() << " vs " << b.count_u()
+           << "x" << b.count_v();
   }
   if (a.knots_u() != b.knots_u()) return ::testing::AssertionFailure() << "knots_u differ";
   if (a.knots_v() != b.knots_v()) return ::testing::AssertionFailure() << "knots_v differ";

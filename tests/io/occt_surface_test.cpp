@@ -1,6 +1,8 @@
 // hullform <-> OpenCASCADE B-spline conversion: exact both ways, periodic and unclamped
 // OpenCASCADE surfaces become clamped hullform surfaces of the same shape.
 
+#include "hullform/io/occt_surface.hpp"
+
 #include <gtest/gtest.h>
 
 #include <Geom_BSplineSurface.hxx>
@@ -9,7 +11,6 @@
 #include <TColgp_Array2OfPnt.hxx>
 #include <cmath>
 
-#include "hullform/io/occt_surface.hpp"
 #include "io_test_support.hpp"
 
 namespace hullform::io {
@@ -30,8 +31,8 @@ double max_evaluation_gap(const Geom_BSplineSurface& occt, const geometry::BSpli
       const double s = a / 12.0;
       const double t = b / 12.0;
       const gp_Pnt p = occt.Value(u1 + s * (u2 - u1), v1 + t * (v2 - v1));
-      const geometry::Vec3 q = ours.point(d.u_min + s * (d.u_max - d.u_min),
-                                          d.v_min + t * (d.v_max - d.v_min));
+      const geometry::Vec3 q =
+          ours.point(d.u_min + s * (d.u_max - d.u_min), d.v_min + t * (d.v_max - d.v_min));
       gap = std::max(gap, (geometry::Vec3(p.X(), p.Y(), p.Z()) * scale - q).norm());
     }
   }

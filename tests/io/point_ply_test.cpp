@@ -23,9 +23,12 @@ enum class Encoding { Ascii, LittleEndian, BigEndian };
 
 const char* format_name(Encoding e) {
   switch (e) {
-    case Encoding::Ascii: return "ascii";
-    case Encoding::LittleEndian: return "binary_little_endian";
-    case Encoding::BigEndian: return "binary_big_endian";
+    case Encoding::Ascii:
+      return "ascii";
+    case Encoding::LittleEndian:
+      return "binary_little_endian";
+    case Encoding::BigEndian:
+      return "binary_big_endian";
   }
   return "";
 }
@@ -49,7 +52,8 @@ class Body {
     }
     char raw[sizeof(T)];
     std::memcpy(raw, &value, sizeof(T));
-    const bool swap = (encoding_ == Encoding::BigEndian) == (std::endian::native == std::endian::little);
+    const bool swap =
+        (encoding_ == Encoding::BigEndian) == (std::endian::native == std::endian::little);
     if (swap) std::reverse(raw, raw + sizeof(T));
     bytes_.append(raw, sizeof(T));
   }
@@ -64,8 +68,7 @@ class Body {
 };
 
 const std::vector<Vec3> kRichPoints = {Vec3(1.5, 2.000000000000001, -3.25),
-                                       Vec3(-1000.125, 0.1, 7.0),
-                                       Vec3(0.0, -123456.789, 65504.0)};
+                                       Vec3(-1000.125, 0.1, 7.0), Vec3(0.0, -123456.789, 65504.0)};
 
 // A camera element before the vertices, x y z scattered among other properties (a list too),
 // and faces after them.
@@ -181,8 +184,7 @@ TEST_P(PointsPlyEncodings, NonFiniteVertexIsAnError) {
   auto points = parse_ply(ply, "scan.ply");
   ASSERT_FALSE(points);
   EXPECT_EQ(points.error().code, ErrorCode::InvalidInput);
-  EXPECT_NE(points.error().message.find(where), std::string::npos)
-      << points.error().message;
+  EXPECT_NE(points.error().message.find(where), std::string::npos) << points.error().message;
 }
 
 INSTANTIATE_TEST_SUITE_P(PointsPly, PointsPlyEncodings,
@@ -263,14 +265,18 @@ INSTANTIATE_TEST_SUITE_P(
                "ply\nformat ascii 1.0\nelement vertex 2\n" + kXyz + "end_header\n1 2 3\n4 five 6\n",
                ErrorCode::InvalidInput,
                "scan.ply:9: expected a number for property 'y' of vertex 1, found 'five'"},
-        BadPly{"AsciiShort", "ply\nformat ascii 1.0\nelement vertex 2\n" + kXyz + "end_header\n1 2 3\n4 5\n",
+        BadPly{"AsciiShort",
+               "ply\nformat ascii 1.0\nelement vertex 2\n" + kXyz + "end_header\n1 2 3\n4 5\n",
                ErrorCode::InvalidInput,
                "expected property 'z' of vertex 1 of 2, found the end of the file"},
         BadPly{"HugeCountFewBytes",
                "ply\nformat binary_little_endian 1.0\nelement vertex 4611686018427387904\n" + kXyz +
                    "end_header\n0123456789ab",
-               ErrorCode::InvalidInput, "scan.ply: byte offset 145: truncated: the file ends inside vertex 1"}),
-    [](const ::testing::TestParamInfo<BadPly>& param_info) { return std::string(param_info.param.name); });
+               ErrorCode::InvalidInput,
+               "scan.ply: byte offset 145: truncated: the file ends inside vertex 1"}),
+    [](const ::testing::TestParamInfo<BadPly>& param_info) {
+      return std::string(param_info.param.name);
+    });
 
 TEST(PointsPly, WritersRoundTripExactly) {
   std::vector<Vec3> points;

@@ -78,18 +78,24 @@ INSTANTIATE_TEST_SUITE_P(
                 "scan.xyz:2: expected 3 numbers (x y z), found 'abc'"},
         BadText{"HeaderNotFirst", "1 2 3\nx y z\n4 5 6\n",
                 "scan.xyz:2: expected 3 numbers (x y z), found 'x'"},
-        BadText{"TwoColumns", "# c\n1 2\n", "scan.xyz:2: expected 3 numbers (x y z), found 2 fields '1 2'"},
-        BadText{"EmptyCsvField", "1,,3\n", "scan.xyz:1: expected 3 numbers (x y z), found an empty field in column 2"},
-        BadText{"TrailingGarbage", "1 2 3x\n", "scan.xyz:1: expected 3 numbers (x y z), found '3x'"},
+        BadText{"TwoColumns", "# c\n1 2\n",
+                "scan.xyz:2: expected 3 numbers (x y z), found 2 fields '1 2'"},
+        BadText{"EmptyCsvField", "1,,3\n",
+                "scan.xyz:1: expected 3 numbers (x y z), found an empty field in column 2"},
+        BadText{"TrailingGarbage", "1 2 3x\n",
+                "scan.xyz:1: expected 3 numbers (x y z), found '3x'"},
         BadText{"NaN", "1 2 3\nnan 1 2\n", "scan.xyz:2: expected a finite number, found 'nan'"},
         BadText{"Infinity", "1 -inf 2\n", "scan.xyz:1: expected a finite number, found '-inf'"},
         BadText{"Overflow", "1 2 1e999\n", "scan.xyz:1: expected a finite number, found '1e999'"},
         BadText{"BinaryBytes", std::string("1 2 3\n\x01\x02\xff 4 5\n"),
                 "scan.xyz:2: expected 3 numbers (x y z), found '\\x01\\x02\\xff'"},
         BadText{"Empty", "", "scan.xyz: no points (the file is empty)"},
-        BadText{"OnlyComments", "# a\n\n# b\n", "scan.xyz: no points (only blank or comment lines)"},
+        BadText{"OnlyComments", "# a\n\n# b\n",
+                "scan.xyz: no points (only blank or comment lines)"},
         BadText{"OnlyHeader", "x,y,z\n", "scan.xyz: no points (only a header line)"}),
-    [](const ::testing::TestParamInfo<BadText>& param_info) { return std::string(param_info.param.name); });
+    [](const ::testing::TestParamInfo<BadText>& param_info) {
+      return std::string(param_info.param.name);
+    });
 
 TEST(PointsText, RoundTripsExactlyThroughXyzFile) {
   std::mt19937_64 rng(99);  // fixed seed

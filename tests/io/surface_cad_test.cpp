@@ -7,10 +7,13 @@
 #include <BRepBuilderAPI_MakeFace.hxx>
 #include <BRep_Builder.hxx>
 #include <IFSelect_ReturnStatus.hxx>
+#include <IGESControl_Controller.hxx>
+#include <IGESControl_Writer.hxx>
 #include <Interface_Static.hxx>
+#include <Message.hxx>
+#include <Message_Messenger.hxx>
 #include <STEPControl_Controller.hxx>
 #include <STEPControl_Writer.hxx>
-#include <StepData_GlobalFactors.hxx>
 #include <TopoDS_Compound.hxx>
 #include <TopoDS_Face.hxx>
 #include <algorithm>
@@ -19,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "child_process.hpp"
 #include "hullform/io/occt_surface.hpp"
 #include "hullform/io/surface_file.hpp"
 #include "io_test_support.hpp"
@@ -96,9 +100,9 @@ RawSurface raw_surface(const std::filesystem::path& file, int de) {
 struct HullFile {
   const char* name;
   int count;
-  std::vector<int> des;                       // directory entries of the 128 entities
-  std::vector<std::pair<int, int>> nets;      // n_u x n_v
-  std::vector<std::pair<int, int>> degrees;   // p, q
+  std::vector<int> des;                      // directory entries of the 128 entities
+  std::vector<std::pair<int, int>> nets;     // n_u x n_v
+  std::vector<std::pair<int, int>> degrees;  // p, q
 };
 
 class SurfaceIgesHull : public ::testing::TestWithParam<HullFile> {};
@@ -119,10 +123,10 @@ TEST_P(SurfaceIgesHull, LoadsEverySurfaceInMillimetres) {
     EXPECT_EQ(loaded->source_format, "iges");
     EXPECT_EQ(loaded->source_unit, "m");
     EXPECT_EQ(loaded->scale_to_mm, 1000.0);
-    EXPECT_EQ(loaded->description,
-              "surface " + std::to_string(k) + " of " + std::to_string(hull.count) +
-                  " (IGES entity 128, DE " + std::to_string(hull.des[ku]) +
-                  "), file unit m, converted to mm");
+    EXPECT_EQ(loaded->description, "surface " + std::to_string(k) + " of " +
+                                       std::to_string(hull.count) + " (IGES entity 128, DE " +
+                                       std::to_string(hull.des[ku]) +
+                                       "), file unit m, converted to mm");
     const geometry::BSplineSurface& s = loaded->surface;
     EXPECT_EQ(std::make_pair(s.count_u(), s.count_v()), hull.nets[ku]);
     EXPECT_EQ(std::make_pair(s.degree_u(), s.degree_v()), hull.degrees[ku]);
@@ -149,8 +153,11 @@ TEST_P(SurfaceIgesHull, LoadsEverySurfaceInMillimetres) {
 INSTANTIATE_TEST_SUITE_P(
     SurfaceIges, SurfaceIgesHull,
     ::testing::Values(
-        HullFile{"ship_5415.igs", 3, {1, 5, 9}, {{19, 14}, {16, 10}, {8, 8}}, {{3, 3}, {3, 3}, {3, 3}}},
-        HullFile{"ship_part4.igs", 6, {1, 3, 5, 7, 9, 11},
+        HullFile{
+            "ship_5415.igs", 3, {1, 5, 9}, {{19, 14}, {16, 10}, {8, 8}}, {{3, 3}, {3, 3}, {3, 3}}},
+        HullFile{"ship_part4.igs",
+                 6,
+                 {1, 3, 5, 7, 9, 11},
                  std::vector<std::pair<int, int>>(6, {4, 4}),
                  std::vector<std::pair<int, int>>(6, {3, 3})},
         HullFile{"wavebem_wigley.iges", 1, {3}, {{4, 11}}, {{3, 4}}},
@@ -216,42 +223,113 @@ TEST(SurfaceIges, MissingFileIsNotFound) {
   EXPECT_NE(loaded.error().message.find("hull.igs"), std::string::npos);
 }
 
-TEST(SurfaceIges, NonIgesAndTruncatedFilesFailCleanly) {
+TEST(SurfaceIges, DamagedAndForeignFilesGiveSpecificErrors) {
   TempDir dir;
-  test::write_file(dir / "empty.igs", "");
-  test::write_file(dir / "text.igs", "kind: bspline-surface\nunits: mm\n");
   const std::string whole = test::read_file(kShared / "ship_5415.igs");
-  test::write_file(dir / "half.igs", whole.substr(0, whole.size() / 2));
-  test::write_file(dir / "tail.igs", whole.substr(whole.size() / 2));
-  for (const char* name : {"empty.igs", "text.igs", "half.igs", "tail.igs"}) {
-    auto loaded = read_surface(dir / name);
-    if (loaded) continue;  // OpenCASCADE may recover part of a damaged file
-    EXPECT_TRUE(loaded.error().code == ErrorCode::InvalidInput ||
-                loaded.error().code == ErrorCode::NotFound)
-        << name << ": " << loaded.error().message;
-    EXPECT_NE(loaded.error().message.find(name), std::string::npos) << loaded.error().message;
+  struct Case {
+    const char* name;
+    std::string bytes;
+    const char* expected;
+  };
+  const std::vector<Case> cases = {
+      {"empty.igs", "", "empty.igs: empty file"},
+      {"text.igs", "kind: bspline-surface\nunits: mm\n",
+       "text.igs:1: expected an 80-column IGES record"},
+      {"half.igs", whole.substr(0, whole.size() / 2),
+       "truncated IGES file: the last line is cut short"},
+      {"lines.igs", whole.substr(0, whole.find("-3.946432E-001,  0.000000E+000")),
+       "truncated IGES file: no terminate (T) line"},
+      {"no_tail.igs", whole.substr(0, whole.rfind("S      6G")), "truncated IGES file"},
+      {"tail.igs", whole.substr(whole.find("128,  7,  7")), "tail.igs:"},
+      {"edited.igs",
+       whole.substr(0, whole.find("-3.946432E-001,  0.000000E+000")) +
+           whole.substr(whole.find("0.000000, 10.000000, 0.000000, 11.000000;")),
+       "the terminate line does not match the file: section P"},
+  };
+  for (const Case& c : cases) {
+    test::write_file(dir / c.name, c.bytes);
+    auto loaded = read_surface(dir / c.name);
+    ASSERT_FALSE(loaded) << c.name;
+    EXPECT_EQ(loaded.error().code, ErrorCode::InvalidInput) << loaded.error().message;
+    EXPECT_NE(loaded.error().message.find(c.expected), std::string::npos)
+        << "message: " << loaded.error().message << "\nexpected: " << c.expected;
+    auto count = count_surfaces(dir / c.name);
+    EXPECT_FALSE(count) << c.name;
   }
-  auto empty = count_surfaces(dir / "empty.igs");
-  EXPECT_TRUE(!empty || *empty == 0);
+  // OpenCASCADE's IGES parser keeps static state: reading a damaged file could make the next
+  // read crash. Each read runs in its own process, so a good file still loads afterwards.
+  auto good = read_surface(kShared / "ship_5415.igs", 2);
+  ASSERT_TRUE(good) << error_of(good);
+  EXPECT_EQ(good->surface.count_u(), 8);
+}
+
+// A rational surface written by OpenCASCADE's IGES writer (entity 128) in `unit`; like the
+// STEP writer below, it runs in a child process.
+void write_iges(const std::filesystem::path& file, const geometry::BSplineSurface& surface,
+                const char* unit) {
+  auto done = detail::run_in_child(
+      [&]() -> std::string {
+        Message::DefaultMessenger()->ChangePrinters().Clear();
+        IGESControl_Controller::Init();
+        IGESControl_Writer writer(unit, 0);
+        if (!writer.AddGeom(to_occt(surface))) return "add";
+        writer.ComputeModel();
+        if (!writer.Write(file.c_str())) return "write";
+        return "ok";
+      },
+      std::chrono::seconds(120), "write_iges");
+  ASSERT_TRUE(done) << done.error().message;
+  ASSERT_EQ(*done, "ok");
+}
+
+TEST(SurfaceIges, RationalSurfaceInInchesComesBackInMillimetres) {
+  TempDir dir;
+  const auto file = dir / "rational.igs";
+  const geometry::BSplineSurface original = sample_surface(true);
+  write_iges(file, original, "IN");
+  auto loaded = read_surface(file);
+  ASSERT_TRUE(loaded) << error_of(loaded);
+  EXPECT_EQ(loaded->source_unit, "in");
+  EXPECT_EQ(loaded->scale_to_mm, 25.4);
+  EXPECT_EQ(loaded->description,
+            "surface 0 of 1 (IGES entity 128, DE 1), file unit in, converted to mm");
+  const geometry::BSplineSurface& s = loaded->surface;
+  ASSERT_TRUE(s.is_rational());
+  ASSERT_EQ(s.count_u(), original.count_u());
+  ASSERT_EQ(s.count_v(), original.count_v());
+  EXPECT_EQ(s.knots_u(), original.knots_u());
+  for (std::size_t k = 0; k < s.control_points().size(); ++k) {
+    EXPECT_LE((s.control_points()[k] - original.control_points()[k]).norm(), 1e-6) << k;
+    EXPECT_NEAR(s.weights()[k], original.weights()[k], 1e-12) << k;
+  }
 }
 
 // === STEP (written by OpenCASCADE in the test)
 
-// Writes the surfaces as untrimmed faces of one compound, in `unit` ("MM", "M", "INCH").
-void write_step(const std::filesystem::path& file, const std::vector<geometry::BSplineSurface>& surfaces,
-                const char* unit) {
-  STEPControl_Controller::Init();  // registers the write.step.* parameters
-  ASSERT_TRUE(Interface_Static::SetCVal("write.step.unit", unit));
-  BRep_Builder builder;
-  TopoDS_Compound compound;
-  builder.MakeCompound(compound);
-  for (const geometry::BSplineSurface& s : surfaces) {
-    builder.Add(compound, BRepBuilderAPI_MakeFace(to_occt(s), 1e-7).Face());
-  }
-  STEPControl_Writer writer;
-  ASSERT_EQ(writer.Transfer(compound, STEPControl_AsIs), IFSelect_RetDone);
-  ASSERT_EQ(writer.Write(file.c_str()), IFSelect_RetDone);
-  Interface_Static::SetCVal("write.step.unit", "MM");
+// Writes the surfaces as untrimmed faces of one compound, in `unit` ("MM", "M", "INCH"). The
+// writer runs in a child process, like the readers: OpenCASCADE's one-time registries would
+// otherwise show up as leaks in sanitizer builds, and its statistics on stdout.
+void write_step(const std::filesystem::path& file,
+                const std::vector<geometry::BSplineSurface>& surfaces, const char* unit) {
+  auto done = detail::run_in_child(
+      [&]() -> std::string {
+        Message::DefaultMessenger()->ChangePrinters().Clear();
+        STEPControl_Controller::Init();  // registers the write.step.* parameters
+        if (!Interface_Static::SetCVal("write.step.unit", unit)) return "bad unit";
+        BRep_Builder builder;
+        TopoDS_Compound compound;
+        builder.MakeCompound(compound);
+        for (const geometry::BSplineSurface& s : surfaces) {
+          builder.Add(compound, BRepBuilderAPI_MakeFace(to_occt(s), 1e-7).Face());
+        }
+        STEPControl_Writer writer;
+        if (writer.Transfer(compound, STEPControl_AsIs) != IFSelect_RetDone) return "transfer";
+        if (writer.Write(file.c_str()) != IFSelect_RetDone) return "write";
+        return "ok";
+      },
+      std::chrono::seconds(120), "write_step");
+  ASSERT_TRUE(done) << done.error().message;
+  ASSERT_EQ(*done, "ok");
 }
 
 ::testing::AssertionResult close_definition(const geometry::BSplineSurface& a,
@@ -299,24 +377,20 @@ TEST_P(SurfaceStepUnits, ComesBackInMillimetres) {
   const auto file = dir / "plate.stp";
   const geometry::BSplineSurface original = sample_surface(true);
   write_step(file, {original}, GetParam().writer_unit);
-  const double factor_before = StepData_GlobalFactors::Intance().LengthFactor();
   ::testing::internal::CaptureStdout();
   auto loaded = read_surface(file);
   EXPECT_EQ(::testing::internal::GetCapturedStdout(), "");
   ASSERT_TRUE(loaded) << error_of(loaded);
-  EXPECT_EQ(StepData_GlobalFactors::Intance().LengthFactor(), factor_before);
   EXPECT_EQ(loaded->source_format, "step");
   EXPECT_EQ(loaded->source_unit, GetParam().unit);
   EXPECT_EQ(loaded->scale_to_mm, GetParam().scale);
   EXPECT_EQ(loaded->available, 1);
-  EXPECT_TRUE(close_definition(original, loaded->surface, 1e-9 * 500))
-      << loaded->description;
+  EXPECT_TRUE(close_definition(original, loaded->surface, 1e-9 * 500)) << loaded->description;
   const std::string& d = loaded->description;
   EXPECT_EQ(d.rfind("surface 0 of 1 (STEP #", 0), 0u) << d;
   EXPECT_GT(step_label(d), 0) << d;
   const std::string tail = std::string(" rational B_SPLINE_SURFACE), file unit ") +
-                           GetParam().unit +
-                           (GetParam().scale == 1.0 ? "" : ", converted to mm");
+                           GetParam().unit + (GetParam().scale == 1.0 ? "" : ", converted to mm");
   EXPECT_TRUE(d.size() > tail.size() && d.compare(d.size() - tail.size(), tail.size(), tail) == 0)
       << d;
 }
@@ -333,9 +407,15 @@ TEST(SurfaceStep, CountsSurfacesInFileOrderAndChecksTheIndex) {
   TempDir dir;
   const auto file = dir / "two.STEP";
   const geometry::BSplineSurface small(2, 2, {0, 0, 0, 1, 1, 1}, {0, 0, 0, 1, 1, 1}, 3, 3,
-                                       {{0, 0, 0}, {0, 50, 2}, {0, 100, 0},
-                                        {50, 0, 3}, {50, 50, 8}, {50, 100, 1},
-                                        {100, 0, 0}, {100, 50, 4}, {100, 100, 0}});
+                                       {{0, 0, 0},
+                                        {0, 50, 2},
+                                        {0, 100, 0},
+                                        {50, 0, 3},
+                                        {50, 50, 8},
+                                        {50, 100, 1},
+                                        {100, 0, 0},
+                                        {100, 50, 4},
+                                        {100, 100, 0}});
   write_step(file, {sample_surface(), small}, "MM");
   auto count = count_surfaces(file);
   ASSERT_TRUE(count) << error_of(count);
@@ -357,6 +437,40 @@ TEST(SurfaceStep, CountsSurfacesInFileOrderAndChecksTheIndex) {
   EXPECT_EQ(beyond.error().code, ErrorCode::NotFound);
   EXPECT_NE(beyond.error().message.find("the file has 2 B-spline surfaces"), std::string::npos)
       << beyond.error().message;
+}
+
+TEST(SurfaceStep, ShippedFixtureHasTwoPatchesInMetres) {
+  const auto file = std::filesystem::path(HULLFORM_TEST_DATA_DIR) / "two_patches_m.stp";
+  auto count = count_surfaces(file);
+  ASSERT_TRUE(count) << error_of(count);
+  EXPECT_EQ(*count, 2);
+  for (int k = 0; k < 2; ++k) {
+    auto loaded = read_surface(file, k);
+    ASSERT_TRUE(loaded) << error_of(loaded);
+    EXPECT_EQ(loaded->source_unit, "m");
+    EXPECT_EQ(loaded->scale_to_mm, 1000.0);
+    EXPECT_TRUE(close_definition(sample_surface(k == 1), loaded->surface, 1e-6))
+        << loaded->description;
+  }
+}
+
+TEST(SurfaceStep, TruncatedFilesFailCleanly) {
+  TempDir dir;
+  write_step(dir / "whole.stp", {sample_surface()}, "M");
+  const std::string whole = test::read_file(dir / "whole.stp");
+  for (const std::size_t cut : {whole.size() / 4, whole.size() / 2, whole.size() - 30}) {
+    const auto file = dir / ("cut" + std::to_string(cut) + ".stp");
+    test::write_file(file, whole.substr(0, cut));
+    auto loaded = read_surface(file);
+    if (loaded) continue;  // OpenCASCADE may still find the surface in what is left
+    EXPECT_TRUE(loaded.error().code == ErrorCode::InvalidInput ||
+                loaded.error().code == ErrorCode::NotFound)
+        << loaded.error().message;
+    EXPECT_NE(loaded.error().message.find(file.filename().string()), std::string::npos)
+        << loaded.error().message;
+  }
+  auto good = read_surface(dir / "whole.stp");
+  EXPECT_TRUE(good) << error_of(good);
 }
 
 TEST(SurfaceStep, NonStepFileFailsCleanly) {

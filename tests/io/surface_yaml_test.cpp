@@ -20,7 +20,9 @@ using test::TempDir;
 // A small valid file: bilinear 2 x 3 net with the layout.
 std::string valid_yaml(std::string_view units = "mm") {
   return "kind: bspline-surface      # hullform surface v1\n"
-         "units: " + std::string(units) + "\n"
+         "units: " +
+         std::string(units) +
+         "\n"
          "degree: [1, 2]             # [p (u), q (v)]\n"
          "knots_u: [0, 0, 1, 1]\n"
          "knots_v: [0, 0, 0, 1, 1, 1]\n"
@@ -183,8 +185,8 @@ INSTANTIATE_TEST_SUITE_P(
                   "bad.yaml:1:1: expected a mapping"},
         Malformed{"SyntaxError", replace(valid_yaml(), "[0, 0, 1, 1]", "[0, 0, 1, 1"),
                   ErrorCode::InvalidInput, "bad.yaml:"},
-        Malformed{"UnknownKey", valid_yaml() + "weight:\n  - [1, 1, 1]\n",
-                  ErrorCode::InvalidInput, "bad.yaml:9:1: unknown key 'weight'"},
+        Malformed{"UnknownKey", valid_yaml() + "weight:\n  - [1, 1, 1]\n", ErrorCode::InvalidInput,
+                  "bad.yaml:9:1: unknown key 'weight'"},
         Malformed{"DuplicateKey", valid_yaml() + "units: m\n", ErrorCode::InvalidInput,
                   "bad.yaml:9:1: duplicate key 'units'"},
         Malformed{"MissingKey", replace(valid_yaml(), "degree: [1, 2]", "# no degree"),
@@ -196,11 +198,13 @@ INSTANTIATE_TEST_SUITE_P(
         Malformed{"OneDegree", replace(valid_yaml(), "[1, 2]", "[1]"), ErrorCode::InvalidInput,
                   "bad.yaml:3:9: expected degree: [p, q]"},
         Malformed{"DegreeNotInteger", replace(valid_yaml(), "[1, 2]", "[1, 2.5]"),
-                  ErrorCode::InvalidInput, "bad.yaml:3:13: expected an integer degree, found '2.5'"},
-        Malformed{"DegreeZero", replace(valid_yaml(), "[1, 2]", "[0, 2]"),
-                  ErrorCode::InvalidInput, "bad.yaml:3:10: expected a degree from 1 to 25"},
+                  ErrorCode::InvalidInput,
+                  "bad.yaml:3:13: expected an integer degree, found '2.5'"},
+        Malformed{"DegreeZero", replace(valid_yaml(), "[1, 2]", "[0, 2]"), ErrorCode::InvalidInput,
+                  "bad.yaml:3:10: expected a degree from 1 to 25"},
         Malformed{"KnotNotANumber", replace(valid_yaml(), "[0, 0, 1, 1]", "[0, 0, one, 1]"),
-                  ErrorCode::InvalidInput, "bad.yaml:4:17: expected a knot value (a number), found 'one'"},
+                  ErrorCode::InvalidInput,
+                  "bad.yaml:4:17: expected a knot value (a number), found 'one'"},
         Malformed{"DecreasingKnots",
                   replace(valid_yaml(), "[0, 0, 0, 1, 1, 1]", "[0, 0, 0, 1, 0.5, 1]"),
                   ErrorCode::InvalidInput, "bad.yaml:5:23: expected non-decreasing knots"},
@@ -211,23 +215,28 @@ INSTANTIATE_TEST_SUITE_P(
         Malformed{"TwoCoordinates", replace(valid_yaml(), "[0, 100, 5]", "[0, 100]"),
                   ErrorCode::InvalidInput, "bad.yaml:7:17: expected a point [x, y, z]"},
         Malformed{"CoordinateNotANumber", replace(valid_yaml(), "[0, 100, 5]", "[0, abc, 5]"),
-                  ErrorCode::InvalidInput, "bad.yaml:7:21: expected a coordinate (a number), found 'abc'"},
+                  ErrorCode::InvalidInput,
+                  "bad.yaml:7:21: expected a coordinate (a number), found 'abc'"},
         Malformed{"InfiniteCoordinate", replace(valid_yaml(), "[0, 100, 5]", "[0, .inf, 5]"),
-                  ErrorCode::InvalidInput, "bad.yaml:7:21: expected a coordinate (a finite number)"},
+                  ErrorCode::InvalidInput,
+                  "bad.yaml:7:21: expected a coordinate (a finite number)"},
         Malformed{"NullCoordinate", replace(valid_yaml(), "[0, 100, 5]", "[0, ~, 5]"),
-                  ErrorCode::InvalidInput, "bad.yaml:7:21: expected a coordinate (a number), found nothing (null)"},
-        Malformed{"NegativeWeight",
-                  valid_yaml() + "weights:\n  - [1, 1, 1]\n  - [1, -2, 1]\n",
+                  ErrorCode::InvalidInput,
+                  "bad.yaml:7:21: expected a coordinate (a number), found nothing (null)"},
+        Malformed{"NegativeWeight", valid_yaml() + "weights:\n  - [1, 1, 1]\n  - [1, -2, 1]\n",
                   ErrorCode::InvalidInput, "bad.yaml:11:9: expected a positive weight, found '-2'"},
         Malformed{"WeightsWrongShape", valid_yaml() + "weights:\n  - [1, 1, 1]\n",
                   ErrorCode::InvalidInput, "bad.yaml:10:3: expected weights: 2 rows"},
-        Malformed{"TwoDocuments", valid_yaml() + "---\n" + valid_yaml(),
-                  ErrorCode::InvalidInput, "bad.yaml:9:1: expected one YAML document"},
+        Malformed{"TwoDocuments", valid_yaml() + "---\n" + valid_yaml(), ErrorCode::InvalidInput,
+                  "bad.yaml:9:1: expected one YAML document"},
         Malformed{"ControlPointsScalar",
                   "kind: bspline-surface\nunits: mm\ndegree: [1, 1]\nknots_u: [0, 0, 1, 1]\n"
                   "knots_v: [0, 0, 1, 1]\ncontrol_points: 7\n",
-                  ErrorCode::InvalidInput, "bad.yaml:6:17: expected control_points: a list of rows"}),
-    [](const ::testing::TestParamInfo<Malformed>& param_info) { return std::string(param_info.param.name); });
+                  ErrorCode::InvalidInput,
+                  "bad.yaml:6:17: expected control_points: a list of rows"}),
+    [](const ::testing::TestParamInfo<Malformed>& param_info) {
+      return std::string(param_info.param.name);
+    });
 
 TEST(SurfaceYaml, GarbageNeverThrows) {
   std::mt19937 rng(7);  // fixed seed

@@ -48,7 +48,6 @@ namespace hullform::io {
 /// Writes a PLY file with one `vertex` element of double x y z: binary little endian by
 /// default, ascii when `binary` is false (also full precision).
 [[nodiscard]] Result<void> write_points_ply(const std::vector<geometry::Vec3>& points,
-                                            const std::filesystem::path& file,
-                                            bool binary = true);
+                                            const std::filesystem::path& file, bool binary = true);
 
 }  // namespace hullform::io

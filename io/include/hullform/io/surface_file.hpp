@@ -16,6 +16,17 @@
 /// weights:                   # optional, same n_u x n_v shape; absent = non-rational
 ///   - [1, 1, ...]
 /// \endcode
+///
+/// IGES and STEP: OpenCASCADE parses the file in a short-lived child process (its parsers can
+/// crash on damaged files and keep static state between reads), so a bad file is an error,
+/// never a crash of the caller; HULLFORM_OCCT_IN_PROCESS=1 runs it in-process for debugging.
+/// No OpenCASCADE unit conversion is involved: poles are taken as the file writes them and
+/// scaled once by the file's declared unit (IGES global section unit flag/name; STEP length
+/// unit of the surface's representation context, mm assumed when the file declares none).
+/// IGES counts type-128 entities in directory order (the U/V parameter range fields are
+/// ignored; the knot vectors' domain is used); STEP counts every B_SPLINE_SURFACE subtype
+/// (with knots, Bezier, uniform, quasi-uniform, rational) in file order. All functions here
+/// are thread-safe; IGES/STEP reads are serialised.
 
 #include <filesystem>
 #include <string>
