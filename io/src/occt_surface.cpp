@@ -10,8 +10,25 @@
 #include <string>
 #include <vector>
 
+#include "occt_knots.hpp"
+
 namespace hullform::io {
 namespace {
+
+bool is_clamped(const TColStd_Array1OfInteger& mults, int degree) {
+  return mults.Value(mults.Lower()) == degree + 1 && mults.Value(mults.Upper()) == degree + 1;
+}
+
+std::vector<double> flat_knots(const TColStd_Array1OfReal& sequence) {
+  std::vector<double> out;
+  out.reserve(static_cast<std::size_t>(sequence.Length()));
+  for (int i = sequence.Lower(); i <= sequence.Upper(); ++i) out.push_back(sequence.Value(i));
+  return out;
+}
+
+}  // namespace
+
+namespace detail {
 
 // Flat knot vector -> distinct knots and multiplicities (1-based OCCT arrays). Knots are
 // grouped by exact equality: a clamped hullform knot vector repeats its knots bit for bit.
@@ -36,18 +53,7 @@ void split_knots(const std::vector<double>& flat, TColStd_Array1OfReal& knots,
   }
 }
 
-bool is_clamped(const TColStd_Array1OfInteger& mults, int degree) {
-  return mults.Value(mults.Lower()) == degree + 1 && mults.Value(mults.Upper()) == degree + 1;
-}
-
-std::vector<double> flat_knots(const TColStd_Array1OfReal& sequence) {
-  std::vector<double> out;
-  out.reserve(static_cast<std::size_t>(sequence.Length()));
-  for (int i = sequence.Lower(); i <= sequence.Upper(); ++i) out.push_back(sequence.Value(i));
-  return out;
-}
-
-}  // namespace
+}  // namespace detail
 
 opencascade::handle<Geom_BSplineSurface> to_occt(const geometry::BSplineSurface& surface) {
   const int n_u = surface.count_u();
@@ -63,8 +69,8 @@ opencascade::handle<Geom_BSplineSurface> to_occt(const geometry::BSplineSurface&
   TColStd_Array1OfReal knots_v(1, 1);
   TColStd_Array1OfInteger mults_u(1, 1);
   TColStd_Array1OfInteger mults_v(1, 1);
-  split_knots(surface.knots_u(), knots_u, mults_u);
-  split_knots(surface.knots_v(), knots_v, mults_v);
+  detail::split_knots(surface.knots_u(), knots_u, mults_u);
+  detail::split_knots(surface.knots_v(), knots_v, mults_v);
   if (!surface.is_rational()) {
     return new Geom_BSplineSurface(poles, knots_u, knots_v, mults_u, mults_v, surface.degree_u(),
                                    surface.degree_v());

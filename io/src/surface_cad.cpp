@@ -69,6 +69,7 @@
 #include "child_process.hpp"
 #include "file_util.hpp"
 #include "hullform/io/occt_surface.hpp"
+#include "occt_knots.hpp"
 #include "surface_formats.hpp"
 
 namespace hullform::io::detail {
@@ -139,27 +140,6 @@ bool is_clamped(const std::vector<double>& knots, int degree) {
   return true;
 }
 
-// Flat knots -> distinct knots + multiplicities, grouping exactly equal values.
-void split_knots(const std::vector<double>& flat, TColStd_Array1OfReal& knots,
-                 TColStd_Array1OfInteger& mults) {
-  std::vector<double> distinct;
-  std::vector<int> counts;
-  for (double k : flat) {
-    if (!distinct.empty() && k == distinct.back()) {
-      ++counts.back();
-    } else {
-      distinct.push_back(k);
-      counts.push_back(1);
-    }
-  }
-  knots.Resize(1, static_cast<int>(distinct.size()), false);
-  mults.Resize(1, static_cast<int>(distinct.size()), false);
-  for (std::size_t i = 0; i < distinct.size(); ++i) {
-    knots.SetValue(static_cast<int>(i) + 1, distinct[i]);
-    mults.SetValue(static_cast<int>(i) + 1, counts[i]);
-  }
-}
-
 // A surface from raw data (already in mm). Clamped data is used as it is; unclamped knot
 // vectors go through OpenCASCADE, which restricts the surface to its parametric bounds.
 Result<geometry::BSplineSurface> build_surface(int p, int q, std::vector<double> knots_u,
@@ -194,8 +174,8 @@ Result<geometry::BSplineSurface> build_surface(int p, int q, std::vector<double>
     }
     TColStd_Array1OfReal ku(1, 1), kv(1, 1);
     TColStd_Array1OfInteger mu(1, 1), mv(1, 1);
-    split_knots(knots_u, ku, mu);
-    split_knots(knots_v, kv, mv);
+    detail::split_knots(knots_u, ku, mu);
+    detail::split_knots(knots_v, kv, mv);
     opencascade::handle<Geom_BSplineSurface> occt =
         weights.empty() ? new Geom_BSplineSurface(poles, ku, kv, mu, mv, p, q)
                         : new Geom_BSplineSurface(poles, w, ku, kv, mu, mv, p, q);
@@ -958,44 +938,49 @@ Error index_out_of_range(const std::filesystem::path& file, int index, int avail
   return Error{ErrorCode::NotFound, message};
 }
 
-Result<LoadedSurface> read_iges(const std::filesystem::path& file, int surface_index) {
-  return isolated<LoadedSurface>(file, "IGES", [&]() -> Result<LoadedSurface> {
-    auto iges = open_iges(file);
-    if (!iges) return tl::unexpected(iges.error());
-    const int available = static_cast<int>(iges->surfaces.size());
+namespace {
+
+// Surface `surface_index` of a CAD file: open it with `open` (IGES or STEP), check the index,
+// convert with `convert` — all inside the OpenCASCADE guard.
+template <typename Open, typename Convert>
+Result<LoadedSurface> read_cad(const std::filesystem::path& file, const char* format,
+                               int surface_index, Open open, Convert convert) {
+  return isolated<LoadedSurface>(file, format, [&]() -> Result<LoadedSurface> {
+    auto opened = open(file);
+    if (!opened) return tl::unexpected(opened.error());
+    const int available = static_cast<int>(opened->surfaces.size());
     if (surface_index < 0 || surface_index >= available) {
       return tl::unexpected(index_out_of_range(file, surface_index, available));
     }
-    return convert_iges(*iges, surface_index, file);
+    return convert(*opened, surface_index, file);
   });
+}
+
+template <typename Open>
+Result<int> count_cad(const std::filesystem::path& file, const char* format, Open open) {
+  return isolated<int>(file, format, [&]() -> Result<int> {
+    auto opened = open(file);
+    if (!opened) return tl::unexpected(opened.error());
+    return static_cast<int>(opened->surfaces.size());
+  });
+}
+
+}  // namespace
+
+Result<LoadedSurface> read_iges(const std::filesystem::path& file, int surface_index) {
+  return read_cad(file, "IGES", surface_index, open_iges, convert_iges);
 }
 
 Result<int> count_iges(const std::filesystem::path& file) {
-  return isolated<int>(file, "IGES", [&]() -> Result<int> {
-    auto iges = open_iges(file);
-    if (!iges) return tl::unexpected(iges.error());
-    return static_cast<int>(iges->surfaces.size());
-  });
+  return count_cad(file, "IGES", open_iges);
 }
 
 Result<LoadedSurface> read_step(const std::filesystem::path& file, int surface_index) {
-  return isolated<LoadedSurface>(file, "STEP", [&]() -> Result<LoadedSurface> {
-    auto step = open_step(file);
-    if (!step) return tl::unexpected(step.error());
-    const int available = static_cast<int>(step->surfaces.size());
-    if (surface_index < 0 || surface_index >= available) {
-      return tl::unexpected(index_out_of_range(file, surface_index, available));
-    }
-    return convert_step(*step, surface_index, file);
-  });
+  return read_cad(file, "STEP", surface_index, open_step, convert_step);
 }
 
 Result<int> count_step(const std::filesystem::path& file) {
-  return isolated<int>(file, "STEP", [&]() -> Result<int> {
-    auto step = open_step(file);
-    if (!step) return tl::unexpected(step.error());
-    return static_cast<int>(step->surfaces.size());
-  });
+  return count_cad(file, "STEP", open_step);
 }
 
 }  // namespace hullform::io::detail
