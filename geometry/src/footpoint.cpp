@@ -52,6 +52,38 @@ double max_gap(const std::vector<double>& values) {
   return gap;
 }
 
+// The Newton step for f = |S - p|^2 / 2 in the parameters that are free (not held at a bound),
+// with r = S - p and gradient (gu, gv). Where the Hessian is not positive (p beyond a centre
+// of curvature) it is the Gauss-Newton step instead, which always descends.
+Vec2 newton_step(const SurfaceDerivatives& d, const Vec3& r, double gu, double gv, bool hold_u,
+                 bool hold_v) {
+  const double e = d.du.squaredNorm();
+  const double fm = d.du.dot(d.dv);
+  const double g = d.dv.squaredNorm();
+  double huu = e + r.dot(d.duu);
+  double huv = fm + r.dot(d.duv);
+  double hvv = g + r.dot(d.dvv);
+  Vec2 step = Vec2::Zero();
+  if (!hold_u && !hold_v) {
+    double det = huu * hvv - huv * huv;
+    if (!(huu > 0 && det > 0)) {  // indefinite: Gauss-Newton, slightly damped
+      const double damping = 1e-12 * (e + g) + 1e-300;
+      huu = e + damping;
+      huv = fm;
+      hvv = g + damping;
+      det = huu * hvv - huv * huv;
+    }
+    if (det > 0) step = Vec2((-gu * hvv + gv * huv) / det, (gu * huv - gv * huu) / det);
+  } else if (!hold_u) {
+    const double h = huu > 0 ? huu : e;
+    if (h > 0) step.x() = -gu / h;
+  } else if (!hold_v) {
+    const double h = hvv > 0 ? hvv : g;
+    if (h > 0) step.y() = -gv / h;
+  }
+  return step;
+}
+
 }  // namespace
 
 const char* to_string(FootpointRegion region) {
@@ -164,6 +196,9 @@ struct FootpointSolver::Impl {
     return collapsed_any ? escape_collapsed_edge(p, fp) : fp;
   }
   [[nodiscard]] Footpoint descend(const Vec3& p, Vec2 uv, SurfaceDerivatives d) const;
+  // The footpoint record at (uv) with derivatives d and residual r = S - p.
+  [[nodiscard]] Footpoint make_footpoint(const Vec2& uv, const SurfaceDerivatives& d,
+                                         const Vec3& r) const;
 
   // On a collapsed edge (a row of the net that is one point, like a sphere's pole) the whole
   // edge is one 3D point, so holding the parameter there because the gradient points out at
@@ -225,6 +260,23 @@ struct FootpointSolver::Impl {
 // Park et al. §5.1.2 — without trying them one by one. Where the Hessian is not positive
 // (p beyond a centre of curvature) it takes the Gauss-Newton step, and every step is accepted
 // only if it does not increase f, so the answer is never worse than the seed.
+Footpoint FootpointSolver::Impl::make_footpoint(const Vec2& uv, const SurfaceDerivatives& d,
+                                                const Vec3& r) const {
+  Footpoint fp;
+  fp.u = uv.x();
+  fp.v = uv.y();
+  fp.point = d.point;
+  fp.distance_mm = r.norm();
+  const bool on_u = uv.x() <= domain.u_min || uv.x() >= domain.u_max;
+  const bool on_v = uv.y() <= domain.v_min || uv.y() >= domain.v_max;
+  fp.region = on_u && on_v   ? FootpointRegion::Corner
+              : on_u || on_v ? FootpointRegion::Edge
+                             : FootpointRegion::Interior;
+  const double along_normal = -r.dot(surface.normal(d, uv.x(), uv.y()));  // (p - S) . n
+  fp.signed_distance_mm = along_normal < 0 ? -fp.distance_mm : fp.distance_mm;
+  return fp;
+}
+
 Footpoint FootpointSolver::Impl::descend(const Vec3& p, Vec2 uv, SurfaceDerivatives d) const {
   const ParamDomain& dom = domain;
   auto clamp_uv = [&](Vec2 x) {
@@ -242,30 +294,7 @@ Footpoint FootpointSolver::Impl::descend(const Vec3& p, Vec2 uv, SurfaceDerivati
     const bool hold_v = (uv.y() <= dom.v_min && gv > 0) || (uv.y() >= dom.v_max && gv < 0);
     if (hold_u && hold_v) break;  // corner with both gradients pointing out
 
-    const double e = d.du.squaredNorm();
-    const double fm = d.du.dot(d.dv);
-    const double g = d.dv.squaredNorm();
-    double huu = e + r.dot(d.duu);
-    double huv = fm + r.dot(d.duv);
-    double hvv = g + r.dot(d.dvv);
-    Vec2 step = Vec2::Zero();
-    if (!hold_u && !hold_v) {
-      double det = huu * hvv - huv * huv;
-      if (!(huu > 0 && det > 0)) {  // indefinite: Gauss-Newton, slightly damped
-        const double damping = 1e-12 * (e + g) + 1e-300;
-        huu = e + damping;
-        huv = fm;
-        hvv = g + damping;
-        det = huu * hvv - huv * huv;
-      }
-      if (det > 0) step = Vec2((-gu * hvv + gv * huv) / det, (gu * huv - gv * huu) / det);
-    } else if (!hold_u) {
-      const double h = huu > 0 ? huu : e;
-      if (h > 0) step.x() = -gu / h;
-    } else {
-      const double h = hvv > 0 ? hvv : g;
-      if (h > 0) step.y() = -gv / h;
-    }
+    Vec2 step = newton_step(d, r, gu, gv, hold_u, hold_v);
 
     // Newton converges quadratically: once the step itself is rounding-sized, the current
     // point is the answer and evaluating the step would only cost time.
@@ -311,20 +340,7 @@ Footpoint FootpointSolver::Impl::descend(const Vec3& p, Vec2 uv, SurfaceDerivati
     if (moved_mm <= step_tolerance_mm) break;
   }
 
-  Footpoint fp;
-  fp.u = uv.x();
-  fp.v = uv.y();
-  fp.point = d.point;
-  fp.distance_mm = r.norm();
-  const bool on_u = uv.x() <= dom.u_min || uv.x() >= dom.u_max;
-  const bool on_v = uv.y() <= dom.v_min || uv.y() >= dom.v_max;
-  fp.region = on_u && on_v   ? FootpointRegion::Corner
-              : on_u || on_v ? FootpointRegion::Edge
-                             : FootpointRegion::Interior;
-  const Vec3 n = surface.normal(d, uv.x(), uv.y());
-  const double along_normal = -r.dot(n);
-  fp.signed_distance_mm = along_normal < 0 ? -fp.distance_mm : fp.distance_mm;
-  return fp;
+  return make_footpoint(uv, d, r);
 }
 
 FootpointSolver::FootpointSolver(BSplineSurface surface, FootpointOptions options)
