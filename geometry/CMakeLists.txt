@@ -8,6 +8,7 @@ hf_add_library(NAME geometry
     src/bezier_patches.cpp
     src/footpoint.cpp
     src/deviation.cpp
+    src/registration.cpp
     src/sampling.cpp
   PUBLIC_DEPS hullform::core Eigen3::Eigen
   PRIVATE_DEPS Threads::Threads)

@@ -1,8 +1,10 @@
-# hullform_io: surface files (native YAML, IGES/STEP through OpenCASCADE) and point files
-# (XYZ/CSV text, PLY).
+# hullform_io: surface files (native YAML, IGES/STEP through OpenCASCADE), point files
+# (XYZ/CSV text, PLY) and the compare report (SVG, CSV, JSON, HTML).
 hf_add_library(NAME io
   SRCS
     src/child_process.cpp
+    src/compare_report.cpp
+    src/compare_report_svg.cpp
     src/file_util.cpp
     src/occt_surface.cpp
     src/point_file.cpp
@@ -11,7 +13,7 @@ hf_add_library(NAME io
     src/surface_cad.cpp
     src/surface_file.cpp
     src/surface_yaml.cpp
-  PUBLIC_DEPS hullform::core hullform::geometry TKernel TKMath TKG3d
+  PUBLIC_DEPS hullform::core hullform::geometry nlohmann_json::nlohmann_json TKernel TKMath TKG3d
   PRIVATE_DEPS yaml-cpp TKXSBase TKIGES TKSTEP TKSTEPBase TKGeomBase TKBRep)
 # occt_surface.hpp includes OpenCASCADE headers, so users need them too (as system headers:
 # OpenCASCADE's own code does not pass our warning flags).

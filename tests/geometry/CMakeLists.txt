@@ -4,3 +4,4 @@ hf_add_test(NAME geometry_surface   SRCS surface_test.cpp   DEPS hullform::geome
 hf_add_test(NAME geometry_footpoint SRCS footpoint_test.cpp DEPS hullform::geometry)
 hf_add_test(NAME geometry_deviation SRCS deviation_test.cpp DEPS hullform::geometry)
 hf_add_test(NAME geometry_sampling  SRCS sampling_test.cpp  DEPS hullform::geometry)
+hf_add_test(NAME geometry_registration SRCS registration_test.cpp DEPS hullform::geometry)

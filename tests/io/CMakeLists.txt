@@ -9,3 +9,5 @@ hf_add_test(NAME io_points SRCS point_text_test.cpp point_ply_test.cpp DEPS hull
 hf_add_test(NAME io_child_process SRCS child_process_test.cpp DEPS hullform::io)
 target_include_directories(test_io_child_process PRIVATE ${PROJECT_SOURCE_DIR}/io/src)
 target_include_directories(test_io_surface_cad PRIVATE ${PROJECT_SOURCE_DIR}/io/src)
+# The compare report (SVG maps, CSV, JSON, HTML).
+hf_add_test(NAME io_compare_report SRCS compare_report_test.cpp DEPS hullform::io)

@@ -1,0 +1,104 @@
+#pragma once
+/// \file
+/// Registration of a scan C onto the design surface RA (Park, Shin & Ko 2007 §4, §5.1): find
+/// the rigid `design_from_scan` from any placement on the bed (turned by any angle, either
+/// side up), refine it to the scanner's accuracy, and report the deviation and the pose's own
+/// uncertainty. Lengths in mm, angles in radians inside, degrees in the result's *_deg fields.
+
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "hullform/core/result.hpp"
+#include "hullform/geometry/deviation.hpp"
+#include "hullform/geometry/footpoint.hpp"
+
+namespace hullform::geometry {
+
+/// How each iteration estimates the pose.
+enum class RegistrationMethod {
+  PointToPlane,  ///< Gauss-Newton on footpoint tangent planes of the exact surface (default)
+  Paper,         ///< Besl & McKay point-to-point ICP with Horn's quaternion (paper Eqs. 6-11)
+  Minimax,       ///< minimise the largest deviation (the acceptance criterion itself)
+};
+
+/// Weighting of scanner outliers.
+enum class RobustLoss {
+  None,   ///< plain least squares
+  Trim,   ///< keep the best `trim_fraction` of the points (trimmed ICP)
+  Huber,  ///< Huber weights, scale from the residuals' MAD unless given
+  Tukey,  ///< Tukey biweight, scale from the residuals' MAD unless given
+};
+
+/// "point-to-plane", "paper", "minimax"; "none", "trim", "huber", "tukey".
+const char* to_string(RegistrationMethod method);
+const char* to_string(RobustLoss loss);
+std::optional<RegistrationMethod> parse_registration_method(std::string_view text);
+std::optional<RobustLoss> parse_robust_loss(std::string_view text);
+
+struct RegistrationOptions {
+  RegistrationMethod method = RegistrationMethod::PointToPlane;
+  RobustLoss robust = RobustLoss::Trim;
+  double trim_fraction = 0.95;        ///< share of points kept by RobustLoss::Trim
+  double robust_scale_mm = 0.0;       ///< Huber/Tukey scale; 0 = 1.4826 MAD of the residuals
+  /// Weight of points whose footpoint lies within `edge_band_mm` of the plate's boundary
+  /// (paper §7.3: the edges are what templates and the next assembly step see). 1 = none.
+  double edge_weight = 1.0;
+  double edge_band_mm = 50.0;
+  int max_iterations = 60;
+  /// Paper method: stop when d_k - d_{k+1} < tau (mean squared distance, mm^2).
+  double paper_tau_mm2 = 1e-12;
+  /// The operator's placement, when known: skips the pose search.
+  std::optional<Eigen::Isometry3d> design_from_scan_hint;
+  /// Scanner noise for the pose uncertainty; 0 = estimate from the residuals.
+  double noise_sigma_mm = 0.0;
+  int threads = 0;  ///< 0 = all cores; results do not depend on it
+};
+
+struct RegistrationResult {
+  Eigen::Isometry3d design_from_scan = Eigen::Isometry3d::Identity();
+  RegistrationMethod method = RegistrationMethod::PointToPlane;
+  int iterations = 0;   ///< of the final refinement
+  bool converged = false;
+  /// Footpoints of the aligned scan points on the design, in scan order.
+  std::vector<Footpoint> footpoints;
+  /// Weight each point had in the final fit (0 = rejected as outlier).
+  std::vector<double> weights;
+  double inlier_fraction = 1.0;  ///< share of points with weight > 0
+  DeviationStats stats;          ///< over all points, after alignment
+  /// 1-sigma uncertainty of design_from_scan from the normal equations and the noise: the
+  /// largest translation (mm, rotation taken about the scan centroid) and rotation (deg).
+  double pose_sigma_mm = 0.0;
+  double pose_sigma_deg = 0.0;
+  double noise_sigma_mm = 0.0;   ///< the noise used for the uncertainty (given or estimated)
+  /// Covariance of the small-motion error (rotation vector in rad, then translation in mm) of
+  /// design_from_scan, rotation about `covariance_centre` (design frame, the inliers' centroid).
+  Eigen::Matrix<double, 6, 6> pose_covariance = Eigen::Matrix<double, 6, 6>::Zero();
+  Vec3 covariance_centre = Vec3::Zero();
+  /// Which of the 8 corner correspondences the pose search took (-1: hint given).
+  int pose_candidate = -1;
+  bool flipped = false;          ///< the scan was matched upside down (turned over)
+};
+
+/// Corner-based initial poses (paper §5.1.4): the scan's outline corners matched to the
+/// design's four corners under all 8 correspondences (4 cyclic orders x both sides up).
+/// Returns the 8 candidate design_from_scan transforms; fewer than 8 points → empty.
+[[nodiscard]] std::vector<Eigen::Isometry3d> corner_pose_candidates(
+    const BSplineSurface& design, std::span<const Vec3> scan);
+
+/// The full compare: pose search (unless a hint is given), refinement by the chosen method,
+/// deviation statistics and pose uncertainty. Errors (InvalidInput): fewer than 6 points, or a
+/// scan that is not a plate (its points lie along a line, or its size is nothing like the
+/// design's).
+[[nodiscard]] Result<RegistrationResult> register_scan(const FootpointSolver& design,
+                                               std::span<const Vec3> scan,
+                                               const RegistrationOptions& options = {});
+
+/// Horn's closed-form absolute orientation (quaternion method; paper Eqs. 8-11): the rigid
+/// transform minimising sum w_i |to_i - T from_i|^2. Weights empty = all 1.
+[[nodiscard]] Eigen::Isometry3d horn_rigid_transform(std::span<const Vec3> from,
+                                                     std::span<const Vec3> to,
+                                                     std::span<const double> weights = {});
+
+}  // namespace hullform::geometry

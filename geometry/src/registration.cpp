@@ -1,0 +1,742 @@
+#include "hullform/geometry/registration.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numbers>
+#include <sstream>
+
+#include <Eigen/Eigenvalues>
+
+#include "hullform/core/expects.hpp"
+
+namespace hullform::geometry {
+namespace {
+
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+
+constexpr double kDegPerRad = 180.0 / std::numbers::pi;
+
+// === Scan outline and corners
+
+// Principal frame of a point set: centroid and axes (columns, largest spread first).
+struct PrincipalFrame {
+  Vec3 centroid = Vec3::Zero();
+  Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();
+  Vec3 spread_mm = Vec3::Zero();  // standard deviation along each axis
+};
+
+PrincipalFrame principal_frame(std::span<const Vec3> points) {
+  PrincipalFrame frame;
+  for (const Vec3& p : points) frame.centroid += p;
+  frame.centroid /= static_cast<double>(points.size());
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+  for (const Vec3& p : points) {
+    const Vec3 d = p - frame.centroid;
+    covariance += d * d.transpose();
+  }
+  covariance /= static_cast<double>(points.size());
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(covariance);
+  // Eigen sorts ascending; reverse so the plate's length comes first and its normal last.
+  for (int k = 0; k < 3; ++k) {
+    frame.axes.col(k) = solver.eigenvectors().col(2 - k);
+    frame.spread_mm(k) = std::sqrt(std::max(0.0, solver.eigenvalues()(2 - k)));
+  }
+  if (frame.axes.determinant() < 0) frame.axes.col(2) = -frame.axes.col(2);
+  return frame;
+}
+
+double cross2(const Vec2& o, const Vec2& a, const Vec2& b) {
+  return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
+}
+
+// Indices of the convex hull of 2D points, counter-clockwise (Andrew's monotone chain).
+std::vector<std::size_t> convex_hull(const std::vector<Vec2>& pts) {
+  std::vector<std::size_t> order(pts.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return pts[a].x() < pts[b].x() || (pts[a].x() == pts[b].x() && pts[a].y() < pts[b].y());
+  });
+  std::vector<std::size_t> hull(2 * order.size());
+  std::size_t k = 0;
+  for (std::size_t i : order) {
+    while (k >= 2 && cross2(pts[hull[k - 2]], pts[hull[k - 1]], pts[i]) <= 0) --k;
+    hull[k++] = i;
+  }
+  for (std::size_t n = order.size(), t = k + 1; n-- > 1;) {
+    const std::size_t i = order[n - 1];
+    while (k >= t && cross2(pts[hull[k - 2]], pts[hull[k - 1]], pts[i]) <= 0) --k;
+    hull[k++] = i;
+  }
+  hull.resize(k > 1 ? k - 1 : k);
+  return hull;
+}
+
+// The four hull vertices spanning the largest quadrilateral, in counter-clockwise order.
+std::array<std::size_t, 4> largest_quadrilateral(const std::vector<Vec2>& pts,
+                                                 std::vector<std::size_t> hull) {
+  // Thin a long hull evenly: the corners of a plate survive, the cost stays O(h^3).
+  constexpr std::size_t kMaxHull = 160;
+  if (hull.size() > kMaxHull) {
+    std::vector<std::size_t> thinned;
+    for (std::size_t k = 0; k < kMaxHull; ++k) thinned.push_back(hull[k * hull.size() / kMaxHull]);
+    hull = std::move(thinned);
+  }
+  const std::size_t h = hull.size();
+  std::array<std::size_t, 4> best{0, 0, 0, 0};
+  if (h < 4) {
+    for (std::size_t k = 0; k < 4; ++k) best[k] = hull[std::min(k, h - 1)];
+    return best;
+  }
+  double best_area = -1;
+  // Fix the diagonal (i, k); the best third and fourth corners are the farthest hull
+  // vertices on either side of it, found independently.
+  for (std::size_t i = 0; i < h; ++i) {
+    for (std::size_t k = i + 2; k < h; ++k) {
+      const Vec2& a = pts[hull[i]];
+      const Vec2& c = pts[hull[k]];
+      double left = -1, right = -1;
+      std::size_t jl = i + 1, jr = (k + 1) % h;
+      for (std::size_t j = i + 1; j < k; ++j) {
+        const double area = std::abs(cross2(a, c, pts[hull[j]]));
+        if (area > left) left = area, jl = j;
+      }
+      for (std::size_t j = k + 1; j < h + i; ++j) {
+        const double area = std::abs(cross2(a, c, pts[hull[j % h]]));
+        if (area > right) right = area, jr = j % h;
+      }
+      if (left + right > best_area) {
+        best_area = left + right;
+        best = {hull[i], hull[jl], hull[k], hull[jr]};
+      }
+    }
+  }
+  // Rotate so the sequence runs counter-clockwise from the smallest hull position.
+  return best;
+}
+
+// === Point-to-plane normal equations
+
+// Jacobian row of the signed point-to-plane residual n . (x - q) for the update
+// x' = x + omega x (x - c) + t (small rotation about c, then translation).
+Vec6 plane_jacobian(const Vec3& x, const Vec3& c, const Vec3& n) {
+  Vec6 j;
+  j.head<3>() = (x - c).cross(n);
+  j.tail<3>() = n;
+  return j;
+}
+
+// The rigid motion of the update (omega, t) about c, as an isometry.
+Eigen::Isometry3d update_transform(const Vec6& delta, const Vec3& c) {
+  const Vec3 omega = delta.head<3>();
+  const double angle = omega.norm();
+  Eigen::Isometry3d motion = Eigen::Isometry3d::Identity();
+  if (angle > 0) motion.linear() = Eigen::AngleAxisd(angle, omega / angle).toRotationMatrix();
+  motion.translation() = c - motion.linear() * c + delta.tail<3>();
+  return motion;
+}
+
+// Weights for residuals e under a robust loss (0 = rejected).
+std::vector<double> robust_weights(const std::vector<double>& e, const RegistrationOptions& o) {
+  std::vector<double> w(e.size(), 1.0);
+  if (o.robust == RobustLoss::None || e.empty()) return w;
+  std::vector<double> magnitude(e.size());
+  for (std::size_t i = 0; i < e.size(); ++i) magnitude[i] = std::abs(e[i]);
+  if (o.robust == RobustLoss::Trim) {
+    const double keep = std::clamp(o.trim_fraction, 0.1, 1.0);
+    const auto kept = static_cast<std::size_t>(std::ceil(keep * static_cast<double>(e.size())));
+    if (kept >= e.size()) return w;
+    std::vector<double> sorted = magnitude;
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(kept - 1),
+                     sorted.end());
+    const double threshold = sorted[kept - 1];
+    // Keep exactly `kept` points: ties at the threshold are kept in scan order.
+    std::size_t taken = 0;
+    for (std::size_t i = 0; i < e.size(); ++i) {
+      const bool keep_it = magnitude[i] < threshold || (magnitude[i] == threshold && taken < kept);
+      w[i] = keep_it ? 1.0 : 0.0;
+      taken += keep_it ? 1 : 0;
+    }
+    return w;
+  }
+  double scale = o.robust_scale_mm;
+  if (!(scale > 0)) {
+    std::vector<double> sorted = magnitude;
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2),
+                     sorted.end());
+    scale = 1.4826 * sorted[sorted.size() / 2];
+    scale = std::max(scale, 1e-9);
+  }
+  for (std::size_t i = 0; i < e.size(); ++i) {
+    if (o.robust == RobustLoss::Huber) {
+      const double k = 1.345 * scale;
+      w[i] = magnitude[i] <= k ? 1.0 : k / magnitude[i];
+    } else {
+      const double k = 4.685 * scale;
+      const double x = magnitude[i] / k;
+      w[i] = x < 1.0 ? (1 - x * x) * (1 - x * x) : 0.0;
+    }
+  }
+  return w;
+}
+
+// Variance of a unit normal variable kept only where |x| <= z, with z the quantile that keeps
+// `fraction` of it: trimming the largest residuals shrinks their spread by this factor, so the
+// noise estimated from the kept ones is divided by it.
+double trimmed_variance_factor(double fraction) {
+  if (!(fraction < 1.0)) return 1.0;
+  fraction = std::max(fraction, 0.05);
+  double lo = 0, hi = 10;  // z with P(|x| <= z) = erf(z / sqrt 2) = fraction, by bisection
+  for (int k = 0; k < 60; ++k) {
+    const double z = 0.5 * (lo + hi);
+    (std::erf(z / std::sqrt(2.0)) < fraction ? lo : hi) = z;
+  }
+  const double z = 0.5 * (lo + hi);
+  const double density = std::exp(-0.5 * z * z) / std::sqrt(2 * std::numbers::pi);
+  return 1.0 - 2.0 * z * density / fraction;
+}
+
+// Distance in mm from a footpoint to the nearest boundary of the domain, along the surface
+// (parameter distance times the local speed).
+double distance_to_boundary_mm(const BSplineSurface& s, const Footpoint& fp) {
+  const ParamDomain d = s.domain();
+  const SurfaceDerivatives sd = s.derivatives(fp.u, fp.v);
+  const double du = std::min(fp.u - d.u_min, d.u_max - fp.u) * sd.du.norm();
+  const double dv = std::min(fp.v - d.v_min, d.v_max - fp.v) * sd.dv.norm();
+  return std::min(du, dv);
+}
+
+// === The iteration state shared by the methods
+
+class Aligner {
+ public:
+  Aligner(const FootpointSolver& design, std::span<const Vec3> scan, const RegistrationOptions& o)
+      : design_(design), scan_(scan), options_(o), hints_(scan.size(), Vec2(NAN, NAN)) {
+    for (const Vec3& p : scan) scan_centroid_ += p;
+    scan_centroid_ /= static_cast<double>(scan.size());
+    for (const Vec3& p : scan) radius_mm_ = std::max(radius_mm_, (p - scan_centroid_).norm());
+  }
+
+  // Footpoints of the scan moved by T, warm-started from the previous ones.
+  const std::vector<Footpoint>& project(const Eigen::Isometry3d& design_from_scan) {
+    moved_.resize(scan_.size());
+    for (std::size_t i = 0; i < scan_.size(); ++i) moved_[i] = design_from_scan * scan_[i];
+    footpoints_ = design_.project_all(moved_, hints_, options_.threads);
+    for (std::size_t i = 0; i < scan_.size(); ++i) hints_[i] = Vec2(footpoints_[i].u, footpoints_[i].v);
+    normals_.resize(scan_.size());
+    residuals_.resize(scan_.size());
+    for (std::size_t i = 0; i < scan_.size(); ++i) {
+      // The gradient of the distance: along the surface normal for an interior footpoint, and
+      // towards the point for one on an edge or corner (where the tangent plane would let the
+      // point slide off the plate for free).
+      const Vec3 offset = moved_[i] - footpoints_[i].point;
+      const Vec3 n = design_.surface().normal(footpoints_[i].u, footpoints_[i].v);
+      const double d = footpoints_[i].distance_mm;
+      normals_[i] = footpoints_[i].region == FootpointRegion::Interior || d <= 1e-12
+                        ? n
+                        : Vec3(offset / d);
+      residuals_[i] = normals_[i].dot(offset);
+    }
+    return footpoints_;
+  }
+
+  // Robust weights times the edge weight, for the current residuals.
+  std::vector<double> weights() const {
+    std::vector<double> w = robust_weights(residuals_, options_);
+    if (options_.edge_weight != 1.0) {
+      for (std::size_t i = 0; i < w.size(); ++i) {
+        if (w[i] > 0 && distance_to_boundary_mm(design_.surface(), footpoints_[i]) <
+                            options_.edge_band_mm) {
+          w[i] *= options_.edge_weight;
+        }
+      }
+    }
+    return w;
+  }
+
+  // The weighted normal equations of the point-to-plane residuals at the current pose,
+  // with rotation about the weighted centroid c.
+  struct NormalEquations {
+    Mat6 h = Mat6::Zero();
+    Vec6 g = Vec6::Zero();
+    Vec3 c = Vec3::Zero();
+  };
+  NormalEquations normal_equations(const std::vector<double>& w) const {
+    NormalEquations ne;
+    double total = 0;
+    for (std::size_t i = 0; i < moved_.size(); ++i) ne.c += w[i] * moved_[i], total += w[i];
+    ne.c = total > 0 ? Vec3(ne.c / total) : moved_.front();
+    for (std::size_t i = 0; i < moved_.size(); ++i) {
+      if (w[i] <= 0) continue;
+      const Vec6 j = plane_jacobian(moved_[i], ne.c, normals_[i]);
+      ne.h.noalias() += w[i] * j * j.transpose();
+      ne.g.noalias() += w[i] * residuals_[i] * j;
+    }
+    return ne;
+  }
+
+  // The damped step (H + lambda diag(H)) delta = -g; returns the update and the largest
+  // displacement it causes on the scan (mm).
+  std::pair<Eigen::Isometry3d, double> damped_step(const NormalEquations& ne, double lambda,
+                                                   double scale = 1.0) const {
+    Mat6 h = ne.h;
+    // A touch of damping always: a flat plate's weak directions (in-plane slide) stay finite.
+    const double floor = 1e-12 * (h.diagonal().maxCoeff() + 1.0);
+    for (int k = 0; k < 6; ++k) h(k, k) += lambda * h(k, k) + floor;
+    const Vec6 delta = scale * h.ldlt().solve(-ne.g);
+    const double moved_mm = delta.tail<3>().norm() + delta.head<3>().norm() * radius_mm_;
+    return {update_transform(delta, ne.c), moved_mm};
+  }
+
+  static double sum(const std::vector<double>& w) {
+    double total = 0;
+    for (double x : w) total += x;
+    return total;
+  }
+
+  // Sum of w_i |x_i - q_i|^2 over the current footpoints: what the fit minimises.
+  double weighted_squares(const std::vector<double>& w) const {
+    double sum = 0;
+    for (std::size_t i = 0; i < footpoints_.size(); ++i) {
+      if (w[i] > 0) sum += w[i] * footpoints_[i].distance_mm * footpoints_[i].distance_mm;
+    }
+    return sum;
+  }
+
+  // One Levenberg-Marquardt step: Gauss-Newton on the tangent planes, accepted only if the
+  // true squared distances (same weights) do not grow; otherwise damped harder. Leaves the
+  // footpoints at the returned pose. `moved_mm` is 0 when no step helped.
+  Eigen::Isometry3d lm_step(const Eigen::Isometry3d& t, const std::vector<double>& w,
+                            double& lambda, double& moved_mm) {
+    const NormalEquations ne = normal_equations(w);
+    const double before = weighted_squares(w);
+    for (int attempt = 0; attempt < 12; ++attempt) {
+      const auto [update, step_mm] = damped_step(ne, lambda);
+      const Eigen::Isometry3d trial = update * t;
+      project(trial);
+      if (weighted_squares(w) <= before * (1 + 1e-12) + 1e-18) {
+        lambda = std::max(lambda * 0.1, 1e-9);
+        moved_mm = step_mm;
+        return trial;
+      }
+      lambda = std::max(lambda * 10, 1e-6);
+    }
+    project(t);
+    moved_mm = 0;
+    return t;
+  }
+
+  // Gauss-Newton on the point-to-plane residuals from T until the update is below 1e-7 mm.
+  // `weight_of` turns residuals into weights each iteration.
+  template <typename WeightOf>
+  Eigen::Isometry3d refine_plane(Eigen::Isometry3d t, int max_iterations, WeightOf weight_of,
+                                 int& iterations, bool& converged) {
+    converged = false;
+    double lambda = 1e-9;
+    project(t);
+    for (iterations = 0; iterations < max_iterations;) {
+      double moved_mm = 0;
+      const std::vector<double> w = weight_of();
+      t = lm_step(t, w, lambda, moved_mm);
+      ++iterations;
+      // Converged when the scan moves by less than 1e-7 mm, or (noisy data, where trimming
+      // keeps reshuffling the inliers) by a ten-thousandth of the residual RMS.
+      const double rms_mm = std::sqrt(weighted_squares(w) / std::max(1e-300, sum(w)));
+      if (moved_mm < std::max(1e-7, 1e-4 * rms_mm)) {
+        converged = true;
+        break;
+      }
+    }
+    return t;
+  }
+
+  // Point-to-point ICP after Besl & McKay with Horn's quaternion (paper §5.1.3-5.1.4): each
+  // iteration takes the closest points Y_k of C_k and the rigid motion C_0 -> Y_k; it stops
+  // when the mean squared distance improves by less than tau.
+  Eigen::Isometry3d refine_paper(Eigen::Isometry3d t, int& iterations, bool& converged) {
+    converged = false;
+    double previous = std::numeric_limits<double>::infinity();
+    std::vector<Vec3> targets(scan_.size());
+    for (iterations = 0; iterations < options_.max_iterations * 20;) {
+      project(t);
+      const std::vector<double> w = weights();
+      for (std::size_t i = 0; i < scan_.size(); ++i) targets[i] = footpoints_[i].point;
+      t = horn_rigid_transform(scan_, targets, w);
+      ++iterations;
+      double sum = 0, count = 0;
+      for (std::size_t i = 0; i < scan_.size(); ++i) {
+        sum += w[i] * (t * scan_[i] - targets[i]).squaredNorm();
+        count += w[i];
+      }
+      const double d = count > 0 ? sum / count : 0.0;
+      if (previous - d < options_.paper_tau_mm2) {
+        converged = true;
+        break;
+      }
+      previous = d;
+    }
+    project(t);
+    return t;
+  }
+
+  // Minimax: from the least-squares pose, Newton on the L_p norm of the distances with p
+  // doubling towards the Chebyshev (max) norm — the weights |d/d_max|^(p-2) and the 1/(p-1)
+  // of L_p's Hessian, with a line search on the L_p norm itself. A stage is kept only if it
+  // lowers the largest distance, so the result is never worse than where it started.
+  Eigen::Isometry3d refine_minimax(Eigen::Isometry3d t, const std::vector<double>& inlier,
+                                   int& iterations) {
+    project(t);
+    double best_max = max_distance(inlier);
+    Eigen::Isometry3d best = t;
+    for (double power = 4; power <= 128; power *= 2) {
+      Eigen::Isometry3d stage = best;
+      project(stage);
+      for (int k = 0; k < 25; ++k) {
+        const double scale_mm = max_distance(inlier);
+        if (scale_mm <= 0) break;
+        std::vector<double> w(residuals_.size(), 0.0);
+        for (std::size_t i = 0; i < w.size(); ++i) {
+          if (inlier[i] > 0) w[i] = std::pow(std::abs(residuals_[i]) / scale_mm, power - 2);
+        }
+        const double before = lp_norm(inlier, scale_mm, power);
+        const NormalEquations ne = normal_equations(w);
+        double fraction = 1.0;
+        double moved_mm = 0;
+        bool improved = false;
+        for (int halving = 0; halving < 20 && !improved; ++halving, fraction *= 0.5) {
+          const auto [update, step_mm] = damped_step(ne, 1e-9, fraction / (power - 1));
+          const Eigen::Isometry3d trial = update * stage;
+          project(trial);
+          if (lp_norm(inlier, scale_mm, power) < before) {
+            stage = trial;
+            moved_mm = step_mm;
+            improved = true;
+          }
+        }
+        if (!improved) project(stage);
+        ++iterations;
+        if (!improved || moved_mm < 1e-7) break;
+      }
+      const double stage_max = max_distance(inlier);
+      if (stage_max < best_max) {
+        best_max = stage_max;
+        best = stage;
+      }
+    }
+    project(best);
+    return best;
+  }
+
+  // sum (d_i / scale)^p over the inliers, at the current footpoints.
+  double lp_norm(const std::vector<double>& inlier, double scale_mm, double power) const {
+    double sum = 0;
+    for (std::size_t i = 0; i < footpoints_.size(); ++i) {
+      if (inlier[i] > 0) sum += std::pow(footpoints_[i].distance_mm / scale_mm, power);
+    }
+    return sum;
+  }
+
+  double max_distance(const std::vector<double>& inlier) const {
+    double m = 0;
+    for (std::size_t i = 0; i < footpoints_.size(); ++i) {
+      if (inlier[i] > 0) m = std::max(m, footpoints_[i].distance_mm);
+    }
+    return m;
+  }
+
+  // Trimmed RMS of distances: the score of a pose candidate.
+  double trimmed_rms(double keep) const {
+    std::vector<double> d2;
+    for (const Footpoint& fp : footpoints_) d2.push_back(fp.distance_mm * fp.distance_mm);
+    const auto kept = std::max<std::size_t>(1, static_cast<std::size_t>(keep * static_cast<double>(d2.size())));
+    std::nth_element(d2.begin(), d2.begin() + static_cast<std::ptrdiff_t>(kept - 1), d2.end());
+    double sum = 0;
+    for (std::size_t i = 0; i < kept; ++i) sum += d2[i];
+    return std::sqrt(sum / static_cast<double>(kept));
+  }
+
+  // 1-sigma pose uncertainty from the point-to-plane normal equations over the inliers.
+  void pose_uncertainty(const std::vector<double>& w, RegistrationResult& r) const {
+    Vec3 c = Vec3::Zero();
+    double count = 0, sum_squares = 0;
+    for (std::size_t i = 0; i < moved_.size(); ++i) {
+      if (w[i] > 0) c += moved_[i], count += 1, sum_squares += residuals_[i] * residuals_[i];
+    }
+    if (count < 7) return;
+    c /= count;
+    Mat6 h = Mat6::Zero();
+    for (std::size_t i = 0; i < moved_.size(); ++i) {
+      if (w[i] <= 0) continue;
+      const Vec6 j = plane_jacobian(moved_[i], c, normals_[i]);
+      h.noalias() += j * j.transpose();
+    }
+    double variance = sum_squares / (count - 6);
+    if (options_.robust == RobustLoss::Trim) variance /= trimmed_variance_factor(options_.trim_fraction);
+    const double sigma = options_.noise_sigma_mm > 0 ? options_.noise_sigma_mm : std::sqrt(variance);
+    r.noise_sigma_mm = sigma;
+    const Mat6 covariance = sigma * sigma * h.inverse();
+    r.pose_covariance = covariance;
+    r.covariance_centre = c;
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> rot(covariance.topLeftCorner<3, 3>());
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> trans(covariance.bottomRightCorner<3, 3>());
+    r.pose_sigma_deg = std::sqrt(std::max(0.0, rot.eigenvalues().maxCoeff())) * kDegPerRad;
+    r.pose_sigma_mm = std::sqrt(std::max(0.0, trans.eigenvalues().maxCoeff()));
+  }
+
+  [[nodiscard]] const std::vector<Footpoint>& footpoints() const { return footpoints_; }
+  [[nodiscard]] const std::vector<double>& residuals() const { return residuals_; }
+
+ private:
+  const FootpointSolver& design_;
+  std::span<const Vec3> scan_;
+  const RegistrationOptions& options_;
+  std::vector<Vec2> hints_;
+  std::vector<Vec3> moved_;
+  std::vector<Footpoint> footpoints_;
+  std::vector<Vec3> normals_;
+  std::vector<double> residuals_;
+  Vec3 scan_centroid_ = Vec3::Zero();
+  double radius_mm_ = 0;
+};
+
+// Every k-th scan point, at most `count` of them: the pose search works on these.
+std::vector<Vec3> subsample(std::span<const Vec3> scan, std::size_t count) {
+  std::vector<Vec3> out;
+  const std::size_t stride = std::max<std::size_t>(1, scan.size() / count);
+  for (std::size_t i = 0; i < scan.size(); i += stride) out.push_back(scan[i]);
+  return out;
+}
+
+// Refines `start` on `points` for up to `iterations` steps; returns the pose and its trimmed
+// RMS distance (the score of a pose candidate).
+std::pair<Eigen::Isometry3d, double> score_candidate(const FootpointSolver& design,
+                                                     std::span<const Vec3> points,
+                                                     const RegistrationOptions& brief,
+                                                     const Eigen::Isometry3d& start,
+                                                     int iterations) {
+  Aligner aligner(design, points, brief);
+  int done = 0;
+  bool converged = false;
+  const Eigen::Isometry3d t = aligner.refine_plane(
+      start, iterations, [&] { return aligner.weights(); }, done, converged);
+  return {t, aligner.trimmed_rms(brief.trim_fraction)};
+}
+
+// The pose search: the 8 corner candidates refined briefly on a few points; those that come
+// close to the best are refined further on more points (a nearly symmetric plate has more
+// than one good candidate, and the brief look cannot tell them apart), and the best wins.
+Eigen::Isometry3d search_pose(const FootpointSolver& design, std::span<const Vec3> scan,
+                              const RegistrationOptions& options, int& chosen) {
+  const std::vector<Eigen::Isometry3d> candidates = corner_pose_candidates(design.surface(), scan);
+  RegistrationOptions brief = options;
+  brief.robust = RobustLoss::Trim;
+  brief.trim_fraction = std::min(options.trim_fraction, 0.9);
+  brief.edge_weight = 1.0;
+  const std::vector<Vec3> few = subsample(scan, 200);
+  std::vector<std::pair<Eigen::Isometry3d, double>> scored;
+  double best_score = std::numeric_limits<double>::infinity();
+  for (const Eigen::Isometry3d& c : candidates) {
+    scored.push_back(score_candidate(design, few, brief, c, 8));
+    best_score = std::min(best_score, scored.back().second);
+  }
+  const std::vector<Vec3> more = subsample(scan, 1000);
+  double best_final = std::numeric_limits<double>::infinity();
+  Eigen::Isometry3d best = Eigen::Isometry3d::Identity();
+  for (std::size_t k = 0; k < scored.size(); ++k) {
+    if (scored[k].second > 2.0 * best_score + 1e-9) continue;
+    const auto [t, score] = score_candidate(design, more, brief, scored[k].first, 30);
+    if (score < best_final) {
+      best_final = score;
+      best = t;
+      chosen = static_cast<int>(k);
+    }
+  }
+  return best;
+}
+
+Result<void> check_is_plate(const BSplineSurface& design, std::span<const Vec3> scan) {
+  if (scan.size() < 6) {
+    return make_error(ErrorCode::InvalidInput,
+                      "the scan has " + std::to_string(scan.size()) +
+                          " points; a compare needs at least 6");
+  }
+  const PrincipalFrame frame = principal_frame(scan);
+  if (frame.spread_mm(1) < 1e-3 * std::max(frame.spread_mm(0), 1e-9)) {
+    return make_error(ErrorCode::InvalidInput,
+                      "the scan is not a plate: its points lie along a line");
+  }
+  // Compare the scan's size with the design's (both as standard deviations along the
+  // principal axes): a scan of something else entirely is reported, not "aligned".
+  std::vector<Vec3> samples;
+  const ParamDomain d = design.domain();
+  for (int i = 0; i <= 20; ++i) {
+    for (int j = 0; j <= 20; ++j) {
+      samples.push_back(design.point(d.u_min + (d.u_max - d.u_min) * i / 20,
+                                     d.v_min + (d.v_max - d.v_min) * j / 20));
+    }
+  }
+  const PrincipalFrame design_frame = principal_frame(samples);
+  const double ratio = frame.spread_mm(0) / std::max(design_frame.spread_mm(0), 1e-9);
+  if (ratio < 0.25 || ratio > 4.0) {
+    std::ostringstream out;
+    out.precision(4);
+    out << "the scan is not this plate: it spans about " << 3.46 * frame.spread_mm(0)
+        << " mm along its length, the design about " << 3.46 * design_frame.spread_mm(0)
+        << " mm";
+    return make_error(ErrorCode::InvalidInput, out.str());
+  }
+  return {};
+}
+
+}  // namespace
+
+const char* to_string(RegistrationMethod method) {
+  switch (method) {
+    case RegistrationMethod::PointToPlane: return "point-to-plane";
+    case RegistrationMethod::Paper: return "paper";
+    case RegistrationMethod::Minimax: return "minimax";
+  }
+  return "point-to-plane";
+}
+
+const char* to_string(RobustLoss loss) {
+  switch (loss) {
+    case RobustLoss::None: return "none";
+    case RobustLoss::Trim: return "trim";
+    case RobustLoss::Huber: return "huber";
+    case RobustLoss::Tukey: return "tukey";
+  }
+  return "none";
+}
+
+std::optional<RegistrationMethod> parse_registration_method(std::string_view text) {
+  for (auto m : {RegistrationMethod::PointToPlane, RegistrationMethod::Paper,
+                 RegistrationMethod::Minimax}) {
+    if (text == to_string(m)) return m;
+  }
+  return std::nullopt;
+}
+
+std::optional<RobustLoss> parse_robust_loss(std::string_view text) {
+  for (auto l : {RobustLoss::None, RobustLoss::Trim, RobustLoss::Huber, RobustLoss::Tukey}) {
+    if (text == to_string(l)) return l;
+  }
+  return std::nullopt;
+}
+
+Eigen::Isometry3d horn_rigid_transform(std::span<const Vec3> from, std::span<const Vec3> to,
+                                       std::span<const double> weights) {
+  HF_EXPECTS(from.size() == to.size() && !from.empty());
+  HF_EXPECTS(weights.empty() || weights.size() == from.size());
+  Vec3 cf = Vec3::Zero(), ct = Vec3::Zero();
+  double total = 0;
+  for (std::size_t i = 0; i < from.size(); ++i) {
+    const double w = weights.empty() ? 1.0 : weights[i];
+    cf += w * from[i];
+    ct += w * to[i];
+    total += w;
+  }
+  HF_EXPECTS(total > 0);
+  cf /= total;
+  ct /= total;
+  Eigen::Matrix3d m = Eigen::Matrix3d::Zero();  // cross-covariance, paper Eq. 8
+  for (std::size_t i = 0; i < from.size(); ++i) {
+    const double w = weights.empty() ? 1.0 : weights[i];
+    m += w * (from[i] - cf) * (to[i] - ct).transpose();
+  }
+  // Horn's symmetric 4x4 matrix (paper Eq. 10); its top eigenvector is the rotation quaternion.
+  Eigen::Matrix4d n;
+  const double sxx = m(0, 0), sxy = m(0, 1), sxz = m(0, 2);
+  const double syx = m(1, 0), syy = m(1, 1), syz = m(1, 2);
+  const double szx = m(2, 0), szy = m(2, 1), szz = m(2, 2);
+  n << sxx + syy + szz, syz - szy, szx - sxz, sxy - syx,  //
+      syz - szy, sxx - syy - szz, sxy + syx, szx + sxz,   //
+      szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy,  //
+      sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> solver(n);
+  const Eigen::Vector4d q = solver.eigenvectors().col(3);
+  const Eigen::Quaterniond rotation(q(0), q(1), q(2), q(3));
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = rotation.normalized().toRotationMatrix();
+  t.translation() = ct - t.linear() * cf;
+  return t;
+}
+
+std::vector<Eigen::Isometry3d> corner_pose_candidates(const BSplineSurface& design,
+                                                      std::span<const Vec3> scan) {
+  if (scan.size() < 8) return {};
+  const PrincipalFrame frame = principal_frame(scan);
+  std::vector<Vec2> plan(scan.size());
+  for (std::size_t i = 0; i < scan.size(); ++i) {
+    const Vec3 d = frame.axes.transpose() * (scan[i] - frame.centroid);
+    plan[i] = Vec2(d.x(), d.y());
+  }
+  const std::array<std::size_t, 4> corner = largest_quadrilateral(plan, convex_hull(plan));
+  const ParamDomain dom = design.domain();
+  // The design's corners in cyclic order around its boundary.
+  const std::array<Vec3, 4> design_corners = {
+      design.point(dom.u_min, dom.v_min), design.point(dom.u_max, dom.v_min),
+      design.point(dom.u_max, dom.v_max), design.point(dom.u_min, dom.v_max)};
+  std::vector<Eigen::Isometry3d> candidates;
+  for (int reversed = 0; reversed < 2; ++reversed) {
+    for (int shift = 0; shift < 4; ++shift) {
+      std::array<Vec3, 4> from{};
+      for (int k = 0; k < 4; ++k) {
+        const int index = reversed ? (shift - k + 8) % 4 : (shift + k) % 4;
+        from[static_cast<std::size_t>(k)] = scan[corner[static_cast<std::size_t>(index)]];
+      }
+      candidates.push_back(horn_rigid_transform(from, design_corners));
+    }
+  }
+  return candidates;
+}
+
+Result<RegistrationResult> register_scan(const FootpointSolver& design,
+                                         std::span<const Vec3> scan,
+                                         const RegistrationOptions& options) {
+  if (auto plate = check_is_plate(design.surface(), scan); !plate) {
+    return tl::unexpected(plate.error());
+  }
+  RegistrationResult result;
+  result.method = options.method;
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  if (options.design_from_scan_hint) {
+    t = *options.design_from_scan_hint;
+  } else {
+    t = search_pose(design, scan, options, result.pose_candidate);
+    result.flipped = result.pose_candidate >= 4;
+  }
+
+  Aligner aligner(design, scan, options);
+  const auto robust = [&] { return aligner.weights(); };
+  switch (options.method) {
+    case RegistrationMethod::PointToPlane:
+      t = aligner.refine_plane(t, options.max_iterations, robust, result.iterations,
+                               result.converged);
+      break;
+    case RegistrationMethod::Paper:
+      t = aligner.refine_paper(t, result.iterations, result.converged);
+      break;
+    case RegistrationMethod::Minimax: {
+      t = aligner.refine_plane(t, options.max_iterations, robust, result.iterations,
+                               result.converged);
+      aligner.project(t);
+      const std::vector<double> inlier = aligner.weights();
+      t = aligner.refine_minimax(t, inlier, result.iterations);
+      break;
+    }
+  }
+
+  result.design_from_scan = t;
+  result.footpoints = aligner.footpoints();
+  result.weights = aligner.weights();
+  std::size_t kept = 0;
+  for (double w : result.weights) kept += w > 0 ? 1 : 0;
+  result.inlier_fraction = static_cast<double>(kept) / static_cast<double>(scan.size());
+  result.stats = deviation_stats(std::span<const Footpoint>(result.footpoints));
+  aligner.pose_uncertainty(result.weights, result);
+  return result;
+}
+
+}  // namespace hullform::geometry

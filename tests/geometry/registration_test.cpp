@@ -1,0 +1,359 @@
+// Registration against known ground truth: scans made from the design under random rigid
+// placements on a 12 x 4 m bed, either side up, must come back to the placement.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include <Eigen/Eigenvalues>
+
+#include "hullform/geometry/registration.hpp"
+#include "hullform/geometry/sampling.hpp"
+#include "shapes.hpp"
+
+namespace hullform::geometry {
+namespace {
+
+constexpr double kRadPerDeg = std::numbers::pi / 180.0;
+
+// A 949 x 799 mm bicubic plate with height z(X, Y) on the Greville grid.
+template <typename Height>
+BSplineSurface plate_with(Height z) {
+  const std::vector<double> k{0, 0, 0, 0, 1.0 / 3, 2.0 / 3, 1, 1, 1, 1};
+  const double g[6] = {0, 1.0 / 9, 1.0 / 3, 2.0 / 3, 8.0 / 9, 1};
+  std::vector<Vec3> pts;
+  for (double gu : g)
+    for (double gv : g) pts.emplace_back(949 * gu, 799 * gv, z(2 * gu - 1, 2 * gv - 1));
+  return BSplineSurface(3, 3, k, k, 6, 6, pts);
+}
+
+BSplineSurface sample_plate() { return test::shape("plate").surface; }
+// Saddle and twist with terms that break every symmetry of the rectangle, so the placement
+// is the only pose that fits.
+BSplineSurface saddle_plate() {
+  return plate_with([](double x, double y) { return 60 * x * x - 45 * y * y + 12 * x * x * x + 6 * y * y * y; });
+}
+BSplineSurface twisted_plate() {
+  return plate_with([](double x, double y) { return 70 * x * y + 15 * x * x + 25 * y * y + 12 * x * x * x + 8 * y * y * y; });
+}
+
+// Anywhere on the bed: yaw 0-360 deg, tilt up to 15 deg, either side up.
+Eigen::Isometry3d random_placement(test::Rng& rng) {
+  const double yaw = rng.uniform(0, 360) * kRadPerDeg;
+  const double tilt = rng.uniform(0, 15) * kRadPerDeg;
+  const double tilt_axis = rng.uniform(0, 360) * kRadPerDeg;
+  const bool upside_down = rng.uniform(0, 1) < 0.5;
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = (Eigen::AngleAxisd(tilt, Vec3(std::cos(tilt_axis), std::sin(tilt_axis), 0)) *
+                Eigen::AngleAxisd(yaw, Vec3::UnitZ()) *
+                Eigen::AngleAxisd(upside_down ? std::numbers::pi : 0.0, Vec3::UnitX()))
+                   .toRotationMatrix();
+  t.translation() = Vec3(rng.uniform(0, 12000), rng.uniform(0, 4000), rng.uniform(0, 300));
+  return t;
+}
+
+std::vector<Vec3> scan_of(const BSplineSurface& s, const Eigen::Isometry3d& scan_from_design,
+                          std::size_t count, double sigma, std::uint64_t seed) {
+  SampleOptions o;
+  o.count = count;
+  o.noise_sigma_mm = sigma;
+  o.seed = seed;
+  std::vector<Vec3> out;
+  for (const auto& p : sample_surface(s, o, scan_from_design)) out.push_back(p.point);
+  return out;
+}
+
+// Largest displacement of the design's corners by the error est * truth^-1.
+double corner_error_mm(const BSplineSurface& s, const Eigen::Isometry3d& design_from_scan,
+                       const Eigen::Isometry3d& scan_from_design) {
+  const ParamDomain d = s.domain();
+  double worst = 0;
+  for (double u : {d.u_min, d.u_max})
+    for (double v : {d.v_min, d.v_max}) {
+      const Vec3 c = s.point(u, v);
+      worst = std::max(worst, (design_from_scan * (scan_from_design * c) - c).norm());
+    }
+  return worst;
+}
+
+struct Case {
+  const char* name;
+  BSplineSurface (*make)();
+};
+const Case kShapes[] = {{"sample-plate", sample_plate},
+                        {"saddle", saddle_plate},
+                        {"twisted", twisted_plate}};
+
+TEST(Registration, NoiseFreeScanComesBackExactlyFromAnyPlacement) {
+  for (const Case& c : kShapes) {
+    SCOPED_TRACE(c.name);
+    const BSplineSurface s = c.make();
+    const FootpointSolver solver(s);
+    test::Rng rng(11);
+    for (int k = 0; k < 8; ++k) {
+      SCOPED_TRACE("placement " + std::to_string(k));
+      const Eigen::Isometry3d placement = random_placement(rng);
+      const auto scan = scan_of(s, placement, 1433, 0.0, 100 + static_cast<std::uint64_t>(k));
+      const auto r = register_scan(solver, scan);
+      ASSERT_TRUE(r) << r.error().message;
+      EXPECT_LE(corner_error_mm(s, r->design_from_scan, placement), 1e-4);
+      EXPECT_TRUE(r->converged);
+      EXPECT_LT(r->stats.max_mm, 1e-5);
+    }
+  }
+}
+
+TEST(Registration, NoisyScansLandInTheRightBasinAndTheSigmaIsHonest) {
+  for (const Case& c : kShapes) {
+    SCOPED_TRACE(c.name);
+    const BSplineSurface s = c.make();
+    const FootpointSolver solver(s);
+    test::Rng rng(23);
+    double sum_squares_along_worst = 0;
+    double sum_sigma_squares = 0;
+    double mahalanobis = 0;
+    constexpr int kPlacements = 20;
+    for (int k = 0; k < kPlacements; ++k) {
+      const Eigen::Isometry3d placement = random_placement(rng);
+      const auto scan = scan_of(s, placement, 1433, 0.5, 200 + static_cast<std::uint64_t>(k));
+      const auto r = register_scan(solver, scan);
+      ASSERT_TRUE(r) << r.error().message;
+      // A wrong corner correspondence is off by the plate's size; within the right basin the
+      // error is what the noise allows (a twist is weakly held along its rulings).
+      ASSERT_LT(corner_error_mm(s, r->design_from_scan, placement), 100.0)
+          << "wrong basin, " << k << " converged " << r->converged << " after " << r->iterations
+          << ", sigma " << r->pose_sigma_mm << " mm " << r->pose_sigma_deg << " deg, rms "
+          << r->stats.rms_mm;
+      // Translation error at the covariance centre, against the reported covariance.
+      const Eigen::Isometry3d error = r->design_from_scan * placement;
+      const Vec3 e = error * r->covariance_centre - r->covariance_centre;
+      const Eigen::Matrix3d cov_t = r->pose_covariance.bottomRightCorner<3, 3>();
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov_t);
+      const Vec3 worst_direction = eig.eigenvectors().col(2);
+      sum_squares_along_worst += std::pow(e.dot(worst_direction), 2);
+      sum_sigma_squares += r->pose_sigma_mm * r->pose_sigma_mm;
+      mahalanobis += e.dot(cov_t.inverse() * e);
+      EXPECT_NEAR(r->noise_sigma_mm, 0.5, 0.05);
+    }
+    const double rms_error = std::sqrt(sum_squares_along_worst / kPlacements);
+    const double rms_sigma = std::sqrt(sum_sigma_squares / kPlacements);
+    EXPECT_LE(rms_error, 1.3 * rms_sigma) << "error " << rms_error << " mm, sigma " << rms_sigma;
+    // The linearised sigma may overstate a twist's error (its weak mode is a screw, held by
+    // second-order terms), but not by more than this.
+    EXPECT_GE(rms_error, rms_sigma / 2.5) << "sigma far above the actual error";
+    // Three translation components: the mean squared Mahalanobis length is about 3.
+    EXPECT_LE(mahalanobis / kPlacements, 3.0 * 1.69);
+  }
+}
+
+TEST(Registration, GrossOutliersAreTrimmed) {
+  const BSplineSurface s = sample_plate();
+  const FootpointSolver solver(s);
+  test::Rng rng(37);
+  double sum_squares = 0, sum_sigma = 0;
+  for (int k = 0; k < 20; ++k) {
+    const Eigen::Isometry3d placement = random_placement(rng);
+    auto scan = scan_of(s, placement, 1433, 0.5, 300 + static_cast<std::uint64_t>(k));
+    // 5% of the points 20-200 mm off, either side (spatter, clamps, the bed).
+    const Vec3 up = placement.linear() * Vec3::UnitZ();
+    for (std::size_t i = 0; i < scan.size(); i += 20) {
+      scan[i] += (rng.uniform(0, 1) < 0.5 ? -1 : 1) * rng.uniform(20, 200) * up;
+    }
+    const auto r = register_scan(solver, scan);
+    ASSERT_TRUE(r) << r.error().message;
+    ASSERT_LT(corner_error_mm(s, r->design_from_scan, placement), 5.0) << "wrong basin, " << k;
+    EXPECT_NEAR(r->inlier_fraction, 0.95, 0.001);
+    const Eigen::Isometry3d error = r->design_from_scan * placement;
+    const Vec3 e = error * r->covariance_centre - r->covariance_centre;
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(r->pose_covariance.bottomRightCorner<3, 3>());
+    sum_squares += std::pow(e.dot(eig.eigenvectors().col(2)), 2);
+    sum_sigma += r->pose_sigma_mm * r->pose_sigma_mm;
+  }
+  EXPECT_LE(std::sqrt(sum_squares / 20), 1.3 * std::sqrt(sum_sigma / 20));
+}
+
+// A formed plate: the design bent further by a smooth 20-50 mm bulge.
+BSplineSurface formed_plate() {
+  return plate_with([](double x, double y) {
+    return 70 * x * x + 50 * (x - 0.2) * y * y + 20 + 30 * (1 - x * x) * (1 - y * y);
+  });
+}
+
+TEST(Registration, FormedPlateReportsItsTrueDeviationAtTheBestFit) {
+  const BSplineSurface design = sample_plate();
+  const BSplineSurface formed = formed_plate();
+  const FootpointSolver solver(design);
+  test::Rng rng(41);
+  const Eigen::Isometry3d placement = random_placement(rng);
+  const auto scan = scan_of(formed, placement, 3000, 0.0, 5);
+  RegistrationOptions o;
+  o.robust = RobustLoss::None;
+  const auto r = register_scan(solver, scan, o);
+  ASSERT_TRUE(r) << r.error().message;
+  // The reported figures are those of the returned pose, computed independently.
+  std::vector<double> signed_mm;
+  double sum_squares = 0;
+  for (const Vec3& p : scan) {
+    const Footpoint fp = solver.project(r->design_from_scan * p);
+    signed_mm.push_back(fp.signed_distance_mm);
+    sum_squares += fp.distance_mm * fp.distance_mm;
+  }
+  const DeviationStats truth = deviation_stats(std::span<const double>(signed_mm));
+  EXPECT_NEAR(r->stats.max_mm, truth.max_mm, 1e-9);
+  EXPECT_NEAR(r->stats.rms_mm, truth.rms_mm, 1e-9);
+  EXPECT_GT(r->stats.max_mm, 5.0) << "the bulge is there to be seen";
+  // And the pose is the least-squares optimum: any small rigid nudge makes the RMS worse.
+  const double rms = std::sqrt(sum_squares / static_cast<double>(scan.size()));
+  for (int axis = 0; axis < 6; ++axis) {
+    for (double sign : {-1.0, 1.0}) {
+      Eigen::Isometry3d nudge = Eigen::Isometry3d::Identity();
+      if (axis < 3) {
+        nudge.translation()(axis) = sign * 0.5;
+      } else {
+        nudge.linear() = Eigen::AngleAxisd(sign * 1e-3, Vec3::Unit(axis - 3)).toRotationMatrix();
+      }
+      double nudged = 0;
+      for (const Vec3& p : scan) {
+        nudged += std::pow(solver.project(nudge * r->design_from_scan * p).distance_mm, 2);
+      }
+      EXPECT_GE(std::sqrt(nudged / static_cast<double>(scan.size())), rms - 1e-9)
+          << "axis " << axis << " sign " << sign;
+    }
+  }
+}
+
+TEST(Registration, MinimaxNeverExceedsTheLeastSquaresMaximum) {
+  const BSplineSurface design = sample_plate();
+  const FootpointSolver solver(design);
+  for (BSplineSurface (*make)() : {formed_plate, saddle_plate, twisted_plate}) {
+    const BSplineSurface shape = make();
+    test::Rng rng(43);
+    const Eigen::Isometry3d placement = random_placement(rng);
+    const auto scan = scan_of(shape, placement, 1433, 0.3, 7);
+    RegistrationOptions ls;
+    ls.robust = RobustLoss::None;
+    RegistrationOptions mm = ls;
+    mm.method = RegistrationMethod::Minimax;
+    const auto a = register_scan(solver, scan, ls);
+    const auto b = register_scan(solver, scan, mm);
+    ASSERT_TRUE(a && b);
+    EXPECT_LE(b->stats.max_mm, a->stats.max_mm + 1e-9);
+  }
+  // On the formed plate the minimax fit is clearly better in its own measure.
+  test::Rng rng(47);
+  const auto scan = scan_of(formed_plate(), random_placement(rng), 1433, 0.0, 8);
+  RegistrationOptions ls;
+  ls.robust = RobustLoss::None;
+  RegistrationOptions mm = ls;
+  mm.method = RegistrationMethod::Minimax;
+  const auto a = register_scan(solver, scan, ls);
+  const auto b = register_scan(solver, scan, mm);
+  ASSERT_TRUE(a && b);
+  EXPECT_LT(b->stats.max_mm, 0.95 * a->stats.max_mm);
+}
+
+TEST(Registration, PaperIcpConvergesToThePlacement) {
+  const BSplineSurface s = sample_plate();
+  const FootpointSolver solver(s);
+  test::Rng rng(53);
+  const Eigen::Isometry3d placement = random_placement(rng);
+  const auto scan = scan_of(s, placement, 1433, 0.0, 9);
+  RegistrationOptions o;
+  o.method = RegistrationMethod::Paper;
+  const auto r = register_scan(solver, scan, o);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_TRUE(r->converged);
+  EXPECT_LT(corner_error_mm(s, r->design_from_scan, placement), 0.05);
+  EXPECT_EQ(r->method, RegistrationMethod::Paper);
+}
+
+TEST(Registration, HintSkipsThePoseSearch) {
+  const BSplineSurface s = sample_plate();
+  const FootpointSolver solver(s);
+  test::Rng rng(59);
+  const Eigen::Isometry3d placement = random_placement(rng);
+  const auto scan = scan_of(s, placement, 500, 0.0, 10);
+  RegistrationOptions o;
+  Eigen::Isometry3d rough = placement.inverse();
+  rough.translation() += Vec3(20, -15, 5);
+  o.design_from_scan_hint = rough;
+  const auto r = register_scan(solver, scan, o);
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->pose_candidate, -1);
+  EXPECT_LE(corner_error_mm(s, r->design_from_scan, placement), 1e-4);
+}
+
+TEST(Registration, UpsideDownIsReportedAsFlipped) {
+  const BSplineSurface s = sample_plate();
+  const FootpointSolver solver(s);
+  Eigen::Isometry3d turned = Eigen::Isometry3d::Identity();
+  turned.linear() = Eigen::AngleAxisd(std::numbers::pi, Vec3::UnitX()).toRotationMatrix();
+  turned.translation() = Vec3(3000, 2000, 200);
+  const auto r = register_scan(solver, scan_of(s, turned, 1433, 0.0, 12));
+  ASSERT_TRUE(r);
+  EXPECT_LE(corner_error_mm(s, r->design_from_scan, turned), 1e-4);
+}
+
+TEST(Registration, ResultDoesNotDependOnThreads) {
+  const BSplineSurface s = sample_plate();
+  const FootpointSolver solver(s);
+  test::Rng rng(61);
+  const auto scan = scan_of(s, random_placement(rng), 6000, 0.5, 13);
+  RegistrationOptions one, two;
+  one.threads = 1;
+  two.threads = 2;
+  const auto a = register_scan(solver, scan, one);
+  const auto b = register_scan(solver, scan, two);
+  ASSERT_TRUE(a && b);
+  EXPECT_EQ(a->design_from_scan.matrix(), b->design_from_scan.matrix());
+}
+
+TEST(Registration, RejectsWhatIsNotAPlate) {
+  const BSplineSurface s = sample_plate();
+  const FootpointSolver solver(s);
+  const std::vector<Vec3> few(5, Vec3::Zero());
+  auto r = register_scan(solver, few);
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().code, ErrorCode::InvalidInput);
+  EXPECT_NE(r.error().message.find("at least 6"), std::string::npos);
+  std::vector<Vec3> line;
+  for (int i = 0; i < 100; ++i) line.emplace_back(10.0 * i, 0, 0);
+  r = register_scan(solver, line);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("line"), std::string::npos) << r.error().message;
+  Eigen::Isometry3d identity = Eigen::Isometry3d::Identity();
+  auto huge = scan_of(s.scaled(10.0), identity, 500, 0.0, 3);
+  r = register_scan(solver, huge);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("not this plate"), std::string::npos) << r.error().message;
+}
+
+TEST(Horn, RecoversAKnownTransformExactly) {
+  test::Rng rng(67);
+  const Eigen::Isometry3d truth = test::random_rigid(rng);
+  std::vector<Vec3> from, to;
+  for (int i = 0; i < 50; ++i) {
+    from.emplace_back(rng.uniform(-500, 500), rng.uniform(-500, 500), rng.uniform(-100, 100));
+    to.push_back(truth * from.back());
+  }
+  const Eigen::Isometry3d t = horn_rigid_transform(from, to);
+  EXPECT_LT((t.matrix() - truth.matrix()).cwiseAbs().maxCoeff(), 1e-9);
+}
+
+TEST(CornerCandidates, OneOfTheEightIsCloseToTheTruth) {
+  const BSplineSurface s = sample_plate();
+  test::Rng rng(71);
+  for (int k = 0; k < 10; ++k) {
+    const Eigen::Isometry3d placement = random_placement(rng);
+    const auto scan = scan_of(s, placement, 1433, 0.5, 400 + static_cast<std::uint64_t>(k));
+    const auto candidates = corner_pose_candidates(s, scan);
+    ASSERT_EQ(candidates.size(), 8U);
+    double best = 1e300;
+    for (const auto& c : candidates) best = std::min(best, corner_error_mm(s, c, placement));
+    EXPECT_LT(best, 60.0) << "corner points of a random scan are within a sample spacing";
+  }
+}
+
+}  // namespace
+}  // namespace hullform::geometry
