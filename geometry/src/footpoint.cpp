@@ -272,7 +272,8 @@ Footpoint FootpointSolver::Impl::make_footpoint(const Vec2& uv, const SurfaceDer
   fp.region = on_u && on_v   ? FootpointRegion::Corner
               : on_u || on_v ? FootpointRegion::Edge
                              : FootpointRegion::Interior;
-  const double along_normal = -r.dot(surface.normal(d, uv.x(), uv.y()));  // (p - S) . n
+  fp.normal = surface.normal(d, uv.x(), uv.y());
+  const double along_normal = -r.dot(fp.normal);  // (p - S) . n
   fp.signed_distance_mm = along_normal < 0 ? -fp.distance_mm : fp.distance_mm;
   return fp;
 }

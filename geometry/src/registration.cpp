@@ -231,7 +231,7 @@ class Aligner {
       // towards the point for one on an edge or corner (where the tangent plane would let the
       // point slide off the plate for free).
       const Vec3 offset = moved_[i] - footpoints_[i].point;
-      const Vec3 n = design_.surface().normal(footpoints_[i].u, footpoints_[i].v);
+      const Vec3& n = footpoints_[i].normal;
       const double d = footpoints_[i].distance_mm;
       normals_[i] = footpoints_[i].region == FootpointRegion::Interior || d <= 1e-12
                         ? n
@@ -289,6 +289,20 @@ class Aligner {
     return {update_transform(delta, ne.c), moved_mm};
   }
 
+  // How far the scan could move within the pose's 1-sigma uncertainty, from the normal
+  // equations and the weighted residuals: a step well below it changes nothing that matters.
+  double pose_sigma_scale_mm(const NormalEquations& ne, const std::vector<double>& w) const {
+    double squares = 0, total = 0;
+    for (std::size_t i = 0; i < w.size(); ++i) squares += w[i] * residuals_[i] * residuals_[i], total += w[i];
+    if (total <= 6) return 0.0;
+    const Mat6 inverse = ne.h.inverse();
+    if (!inverse.allFinite()) return 0.0;
+    const double variance = squares / (total - 6);
+    const double rotation = inverse.topLeftCorner<3, 3>().diagonal().maxCoeff();
+    const double translation = inverse.bottomRightCorner<3, 3>().diagonal().maxCoeff();
+    return std::sqrt(std::max(0.0, variance * (translation + rotation * radius_mm_ * radius_mm_)));
+  }
+
   static double sum(const std::vector<double>& w) {
     double total = 0;
     for (double x : w) total += x;
@@ -308,8 +322,9 @@ class Aligner {
   // true squared distances (same weights) do not grow; otherwise damped harder. Leaves the
   // footpoints at the returned pose. `moved_mm` is 0 when no step helped.
   Eigen::Isometry3d lm_step(const Eigen::Isometry3d& t, const std::vector<double>& w,
-                            double& lambda, double& moved_mm) {
+                            double& lambda, double& moved_mm, double& sigma_mm) {
     const NormalEquations ne = normal_equations(w);
+    sigma_mm = pose_sigma_scale_mm(ne, w);
     const double before = weighted_squares(w);
     for (int attempt = 0; attempt < 12; ++attempt) {
       const auto [update, step_mm] = damped_step(ne, lambda);
@@ -337,13 +352,14 @@ class Aligner {
     project(t);
     for (iterations = 0; iterations < max_iterations;) {
       double moved_mm = 0;
+      double sigma_mm = 0;
       const std::vector<double> w = weight_of();
-      t = lm_step(t, w, lambda, moved_mm);
+      t = lm_step(t, w, lambda, moved_mm, sigma_mm);
       ++iterations;
-      // Converged when the scan moves by less than 1e-7 mm, or (noisy data, where trimming
-      // keeps reshuffling the inliers) by a ten-thousandth of the residual RMS.
-      const double rms_mm = std::sqrt(weighted_squares(w) / std::max(1e-300, sum(w)));
-      if (moved_mm < std::max(1e-7, 1e-4 * rms_mm)) {
+      // Converged when the scan moves by less than 1e-7 mm, or by less than a hundredth of
+      // what the noise leaves uncertain anyway: along a flat plate's weak directions the
+      // tangent-plane model is only approximate and would creep on for many iterations.
+      if (moved_mm < std::max(1e-7, 0.01 * sigma_mm)) {
         converged = true;
         break;
       }
@@ -540,11 +556,18 @@ Eigen::Isometry3d search_pose(const FootpointSolver& design, std::span<const Vec
     scored.push_back(score_candidate(design, few, brief, c, 8));
     best_score = std::min(best_score, scored.back().second);
   }
+  std::vector<std::size_t> close;
+  for (std::size_t k = 0; k < scored.size(); ++k) {
+    if (scored[k].second <= 2.0 * best_score + 1e-9) close.push_back(k);
+  }
+  if (close.size() == 1) {
+    chosen = static_cast<int>(close.front());
+    return scored[close.front()].first;
+  }
   const std::vector<Vec3> more = subsample(scan, 1000);
   double best_final = std::numeric_limits<double>::infinity();
   Eigen::Isometry3d best = Eigen::Isometry3d::Identity();
-  for (std::size_t k = 0; k < scored.size(); ++k) {
-    if (scored[k].second > 2.0 * best_score + 1e-9) continue;
+  for (std::size_t k : close) {
     const auto [t, score] = score_candidate(design, more, brief, scored[k].first, 30);
     if (score < best_final) {
       best_final = score;

@@ -259,3 +259,75 @@ TEST_F(Cli, SummaryWithOutWritesTheCsvAndPrintsTheStatistics) {
 }
 
 }  // namespace
+
+namespace {
+
+Eigen::Isometry3d matrix_from_json(const nlohmann::json& rows) {
+  Eigen::Matrix4d m;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m(r, c) = rows[r][c].get<double>();
+  return Eigen::Isometry3d(m);
+}
+
+TEST_F(Cli, CompareFindsThePlacementAndPrintsTheJsonContract) {
+  const CliRun sample = run_cli("sample " + plate_ +
+                                " --count 1433 --seed 8 --rotate-deg 180,4,-110 "
+                                "--translate-mm 7000,1500,250 --out " + path("scan.ply"));
+  ASSERT_EQ(sample.status, 0) << sample.err;
+  const Eigen::Isometry3d scan_from_design =
+      matrix_from_json(nlohmann::json::parse(sample.out)["scan_from_design"]);
+  const CliRun run = run_cli("compare " + plate_ + " " + path("scan.ply") + " --json");
+  ASSERT_EQ(run.status, 0) << run.err;
+  const auto j = nlohmann::json::parse(run.out);
+  for (const char* key : {"design_from_scan", "rms_mm", "max_mm", "mean_abs_mm", "p95_mm",
+                          "iterations", "converged", "within_tolerance", "method",
+                          "inlier_fraction", "pose_sigma_mm", "pose_sigma_deg", "elapsed_ms"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  const Eigen::Isometry3d error = matrix_from_json(j["design_from_scan"]) * scan_from_design;
+  EXPECT_LT((error.matrix() - Eigen::Matrix4d::Identity()).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_TRUE(j["within_tolerance"].get<bool>());
+  EXPECT_EQ(j["method"], "point-to-plane");
+  EXPECT_LT(j["max_mm"].get<double>(), 1e-6);
+}
+
+TEST_F(Cli, CompareWritesTheReport) {
+  ASSERT_EQ(run_cli("sample " + plate_ + " --count 800 --noise-mm 0.5 --seed 3 --out " +
+                    path("scan.xyz")).status, 0);
+  const CliRun run = run_cli("compare " + plate_ + " " + path("scan.xyz") +
+                             " --method minimax --tolerance-mm 2 --report " + path("report"));
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_NE(run.out.find("max deviation"), std::string::npos) << run.out;
+  for (const char* file : {"index.html", "deviation.svg", "curvature.svg", "histogram.svg",
+                           "template_gaps.svg", "template_gaps.csv", "points.csv",
+                           "summary.json"}) {
+    EXPECT_TRUE(fs::exists(dir_ / "report" / file)) << file;
+  }
+}
+
+TEST_F(Cli, CompareRejectsTooFewPointsAndBadOptions) {
+  std::ofstream(path("few.xyz")) << "0 0 0\n1 0 0\n0 1 0\n";
+  const CliRun few = run_cli("compare " + plate_ + " " + path("few.xyz"));
+  EXPECT_EQ(few.status, 1);
+  EXPECT_NE(few.err.find("at least 6"), std::string::npos) << few.err;
+  EXPECT_NE(few.err.find("few.xyz"), std::string::npos) << few.err;
+  EXPECT_EQ(run_cli("compare " + plate_ + " " + path("few.xyz") + " --method magic").status, 2);
+}
+
+TEST_F(Cli, CompareTakesTheOperatorsHint) {
+  ASSERT_EQ(run_cli("sample " + plate_ + " --count 600 --seed 5 --translate-mm 100,200,0 --out " +
+                    path("scan.xyz")).status, 0);
+  std::ofstream(path("hint.json"))
+      << R"({"cell_from_design": [[1,0,0,95],[0,1,0,210],[0,0,1,3],[0,0,0,1]]})";
+  const CliRun run = run_cli("compare " + plate_ + " " + path("scan.xyz") + " --json --hint " +
+                             path("hint.json"));
+  ASSERT_EQ(run.status, 0) << run.err;
+  const auto j = nlohmann::json::parse(run.out);
+  EXPECT_NEAR(j["design_from_scan"][0][3].get<double>(), -100.0, 1e-6);
+  std::ofstream(path("bad.json")) << R"({"cell_from_design": [[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]})";
+  const CliRun bad = run_cli("compare " + plate_ + " " + path("scan.xyz") + " --hint " + path("bad.json"));
+  EXPECT_EQ(bad.status, 1);
+  EXPECT_NE(bad.err.find("rigid"), std::string::npos) << bad.err;
+}
+
+}  // namespace

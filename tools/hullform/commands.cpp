@@ -9,6 +9,7 @@
 #include <fstream>
 #include <limits>
 #include <memory>
+#include <chrono>
 #include <numbers>
 #include <span>
 
@@ -16,6 +17,8 @@
 
 #include "hullform/geometry/deviation.hpp"
 #include "hullform/geometry/footpoint.hpp"
+#include "hullform/geometry/registration.hpp"
+#include "hullform/io/compare_report.hpp"
 #include "hullform/geometry/sampling.hpp"
 #include "hullform/io/point_file.hpp"
 #include "hullform/io/surface_file.hpp"
@@ -288,6 +291,160 @@ int run_sample(const SampleCommandOptions& options) {
   j["translate_mm"] = options.translate_mm;
   j["scan_from_design"] = ordered_json::parse(matrix_rows(scan_from_design));
   std::printf("%s\n", j.dump().c_str());
+  return kExitOk;
+}
+
+namespace {
+
+// A 4x4 row-major matrix from JSON, as a rigid transform; nullopt when it is not one.
+std::optional<Eigen::Isometry3d> rigid_from_json(const nlohmann::json& rows) {
+  if (!rows.is_array() || rows.size() != 4) return std::nullopt;
+  Eigen::Matrix4d m;
+  for (int r = 0; r < 4; ++r) {
+    if (!rows[r].is_array() || rows[r].size() != 4) return std::nullopt;
+    for (int c = 0; c < 4; ++c) {
+      if (!rows[r][c].is_number()) return std::nullopt;
+      m(r, c) = rows[r][c].get<double>();
+    }
+  }
+  const Eigen::Matrix3d rot = m.topLeftCorner<3, 3>();
+  if ((rot * rot.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6 ||
+      rot.determinant() < 0 || (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-12) {
+    return std::nullopt;
+  }
+  return Eigen::Isometry3d(m);
+}
+
+// The operator's placement hint: {"cell_from_design": [[...4x4...]]} (the scan is in the
+// cell frame), turned into design_from_scan.
+Result<Eigen::Isometry3d> read_hint(const std::string& file) {
+  std::ifstream in(file);
+  if (!in) return make_error(ErrorCode::NotFound, file + ": cannot open the placement hint");
+  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  if (j.is_discarded() || !j.contains("cell_from_design")) {
+    return make_error(ErrorCode::InvalidInput,
+                      file + ": expected a JSON object with \"cell_from_design\": a 4x4 row-major "
+                             "rigid transform");
+  }
+  const auto t = rigid_from_json(j["cell_from_design"]);
+  if (!t) {
+    return make_error(ErrorCode::InvalidInput,
+                      file + ": cell_from_design is not a 4x4 rigid transform (orthonormal "
+                             "rotation, last row 0 0 0 1)");
+  }
+  return t->inverse();
+}
+
+ordered_json compare_json(const geometry::RegistrationResult& r, double tolerance_mm,
+                          double elapsed_ms) {
+  ordered_json j;
+  j["design_from_scan"] = ordered_json::parse(matrix_rows(r.design_from_scan));
+  j["rms_mm"] = r.stats.rms_mm;
+  j["max_mm"] = r.stats.max_mm;
+  j["mean_abs_mm"] = r.stats.mean_abs_mm;
+  j["mean_signed_mm"] = r.stats.mean_signed_mm;
+  j["p95_mm"] = r.stats.p95_mm;
+  j["points"] = r.stats.count;
+  j["iterations"] = r.iterations;
+  j["converged"] = r.converged;
+  j["tolerance_mm"] = tolerance_mm;
+  j["within_tolerance"] = r.stats.max_mm <= tolerance_mm;
+  j["method"] = geometry::to_string(r.method);
+  j["inlier_fraction"] = r.inlier_fraction;
+  j["pose_sigma_mm"] = r.pose_sigma_mm;
+  j["pose_sigma_deg"] = r.pose_sigma_deg;
+  j["noise_sigma_mm"] = r.noise_sigma_mm;
+  j["flipped"] = r.flipped;
+  j["elapsed_ms"] = elapsed_ms;
+  return j;
+}
+
+void print_compare_text(const geometry::RegistrationResult& r, double tolerance_mm,
+                        double elapsed_ms) {
+  const auto& s = r.stats;
+  std::printf("points          %zu (%.1f %% used by the fit)\n", s.count, 100 * r.inlier_fraction);
+  std::printf("method          %s, %d iterations, %s\n", geometry::to_string(r.method), r.iterations,
+              r.converged ? "converged" : "NOT converged");
+  std::printf("max deviation   %.3f mm   (tolerance %.3f mm: %s)\n", s.max_mm, tolerance_mm,
+              s.max_mm <= tolerance_mm ? "WITHIN TOLERANCE" : "out of tolerance");
+  std::printf("RMS             %.3f mm\n", s.rms_mm);
+  std::printf("mean |d|        %.3f mm, mean signed %+.3f mm, p95 %.3f mm\n", s.mean_abs_mm,
+              s.mean_signed_mm, s.p95_mm);
+  std::printf("pose 1-sigma    %.3f mm, %.4f deg (noise %.3f mm)%s\n", r.pose_sigma_mm,
+              r.pose_sigma_deg, r.noise_sigma_mm, r.flipped ? "; plate lies upside down" : "");
+  const Eigen::Matrix4d m = r.design_from_scan.matrix();
+  std::printf("design_from_scan\n");
+  for (int row = 0; row < 4; ++row) {
+    std::printf("  %12.8f %12.8f %12.8f %14.6f\n", m(row, 0), m(row, 1), m(row, 2), m(row, 3));
+  }
+  std::printf("elapsed         %.1f ms\n", elapsed_ms);
+}
+
+}  // namespace
+
+int run_compare(const CompareOptions& options) {
+  const auto method = geometry::parse_registration_method(options.method);
+  const auto robust = geometry::parse_robust_loss(options.robust);
+  if (!method || !robust || !(options.trim_fraction > 0 && options.trim_fraction <= 1) ||
+      !(options.tolerance_mm > 0) || !(options.edge_weight > 0)) {
+    std::fprintf(stderr,
+                 "hullform compare: error: --method is point-to-plane|paper|minimax, --robust "
+                 "none|trim|huber|tukey, 0 < --trim-fraction <= 1, --tolerance-mm > 0, "
+                 "--edge-weight > 0\n");
+    return kExitUsage;
+  }
+  auto loaded = load_surface("compare", options.design_file, options.surface_index);
+  if (!loaded) return report_error("compare", loaded.error());
+  auto scan = io::read_points(options.scan_file);
+  if (!scan) return report_error("compare", scan.error());
+
+  geometry::RegistrationOptions o;
+  o.method = *method;
+  o.robust = *robust;
+  o.trim_fraction = options.trim_fraction;
+  o.edge_weight = options.edge_weight;
+  o.edge_band_mm = options.edge_band_mm;
+  o.noise_sigma_mm = options.noise_mm;
+  o.threads = options.threads;
+  if (!options.hint_file.empty()) {
+    auto hint = read_hint(options.hint_file);
+    if (!hint) return report_error("compare", hint.error());
+    o.design_from_scan_hint = *hint;
+  }
+  const auto start = std::chrono::steady_clock::now();
+  const geometry::FootpointSolver solver(loaded->surface);
+  const auto result = geometry::register_scan(solver, *scan, o);
+  const double elapsed_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  if (!result) {
+    return report_error("compare", Error{result.error().code, options.scan_file + ": " +
+                                                                  result.error().message});
+  }
+  const ordered_json summary = compare_json(*result, options.tolerance_mm, elapsed_ms);
+  if (!options.report_dir.empty()) {
+    std::vector<Vec3> aligned;
+    aligned.reserve(scan->size());
+    for (const Vec3& p : *scan) aligned.push_back(result->design_from_scan * p);
+    io::CompareReportInput input;
+    input.design = &loaded->surface;
+    input.scan_in_design = aligned;
+    input.result = &*result;
+    input.tolerance_mm = options.tolerance_mm;
+    input.frame_lines = options.frame_lines;
+    input.frame_line_count = options.frame_line_count;
+    input.design_name = std::filesystem::path(options.design_file).filename().string();
+    input.scan_name = std::filesystem::path(options.scan_file).filename().string();
+    input.summary = summary;
+    if (auto written = io::write_compare_report(options.report_dir, input); !written) {
+      return report_error("compare", written.error());
+    }
+    std::fprintf(stderr, "hullform compare: report in %s/index.html\n", options.report_dir.c_str());
+  }
+  if (options.json) {
+    std::printf("%s\n", summary.dump().c_str());
+  } else {
+    print_compare_text(*result, options.tolerance_mm, elapsed_ms);
+  }
   return kExitOk;
 }
 

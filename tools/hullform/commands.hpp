@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace hullform::tools {
 
@@ -51,5 +52,25 @@ struct SampleCommandOptions {
   std::string out_file;
 };
 int run_sample(const SampleCommandOptions& options);
+
+struct CompareOptions {
+  std::string design_file;
+  std::string scan_file;
+  int surface_index = 0;
+  std::string method = "point-to-plane";
+  std::string robust = "trim";
+  double trim_fraction = 0.95;
+  double edge_weight = 1.0;
+  double edge_band_mm = 50.0;
+  double tolerance_mm = 10.0;
+  double noise_mm = 0.0;        ///< 0: estimate from the residuals
+  std::string hint_file;        ///< JSON with a 4x4 row-major cell_from_design (optional)
+  std::string report_dir;
+  std::vector<double> frame_lines;
+  int frame_line_count = 5;
+  bool json = false;
+  int threads = 0;
+};
+int run_compare(const CompareOptions& options);
 
 }  // namespace hullform::tools

@@ -58,6 +58,25 @@ int main(int argc, char** argv) {
   sample_cmd->add_flag("--grid", sample.grid, "profiles: rows of points at even parameter steps");
   sample_cmd->add_option("--out", sample.out_file, "point file to write (.ply binary, else XYZ text)")->required();
 
+  CompareOptions compare;
+  auto* compare_cmd = app.add_subcommand("compare", "Register a scan onto its design from any placement and report the deviation");
+  compare_cmd->add_option("DESIGN", compare.design_file, "design surface file")->required();
+  compare_cmd->add_option("SCAN", compare.scan_file, "scan point file (.xyz/.csv or .ply), any placement")->required();
+  compare_cmd->add_option("--surface", compare.surface_index, "which B-spline surface of the design file")->check(CLI::NonNegativeNumber);
+  compare_cmd->add_option("--method", compare.method, "point-to-plane (default) | paper (Besl-McKay ICP, Horn) | minimax");
+  compare_cmd->add_option("--robust", compare.robust, "outlier weighting: none | trim (default) | huber | tukey");
+  compare_cmd->add_option("--trim-fraction", compare.trim_fraction, "share of points kept by --robust trim (default 0.95)");
+  compare_cmd->add_option("--edge-weight", compare.edge_weight, "weight of points within --edge-band-mm of the plate's edge (default 1)");
+  compare_cmd->add_option("--edge-band-mm", compare.edge_band_mm, "width of the edge band (default 50 mm)");
+  compare_cmd->add_option("--tolerance-mm", compare.tolerance_mm, "acceptance: max deviation (default 10 mm)");
+  compare_cmd->add_option("--noise-mm", compare.noise_mm, "scanner noise sigma for the pose uncertainty (default: estimated)");
+  compare_cmd->add_option("--hint", compare.hint_file, "JSON file with the known placement {\"cell_from_design\": 4x4}");
+  compare_cmd->add_option("--report", compare.report_dir, "write the report (maps, templates, index.html) to this folder");
+  compare_cmd->add_option("--frame-lines", compare.frame_lines, "virtual template positions, normalised u in (0,1), comma separated")->delimiter(',');
+  compare_cmd->add_option("--frame-line-count", compare.frame_line_count, "evenly spaced virtual templates when --frame-lines is not given (default 5)")->check(CLI::PositiveNumber);
+  compare_cmd->add_flag("--json", compare.json, "print one JSON object");
+  compare_cmd->add_option("--threads", compare.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -68,5 +87,6 @@ int main(int argc, char** argv) {
   if (*project_cmd) return run_project(project);
   if (*extract_cmd) return run_extract(extract);
   if (*sample_cmd) return run_sample(sample);
+  if (*compare_cmd) return run_compare(compare);
   return kExitUsage;
 }

@@ -27,6 +27,7 @@ struct Footpoint {
   double u = 0;
   double v = 0;
   Vec3 point = Vec3::Zero();      ///< S(u, v), mm
+  Vec3 normal = Vec3::UnitZ();    ///< unit surface normal at (u, v) (limit normal if degenerate)
   double distance_mm = 0;         ///< |p - S(u, v)|
   double signed_distance_mm = 0;  ///< distance, negative when p lies behind the normal
   FootpointRegion region = FootpointRegion::Interior;
