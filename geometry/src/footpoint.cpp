@@ -391,8 +391,8 @@ void parallel_for_chunks(std::size_t count, int threads,
                          const std::function<void(std::size_t, std::size_t)>& fn) {
   std::size_t workers = threads > 0 ? static_cast<std::size_t>(threads)
                                     : std::max(1U, std::thread::hardware_concurrency());
-  // Below a few thousand items a thread costs more than it saves.
-  workers = std::min(workers, std::max<std::size_t>(1, count / 2048));
+  // Below a few hundred items a thread costs more than it saves.
+  workers = std::min(workers, std::max<std::size_t>(1, count / 512));
   if (workers <= 1) {
     if (count > 0) fn(0, count);
     return;
