@@ -21,5 +21,11 @@ target_link_libraries(bench_footpoints PRIVATE
 target_compile_definitions(bench_footpoints PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
 hf_project_options(bench_footpoints)
 
+add_executable(bench_registration registration.cpp)
+set_target_properties(bench_registration PROPERTIES OUTPUT_NAME registration)
+target_link_libraries(bench_registration PRIVATE hullform::geometry hullform::io)
+target_compile_definitions(bench_registration PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
+hf_project_options(bench_registration)
+
 # Every bench program, for `cmake --build ... --target bench` and scripts/bench.
-add_custom_target(bench DEPENDS bench_footpoints)
+add_custom_target(bench DEPENDS bench_footpoints bench_registration)
