@@ -35,7 +35,15 @@ set(HULLFORM_SHARED_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../shared/data)
 
 add_subdirectory(core)
 add_subdirectory(geometry)
+# forming/ (planner) and simulators/ (plant) are being built up; each joins when its
+# CMakeLists.txt exists.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/forming/CMakeLists.txt)
+  add_subdirectory(forming)
+endif()
 add_subdirectory(io)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/simulators/CMakeLists.txt)
+  add_subdirectory(simulators)
+endif()
 add_subdirectory(tools)
 add_subdirectory(tests)
 if(HULLFORM_BENCH)

@@ -27,5 +27,13 @@ target_link_libraries(bench_registration PRIVATE hullform::geometry hullform::io
 target_compile_definitions(bench_registration PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
 hf_project_options(bench_registration)
 
+add_executable(bench_mapping mapping.cpp)
+set_target_properties(bench_mapping PROPERTIES OUTPUT_NAME mapping)
+target_include_directories(bench_mapping SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
+target_link_libraries(bench_mapping PRIVATE hullform::geometry hullform::io Threads::Threads
+  TKernel TKMath TKG3d TKGeomBase TKGeomAlgo)
+target_compile_definitions(bench_mapping PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
+hf_project_options(bench_mapping)
+
 # Every bench program, for `cmake --build ... --target bench` and scripts/bench.
-add_custom_target(bench DEPENDS bench_footpoints bench_registration)
+add_custom_target(bench DEPENDS bench_footpoints bench_registration bench_mapping)

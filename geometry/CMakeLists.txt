@@ -8,6 +8,9 @@ hf_add_library(NAME geometry
     src/bezier_patches.cpp
     src/footpoint.cpp
     src/deviation.cpp
+    src/development.cpp
+    src/surface_fit.cpp
+    src/correspondence.cpp
     src/registration.cpp
     src/sampling.cpp
   PUBLIC_DEPS hullform::core Eigen3::Eigen

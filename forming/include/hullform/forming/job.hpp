@@ -1,0 +1,76 @@
+#pragma once
+/// \file
+/// The heating job: what the planner emits and the heating head (or the plant simulator) runs.
+/// Plain types only, so simulators/ may use them without linking the planner (DESIGN.md §2).
+/// Millimetres, seconds, kilowatts.
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+namespace hullform::forming {
+
+/// Which face of the plate a pass heats, as the plate lies on the bed when the job is made.
+/// The head heats from above, so a job's passes are all `top`; when the other face needs work
+/// the job says `turn_over_after` and those passes are planned after the rescan.
+enum class PlateSide { top, bottom };
+
+/// Why a pass is there.
+enum class PassKind {
+  bending,  ///< a line across the direction that must bend (angular distortion)
+  shrink,   ///< a membrane-correction line (in-plane shrinkage)
+};
+
+inline const char* to_string(PlateSide side) { return side == PlateSide::top ? "top" : "bottom"; }
+inline const char* to_string(PassKind kind) {
+  return kind == PassKind::bending ? "bending" : "shrink";
+}
+
+struct HeatingPass {
+  int index = 0;  ///< order of execution, 0-based
+  PassKind kind = PassKind::bending;
+  PlateSide side = PlateSide::top;
+  /// The path on the plate's top face, in the plate (reference) frame and in the cell frame;
+  /// the same vertices. At least two.
+  std::vector<Eigen::Vector3d> path_plate_mm;
+  std::vector<Eigen::Vector3d> path_cell_mm;
+  /// Travel speed per segment: speed_mm_s[k] applies from vertex k to k+1.
+  std::vector<double> speed_mm_s;
+  double power_kw = 0.0;
+  /// What the planner's process model expects the pass to give (at the pass's mean speed).
+  double predicted_angle_deg = 0.0;
+  double predicted_shrink_mm = 0.0;
+
+  [[nodiscard]] double length_mm() const {
+    double length = 0.0;
+    for (std::size_t k = 1; k < path_cell_mm.size(); ++k)
+      length += (path_cell_mm[k] - path_cell_mm[k - 1]).norm();
+    return length;
+  }
+  /// Time under the heater at the planned speeds.
+  [[nodiscard]] double heating_time_s() const {
+    double time_s = 0.0;
+    for (std::size_t k = 1; k < path_cell_mm.size() && k - 1 < speed_mm_s.size(); ++k)
+      time_s += (path_cell_mm[k] - path_cell_mm[k - 1]).norm() / speed_mm_s[k - 1];
+    return time_s;
+  }
+};
+
+struct HeatingJob {
+  std::string plate_id;
+  double thickness_mm = 0.0;
+  /// Maps the plate (reference) frame of path_plate_mm into the cell frame of path_cell_mm.
+  Eigen::Isometry3d cell_from_plate = Eigen::Isometry3d::Identity();
+  std::vector<HeatingPass> passes;
+  /// The other face needs work too: turn the plate over after these passes, then rescan.
+  bool turn_over_after = false;
+
+  [[nodiscard]] double heating_time_s() const {
+    double time_s = 0.0;
+    for (const auto& pass : passes) time_s += pass.heating_time_s();
+    return time_s;
+  }
+};
+
+}  // namespace hullform::forming
