@@ -186,16 +186,18 @@ struct FootpointSolver::Impl {
     return best;
   }
 
-  [[nodiscard]] Footpoint solve(const Vec3& p, Vec2 uv) const {
+  [[nodiscard]] Footpoint solve(const Vec3& p, Vec2 uv, double tolerance_mm = 0.0) const {
     uv.x() = std::clamp(uv.x(), domain.u_min, domain.u_max);
     uv.y() = std::clamp(uv.y(), domain.v_min, domain.v_max);
-    return solve(p, uv, patches.derivatives(uv.x(), uv.y()));
+    return solve(p, uv, patches.derivatives(uv.x(), uv.y()), tolerance_mm);
   }
-  [[nodiscard]] Footpoint solve(const Vec3& p, Vec2 uv, SurfaceDerivatives d) const {
-    const Footpoint fp = descend(p, uv, d);
+  [[nodiscard]] Footpoint solve(const Vec3& p, Vec2 uv, SurfaceDerivatives d,
+                                double tolerance_mm = 0.0) const {
+    const Footpoint fp = descend(p, uv, d, tolerance_mm);
     return collapsed_any ? escape_collapsed_edge(p, fp) : fp;
   }
-  [[nodiscard]] Footpoint descend(const Vec3& p, Vec2 uv, SurfaceDerivatives d) const;
+  [[nodiscard]] Footpoint descend(const Vec3& p, Vec2 uv, SurfaceDerivatives d,
+                                  double tolerance_mm = 0.0) const;
   // The footpoint record at (uv) with derivatives d and residual r = S - p.
   [[nodiscard]] Footpoint make_footpoint(const Vec2& uv, const SurfaceDerivatives& d,
                                          const Vec3& r) const;
@@ -278,8 +280,10 @@ Footpoint FootpointSolver::Impl::make_footpoint(const Vec2& uv, const SurfaceDer
   return fp;
 }
 
-Footpoint FootpointSolver::Impl::descend(const Vec3& p, Vec2 uv, SurfaceDerivatives d) const {
+Footpoint FootpointSolver::Impl::descend(const Vec3& p, Vec2 uv, SurfaceDerivatives d,
+                                         double tolerance_mm) const {
   const ParamDomain& dom = domain;
+  const double stop_mm = std::max(step_tolerance_mm, tolerance_mm);
   auto clamp_uv = [&](Vec2 x) {
     x.x() = std::clamp(x.x(), dom.u_min, dom.u_max);
     x.y() = std::clamp(x.y(), dom.v_min, dom.v_max);
@@ -301,7 +305,7 @@ Footpoint FootpointSolver::Impl::descend(const Vec3& p, Vec2 uv, SurfaceDerivati
     // point is the answer and evaluating the step would only cost time.
     {
       const Vec2 projected = clamp_uv(uv + step) - uv;
-      if ((d.du * projected.x() + d.dv * projected.y()).norm() <= step_tolerance_mm) break;
+      if ((d.du * projected.x() + d.dv * projected.y()).norm() <= stop_mm) break;
     }
     // Backtracking: halve until f does not grow. Near the answer f (a squared distance) cannot
     // resolve a step any more, while the gradient still can: a step that leaves f equal to
@@ -338,7 +342,7 @@ Footpoint FootpointSolver::Impl::descend(const Vec3& p, Vec2 uv, SurfaceDerivati
     uv = trial_uv;
     d = trial;
     r = d.point - p;
-    if (moved_mm <= step_tolerance_mm) break;
+    if (moved_mm <= stop_mm) break;
   }
 
   return make_footpoint(uv, d, r);
@@ -357,10 +361,15 @@ Footpoint FootpointSolver::project(const Vec3& p) const {
   return impl_->cold(p);
 }
 
-Footpoint FootpointSolver::project(const Vec3& p, const Vec2& uv_hint) const {
+Footpoint FootpointSolver::project(const Vec3& p, const Vec2& uv_hint,
+                                   double step_tolerance_mm) const {
   if (!uv_hint.allFinite()) return project(p);
   if (!p.allFinite()) return project(p);
-  return impl_->solve(p, uv_hint);
+  return impl_->solve(p, uv_hint, step_tolerance_mm);
+}
+
+SurfaceDerivatives FootpointSolver::derivatives(double u, double v) const {
+  return impl_->patches.derivatives(u, v);
 }
 
 std::vector<Footpoint> FootpointSolver::project_all(std::span<const Vec3> points,
@@ -374,11 +383,14 @@ std::vector<Footpoint> FootpointSolver::project_all(std::span<const Vec3> points
 
 std::vector<Footpoint> FootpointSolver::project_all(std::span<const Vec3> points,
                                                     std::span<const Vec2> uv_hints,
-                                                    int threads) const {
+                                                    int threads,
+                                                    double step_tolerance_mm) const {
   HF_EXPECTS(points.size() == uv_hints.size());
   std::vector<Footpoint> out(points.size());
   parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t i = begin; i < end; ++i) out[i] = project(points[i], uv_hints[i]);
+    for (std::size_t i = begin; i < end; ++i) {
+      out[i] = project(points[i], uv_hints[i], step_tolerance_mm);
+    }
   });
   return out;
 }

@@ -4,7 +4,9 @@
 #include <array>
 #include <cmath>
 #include <numbers>
+#include <numeric>
 #include <sstream>
+#include <tuple>
 
 #include <Eigen/Eigenvalues>
 
@@ -207,6 +209,20 @@ double distance_to_boundary_mm(const BSplineSurface& s, const Footpoint& fp) {
   return std::min(du, dv);
 }
 
+// A refinement has converged when its step moves the scan by less than this share of the
+// pose's 1-sigma uncertainty: what is left changes the answer by far less than the noise does.
+constexpr double kConvergedSigmaFraction = 0.05;
+
+// Scans above this size are refined on nested subsets first (a tenth of the points, then a
+// hundredth...), so the full scan is projected only for the last few steps: each projection
+// of a million points costs as much as a whole compare of a thousand.
+constexpr std::size_t kCoarseToFineAbove = 30000;
+constexpr std::size_t kCoarsestSubset = 10000;
+// Footpoint precision for refinements whose answer is only a starting point.
+constexpr double kStartingPointTolerance_mm = 1e-5;
+// The corner candidates need the outline, not every point of it.
+constexpr std::size_t kOutlinePoints = 20000;
+
 // === The iteration state shared by the methods
 
 class Aligner {
@@ -222,10 +238,13 @@ class Aligner {
   const std::vector<Footpoint>& project(const Eigen::Isometry3d& design_from_scan) {
     moved_.resize(scan_.size());
     for (std::size_t i = 0; i < scan_.size(); ++i) moved_[i] = design_from_scan * scan_[i];
-    footpoints_ = design_.project_all(moved_, hints_, options_.threads);
+    footpoints_ = design_.project_all(moved_, hints_, options_.threads, footpoint_tolerance_mm_);
     for (std::size_t i = 0; i < scan_.size(); ++i) hints_[i] = Vec2(footpoints_[i].u, footpoints_[i].v);
     normals_.resize(scan_.size());
     residuals_.resize(scan_.size());
+    extra_a_.resize(scan_.size());
+    extra_b_.resize(scan_.size());
+    heights_.resize(scan_.size());
     for (std::size_t i = 0; i < scan_.size(); ++i) {
       // The gradient of the distance: along the surface normal for an interior footpoint, and
       // towards the point for one on an edge or corner (where the tangent plane would let the
@@ -237,13 +256,43 @@ class Aligner {
                         ? n
                         : Vec3(offset / d);
       residuals_[i] = normals_[i].dot(offset);
+      heights_[i] = n.dot(offset);
+      curvature_terms(i);
     }
     return footpoints_;
   }
 
+  // Beyond an edge the squared distance is that to the edge curve, whose Hessian is I - t t^T
+  // (t the edge tangent): besides the direction to the point it holds the plate's height there
+  // too. Gauss-Newton alone keeps only the first, so the model jumps when a point crosses the
+  // outline and the iteration zig-zags along the plate's weak slide. At a corner the distance
+  // is to a point (Hessian I). These extra directions enter the normal matrix only.
+  void curvature_terms(std::size_t i) {
+    extra_a_[i] = Vec3::Zero();
+    extra_b_[i] = Vec3::Zero();
+    const Footpoint& fp = footpoints_[i];
+    if (fp.region == FootpointRegion::Interior || fp.distance_mm <= 1e-12) return;
+    const Vec3& u = normals_[i];
+    if (fp.region == FootpointRegion::Corner) {
+      const Vec3 any = std::abs(u.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY();
+      extra_a_[i] = u.cross(any).normalized();
+      extra_b_[i] = u.cross(extra_a_[i]);
+      return;
+    }
+    const ParamDomain dom = design_.surface().domain();
+    const bool u_on_bound = fp.u <= dom.u_min || fp.u >= dom.u_max;
+    const SurfaceDerivatives sd = design_.derivatives(fp.u, fp.v);
+    const Vec3 tangent = u_on_bound ? sd.dv : sd.du;
+    const Vec3 w = u.cross(tangent);
+    if (w.norm() > 1e-12 * (tangent.norm() + 1e-300)) extra_a_[i] = w.normalized();
+  }
+
   // Robust weights times the edge weight, for the current residuals.
   std::vector<double> weights() const {
-    std::vector<double> w = robust_weights(residuals_, options_);
+    // Judged by the height above or below the plate, not by the distance: a point beyond the
+    // outline is evidence of a slide, not a scanner outlier, and trimming it would free the
+    // slide the outline is there to stop.
+    std::vector<double> w = robust_weights(heights_, options_);
     if (options_.edge_weight != 1.0) {
       for (std::size_t i = 0; i < w.size(); ++i) {
         if (w[i] > 0 && distance_to_boundary_mm(design_.surface(), footpoints_[i]) <
@@ -272,21 +321,37 @@ class Aligner {
       const Vec6 j = plane_jacobian(moved_[i], ne.c, normals_[i]);
       ne.h.noalias() += w[i] * j * j.transpose();
       ne.g.noalias() += w[i] * residuals_[i] * j;
+      for (const Vec3* extra : {&extra_a_[i], &extra_b_[i]}) {
+        if (extra->squaredNorm() == 0) continue;
+        const Vec6 k = plane_jacobian(moved_[i], ne.c, *extra);
+        ne.h.noalias() += w[i] * k * k.transpose();
+      }
     }
     return ne;
   }
 
-  // The damped step (H + lambda diag(H)) delta = -g; returns the update and the largest
-  // displacement it causes on the scan (mm).
-  std::pair<Eigen::Isometry3d, double> damped_step(const NormalEquations& ne, double lambda,
-                                                   double scale = 1.0) const {
+  // The damped step (H + lambda diag(H)) delta = -g: the update, the largest displacement it
+  // causes on the scan (mm) and the decrease of sum w r^2 the linear model predicts.
+  struct Step {
+    Eigen::Isometry3d update;
+    double moved_mm = 0;
+    double predicted_decrease = 0;
+    Vec6 direction = Vec6::Zero();  // unit (rotation x radius, translation), in mm
+  };
+  Step damped_step(const NormalEquations& ne, double lambda, double scale = 1.0) const {
     Mat6 h = ne.h;
     // A touch of damping always: a flat plate's weak directions (in-plane slide) stay finite.
     const double floor = 1e-12 * (h.diagonal().maxCoeff() + 1.0);
     for (int k = 0; k < 6; ++k) h(k, k) += lambda * h(k, k) + floor;
     const Vec6 delta = scale * h.ldlt().solve(-ne.g);
-    const double moved_mm = delta.tail<3>().norm() + delta.head<3>().norm() * radius_mm_;
-    return {update_transform(delta, ne.c), moved_mm};
+    Step step;
+    step.update = update_transform(delta, ne.c);
+    step.moved_mm = delta.tail<3>().norm() + delta.head<3>().norm() * radius_mm_;
+    step.predicted_decrease = -(2.0 * ne.g.dot(delta) + delta.dot(ne.h * delta));
+    Vec6 scaled;
+    scaled << delta.head<3>() * radius_mm_, delta.tail<3>();
+    if (scaled.norm() > 0) step.direction = scaled.normalized();
+    return step;
   }
 
   // How far the scan could move within the pose's 1-sigma uncertainty, from the normal
@@ -318,51 +383,98 @@ class Aligner {
     return sum;
   }
 
+  // What one Levenberg-Marquardt step did.
+  struct StepReport {
+    double moved_mm = 0;   // largest displacement of the scan by the step taken (0: none)
+    double sigma_mm = 0;   // pose_sigma_scale_mm at the step's start
+    bool converged = false;  // the step asked for was below the convergence threshold
+  };
+
   // One Levenberg-Marquardt step: Gauss-Newton on the tangent planes, accepted only if the
-  // true squared distances (same weights) do not grow; otherwise damped harder. Leaves the
-  // footpoints at the returned pose. `moved_mm` is 0 when no step helped.
+  // true squared distances (same weights) do not grow; otherwise damped harder. The damping
+  // follows Nielsen's rule (grow fast after failures, shrink by how well the model predicted
+  // the decrease), so a step that the model overshoots costs one or two trials, not five.
+  // When the step asked for is already below the threshold the pose has converged and nothing
+  // is projected. Leaves the footpoints at the returned pose.
   Eigen::Isometry3d lm_step(const Eigen::Isometry3d& t, const std::vector<double>& w,
-                            double& lambda, double& moved_mm, double& sigma_mm) {
+                            double& lambda, StepReport& report) {
     const NormalEquations ne = normal_equations(w);
-    sigma_mm = pose_sigma_scale_mm(ne, w);
+    report = StepReport{};
+    report.sigma_mm = pose_sigma_scale_mm(ne, w);
+    const double small_mm = std::max(1e-7, kConvergedSigmaFraction * report.sigma_mm);
     const double before = weighted_squares(w);
-    for (int attempt = 0; attempt < 12; ++attempt) {
-      const auto [update, step_mm] = damped_step(ne, lambda);
-      const Eigen::Isometry3d trial = update * t;
+    double growth = 2.0;
+    for (int attempt = 0; attempt < max_attempts_; ++attempt) {
+      Step step = damped_step(ne, lambda);
+      if (attempt == 0 && step.moved_mm < small_mm) {
+        report.converged = true;
+        return t;
+      }
+      // Across the plate's outline the distance is not quadratic in the slide (points come
+      // in over the edge as it moves), and Gauss-Newton then undershoots by a steady ratio
+      // along one direction; take the whole geometric series in one go when it does.
+      const double ratio = attempt == 0 ? steady_ratio(step) : 0.0;
+      if (ratio > 0) {
+        const Step longer = damped_step(ne, lambda, 1.0 / (1.0 - ratio));
+        project(longer.update * t);
+        if (weighted_squares(w) < before) {
+          remember_step(longer);
+          report.moved_mm = longer.moved_mm;
+          return longer.update * t;
+        }
+      }
+      const Eigen::Isometry3d trial = step.update * t;
       project(trial);
-      if (weighted_squares(w) <= before * (1 + 1e-12) + 1e-18) {
-        lambda = std::max(lambda * 0.1, 1e-9);
-        moved_mm = step_mm;
+      const double after = weighted_squares(w);
+      if (after <= before * (1 + 1e-12) + 1e-18) {
+        const double gain = step.predicted_decrease > 0
+                                ? (before - after) / step.predicted_decrease : 1.0;
+        lambda = std::max(lambda * std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * gain - 1.0, 3)), 1e-9);
+        remember_step(step);
+        report.moved_mm = step.moved_mm;
         return trial;
       }
-      lambda = std::max(lambda * 10, 1e-6);
+      lambda = std::max(lambda * growth, 1e-4);
+      growth *= 2.0;
     }
     project(t);
-    moved_mm = 0;
     return t;
   }
 
-  // Gauss-Newton on the point-to-plane residuals from T until the update is below 1e-7 mm.
-  // `weight_of` turns residuals into weights each iteration.
+  // The share by which this step's displacement repeats the previous one's when both point
+  // the same way and shrink steadily (0.25-0.8); 0 otherwise.
+  double steady_ratio(const Step& step) const {
+    if (previous_moved_mm_ <= 0 || step.moved_mm <= 0) return 0.0;
+    const double cosine = step.direction.dot(previous_direction_);
+    const double ratio = step.moved_mm / previous_moved_mm_;
+    return cosine > 0.95 && ratio > 0.25 && ratio < 0.8 ? ratio : 0.0;
+  }
+  void remember_step(const Step& step) {
+    previous_moved_mm_ = step.moved_mm;
+    previous_direction_ = step.direction;
+  }
+
+  // Gauss-Newton on the point-to-plane residuals from T until the step it asks for is below
+  // 1e-7 mm, or below a share of what the noise leaves uncertain anyway (along a flat plate's
+  // weak directions the tangent-plane model is only approximate and would creep on for many
+  // iterations). `weight_of` turns residuals into weights each iteration.
   template <typename WeightOf>
   Eigen::Isometry3d refine_plane(Eigen::Isometry3d t, int max_iterations, WeightOf weight_of,
                                  int& iterations, bool& converged) {
     converged = false;
     double lambda = 1e-9;
+    previous_moved_mm_ = 0;
     project(t);
     for (iterations = 0; iterations < max_iterations;) {
-      double moved_mm = 0;
-      double sigma_mm = 0;
       const std::vector<double> w = weight_of();
-      t = lm_step(t, w, lambda, moved_mm, sigma_mm);
-      ++iterations;
-      // Converged when the scan moves by less than 1e-7 mm, or by less than a hundredth of
-      // what the noise leaves uncertain anyway: along a flat plate's weak directions the
-      // tangent-plane model is only approximate and would creep on for many iterations.
-      if (moved_mm < std::max(1e-7, 0.01 * sigma_mm)) {
+      StepReport report;
+      t = lm_step(t, w, lambda, report);
+      if (report.converged) {
         converged = true;
         break;
       }
+      ++iterations;
+      if (report.moved_mm == 0) break;  // no step helped: stuck, not converged
     }
     return t;
   }
@@ -421,8 +533,9 @@ class Aligner {
         double moved_mm = 0;
         bool improved = false;
         for (int halving = 0; halving < 20 && !improved; ++halving, fraction *= 0.5) {
-          const auto [update, step_mm] = damped_step(ne, 1e-9, fraction / (power - 1));
-          const Eigen::Isometry3d trial = update * stage;
+          const Step step = damped_step(ne, 1e-9, fraction / (power - 1));
+          const double step_mm = step.moved_mm;
+          const Eigen::Isometry3d trial = step.update * stage;
           project(trial);
           if (lp_norm(inlier, scale_mm, power) < before) {
             stage = trial;
@@ -500,6 +613,13 @@ class Aligner {
     r.pose_sigma_mm = std::sqrt(std::max(0.0, trans.eigenvalues().maxCoeff()));
   }
 
+  // Damping trials per Levenberg-Marquardt step before giving up on the step.
+  void set_max_attempts(int attempts) { max_attempts_ = attempts; }
+  // Footpoints to this Newton step instead of machine precision: for the pose search and the
+  // coarse levels, whose answers are only starting points (0.01 um changes no distance that
+  // matters there, and saves a surface evaluation per point and iteration).
+  void set_footpoint_tolerance(double tolerance_mm) { footpoint_tolerance_mm_ = tolerance_mm; }
+
   [[nodiscard]] const std::vector<Footpoint>& footpoints() const { return footpoints_; }
   [[nodiscard]] const std::vector<double>& residuals() const { return residuals_; }
 
@@ -512,8 +632,15 @@ class Aligner {
   std::vector<Footpoint> footpoints_;
   std::vector<Vec3> normals_;
   std::vector<double> residuals_;
+  std::vector<double> heights_;  // offset along the surface normal: what outliers show in
+  std::vector<Vec3> extra_a_;  // curvature_terms(): further Hessian directions of an edge or
+  std::vector<Vec3> extra_b_;  // corner point (zero when none)
   Vec3 scan_centroid_ = Vec3::Zero();
   double radius_mm_ = 0;
+  int max_attempts_ = 12;
+  double footpoint_tolerance_mm_ = 0.0;
+  double previous_moved_mm_ = 0;
+  Vec6 previous_direction_ = Vec6::Zero();
 };
 
 // Every k-th scan point, at most `count` of them: the pose search works on these.
@@ -524,14 +651,16 @@ std::vector<Vec3> subsample(std::span<const Vec3> scan, std::size_t count) {
   return out;
 }
 
-// Refines `start` on `points` for up to `iterations` steps; returns the pose and its trimmed
-// RMS distance (the score of a pose candidate).
+// Refines `start` on `points` for up to `iterations` steps of at most `attempts` damping
+// trials each; returns the pose and its trimmed RMS distance (the score of a pose candidate).
 std::pair<Eigen::Isometry3d, double> score_candidate(const FootpointSolver& design,
                                                      std::span<const Vec3> points,
                                                      const RegistrationOptions& brief,
                                                      const Eigen::Isometry3d& start,
-                                                     int iterations) {
+                                                     int iterations, int attempts) {
   Aligner aligner(design, points, brief);
+  aligner.set_max_attempts(attempts);
+  aligner.set_footpoint_tolerance(kStartingPointTolerance_mm);
   int done = 0;
   bool converged = false;
   const Eigen::Isometry3d t = aligner.refine_plane(
@@ -539,43 +668,67 @@ std::pair<Eigen::Isometry3d, double> score_candidate(const FootpointSolver& desi
   return {t, aligner.trimmed_rms(brief.trim_fraction)};
 }
 
-// The pose search: the 8 corner candidates refined briefly on a few points; those that come
-// close to the best are refined further on more points (a nearly symmetric plate has more
-// than one good candidate, and the brief look cannot tell them apart), and the best wins.
+// The pose search: the 8 corner candidates, refined in rounds on more and more points, each
+// round keeping those that score near the best. A wrong correspondence is off by the plate's
+// size and drops out after a brief look at a hundred points; a nearly symmetric plate keeps
+// several candidates to the end, where a thousand points tell them apart. The rounds only
+// have to pick the basin: the final refinement on all points does the rest.
 Eigen::Isometry3d search_pose(const FootpointSolver& design, std::span<const Vec3> scan,
                               const RegistrationOptions& options, int& chosen) {
-  const std::vector<Eigen::Isometry3d> candidates = corner_pose_candidates(design.surface(), scan);
+  const std::vector<Eigen::Isometry3d> candidates =
+      corner_pose_candidates(design.surface(), subsample(scan, kOutlinePoints));
   RegistrationOptions brief = options;
   brief.robust = RobustLoss::Trim;
   brief.trim_fraction = std::min(options.trim_fraction, 0.9);
   brief.edge_weight = 1.0;
-  const std::vector<Vec3> few = subsample(scan, 200);
-  std::vector<std::pair<Eigen::Isometry3d, double>> scored;
-  double best_score = std::numeric_limits<double>::infinity();
-  for (const Eigen::Isometry3d& c : candidates) {
-    scored.push_back(score_candidate(design, few, brief, c, 8));
-    best_score = std::min(best_score, scored.back().second);
-  }
-  std::vector<std::size_t> close;
-  for (std::size_t k = 0; k < scored.size(); ++k) {
-    if (scored[k].second <= 2.0 * best_score + 1e-9) close.push_back(k);
-  }
-  if (close.size() == 1) {
-    chosen = static_cast<int>(close.front());
-    return scored[close.front()].first;
-  }
-  const std::vector<Vec3> more = subsample(scan, 1000);
-  double best_final = std::numeric_limits<double>::infinity();
-  Eigen::Isometry3d best = Eigen::Isometry3d::Identity();
-  for (std::size_t k : close) {
-    const auto [t, score] = score_candidate(design, more, brief, scored[k].first, 30);
-    if (score < best_final) {
-      best_final = score;
-      best = t;
-      chosen = static_cast<int>(k);
+  struct Round {
+    std::size_t points;
+    int iterations;
+    int attempts;
+    double keep_within;  // of the best score, for the next round
+  };
+  constexpr std::array<Round, 3> kRounds = {{{100, 4, 3, 3.0}, {400, 8, 6, 2.0}, {1000, 30, 12, 1.0}}};
+  std::vector<std::size_t> alive(candidates.size());
+  std::iota(alive.begin(), alive.end(), std::size_t{0});
+  std::vector<Eigen::Isometry3d> poses = candidates;
+  std::vector<double> scores(candidates.size(), std::numeric_limits<double>::infinity());
+  for (const Round& round : kRounds) {
+    const std::vector<Vec3> points = subsample(scan, round.points);
+    double best = std::numeric_limits<double>::infinity();
+    for (std::size_t k : alive) {
+      std::tie(poses[k], scores[k]) =
+          score_candidate(design, points, brief, poses[k], round.iterations, round.attempts);
+      best = std::min(best, scores[k]);
     }
+    std::vector<std::size_t> next;
+    for (std::size_t k : alive) {
+      if (scores[k] <= round.keep_within * best + 1e-9) next.push_back(k);
+    }
+    alive = std::move(next);
+    if (alive.size() == 1) break;
   }
-  return best;
+  chosen = static_cast<int>(*std::min_element(
+      alive.begin(), alive.end(), [&](std::size_t a, std::size_t b) { return scores[a] < scores[b]; }));
+  return poses[static_cast<std::size_t>(chosen)];
+}
+
+// Point-to-plane refinement on nested subsets of a large scan, coarse to fine, each level
+// warm-started from the one before: the full scan then starts within its own noise of the
+// answer and needs only a step or two.
+Eigen::Isometry3d refine_on_subsets(const FootpointSolver& design, std::span<const Vec3> scan,
+                                    const RegistrationOptions& options, Eigen::Isometry3d t) {
+  std::vector<std::size_t> sizes;
+  for (std::size_t m = kCoarsestSubset; m * 8 < scan.size(); m *= 10) sizes.push_back(m);
+  for (std::size_t m : sizes) {
+    const std::vector<Vec3> subset = subsample(scan, m);
+    Aligner aligner(design, subset, options);
+    aligner.set_footpoint_tolerance(kStartingPointTolerance_mm);
+    int iterations = 0;
+    bool converged = false;
+    t = aligner.refine_plane(t, options.max_iterations, [&] { return aligner.weights(); },
+                             iterations, converged);
+  }
+  return t;
 }
 
 Result<void> check_is_plate(const BSplineSurface& design, std::span<const Vec3> scan) {
@@ -729,6 +882,10 @@ Result<RegistrationResult> register_scan(const FootpointSolver& design,
   } else {
     t = search_pose(design, scan, options, result.pose_candidate);
     result.flipped = result.pose_candidate >= 4;
+  }
+
+  if (options.method != RegistrationMethod::Paper && scan.size() > kCoarseToFineAbove) {
+    t = refine_on_subsets(design, scan, options, t);
   }
 
   Aligner aligner(design, scan, options);

@@ -61,16 +61,24 @@ class FootpointSolver {
   [[nodiscard]] Footpoint project(const Vec3& p) const;
   /// Warm query: starts from (u_hint, v_hint), e.g. the previous footpoint of an iterative
   /// caller whose point moved a little. Falls back to a cold seed when the hint is not finite.
-  [[nodiscard]] Footpoint project(const Vec3& p, const Vec2& uv_hint) const;
+  /// `step_tolerance_mm` > 0 stops Newton once its step is below that (an iterative caller's
+  /// intermediate answers need not be exact to the last digit); 0 = machine precision.
+  [[nodiscard]] Footpoint project(const Vec3& p, const Vec2& uv_hint,
+                                  double step_tolerance_mm = 0.0) const;
 
   /// Cold batch over all cores (threads = 0: hardware concurrency). The result does not depend
   /// on the thread count: each point is answered independently.
   [[nodiscard]] std::vector<Footpoint> project_all(std::span<const Vec3> points,
                                                    int threads = 0) const;
-  /// Warm batch: uv_hints[i] seeds points[i] (sizes must match).
+  /// Warm batch: uv_hints[i] seeds points[i] (sizes must match); tolerance as for project.
   [[nodiscard]] std::vector<Footpoint> project_all(std::span<const Vec3> points,
                                                    std::span<const Vec2> uv_hints,
-                                                   int threads = 0) const;
+                                                   int threads = 0,
+                                                   double step_tolerance_mm = 0.0) const;
+
+  /// Point and derivatives to second order at (u, v), by the solver's own fast evaluation
+  /// (the same values as surface().derivatives, to rounding).
+  [[nodiscard]] SurfaceDerivatives derivatives(double u, double v) const;
 
  private:
   struct Impl;
