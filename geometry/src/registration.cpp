@@ -801,6 +801,116 @@ std::optional<RobustLoss> parse_robust_loss(std::string_view text) {
   return std::nullopt;
 }
 
+Result<DualAlignmentResult> align_dual(const FootpointSolver& design,
+                                       const FootpointSolver& developed,
+                                       std::span<const Vec3> scan, const Eigen::Isometry3d& start,
+                                       const DualAlignmentOptions& options) {
+  if (scan.size() < 3) {
+    return make_error(ErrorCode::InvalidInput,
+                      "dual alignment needs at least 3 scan points, got " +
+                          std::to_string(scan.size()));
+  }
+  DualAlignmentResult result;
+  Eigen::Isometry3d t = start;
+  std::vector<Vec3> moved(scan.size());
+  std::vector<Vec3> midpoints(scan.size());
+  std::vector<Vec2> hints_a(scan.size(), Vec2(NAN, NAN));
+  std::vector<Vec2> hints_b(scan.size(), Vec2(NAN, NAN));
+  double previous = std::numeric_limits<double>::infinity();
+  const auto mean_squares = [&](const Eigen::Isometry3d& pose) {
+    for (std::size_t i = 0; i < scan.size(); ++i) moved[i] = pose * scan[i];
+    const std::vector<Footpoint> on_a = design.project_all(moved, hints_a, options.threads);
+    const std::vector<Footpoint> on_b = developed.project_all(moved, hints_b, options.threads);
+    double sum = 0;
+    for (std::size_t i = 0; i < scan.size(); ++i) {
+      hints_a[i] = Vec2(on_a[i].u, on_a[i].v);
+      hints_b[i] = Vec2(on_b[i].u, on_b[i].v);
+      midpoints[i] = 0.5 * (on_a[i].point + on_b[i].point);
+      sum += on_a[i].distance_mm * on_a[i].distance_mm + on_b[i].distance_mm * on_b[i].distance_mm;
+    }
+    return sum / static_cast<double>(scan.size());
+  };
+  // Scale that turns a rotation (rad) into the displacement it causes on the scan (mm).
+  Vec3 centroid = Vec3::Zero();
+  for (const Vec3& p : scan) centroid += p;
+  centroid /= static_cast<double>(scan.size());
+  double radius_mm = 1.0;
+  for (const Vec3& p : scan) radius_mm = std::max(radius_mm, (p - centroid).norm());
+  // The increment from `from` to `to` as (rotation vector x radius, translation of the
+  // centroid), in mm: comparable between iterations.
+  const auto increment = [&](const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
+    const Eigen::Isometry3d delta = to * from.inverse();
+    const Eigen::AngleAxisd rotation(delta.linear());
+    Vec6 v;
+    v.head<3>() = rotation.angle() * rotation.axis() * radius_mm;
+    v.tail<3>() = delta * (from * centroid) - from * centroid;
+    return v;
+  };
+  const auto apply = [&](const Eigen::Isometry3d& from, const Vec6& v) {
+    const Vec3 c = from * centroid;
+    Eigen::Isometry3d delta = Eigen::Isometry3d::Identity();
+    const double angle = v.head<3>().norm() / radius_mm;
+    if (angle > 0) delta.linear() = Eigen::AngleAxisd(angle, v.head<3>().normalized()).toRotationMatrix();
+    delta.translation() = c + v.tail<3>() - delta.linear() * c;
+    return delta * from;
+  };
+
+  double current = mean_squares(t);
+  Vec6 last_step = Vec6::Zero();
+  for (result.iterations = 0; result.iterations < options.max_iterations;) {
+    const Eigen::Isometry3d next = horn_rigid_transform(scan, midpoints);
+    const Vec6 step = increment(t, next);
+    ++result.iterations;
+    previous = current;
+    // Besl & McKay's accelerated ICP: point-to-point ICP creeps along a steady direction (on a
+    // curved plate by a ratio near 1 per iteration). When two successive steps agree in
+    // direction, fit a parabola to the objective along that direction through the current
+    // pose, the plain step and a long step, and move to its minimum if that is better.
+    const Eigen::Isometry3d plain = next;
+    const double plain_squares = mean_squares(plain);
+    Eigen::Isometry3d best = plain;
+    double best_squares = plain_squares;
+    const double cosine = last_step.norm() > 0 && step.norm() > 0
+                              ? step.dot(last_step) / (step.norm() * last_step.norm()) : 0.0;
+    const bool accelerate = cosine > 0.99;
+    if (accelerate) {
+      const double ratio = std::min(step.norm() / last_step.norm(), 0.99);
+      const double long_step = std::min(1.0 / (1.0 - ratio), 100.0);
+      const Eigen::Isometry3d far = apply(t, step * long_step);
+      const double far_squares = mean_squares(far);
+      if (far_squares < best_squares) best = far, best_squares = far_squares;
+      // Parabola through (0, previous), (1, plain), (long_step, far).
+      const double f0 = previous, f1 = plain_squares, fm = far_squares, m = long_step;
+      const double curvature = ((fm - f0) / m - (f1 - f0)) / (m - 1.0);
+      if (curvature > 0) {
+        const double slope = (f1 - f0) - curvature;
+        const double at = std::clamp(-slope / (2.0 * curvature), 1.0, m);
+        const Eigen::Isometry3d vertex = apply(t, step * at);
+        const double vertex_squares = mean_squares(vertex);
+        if (vertex_squares < best_squares) best = vertex, best_squares = vertex_squares;
+      }
+    }
+    // Re-evaluate at the pose kept, so the midpoints are its own.
+    if (best_squares < plain_squares) {
+      t = best;
+      current = mean_squares(t);
+      last_step = Vec6::Zero();
+    } else {
+      t = plain;
+      current = plain_squares;
+      if (accelerate) mean_squares(t);
+      last_step = step;
+    }
+    if (previous - current < options.tau_mm2) {
+      result.converged = true;
+      break;
+    }
+  }
+  result.reference_from_scan = t;
+  result.mean_squares_mm2 = current;
+  return result;
+}
+
 Eigen::Isometry3d horn_rigid_transform(std::span<const Vec3> from, std::span<const Vec3> to,
                                        std::span<const double> weights) {
   HF_EXPECTS(from.size() == to.size() && !from.empty());
