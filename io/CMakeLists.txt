@@ -6,6 +6,7 @@ hf_add_library(NAME io
     src/compare_report.cpp
     src/compare_report_svg.cpp
     src/file_util.cpp
+    src/mapping_file.cpp
     src/occt_surface.cpp
     src/point_file.cpp
     src/point_ply.cpp

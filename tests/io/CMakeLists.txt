@@ -11,3 +11,5 @@ target_include_directories(test_io_child_process PRIVATE ${PROJECT_SOURCE_DIR}/i
 target_include_directories(test_io_surface_cad PRIVATE ${PROJECT_SOURCE_DIR}/io/src)
 # The compare report (SVG maps, CSV, JSON, HTML).
 hf_add_test(NAME io_compare_report SRCS compare_report_test.cpp DEPS hullform::io)
+# The mapping CSV between `hullform map` and `hullform plan`.
+hf_add_test(NAME io_mapping_file SRCS mapping_file_test.cpp DEPS hullform::io)

@@ -1,5 +1,5 @@
 find_package(CLI11 CONFIG QUIET)
-add_executable(hullform main.cpp commands.cpp output.cpp)
+add_executable(hullform main.cpp commands.cpp mapping_commands.cpp output.cpp)
 target_link_libraries(hullform PRIVATE hullform::geometry hullform::io nlohmann_json::nlohmann_json)
 if(TARGET CLI11::CLI11)
   target_link_libraries(hullform PRIVATE CLI11::CLI11)

@@ -73,4 +73,39 @@ struct CompareOptions {
 };
 int run_compare(const CompareOptions& options);
 
+struct DevelopOptions {
+  std::string design_file;
+  int surface_index = 0;
+  std::array<int, 2> nodes{30, 30};  ///< rows (along u) x cols (along v)
+  std::string out_file;              ///< RB, native YAML
+  std::string map_file;              ///< optional node map CSV
+  int threads = 0;
+};
+int run_develop(const DevelopOptions& options);
+
+struct FitOptions {
+  std::string scan_file;
+  std::array<int, 2> ctrl{0, 0};
+  int degree = 3;
+  std::string parameterization = "auto";
+  std::string knots_like_file;  ///< reuse this surface's knots (and degrees)
+  std::string base_file;        ///< base surface for base-surface parameterisation
+  std::string out_file;
+  int threads = 0;
+};
+int run_fit(const FitOptions& options);
+
+struct MapOptions {
+  std::string design_file;
+  std::string developed_file;
+  std::string scan_file;
+  std::string measured_file;  ///< RD in the scan's frame; empty: fit it
+  int surface_index = 0;
+  std::array<int, 2> nodes{30, 30};
+  std::array<int, 2> ctrl{0, 0};  ///< RD's net when fitted; 0 = the design's
+  std::string out_file;
+  int threads = 0;
+};
+int run_map(const MapOptions& options);
+
 }  // namespace hullform::tools

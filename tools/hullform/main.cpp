@@ -13,6 +13,29 @@ void add_tuple(CLI::App* app, const std::string& name, std::array<double, N>& ta
   app->add_option(name, target, help)->delimiter(',');
 }
 
+// "NxM" (e.g. 30x30) into two positive counts, as a CLI11 option.
+void add_grid(CLI::App* app, const std::string& name, std::array<int, 2>& target,
+              const std::string& help) {
+  app->add_option_function<std::string>(
+         name,
+         [&target, name](const std::string& text) {
+           const auto x = text.find_first_of("xX");
+           std::size_t used_a = 0, used_b = 0;
+           try {
+             if (x == std::string::npos) throw std::invalid_argument(text);
+             target[0] = std::stoi(text.substr(0, x), &used_a);
+             target[1] = std::stoi(text.substr(x + 1), &used_b);
+           } catch (const std::exception&) {
+             throw CLI::ValidationError(name, "expected NxM (two counts, e.g. 30x30), got " + text);
+           }
+           if (used_a != x || used_b != text.size() - x - 1 || target[0] < 2 || target[1] < 2) {
+             throw CLI::ValidationError(name, "expected NxM with counts of at least 2, got " + text);
+           }
+         },
+         help)
+      ->type_name("NxM");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -77,6 +100,38 @@ int main(int argc, char** argv) {
   compare_cmd->add_flag("--json", compare.json, "print one JSON object");
   compare_cmd->add_option("--threads", compare.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
 
+  DevelopOptions develop;
+  auto* develop_cmd = app.add_subcommand("develop", "Flatten the design RA into the developed plate RB (least in-plane strain) and place RA above it");
+  develop_cmd->add_option("DESIGN", develop.design_file, "design surface file")->required();
+  develop_cmd->add_option("--surface", develop.surface_index, "which B-spline surface of the design file")->check(CLI::NonNegativeNumber);
+  add_grid(develop_cmd, "--nodes", develop.nodes, "node grid rows x cols over RA's parameters (default 30x30)");
+  develop_cmd->add_option("--out", develop.out_file, "developed plate RB to write (.yaml, reference frame, RA's parameterisation)")->required();
+  develop_cmd->add_option("--map", develop.map_file, "also write the node map CSV i,j,u,v,a_xyz,b_xyz,strain_major,strain_minor");
+  develop_cmd->add_option("--threads", develop.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+
+  FitOptions fit;
+  auto* fit_cmd = app.add_subcommand("fit", "Approximate a scan by a B-spline surface RD (least squares, smoothing, parameter correction)");
+  fit_cmd->add_option("SCAN", fit.scan_file, "scan point file (.xyz/.csv or .ply)")->required();
+  add_grid(fit_cmd, "--ctrl", fit.ctrl, "control net NUxNV (uniform clamped knots)");
+  fit_cmd->add_option("--degree", fit.degree, "degree in u and v (default 3)")->check(CLI::Range(1, 9));
+  fit_cmd->add_option("--parameterization", fit.parameterization, "auto (default) | chordal (profiles) | base-surface");
+  fit_cmd->add_option("--knots-like", fit.knots_like_file, "reuse this surface's degrees, knots (and net size unless --ctrl)");
+  fit_cmd->add_option("--base", fit.base_file, "base surface for base-surface parameterisation (default: the scan's best-fit plane)");
+  fit_cmd->add_option("--out", fit.out_file, "RD to write (.yaml)")->required();
+  fit_cmd->add_option("--threads", fit.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+
+  MapOptions map;
+  auto* map_cmd = app.add_subcommand("map", "Align a scan between RA and RB, fit RD, and write the node correspondences for the planner");
+  map_cmd->add_option("--design", map.design_file, "design surface RA")->required();
+  map_cmd->add_option("--developed", map.developed_file, "developed plate RB (from hullform develop)")->required();
+  map_cmd->add_option("--scan", map.scan_file, "scan point file C, any placement")->required();
+  map_cmd->add_option("--measured", map.measured_file, "measured surface RD in the scan's frame (default: fit it)");
+  map_cmd->add_option("--surface", map.surface_index, "which B-spline surface of the design file")->check(CLI::NonNegativeNumber);
+  add_grid(map_cmd, "--nodes", map.nodes, "node grid rows x cols (default 30x30)");
+  add_grid(map_cmd, "--ctrl", map.ctrl, "RD's control net when fitted (default: the design's layout)");
+  map_cmd->add_option("--out", map.out_file, "mapping CSV to write")->required();
+  map_cmd->add_option("--threads", map.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -88,5 +143,8 @@ int main(int argc, char** argv) {
   if (*extract_cmd) return run_extract(extract);
   if (*sample_cmd) return run_sample(sample);
   if (*compare_cmd) return run_compare(compare);
+  if (*develop_cmd) return run_develop(develop);
+  if (*fit_cmd) return run_fit(fit);
+  if (*map_cmd) return run_map(map);
   return kExitUsage;
 }
