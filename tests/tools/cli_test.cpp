@@ -66,6 +66,12 @@ class Cli : public ::testing::Test {
   fs::path dir_;
 };
 
+std::string slurp(const std::string& file) {
+  std::stringstream in;
+  in << std::ifstream(file).rdbuf();
+  return in.str();
+}
+
 std::vector<std::string> lines(const std::string& text) {
   std::vector<std::string> out;
   std::stringstream in(text);
@@ -331,3 +337,77 @@ TEST_F(Cli, CompareTakesTheOperatorsHint) {
 }
 
 }  // namespace
+
+// === develop, fit, map: the mapping data for the planner
+
+TEST_F(Cli, DevelopWritesAPlanarRbAndPrintsItsStrain) {
+  const CliRun run = run_cli("develop " + plate_ + " --nodes 20x16 --out " + path("rb.yaml") +
+                             " --map " + path("nodes.csv"));
+  ASSERT_EQ(run.status, 0) << run.err;
+  const auto j = nlohmann::json::parse(run.out);
+  for (const char* key : {"max_strain", "mean_strain", "area_design_mm2", "area_developed_mm2"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  EXPECT_GT(j["max_strain"].get<double>(), 0.0);
+  EXPECT_LT(j["max_strain"].get<double>(), 0.01) << "the sample plate is nearly developable";
+  EXPECT_NEAR(j["area_developed_mm2"].get<double>() / j["area_design_mm2"].get<double>(), 1.0, 0.005);
+  const auto rb = hullform::io::read_surface(path("rb.yaml"));
+  ASSERT_TRUE(rb) << rb.error().message;
+  for (int i = 0; i < rb->surface.count_u(); ++i)
+    for (int k = 0; k < rb->surface.count_v(); ++k) EXPECT_EQ(rb->surface.control_point(i, k).z(), 0.0);
+  const auto rows = lines(slurp(path("nodes.csv")));
+  ASSERT_EQ(rows.size(), 1u + 20u * 16u);
+  EXPECT_EQ(rows.front(), "i,j,u,v,a_x,a_y,a_z,b_x,b_y,b_z,strain_major,strain_minor");
+}
+
+TEST_F(Cli, FitRecoversTheSurfaceOfAScanAndRejectsABadNet) {
+  ASSERT_EQ(run_cli("sample " + plate_ + " --count 3000 --noise-mm 0.3 --seed 5 --out " +
+                    path("scan.xyz")).status, 0);
+  const CliRun run = run_cli("fit " + path("scan.xyz") + " --ctrl 6x6 --out " + path("rd.yaml"));
+  ASSERT_EQ(run.status, 0) << run.err;
+  const auto j = nlohmann::json::parse(run.out);
+  EXPECT_NEAR(j["rms_mm"].get<double>(), 0.3, 0.03) << "residual at the noise";
+  EXPECT_GE(j["iterations"].get<int>(), 1);
+  EXPECT_TRUE(fs::exists(path("rd.yaml")));
+  const CliRun bad = run_cli("fit " + path("scan.xyz") + " --ctrl 6 --out " + path("x.yaml"));
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.err.find("NxM"), std::string::npos) << bad.err;
+  const CliRun missing = run_cli("fit " + path("nothing.xyz") + " --ctrl 6x6 --out " + path("x.yaml"));
+  EXPECT_EQ(missing.status, 1);
+  EXPECT_NE(missing.err.find("nothing.xyz"), std::string::npos) << missing.err;
+}
+
+TEST_F(Cli, MapPutsEveryNodeOnItsLineWithRaAboveRb) {
+  ASSERT_EQ(run_cli("develop " + plate_ + " --out " + path("rb.yaml")).status, 0);
+  ASSERT_EQ(run_cli("sample " + plate_ + " --count 6000 --seed 9 --rotate-deg 180,0,75 "
+                    "--translate-mm 5000,2000,100 --out " + path("scan.ply")).status, 0);
+  const CliRun run = run_cli("map --design " + plate_ + " --developed " + path("rb.yaml") +
+                             " --scan " + path("scan.ply") + " --nodes 12x10 --out " + path("map.csv"));
+  ASSERT_EQ(run.status, 0) << run.err;
+  const auto j = nlohmann::json::parse(run.out);
+  EXPECT_EQ(j["inside"].get<int>() + j["margin"].get<int>() + j["none"].get<int>(), 120);
+  EXPECT_GT(j["inside"].get<int>(), 90);
+  EXPECT_LT(j["max_line_distance_mm"].get<double>(), 1e-6);
+  const auto rows = lines(slurp(path("map.csv")));
+  ASSERT_EQ(rows.size(), 121u);
+  EXPECT_EQ(rows.front(), "i,j,a_x,a_y,a_z,b_x,b_y,b_z,d_x,d_y,d_z,line_distance_mm,case");
+  // RB lies in z = 0 and RA above it (paper §5.1.1); d lies on the line a b wherever the line
+  // meets RD, and every row names its case.
+  for (std::size_t k = 1; k < rows.size(); ++k) {
+    const auto f = fields(rows[k]);
+    ASSERT_EQ(f.size(), 13u) << rows[k];
+    EXPECT_TRUE(f[12] == "inside" || f[12] == "margin" || f[12] == "none") << rows[k];
+    const Vec3 a(std::stod(f[2]), std::stod(f[3]), std::stod(f[4]));
+    const Vec3 b(std::stod(f[5]), std::stod(f[6]), std::stod(f[7]));
+    const Vec3 d(std::stod(f[8]), std::stod(f[9]), std::stod(f[10]));
+    EXPECT_EQ(b.z(), 0.0) << rows[k];
+    EXPECT_GE(a.z(), -1e-9) << rows[k];
+    if (f[12] == "none") continue;
+    const Vec3 dir = (b - a).normalized();
+    EXPECT_LT(((d - a) - dir * dir.dot(d - a)).norm(), 1e-6) << rows[k];
+  }
+  const CliRun bad = run_cli("map --design " + plate_ + " --developed " + path("rb.yaml") +
+                             " --scan " + path("scan.ply") + " --nodes 1x5 --out " + path("m2.csv"));
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.err.find("at least 2"), std::string::npos) << bad.err;
+}
