@@ -21,11 +21,46 @@ target_link_libraries(bench_footpoints PRIVATE
 target_compile_definitions(bench_footpoints PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
 hf_project_options(bench_footpoints)
 
-add_executable(bench_registration registration.cpp)
+# bench/registration's peers. PCL (libpcl-dev, ~500 packages) and Open3D (python3-open3d) are
+# not in scripts/setup: scripts/bench installs them. Without PCL the bench still builds and says
+# PCL is missing; Open3D is looked for when the bench runs.
+find_package(PCL 1.10 QUIET COMPONENTS common kdtree registration)
+if(EXISTS /usr/bin/python3)
+  set(_hf_peer_python /usr/bin/python3)  # Debian's, where python3-open3d installs
+else()
+  set(_hf_peer_python python3)
+endif()
+set(HULLFORM_PEER_PYTHON ${_hf_peer_python} CACHE STRING
+    "Python with open3d for bench/registration (HULLFORM_PYTHON overrides it at run time)")
+
+add_executable(bench_registration registration.cpp peers/open3d_icp.cpp)
 set_target_properties(bench_registration PROPERTIES OUTPUT_NAME registration)
-target_link_libraries(bench_registration PRIVATE hullform::geometry hullform::io)
-target_compile_definitions(bench_registration PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
+target_link_libraries(bench_registration PRIVATE hullform::geometry hullform::io
+  nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_registration PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}"
+  HULLFORM_PEERS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/peers"
+  HULLFORM_PEER_PYTHON="${HULLFORM_PEER_PYTHON}")
 hf_project_options(bench_registration)
+if(PCL_FOUND)
+  # PCL's headers stay in their own translation unit; its imported targets put them on the
+  # include path as SYSTEM, so -Werror does not reach them.
+  add_library(bench_peer_pcl STATIC peers/pcl_icp.cpp)
+  target_link_libraries(bench_peer_pcl PUBLIC Eigen3::Eigen hullform::geometry
+    PRIVATE pcl_registration pcl_search pcl_kdtree pcl_common)
+  hf_project_options(bench_peer_pcl)
+  # GCC 12 reports Eigen's SSE loads of 3-vectors, inlined into the SVD/Umeyama code the ICP
+  # instantiates, as out of bounds (a false positive); it escapes -isystem because the
+  # optimiser raises it, so it is turned off here, for this PCL translation unit only.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(bench_peer_pcl PRIVATE -Wno-array-bounds)
+  endif()
+  target_link_libraries(bench_registration PRIVATE bench_peer_pcl)
+  target_compile_definitions(bench_registration PRIVATE HULLFORM_HAVE_PCL)
+  message(STATUS "bench/registration: PCL ${PCL_VERSION} found, its ICP joins the bench")
+else()
+  message(STATUS "bench/registration: PCL not found, the bench runs without it "
+                 "(scripts/bench installs libpcl-dev)")
+endif()
 
 add_executable(bench_mapping mapping.cpp)
 set_target_properties(bench_mapping PROPERTIES OUTPUT_NAME mapping)
