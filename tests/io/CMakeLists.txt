@@ -13,3 +13,6 @@ target_include_directories(test_io_surface_cad PRIVATE ${PROJECT_SOURCE_DIR}/io/
 hf_add_test(NAME io_compare_report SRCS compare_report_test.cpp DEPS hullform::io)
 # The mapping CSV between `hullform map` and `hullform plan`.
 hf_add_test(NAME io_mapping_file SRCS mapping_file_test.cpp DEPS hullform::io)
+# Heating jobs (JSON) and process-model constants (YAML), the forming files.
+hf_add_test(NAME io_forming_files SRCS job_file_test.cpp process_model_file_test.cpp
+  DEPS hullform::io)

@@ -41,6 +41,13 @@ struct HeatingPass {
   /// What the planner's process model expects the pass to give (at the pass's mean speed).
   double predicted_angle_deg = 0.0;
   double predicted_shrink_mm = 0.0;
+  /// Width of the strip of plate the pass serves (half the gap to each neighbouring line of
+  /// its family, or to where the need ends): its predicted curvature change is
+  /// predicted_angle / spacing across the path. 0 when unknown (a hand-made job).
+  double spacing_mm = 0.0;
+  /// The pass asks for more than the slowest speed on the rising branch gives; the rest is
+  /// left for the next iteration.
+  bool capped = false;
 
   [[nodiscard]] double length_mm() const {
     double length = 0.0;
@@ -57,6 +64,18 @@ struct HeatingPass {
   }
 };
 
+/// What the planner expects the job to do to the shape, for the loop to print and to decide
+/// when to stop. Curvature need is the Frobenius norm of the curvature change still required
+/// (design minus current, per node), root-mean-square over the analysed nodes.
+struct JobPrediction {
+  double rms_curvature_need_before_per_m = 0.0;
+  double rms_curvature_need_after_per_m = 0.0;  ///< after this job's passes, as predicted
+  /// 1 - after / before: the share of the curvature need this job is expected to remove.
+  double improvement = 0.0;
+  int other_face_passes = 0;          ///< planned for the other face (after the turn-over)
+  double other_face_heating_s = 0.0;  ///< their heating time at the planned speeds
+};
+
 struct HeatingJob {
   std::string plate_id;
   double thickness_mm = 0.0;
@@ -64,7 +83,10 @@ struct HeatingJob {
   Eigen::Isometry3d cell_from_plate = Eigen::Isometry3d::Identity();
   std::vector<HeatingPass> passes;
   /// The other face needs work too: turn the plate over after these passes, then rescan.
+  /// A job may have no passes and this set: the other face has clearly more work and goes
+  /// first (forming/planner.hpp, step 5).
   bool turn_over_after = false;
+  JobPrediction prediction;
 
   [[nodiscard]] double heating_time_s() const {
     double time_s = 0.0;

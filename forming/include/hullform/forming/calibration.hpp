@@ -1,0 +1,94 @@
+#pragma once
+/// \file
+/// Calibration of the process model from the cell's own response (research note §5(a)9):
+/// after a job has run and the plate has been rescanned, compare the curvature change and
+/// the shrinkage each pass actually produced over its heated band with what the model
+/// predicted, and move the constants toward what was observed.
+///
+/// A pass's band is the strip it serves: halfway to the nearest parallel pass on each side
+/// (found at the pass's middle), and the rest of its spacing on a side without one (an
+/// outer line also serves the strip to the plate edge); up to half a spacing past its ends.
+/// Each node takes part with the share of its width across the pass inside the band, so the
+/// weights across a band add up to its width whatever the node spacing (a node on the border
+/// of two bands is shared). Over the bands:
+///
+///   observed curvature   fᵀ(Δκ_before − Δκ_after)f    predicted  ±θ(v) / spacing
+///   observed strain      fᵀ(E_before − E_after)f       predicted  −δ_T(v) / spacing
+///
+/// with f across the path and θ, δ_T at the speed of the segment that heated the node. Each
+/// pass gives its weighted least-squares ratio Σ w obs·pred / Σ w pred²; r is their median
+/// weighted by Σ w pred² (the pooled least-squares ratio when the passes agree, unmoved by a
+/// few passes the scan sees badly, as next to the plate edge where smoothing across a fold
+/// overstates it). C ← C (1 − λ + λ r), with λ = 0.5 and r clamped to [1/2, 2]; passes
+/// with fewer than three band nodes, and updates whose predicted signal is below a floor,
+/// are left out.
+///
+/// η is never updated: the model has it only in the products η C_θ and η C_T, so a scan
+/// cannot separate it from them even when the power varies. Shrinkage is poorly observable
+/// through the mapping (the points d follow the lines a_i b_i, not the material), so its
+/// update needs a clear signal and can be turned off.
+
+#include <string>
+#include <vector>
+
+#include "hullform/core/result.hpp"
+#include "hullform/forming/job.hpp"
+#include "hullform/forming/process_model.hpp"
+#include "hullform/forming/strain.hpp"
+#include "hullform/geometry/mapping_grid.hpp"
+
+namespace hullform::forming {
+
+struct CalibrationOptions {
+  double learning_rate = 0.5;  ///< λ
+  double max_ratio = 2.0;      ///< r is clamped to [1 / max_ratio, max_ratio]
+  int min_band_nodes = 3;      ///< a pass with fewer band nodes is not used
+  /// No C_θ update when the predicted curvature change over the bands is smaller (RMS).
+  double min_curvature_signal_per_m = 0.01;
+  /// No C_T update when the predicted strain over the bands is smaller (RMS).
+  double min_strain_signal = 5e-5;
+  bool update_shrink = true;
+  /// Analysis of the scan before and after the job (after a turn-over the scanned face
+  /// differs: see StrainOptions::measured_offset_mm). The up face is the job's.
+  StrainOptions before;
+  StrainOptions after;
+};
+
+/// One pass's response: means over its band nodes.
+struct PassResponse {
+  int index = 0;
+  int band_nodes = 0;
+  bool used = false;
+  double predicted_curvature_per_m = 0.0;
+  double observed_curvature_per_m = 0.0;
+  double predicted_strain = 0.0;
+  double observed_strain = 0.0;
+};
+
+struct CalibrationResult {
+  ProcessConstants constants;  ///< the updated constants (calibration_rounds + 1 if updated)
+  double angle_ratio = 1.0;    ///< observed / predicted curvature change (weighted median)
+  double shrink_ratio = 1.0;   ///< observed / predicted strain
+  bool angle_updated = false;
+  bool shrink_updated = false;
+  std::vector<PassResponse> passes;
+  std::string note;  ///< why a constant was left alone, for the log
+};
+
+/// Calibrates from two strain fields of the same node grid, both analysed with the job's up
+/// face. InvalidInput when the grids differ in size, the fields were analysed with different
+/// up faces, the job has no thickness, or `constants` is invalid.
+[[nodiscard]] Result<CalibrationResult> calibrate(const HeatingJob& job,
+                                                  const StrainField& before,
+                                                  const StrainField& after,
+                                                  const ProcessConstants& constants,
+                                                  const CalibrationOptions& options = {});
+
+/// The same from the mapping grids of the scans before and after the job.
+[[nodiscard]] Result<CalibrationResult> calibrate(const HeatingJob& job,
+                                                  const geometry::MappingGrid& before,
+                                                  const geometry::MappingGrid& after,
+                                                  const ProcessConstants& constants,
+                                                  const CalibrationOptions& options = {});
+
+}  // namespace hullform::forming

@@ -1,0 +1,308 @@
+#include "hullform/forming/calibration.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <string>
+
+namespace hullform::forming {
+namespace {
+
+using geometry::Vec3;
+
+struct Sums {
+  double cross = 0.0;  // Σ w obs · pred (cross / pred2 is the pass's least-squares ratio)
+  double pred2 = 0.0;  // Σ w pred²
+  double weight = 0.0;
+};
+
+constexpr double kParallelCos = 0.866;  // passes within 30° of each other are neighbours
+
+struct Band {
+  std::size_t pass;
+  std::size_t segment;
+  Vec3 direction;
+  double weight;  // share of the node's strip across the pass that lies inside the band
+};
+
+struct Nearest {
+  double distance = std::numeric_limits<double>::infinity();
+  Vec3 point = Vec3::Zero();
+  Vec3 direction = Vec3::UnitX();
+  std::size_t segment = 0;
+  double beyond = 0.0;  // how far past the polyline's ends the foot lies
+};
+
+Nearest nearest_on(const std::vector<Vec3>& path, const Vec3& q) {
+  Nearest out;
+  for (std::size_t k = 0; k + 1 < path.size(); ++k) {
+    const Vec3 ab = path[k + 1] - path[k];
+    const double len2 = ab.squaredNorm();
+    const double t = len2 > 0.0 ? std::clamp((q - path[k]).dot(ab) / len2, 0.0, 1.0) : 0.0;
+    const Vec3 foot = path[k] + t * ab;
+    const double d = (q - foot).norm();
+    if (d >= out.distance) continue;
+    out.distance = d;
+    out.point = foot;
+    out.direction = ab.normalized();
+    out.segment = k;
+    out.beyond = 0.0;
+    if (k == 0 && t == 0.0) out.beyond = std::max(0.0, -(q - path[0]).dot(out.direction));
+    if (k + 2 == path.size() && t == 1.0) {
+      out.beyond = std::max(out.beyond, (q - path[k + 1]).dot(out.direction));
+    }
+  }
+  return out;
+}
+
+Vec3 middle(const std::vector<Vec3>& path) {
+  double total = 0.0;
+  for (std::size_t k = 1; k < path.size(); ++k) total += (path[k] - path[k - 1]).norm();
+  double walked = 0.0;
+  for (std::size_t k = 1; k < path.size(); ++k) {
+    const double len = (path[k] - path[k - 1]).norm();
+    if (walked + len >= 0.5 * total && len > 0.0) {
+      return path[k - 1] + (0.5 * total - walked) / len * (path[k] - path[k - 1]);
+    }
+    walked += len;
+  }
+  return path.front();
+}
+
+// The strip each pass serves, as extents on either side of its path (−f and +f, with
+// f = direction × up): halfway to the nearest parallel pass on a side, and whatever is left
+// of its spacing on a side without one (an outer line also serves the strip to the edge).
+std::vector<std::pair<double, double>> strips(const HeatingJob& job, const Vec3& up) {
+  std::vector<std::pair<double, double>> out;
+  for (const HeatingPass& pass : job.passes) {
+    const double s = pass.spacing_mm;
+    if (pass.path_plate_mm.size() < 2) {
+      out.emplace_back(0.5 * s, 0.5 * s);
+      continue;
+    }
+    const Vec3 m = middle(pass.path_plate_mm);
+    const Nearest self = nearest_on(pass.path_plate_mm, m);
+    const Vec3 f = self.direction.cross(up).normalized();
+    double left = std::numeric_limits<double>::infinity();
+    double right = std::numeric_limits<double>::infinity();
+    for (const HeatingPass& other : job.passes) {
+      if (&other == &pass || other.path_plate_mm.size() < 2) continue;
+      const Nearest n = nearest_on(other.path_plate_mm, m);
+      if (n.beyond > 0.0 || std::abs(n.direction.dot(self.direction)) < kParallelCos) continue;
+      const double o = (n.point - m).dot(f);
+      (o < 0.0 ? left : right) = std::min(o < 0.0 ? left : right, std::abs(o));
+    }
+    const bool has_left = left < 2.0 * s;
+    const bool has_right = right < 2.0 * s;
+    if (has_left && has_right) {
+      out.emplace_back(0.5 * left, 0.5 * right);
+    } else if (has_left) {
+      out.emplace_back(0.5 * left, std::max(0.0, s - 0.5 * left));
+    } else if (has_right) {
+      out.emplace_back(std::max(0.0, s - 0.5 * right), 0.5 * right);
+    } else {
+      out.emplace_back(0.5 * s, 0.5 * s);
+    }
+  }
+  return out;
+}
+
+// The passes whose strip covers the node, each with the share of the node's width across the
+// pass inside the strip: the weights of the nodes across a strip then add up to its width
+// whatever the node spacing, so strip means are not biased by how many node columns happen
+// to fall inside. The strips of one family tile the plate, so a node on the border of two
+// strips is shared between them.
+std::vector<Band> bands_at(const HeatingJob& job,
+                           const std::vector<std::pair<double, double>>& strip,
+                           const NodeStrain& node, const Vec3& up) {
+  std::vector<Band> out;
+  for (std::size_t p = 0; p < job.passes.size(); ++p) {
+    const HeatingPass& pass = job.passes[p];
+    if (pass.path_plate_mm.size() < 2 || !(pass.spacing_mm > 0.0)) continue;
+    const Nearest n = nearest_on(pass.path_plate_mm, node.position_mm);
+    if (n.beyond > 0.5 * pass.spacing_mm) continue;
+    const Vec3 f = n.direction.cross(up).normalized();
+    const double offset = (node.position_mm - n.point).dot(f);
+    const double width = std::abs(node.du_mm.dot(f)) + std::abs(node.dv_mm.dot(f));
+    const auto [left, right] = strip[p];
+    const double inside =
+        std::min(offset + 0.5 * width, right) - std::max(offset - 0.5 * width, -left);
+    if (inside <= 0.0 || width <= 0.0) continue;
+    out.push_back({p, n.segment, n.direction, std::min(1.0, inside / width)});
+  }
+  return out;
+}
+
+// The weighted median of the passes' observed/predicted ratios, weights Σ w pred²: the
+// least-squares ratio when the passes agree, and unmoved by a few passes the scan sees
+// badly (next to the plate edge, smoothing across a fold overstates it).
+double median_ratio(const std::vector<Sums>& passes, const std::vector<char>& used) {
+  std::vector<std::pair<double, double>> ratios;  // (ratio, weight)
+  double total = 0.0;
+  for (std::size_t p = 0; p < passes.size(); ++p) {
+    if (!used[p] || !(passes[p].pred2 > 0.0)) continue;
+    ratios.emplace_back(passes[p].cross / passes[p].pred2, passes[p].pred2);
+    total += passes[p].pred2;
+  }
+  if (ratios.empty()) return 1.0;
+  std::sort(ratios.begin(), ratios.end());
+  double below = 0.0;
+  for (const auto& [ratio, weight] : ratios) {
+    below += weight;
+    if (below >= 0.5 * total) return ratio;
+  }
+  return ratios.back().first;
+}
+
+double clamp_ratio(double r, double max_ratio) {
+  if (!std::isfinite(r)) return 1.0;
+  return std::clamp(r, 1.0 / max_ratio, max_ratio);
+}
+
+std::string number(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g", x);
+  return buf;
+}
+
+}  // namespace
+
+Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& before,
+                                    const StrainField& after, const ProcessConstants& constants,
+                                    const CalibrationOptions& options) {
+  if (auto ok = check_constants(constants); !ok) return tl::unexpected(ok.error());
+  if (before.rows != after.rows || before.cols != after.cols ||
+      before.nodes.size() != after.nodes.size()) {
+    return make_error(ErrorCode::InvalidInput,
+                      "calibration: the scans' node grids differ (" + std::to_string(before.rows) +
+                          " x " + std::to_string(before.cols) + " and " +
+                          std::to_string(after.rows) + " x " + std::to_string(after.cols) + ")");
+  }
+  if (before.up_plate.dot(after.up_plate) < 0.99) {
+    return make_error(ErrorCode::InvalidInput,
+                      "calibration: the two scans were analysed with different up faces");
+  }
+  if (!(job.thickness_mm > 0.0)) {
+    return make_error(ErrorCode::InvalidInput, "calibration: the job has no thickness");
+  }
+  if (!(options.learning_rate >= 0.0 && options.learning_rate <= 1.0) ||
+      !(options.max_ratio >= 1.0)) {
+    return make_error(ErrorCode::InvalidConfig,
+                      "calibration: expected learning_rate in [0, 1] and max_ratio >= 1");
+  }
+  CalibrationResult result;
+  result.constants = constants;
+  result.passes.resize(job.passes.size());
+  for (std::size_t p = 0; p < job.passes.size(); ++p) {
+    result.passes[p].index = job.passes[p].index;
+  }
+  const auto strip = strips(job, before.up_plate);
+  // Per pass, then over the passes that are used.
+  std::vector<Sums> curvature(job.passes.size());
+  std::vector<Sums> strain(job.passes.size());
+  std::vector<int> band_nodes(job.passes.size(), 0);
+  std::vector<double> sum_pred_k(job.passes.size(), 0.0);
+  std::vector<double> sum_obs_k(job.passes.size(), 0.0);
+  std::vector<double> sum_pred_e(job.passes.size(), 0.0);
+  std::vector<double> sum_obs_e(job.passes.size(), 0.0);
+  for (std::size_t k = 0; k < before.nodes.size(); ++k) {
+    const NodeStrain& b = before.nodes[k];
+    const NodeStrain& a = after.nodes[k];
+    if (!b.valid || !a.valid) continue;
+    const Eigen::Matrix3d curvature_made = b.to_plate(b.curvature_change_per_mm) -
+                                           a.to_plate(a.curvature_change_per_mm);
+    const Eigen::Matrix3d strain_made = b.to_plate(b.membrane_strain) - a.to_plate(a.membrane_strain);
+    for (const Band& band : bands_at(job, strip, b, before.up_plate)) {
+      const HeatingPass& pass = job.passes[band.pass];
+      const Vec3 across = band.direction.cross(b.normal).normalized();
+      const double v = band.segment < pass.speed_mm_s.size() ? pass.speed_mm_s[band.segment] : 0.0;
+      if (!(v > 0.0)) continue;
+      const double sign = pass.side == PlateSide::top ? 1.0 : -1.0;
+      const double pred_k =
+          sign * pass_angle_rad(constants, job.thickness_mm, pass.power_kw, v) / pass.spacing_mm;
+      const double pred_e = -pass_shrink_mm(constants, job.thickness_mm, pass.power_kw, v) /
+                            pass.spacing_mm;
+      const double obs_k = across.dot(curvature_made * across);
+      const double obs_e = across.dot(strain_made * across);
+      const double w = band.weight;
+      Sums& ck = curvature[band.pass];
+      Sums& ce = strain[band.pass];
+      ck.cross += w * obs_k * pred_k;
+      ck.pred2 += w * pred_k * pred_k;
+      ck.weight += w;
+      ce.cross += w * obs_e * pred_e;
+      ce.pred2 += w * pred_e * pred_e;
+      ce.weight += w;
+      ++band_nodes[band.pass];
+      sum_pred_k[band.pass] += w * pred_k;
+      sum_obs_k[band.pass] += w * obs_k;
+      sum_pred_e[band.pass] += w * pred_e;
+      sum_obs_e[band.pass] += w * obs_e;
+    }
+  }
+  Sums total_k;
+  Sums total_e;
+  std::vector<char> used(job.passes.size(), 0);
+  for (std::size_t p = 0; p < job.passes.size(); ++p) {
+    PassResponse& r = result.passes[p];
+    r.band_nodes = band_nodes[p];
+    const double w = curvature[p].weight;
+    if (w > 0.0) {
+      r.predicted_curvature_per_m = 1000.0 * sum_pred_k[p] / w;
+      r.observed_curvature_per_m = 1000.0 * sum_obs_k[p] / w;
+      r.predicted_strain = sum_pred_e[p] / w;
+      r.observed_strain = sum_obs_e[p] / w;
+    }
+    r.used = r.band_nodes >= options.min_band_nodes;
+    used[p] = r.used;
+    if (!r.used) continue;
+    total_k.cross += curvature[p].cross;
+    total_k.pred2 += curvature[p].pred2;
+    total_k.weight += curvature[p].weight;
+    total_e.cross += strain[p].cross;
+    total_e.pred2 += strain[p].pred2;
+    total_e.weight += strain[p].weight;
+  }
+  const double lambda = options.learning_rate;
+  if (!(total_k.weight > 0.0)) {
+    result.note = "no pass had enough band nodes; constants unchanged";
+    return result;
+  }
+  const double rms_k = 1000.0 * std::sqrt(total_k.pred2 / total_k.weight);
+  if (rms_k >= options.min_curvature_signal_per_m) {
+    result.angle_ratio = median_ratio(curvature, used);
+    result.constants.angle_coefficient *=
+        1.0 - lambda + lambda * clamp_ratio(result.angle_ratio, options.max_ratio);
+    result.angle_updated = true;
+  } else {
+    result.note += "curvature signal " + number(rms_k) + " 1/m below the floor; ";
+  }
+  const double rms_e = std::sqrt(total_e.pred2 / total_e.weight);
+  if (!options.update_shrink) {
+    result.note += "shrink update off; ";
+  } else if (rms_e >= options.min_strain_signal) {
+    result.shrink_ratio = median_ratio(strain, used);
+    result.constants.shrink_coefficient *=
+        1.0 - lambda + lambda * clamp_ratio(result.shrink_ratio, options.max_ratio);
+    result.shrink_updated = true;
+  } else {
+    result.note += "strain signal " + number(rms_e) + " below the floor; ";
+  }
+  if (result.angle_updated || result.shrink_updated) ++result.constants.calibration_rounds;
+  return result;
+}
+
+Result<CalibrationResult> calibrate(const HeatingJob& job, const geometry::MappingGrid& before,
+                                    const geometry::MappingGrid& after,
+                                    const ProcessConstants& constants,
+                                    const CalibrationOptions& options) {
+  const Vec3 up = up_in_plate(job.cell_from_plate);
+  auto field_before = analyse_strain(before, up, options.before);
+  if (!field_before) return tl::unexpected(field_before.error());
+  auto field_after = analyse_strain(after, up, options.after);
+  if (!field_after) return tl::unexpected(field_after.error());
+  return calibrate(job, *field_before, *field_after, constants, options);
+}
+
+}  // namespace hullform::forming
