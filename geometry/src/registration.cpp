@@ -668,6 +668,13 @@ std::pair<Eigen::Isometry3d, double> score_candidate(const FootpointSolver& desi
   return {t, aligner.trimmed_rms(brief.trim_fraction)};
 }
 
+// Turned over: the design's normal at its middle points down (-Z) in the scan's frame.
+bool is_flipped(const BSplineSurface& design, const Eigen::Isometry3d& design_from_scan) {
+  const ParamDomain d = design.domain();
+  const Vec3 normal = design.normal(0.5 * (d.u_min + d.u_max), 0.5 * (d.v_min + d.v_max));
+  return (design_from_scan.linear().transpose() * normal).z() < 0;
+}
+
 // The pose search: the 8 corner candidates, refined in rounds on more and more points, each
 // round keeping those that score near the best. A wrong correspondence is off by the plate's
 // size and drops out after a brief look at a hundred points; a nearly symmetric plate keeps
@@ -688,8 +695,12 @@ Eigen::Isometry3d search_pose(const FootpointSolver& design, std::span<const Vec
     double keep_within;  // of the best score, for the next round
   };
   constexpr std::array<Round, 3> kRounds = {{{100, 4, 3, 3.0}, {400, 8, 6, 2.0}, {1000, 30, 12, 1.0}}};
-  std::vector<std::size_t> alive(candidates.size());
-  std::iota(alive.begin(), alive.end(), std::size_t{0});
+  std::vector<std::size_t> alive;
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    if (!options.flipped || is_flipped(design.surface(), candidates[k]) == *options.flipped) {
+      alive.push_back(k);
+    }
+  }
   std::vector<Eigen::Isometry3d> poses = candidates;
   std::vector<double> scores(candidates.size(), std::numeric_limits<double>::infinity());
   for (const Round& round : kRounds) {
@@ -901,7 +912,7 @@ Result<DualAlignmentResult> align_dual(const FootpointSolver& design,
       if (accelerate) mean_squares(t);
       last_step = step;
     }
-    if (previous - current < options.tau_mm2) {
+    if (previous - current < std::max(options.tau_mm2, options.relative_tau * current)) {
       result.converged = true;
       break;
     }
@@ -991,7 +1002,6 @@ Result<RegistrationResult> register_scan(const FootpointSolver& design,
     t = *options.design_from_scan_hint;
   } else {
     t = search_pose(design, scan, options, result.pose_candidate);
-    result.flipped = result.pose_candidate >= 4;
   }
 
   if (options.method != RegistrationMethod::Paper && scan.size() > kCoarseToFineAbove) {
@@ -1019,6 +1029,7 @@ Result<RegistrationResult> register_scan(const FootpointSolver& design,
   }
 
   result.design_from_scan = t;
+  result.flipped = is_flipped(design.surface(), t);
   result.footpoints = aligner.footpoints();
   result.weights = aligner.weights();
   std::size_t kept = 0;

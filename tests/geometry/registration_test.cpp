@@ -300,6 +300,33 @@ TEST(Registration, UpsideDownIsReportedAsFlipped) {
   const auto r = register_scan(solver, scan_of(s, turned, 1433, 0.0, 12));
   ASSERT_TRUE(r);
   EXPECT_LE(corner_error_mm(s, r->design_from_scan, turned), 1e-4);
+  EXPECT_TRUE(r->flipped);
+  Eigen::Isometry3d upright = Eigen::Isometry3d::Identity();
+  upright.linear() = Eigen::AngleAxisd(2.0, Vec3::UnitZ()).toRotationMatrix();
+  const auto u = register_scan(solver, scan_of(s, upright, 1433, 0.0, 13));
+  ASSERT_TRUE(u);
+  EXPECT_FALSE(u->flipped);
+}
+
+TEST(Registration, AKnownSideUpRestrictsThePoseSearchToIt) {
+  // A nearly flat plate fits about as well either side up; the cell knows which side it
+  // turned up, and the search must then keep to that side.
+  const BSplineSurface s = plate_with([](double x, double y) { return 4 * x * x + 3 * y * y + x * x * x; });
+  const FootpointSolver solver(s);
+  Eigen::Isometry3d turned = Eigen::Isometry3d::Identity();
+  turned.linear() = (Eigen::AngleAxisd(0.7, Vec3::UnitZ()) * Eigen::AngleAxisd(std::numbers::pi, Vec3::UnitX())).toRotationMatrix();
+  turned.translation() = Vec3(2000, 1000, 100);
+  const auto scan = scan_of(s, turned, 1433, 0.5, 14);
+  for (bool side : {true, false}) {
+    RegistrationOptions o;
+    o.flipped = side;
+    const auto r = register_scan(solver, scan, o);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->flipped, side);
+    if (side) {
+      EXPECT_LT(corner_error_mm(s, r->design_from_scan, turned), 5.0);
+    }
+  }
 }
 
 TEST(Registration, ResultDoesNotDependOnThreads) {

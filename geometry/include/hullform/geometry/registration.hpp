@@ -51,6 +51,10 @@ struct RegistrationOptions {
   double paper_tau_mm2 = 1e-12;
   /// The operator's placement, when known: skips the pose search.
   std::optional<Eigen::Isometry3d> design_from_scan_hint;
+  /// Which side is up, when known (the cell turned the plate itself): the pose search then
+  /// tries only the corner correspondences with that side up (RegistrationResult::flipped's
+  /// meaning; the scan's Z must be up).
+  std::optional<bool> flipped;
   /// Scanner noise for the pose uncertainty; 0 = estimate from the residuals.
   double noise_sigma_mm = 0.0;
   int threads = 0;  ///< 0 = all cores; results do not depend on it
@@ -78,7 +82,9 @@ struct RegistrationResult {
   Vec3 covariance_centre = Vec3::Zero();
   /// Which of the 8 corner correspondences the pose search took (-1: hint given).
   int pose_candidate = -1;
-  bool flipped = false;          ///< the scan was matched upside down (turned over)
+  /// Turned over: the design's normal at its middle points down (-Z) in the scan's frame
+  /// (scans from the cell have Z up).
+  bool flipped = false;
 };
 
 /// Corner-based initial poses (paper §5.1.4): the scan's outline corners matched to the
@@ -103,6 +109,9 @@ struct RegistrationResult {
 struct DualAlignmentOptions {
   int max_iterations = 500;
   double tau_mm2 = 1e-10;  ///< stop when the mean squared distance improves by less than this
+  /// ... or by less than this share of itself (a plate far between RA and RB has a mean
+  /// square of thousands of mm^2: a millionth of it changes no strain the planner reads).
+  double relative_tau = 1e-7;
   int threads = 0;
 };
 

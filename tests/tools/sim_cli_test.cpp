@@ -1,0 +1,103 @@
+// End-to-end tests of `hullform-sim form`: scenario errors name file:line:col and the key, and
+// one short loop runs the whole chain (plant, scan, compare, map, plan, heat) on the sample plate.
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct SimRun {
+  int status = -1;
+  std::string out, err;
+};
+
+class SimCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("hullform_sim_test_" + std::to_string(::getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  std::string write(const std::string& name, const std::string& text) const {
+    const fs::path file = dir_ / name;
+    std::ofstream(file) << text;
+    return file.string();
+  }
+  SimRun run(const std::string& args) const {
+    const fs::path out = dir_ / "out.txt", err = dir_ / "err.txt";
+    const std::string command = std::string(HULLFORM_SIM) + " " + args + " >" + out.string() + " 2>" + err.string();
+    const int raw = std::system(command.c_str());
+    SimRun r;
+    r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    std::stringstream o, e;
+    o << std::ifstream(out).rdbuf();
+    e << std::ifstream(err).rdbuf();
+    r.out = o.str();
+    r.err = e.str();
+    return r;
+  }
+  const std::string plate_ = std::string(HULLFORM_DATA_DIR) + "/samples/plate.yaml";
+  fs::path dir_;
+};
+
+TEST_F(SimCli, ScenarioErrorsNameTheFileLineAndKey) {
+  const std::string misspelt = write("a.yaml", "design: " + plate_ + "\nplant:\n  angle_gian: 1.2\n");
+  SimRun r = run("form " + misspelt);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("a.yaml:3:3: unknown key 'angle_gian' in plant"), std::string::npos) << r.err;
+
+  const std::string out_of_range = write("b.yaml", "design: " + plate_ + "\nthickness_mm: 500\n");
+  r = run("form " + out_of_range);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("b.yaml:2:15: thickness_mm: 500 is outside"), std::string::npos) << r.err;
+
+  const std::string not_a_number = write("c.yaml", "design: " + plate_ + "\nscanner: {noise_mm: loud}\n");
+  r = run("form " + not_a_number);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("noise_mm: expected a number, found 'loud'"), std::string::npos) << r.err;
+
+  const std::string no_design = write("d.yaml", "thickness_mm: 20\n");
+  r = run("form " + no_design);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("'design'"), std::string::npos) << r.err;
+
+  const std::string missing_design = write("e.yaml", "design: nowhere.yaml\n");
+  r = run("form " + missing_design);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("nowhere.yaml"), std::string::npos) << r.err;
+}
+
+TEST_F(SimCli, TwoIterationsRunTheWholeChainAndHeatThePlateTowardsTheDesign) {
+  const std::string scenario = write("s.yaml", "design: " + plate_ +
+                                                   "\nthickness_mm: 29\nplant: {angle_gain: 1.2, shrink_gain: 0.85, "
+                                                   "scatter: 0.05, mesh_edge_mm: 30}\nscanner: {spacing_mm: 20}\n"
+                                                   "nodes: [16, 16]\nseed: 4\n");
+  const SimRun r = run("form " + scenario + " --iterations 2 --json --report " + (dir_ / "report").string());
+  ASSERT_TRUE(r.status == 0 || r.status == 3) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_GE(j["iterations"].size(), 2u);
+  const auto& first = j["iterations"][0];
+  const auto& last = j["iterations"][j["iterations"].size() - 1];
+  EXPECT_GT(first["passes"].get<int>() + (first["turn_over"].get<bool>() ? 1 : 0), 0) << "a flat plate needs work";
+  EXPECT_GT(first["rms_mm"].get<double>(), 5.0) << "the developed plate is far from the design";
+  EXPECT_LT(last["rms_mm"].get<double>(), 0.8 * first["rms_mm"].get<double>()) << "the jobs bring it closer";
+  EXPECT_EQ(j["within_tolerance"].get<bool>(), r.status == 0);
+  EXPECT_TRUE(fs::exists(dir_ / "report" / "iteration-0" / "index.html"));
+  EXPECT_TRUE(fs::exists(dir_ / "report" / "iteration-0" / "map.csv"));
+  EXPECT_TRUE(fs::exists(dir_ / "report" / "summary.json"));
+}
+
+}  // namespace

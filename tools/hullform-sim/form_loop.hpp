@@ -1,0 +1,56 @@
+#pragma once
+// The paper's loop offline, in one process: plant -> scan -> compare -> fit, align, map ->
+// calibrate -> plan -> plant heats the job -> ... The controller side (everything after the
+// scan) knows nothing of the plant's constants; it sees only scans.
+
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "hullform/core/result.hpp"
+#include "scenario.hpp"
+
+namespace hullform::sim {
+
+/// One row of the paper's Table 1, per scan: the state of the plate before heating job
+/// `iteration` (iteration 0 is the plate as delivered).
+struct IterationRow {
+  int iteration = 0;
+  double max_mm = 0;       ///< largest |deviation| from the design over the plate's points
+  double rms_mm = 0;
+  double scan_points = 0;
+  double outliers = 0;     ///< points rejected as scanner outliers (off the fitted plate)
+  bool within_tolerance = false;
+  int passes = 0;          ///< of the job planned from this scan (0 when done)
+  double heating_min = 0;  ///< at the planned speeds
+  bool turn_over = false;  ///< the job asks for a turn-over after its passes
+  double compute_s = 0;    ///< compare + fit + align + map + calibrate + plan
+  double compare_s = 0, fit_s = 0, map_s = 0, plan_s = 0;  ///< the main steps of compute_s
+  int dual_iterations = 0;  ///< of the paper's dual alignment (Eq. 1)
+  double model_angle_coefficient = 0;   ///< C_theta the planner used for this job
+  double model_shrink_coefficient = 0;  ///< C_T
+  std::string note;
+};
+
+struct LoopResult {
+  std::vector<IterationRow> rows;
+  bool within_tolerance = false;
+  double plant_angle_coefficient = 0;   ///< the plant's true median C_theta
+  double plant_shrink_coefficient = 0;  ///< C_T
+  int turn_overs = 0;
+};
+
+struct LoopOptions {
+  std::optional<int> max_iterations;       ///< overrides the scenario's
+  std::filesystem::path report_dir;        ///< empty: no report
+  std::function<void(const IterationRow&)> on_row;  ///< called as each row completes
+  int threads = 0;
+};
+
+/// Runs the loop. Errors: the design cannot be read or developed, the plant cannot be built,
+/// or a step fails in a way that leaves nothing to heat (the message says which step).
+[[nodiscard]] Result<LoopResult> run_form_loop(const Scenario& scenario, const LoopOptions& options);
+
+}  // namespace hullform::sim

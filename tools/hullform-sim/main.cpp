@@ -1,0 +1,110 @@
+// hullform-sim: the cell without hardware. `form` runs the paper's whole loop offline against
+// the plate plant (later: the Modbus device simulators as further subcommands).
+
+#include <cstdio>
+#include <optional>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "form_loop.hpp"
+#include "scenario.hpp"
+
+namespace {
+
+constexpr int kExitOk = 0;
+constexpr int kExitFailed = 1;  // the scenario could not be run (message on stderr)
+constexpr int kExitUsage = 2;
+constexpr int kExitNotWithin = 3;  // ran, but the plate did not reach the tolerance
+
+void print_header(const hullform::sim::LoopResult&, const hullform::sim::Scenario& s) {
+  std::printf("# %s: design %s, %.1f mm plate; plant angle x%.2f, shrink x%.2f, scatter %.0f %%; "
+              "scanner sigma %.2f mm every %.0f mm\n",
+              s.name.c_str(), s.design_file.filename().c_str(), s.thickness_mm, s.angle_gain,
+              s.shrink_gain, 100 * s.scatter, s.noise_mm, s.spacing_mm);
+  std::printf("%4s %9s %9s %7s %8s %6s %9s %9s %9s  %s\n", "iter", "rms_mm", "max_mm", "passes",
+              "heat_min", "turn", "compute_s", "C_theta", "C_T", "note");
+  std::fflush(stdout);
+}
+
+void print_row(const hullform::sim::IterationRow& r) {
+  std::printf("%4d %9.2f %9.2f %7d %8.1f %6s %9.2f %9.4f %9.4f  %s\n", r.iteration, r.rms_mm, r.max_mm,
+              r.passes, r.heating_min, r.turn_over ? "yes" : "-", r.compute_s,
+              r.model_angle_coefficient, r.model_shrink_coefficient, r.note.c_str());
+  std::fflush(stdout);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"hullform-sim: the line-heating cell without hardware"};
+  app.require_subcommand(1);
+  std::string scenario_file, report_dir;
+  std::optional<int> iterations;
+  bool json = false;
+  int threads = 0;
+  auto* form = app.add_subcommand("form", "Run the whole forming loop offline: plant, scan, compare, map, plan, heat, ...");
+  form->add_option("SCENARIO", scenario_file, "scenario YAML (design, plant truth, scanner, tolerance)")->required();
+  form->add_option("--iterations", iterations, "heating iterations at most (default: the scenario's max_iterations)")->check(CLI::Range(0, 100));
+  form->add_option("--report", report_dir, "write per-iteration deviation maps, maps and the table here");
+  form->add_flag("--json", json, "print one JSON object instead of the table");
+  form->add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int status = app.exit(e);
+    return status == 0 ? kExitOk : kExitUsage;
+  }
+
+  const auto scenario = hullform::sim::load_scenario(scenario_file);
+  if (!scenario) {
+    std::fprintf(stderr, "hullform-sim form: error: %s\n", scenario.error().message.c_str());
+    return kExitFailed;
+  }
+  hullform::sim::LoopOptions options;
+  options.max_iterations = iterations;
+  options.report_dir = report_dir;
+  options.threads = threads;
+  if (!json) {
+    print_header({}, *scenario);
+    options.on_row = print_row;
+  }
+  const auto result = hullform::sim::run_form_loop(*scenario, options);
+  if (!result) {
+    std::fprintf(stderr, "hullform-sim form: error: %s\n", result.error().message.c_str());
+    return kExitFailed;
+  }
+  nlohmann::ordered_json out;
+  out["scenario"] = scenario->name;
+  out["iterations"] = nlohmann::ordered_json::array();
+  for (const auto& r : result->rows) {
+    out["iterations"].push_back({{"iteration", r.iteration}, {"max_mm", r.max_mm}, {"rms_mm", r.rms_mm},
+                                 {"passes", r.passes}, {"heating_min", r.heating_min},
+                                 {"turn_over", r.turn_over}, {"compute_s", r.compute_s},
+                                 {"compare_s", r.compare_s}, {"fit_s", r.fit_s}, {"map_s", r.map_s},
+                                 {"plan_s", r.plan_s}, {"dual_iterations", r.dual_iterations},
+                                 {"model_angle_coefficient", r.model_angle_coefficient},
+                                 {"model_shrink_coefficient", r.model_shrink_coefficient}});
+  }
+  out["within_tolerance"] = result->within_tolerance;
+  out["turn_overs"] = result->turn_overs;
+  out["plant_angle_coefficient"] = result->plant_angle_coefficient;
+  out["plant_shrink_coefficient"] = result->plant_shrink_coefficient;
+  if (json) {
+    std::printf("%s\n", out.dump().c_str());
+  } else {
+    std::printf("# %s after %zu scans; plant's true C_theta %.4f, C_T %.4f\n",
+                result->within_tolerance ? "within tolerance" : "NOT within tolerance",
+                result->rows.size(), result->plant_angle_coefficient, result->plant_shrink_coefficient);
+  }
+  if (!report_dir.empty()) {
+    std::FILE* f = std::fopen((report_dir + "/summary.json").c_str(), "wb");
+    if (f != nullptr) {
+      std::fputs(out.dump(2).c_str(), f);
+      std::fclose(f);
+    }
+    std::fprintf(stderr, "hullform-sim form: report in %s/ (iteration-N/index.html, summary.json)\n", report_dir.c_str());
+  }
+  return result->within_tolerance ? kExitOk : kExitNotWithin;
+}

@@ -1,0 +1,52 @@
+#pragma once
+// The scenario of an offline forming run (`hullform-sim form`): the design, the plate, the
+// plant's hidden truth, the scanner, the tolerance. Read from YAML; anything not given has
+// the default below.
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+#include "hullform/core/result.hpp"
+
+namespace hullform::sim {
+
+struct Scenario {
+  std::filesystem::path file;         ///< where it was read from
+  std::string name;                   ///< `name`, default the file's stem
+  std::filesystem::path design_file;  ///< `design`, relative to the scenario file
+  int surface_index = 0;              ///< `surface`
+  double thickness_mm = 29.0;
+
+  // `plant`: the truth as multipliers on the planner's nominal constants.
+  double angle_gain = 1.0;
+  double shrink_gain = 1.0;
+  double scatter = 0.0;          ///< sigma of ln(multiplier) per pass
+  double drift_per_pass = 0.0;
+  double mesh_edge_mm = 20.0;
+
+  // `scanner`
+  double noise_mm = 0.5;
+  double spacing_mm = 10.0;
+  double dropout_fraction = 0.01;
+  double outlier_fraction = 0.001;
+
+  // `placement`: where the crane puts the developed plate on the bed (cell frame).
+  double placement_x_mm = 0.0;
+  double placement_y_mm = 0.0;
+  double placement_yaw_deg = 0.0;
+
+  int max_iterations = 5;        ///< heating iterations at most
+  double tolerance_max_mm = 10.0;
+  double tolerance_rms_mm = 3.0;
+  int nodes_rows = 30;           ///< `nodes: [rows, cols]` of the mapping grid
+  int nodes_cols = 30;
+  int fit_ctrl = 10;             ///< RD's control net, fit_ctrl x fit_ctrl cubic
+  std::uint64_t seed = 1;
+};
+
+/// Reads a scenario; errors name FILE:LINE:COL and the key (unknown keys are errors too, so a
+/// misspelt setting never silently takes its default).
+[[nodiscard]] Result<Scenario> load_scenario(const std::filesystem::path& file);
+
+}  // namespace hullform::sim
