@@ -15,7 +15,9 @@
 /// Usage: mapping [--quick] [--runs N] [--occt-budget S] [SURFACE.yaml]
 ///   --quick         1433 points only
 ///   --occt-budget   OpenCASCADE's approximation runs on 10^6 points only if its time on
-///                   10^5, scaled, fits in S seconds (default 300; it took ~150 s here)
+///                   10^5 points, scaled by n^1.5 (as it grows from 10^4 to 10^5), fits in S
+///                   seconds (default 300; on 10^6 points it took 17 min on this loaded
+///                   machine)
 
 #include <algorithm>
 #include <chrono>
@@ -250,7 +252,8 @@ void fit_section(const Settings& settings, const BSplineSurface& plate, Table& t
   fine.ctrl_u = fine.ctrl_v = 30;
   std::vector<std::size_t> counts{1433};
   if (!settings.quick) counts.push_back(1'000'000);
-  std::optional<double> occt_ms_per_point;
+  std::optional<double> occt_probe_ms;
+  constexpr std::size_t kProbePoints = 100'000;
   for (const std::size_t count : counts) {
     for (const bool profiles : {true, false}) {
       const Scan scan = scan_of(plate, count, profiles);
@@ -258,15 +261,12 @@ void fit_section(const Settings& settings, const BSplineSurface& plate, Table& t
       fit_row(settings, plate, scan, data, own, "6x6 own", table);
       fit_row(settings, plate, scan, data, fine, "30x30", table);
       if (!profiles) continue;
-      // OpenCASCADE on 10^6 points takes minutes: its time on a 10^5 grid decides.
-      if (count > 100'000) {
-        if (!occt_ms_per_point) {
-          const Scan probe = scan_of(plate, 100'000, true);
-          if (const auto ms = occt_row(plate, probe, table)) {
-            occt_ms_per_point = *ms / static_cast<double>(probe.points.size());
-          }
-        }
-        const double expected_s = occt_ms_per_point.value_or(1e300) * static_cast<double>(count) / 1000;
+      // OpenCASCADE on 10^6 points takes many minutes: its time on a 10^5 grid decides.
+      if (count > kProbePoints) {
+        if (!occt_probe_ms) occt_probe_ms = occt_row(plate, scan_of(plate, kProbePoints, true), table);
+        const double expected_s =
+            occt_probe_ms.value_or(1e300) / 1000 *
+            std::pow(static_cast<double>(count) / static_cast<double>(kProbePoints), 1.5);
         if (expected_s > settings.occt_budget_s) {
           Row skipped{"fit", "OCCT PointsToBSpline", "profiles", count, "", 0, "", 0, 0, 0, 0, ""};
           skipped.note = "skipped: ~" + std::to_string(static_cast<int>(expected_s)) +

@@ -102,7 +102,9 @@ struct Parameters {
   std::vector<Vec2> uv;
   std::vector<std::uint8_t> pins;  // empty: none held
 
-  [[nodiscard]] std::uint8_t pin(std::size_t i) const { return pins.empty() ? std::uint8_t{kFree} : pins[i]; }
+  [[nodiscard]] std::uint8_t pin(std::size_t i) const {
+    return pins.empty() ? std::uint8_t{kFree} : pins[i];
+  }
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -290,6 +292,7 @@ Parameters chordal_parameters(std::span<const Vec3> points, const std::vector<st
       if (k == 0) pins[i] |= kUMin;
       if (k + 1 == profiles) pins[i] |= kUMax;
     }
+    if (end - begin < 2) continue;  // a stray point: no ends to hold
     const std::size_t at_v_min = reversed[k] ? end - 1 : begin;
     const std::size_t at_v_max = reversed[k] ? begin : end - 1;
     pins[at_v_min] |= kVMin;
@@ -333,6 +336,7 @@ std::vector<std::size_t> convex_hull(const std::vector<Vec2>& q) {
   std::sort(candidates.begin(), candidates.end(), [&](std::size_t a, std::size_t b) {
     return q[a].x() < q[b].x() || (q[a].x() == q[b].x() && q[a].y() < q[b].y());
   });
+  if (candidates.size() < 3) return candidates;
   std::vector<std::size_t> hull(2 * candidates.size() + 1);
   std::size_t k = 0;
   for (const std::size_t i : candidates) {
@@ -348,9 +352,19 @@ std::vector<std::size_t> convex_hull(const std::vector<Vec2>& q) {
   return hull;
 }
 
-// Positions in `hull` of the four vertices spanning the largest quadrilateral, in hull order:
-// for each diagonal (i, k) the farthest vertex on either side, found by pointers that only
-// move forward.
+double polygon_area(const std::vector<Vec2>& q, const std::vector<std::size_t>& polygon) {
+  double twice = 0;
+  for (std::size_t k = 0; k < polygon.size(); ++k) {
+    const Vec2& a = q[polygon[k]];
+    const Vec2& b = q[polygon[(k + 1) % polygon.size()]];
+    twice += a.x() * b.y() - a.y() * b.x();
+  }
+  return 0.5 * std::abs(twice);
+}
+
+// Positions in `hull` (at least 4 vertices) of the four vertices spanning the largest
+// quadrilateral, in hull order: for each diagonal (i, k) the farthest vertex on either side,
+// found by pointers that only move forward.
 std::array<std::size_t, 4> largest_quadrilateral(const std::vector<Vec2>& q,
                                                  const std::vector<std::size_t>& hull) {
   const std::size_t h = hull.size();
@@ -359,10 +373,9 @@ std::array<std::size_t, 4> largest_quadrilateral(const std::vector<Vec2>& q,
     return std::abs((at(b) - at(a)).x() * (at(c) - at(a)).y() -
                     (at(b) - at(a)).y() * (at(c) - at(a)).x());
   };
-  std::array<std::size_t, 4> best{0, std::min<std::size_t>(1, h - 1),
-                                  std::min<std::size_t>(2, h - 1), std::min<std::size_t>(3, h - 1)};
+  std::array<std::size_t, 4> best{0, 1, 2, 3};
   double best_area = -1;
-  for (std::size_t i = 0; i < h && h >= 4; ++i) {
+  for (std::size_t i = 0; i < h; ++i) {
     std::size_t j = i + 1;
     std::size_t l = i + 3;
     for (std::size_t k = i + 2; k + 1 < i + h; ++k) {
@@ -399,6 +412,22 @@ Vec2 inverse_bilinear(const std::array<Vec2, 4>& c, const Vec2& x) {
   return st;
 }
 
+// (s, t) mapped onto the domain: the range the points take is the domain.
+std::vector<Vec2> onto_domain(std::vector<Vec2> st, const ParamDomain& domain) {
+  Vec2 lo = Vec2::Constant(std::numeric_limits<double>::infinity());
+  Vec2 hi = -lo;
+  for (const Vec2& x : st) {
+    lo = lo.cwiseMin(x);
+    hi = hi.cwiseMax(x);
+  }
+  const Vec2 size = (hi - lo).cwiseMax(std::numeric_limits<double>::min());
+  for (Vec2& x : st) {
+    x = Vec2(domain.u_min + (x.x() - lo.x()) / size.x() * (domain.u_max - domain.u_min),
+             domain.v_min + (x.y() - lo.y()) / size.y() * (domain.v_max - domain.v_min));
+  }
+  return st;
+}
+
 // Footpoints on the best-fit plane, mapped onto the domain through the scan's outline: the
 // four corners of the largest quadrilateral in the outline's convex hull go to the domain's
 // corners (bilinearly), so a four-sided plate fills the domain whatever its size, shape or
@@ -407,17 +436,24 @@ Vec2 inverse_bilinear(const std::array<Vec2, 4>& c, const Vec2& x) {
 // range of (s, t) the points take is what maps onto the domain. The corner nearest the first
 // point becomes (u_min, v_min), and u runs along the longer pair of opposite sides. No point
 // is held on the outline: a sparse scan's outline is known only to about its point spacing.
+// An outline that is no quadrilateral (less than half its area in the largest one, e.g. a
+// triangle) falls back on the plane's axes.
 Parameters plane_parameters(std::span<const Vec3> points, const PlaneFrame& frame,
                             const ParamDomain& domain) {
   std::vector<Vec2> plan(points.size());
   for (std::size_t i = 0; i < points.size(); ++i) plan[i] = in_plane(frame, points[i]);
   const std::vector<std::size_t> hull = convex_hull(plan);
+  if (hull.size() < 4) return {onto_domain(std::move(plan), domain), {}};
   const std::array<std::size_t, 4> quad = largest_quadrilateral(plan, hull);
+  const std::vector<std::size_t> corners = {hull[quad[0]], hull[quad[1]], hull[quad[2]], hull[quad[3]]};
+  if (polygon_area(plan, corners) < 0.5 * polygon_area(plan, hull)) {
+    return {onto_domain(std::move(plan), domain), {}};
+  }
   std::size_t first = 0;
   for (std::size_t k = 1; k < 4; ++k) {
-    if ((plan[hull[quad[k]]] - plan[0]).norm() < (plan[hull[quad[first]]] - plan[0]).norm()) first = k;
+    if ((plan[corners[k]] - plan[0]).norm() < (plan[corners[first]] - plan[0]).norm()) first = k;
   }
-  const auto corner = [&](std::size_t k) -> const Vec2& { return plan[hull[quad[(first + k) % 4]]]; };
+  const auto corner = [&](std::size_t k) -> const Vec2& { return plan[corners[(first + k) % 4]]; };
   // Sides first -> first+1 and first+3 -> first+2 against first -> first+3 and first+1 -> first+2.
   const double along_next = (corner(1) - corner(0)).norm() + (corner(2) - corner(3)).norm();
   const double along_previous = (corner(3) - corner(0)).norm() + (corner(2) - corner(1)).norm();
@@ -426,19 +462,11 @@ Parameters plane_parameters(std::span<const Vec3> points, const PlaneFrame& fram
           ? std::array<Vec2, 4>{corner(0), corner(1), corner(2), corner(3)}
           : std::array<Vec2, 4>{corner(0), corner(3), corner(2), corner(1)};
   std::vector<Vec2> st(points.size());
-  Vec2 lo = Vec2::Constant(std::numeric_limits<double>::infinity());
-  Vec2 hi = -lo;
   for (std::size_t i = 0; i < points.size(); ++i) {
     st[i] = inverse_bilinear(unit_square, plan[i]);
-    lo = lo.cwiseMin(st[i]);
-    hi = hi.cwiseMax(st[i]);
+    if (!st[i].allFinite()) return {onto_domain(std::move(plan), domain), {}};
   }
-  const Vec2 size = (hi - lo).cwiseMax(std::numeric_limits<double>::min());
-  for (Vec2& x : st) {
-    x = Vec2(domain.u_min + (x.x() - lo.x()) / size.x() * (domain.u_max - domain.u_min),
-             domain.v_min + (x.y() - lo.y()) / size.y() * (domain.v_max - domain.v_min));
-  }
-  return {std::move(st), {}};
+  return {onto_domain(std::move(st), domain), {}};
 }
 
 // Footpoints on the base surface, its domain mapped affinely onto the fit's.
@@ -1201,9 +1229,6 @@ Result<SurfaceFitResult> fit_surface(std::span<const Vec3> points,
   LeastSquares least_squares(std::move(layout->first), std::move(layout->second));
   const ParamDomain domain = least_squares.domain();
 
-  SurfaceFitResult result{BSplineSurface(1, 1, {0, 0, 1, 1}, {0, 0, 1, 1}, 2, 2,
-                                         std::vector<Vec3>(4, Vec3::Zero())),
-                          0, 0, 0, Parameterization::base_surface, 0, {}};
   Parameters params;
   std::optional<std::vector<std::size_t>> profiles;
   if (options.parameterization != Parameterization::base_surface) {
@@ -1214,8 +1239,6 @@ Result<SurfaceFitResult> fit_surface(std::span<const Vec3> points,
                      "order); these are not (use automatic or base-surface)");
   }
   if (profiles) {
-    result.used = Parameterization::chordal;
-    result.profiles = profiles->size();
     params = chordal_parameters(points, *profiles, *frame, domain);
   } else if (options.base_surface != nullptr) {
     params = base_surface_parameters(points, *options.base_surface, domain, options.threads);
@@ -1240,8 +1263,8 @@ Result<SurfaceFitResult> fit_surface(std::span<const Vec3> points,
   // within its noise of the full one, so the parameters it gives are as good as the full fit's
   // (a footpoint moves with the surface's slope change, second order in that noise).
   const std::size_t subset_size = std::max<std::size_t>(kMinSubset, 256 * least_squares.unknowns());
-  Corrected corrected{result.surface, {}, 0, 0};
-  if (points.size() > 2 * subset_size) {
+  const auto corrected = [&]() -> Result<Corrected> {
+    if (points.size() <= 2 * subset_size) return correct(correction, points, params);
     const std::vector<std::size_t> subset = spread_subset(params, subset_size);
     std::vector<Vec3> subset_points;
     Parameters subset_params;
@@ -1253,27 +1276,27 @@ Result<SurfaceFitResult> fit_surface(std::span<const Vec3> points,
       if (!params.pins.empty()) subset_params.pins.push_back(params.pins[i]);
     }
     auto coarse = correct(correction, subset_points, subset_params);
-    if (!coarse) return tl::unexpected(coarse.error());
+    if (!coarse) return coarse;
     std::ignore = project(coarse->surface, points, params, options.threads, kStepToleranceMm);
     const double fairing_mm4 = options.fairing * coarse->noise_variance_mm2 * correction.area_mm2;
     auto surface =
         least_squares.fit(points, params.uv, options.smoothing, fairing_mm4, options.threads);
     if (!surface) return tl::unexpected(surface.error());
-    corrected = Corrected{std::move(*surface), {}, coarse->noise_variance_mm2, coarse->fits + 1};
-  } else {
-    auto full = correct(correction, points, params);
-    if (!full) return tl::unexpected(full.error());
-    corrected = std::move(*full);
-  }
+    return Corrected{std::move(*surface), {}, coarse->noise_variance_mm2, coarse->fits + 1};
+  }();
+  if (!corrected) return tl::unexpected(corrected.error());
+
   // The reported residual: exact footpoints on the final surface, every point free.
   params.pins.clear();
-  const Residual residual = residual_of(project(corrected.surface, points, params, options.threads, 0.0));
-  result.surface = std::move(corrected.surface);
-  result.max_mm = residual.max_mm;
-  result.rms_mm = std::sqrt(residual.sum_sq_mm2 / static_cast<double>(points.size()));
-  result.iterations = corrected.fits;
-  result.parameters = std::move(params.uv);
-  return result;
+  const Residual residual =
+      residual_of(project(corrected->surface, points, params, options.threads, 0.0));
+  return SurfaceFitResult{corrected->surface,
+                          residual.max_mm,
+                          std::sqrt(residual.sum_sq_mm2 / static_cast<double>(points.size())),
+                          corrected->fits,
+                          profiles ? Parameterization::chordal : Parameterization::base_surface,
+                          profiles ? profiles->size() : 0,
+                          std::move(params.uv)};
 }
 
 }  // namespace hullform::geometry
