@@ -23,7 +23,7 @@ namespace {
 // Scans up to twice this size (or 256 points per control point) are corrected whole.
 constexpr std::size_t kMinSubset = 20000;
 // Footpoint precision of the correction steps (see project()).
-constexpr double kStepToleranceMm = 1e-7;
+constexpr double kStepToleranceMm = 1e-5;
 
 template <typename... Parts>
 tl::unexpected<Error> fit_error(const Parts&... parts) {
@@ -393,21 +393,21 @@ std::array<std::size_t, 4> largest_quadrilateral(const std::vector<Vec2>& q,
 }
 
 // (s, t) of the bilinear map through corners c00, c10, c11, c01 that meets x (Newton from the
-// parallelogram's answer).
+// parallelogram's answer; the map is nearly affine for a plate's outline, so a few steps).
 Vec2 inverse_bilinear(const std::array<Vec2, 4>& c, const Vec2& x) {
   const Vec2 e_s = c[1] - c[0];
   const Vec2 e_t = c[3] - c[0];
   const Vec2 twist = c[0] - c[1] + c[2] - c[3];
-  Eigen::Matrix2d jacobian;
-  jacobian << e_s, e_t;
-  Vec2 st = jacobian.inverse() * (x - c[0]);
+  const auto solve = [](const Vec2& a, const Vec2& b, const Vec2& r) {  // [a b] y = r
+    const double det = a.x() * b.y() - a.y() * b.x();
+    return Vec2((r.x() * b.y() - r.y() * b.x()) / det, (a.x() * r.y() - a.y() * r.x()) / det);
+  };
+  const double scale = e_s.norm() + e_t.norm();
+  Vec2 st = solve(e_s, e_t, x - c[0]);
   for (int iteration = 0; iteration < 12; ++iteration) {
     const Vec2 residual = c[0] + st.x() * e_s + st.y() * e_t + st.x() * st.y() * twist - x;
-    jacobian << e_s + st.y() * twist, e_t + st.x() * twist;
-    const Vec2 step = jacobian.inverse() * residual;
-    if (!step.allFinite()) break;
-    st -= step;
-    if (step.norm() < 1e-15) break;
+    if (!(residual.norm() > 1e-12 * scale)) break;
+    st -= solve(e_s + st.y() * twist, e_t + st.x() * twist, residual);
   }
   return st;
 }
@@ -439,7 +439,7 @@ std::vector<Vec2> onto_domain(std::vector<Vec2> st, const ParamDomain& domain) {
 // An outline that is no quadrilateral (less than half its area in the largest one, e.g. a
 // triangle) falls back on the plane's axes.
 Parameters plane_parameters(std::span<const Vec3> points, const PlaneFrame& frame,
-                            const ParamDomain& domain) {
+                            const ParamDomain& domain, int threads) {
   std::vector<Vec2> plan(points.size());
   for (std::size_t i = 0; i < points.size(); ++i) plan[i] = in_plane(frame, points[i]);
   const std::vector<std::size_t> hull = convex_hull(plan);
@@ -462,9 +462,11 @@ Parameters plane_parameters(std::span<const Vec3> points, const PlaneFrame& fram
           ? std::array<Vec2, 4>{corner(0), corner(1), corner(2), corner(3)}
           : std::array<Vec2, 4>{corner(0), corner(3), corner(2), corner(1)};
   std::vector<Vec2> st(points.size());
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    st[i] = inverse_bilinear(unit_square, plan[i]);
-    if (!st[i].allFinite()) return {onto_domain(std::move(plan), domain), {}};
+  parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) st[i] = inverse_bilinear(unit_square, plan[i]);
+  });
+  for (const Vec2& x : st) {
+    if (!x.allFinite()) return {onto_domain(std::move(plan), domain), {}};
   }
   return {onto_domain(std::move(st), domain), {}};
 }
@@ -1243,7 +1245,7 @@ Result<SurfaceFitResult> fit_surface(std::span<const Vec3> points,
   } else if (options.base_surface != nullptr) {
     params = base_surface_parameters(points, *options.base_surface, domain, options.threads);
   } else {
-    params = plane_parameters(points, *frame, domain);
+    params = plane_parameters(points, *frame, domain, options.threads);
   }
   const auto [s_u, s_v] = parameter_scale(points, params.uv);
   least_squares.set_scale(s_u, s_v);
