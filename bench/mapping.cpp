@@ -74,6 +74,7 @@ struct Row {
   double true_rms_mm = 0;
   double edge_mm = 0;
   std::string note;
+  bool measured = true;  // false: only the method, data and note are printed
 };
 
 class Table {
@@ -82,13 +83,19 @@ class Table {
 
   void print() const {
     std::printf("%-8s %-22s %-9s %9s %-10s %10s %4s %9s %9s %9s %8s  %s\n", "section", "method",
-                "data", "points", "layout", "ms", "it", "res rms", "true max", "true rms",
-                "edge", "note");
+                "data", "points", "layout", "ms", "it", "res rms", "true max", "true rms", "edge",
+                "note");
     for (const Row& r : rows_) {
+      if (!r.measured) {
+        std::printf("%-8s %-22s %-9s %9zu %-10s %10s %4s %9s %9s %9s %8s  %s\n", r.section.c_str(),
+                    r.method.c_str(), r.data.c_str(), r.points, "-", "-", "-", "-", "-", "-", "-",
+                    r.note.c_str());
+        continue;
+      }
       std::printf("%-8s %-22s %-9s %9zu %-10s %10.1f %4s %9.4f %9.4f %9.4f %8.3f  %s\n",
-                  r.section.c_str(), r.method.c_str(), r.data.c_str(), r.points,
-                  r.layout.c_str(), r.ms, r.iterations.c_str(), r.residual_rms_mm,
-                  r.true_max_mm, r.true_rms_mm, r.edge_mm, r.note.c_str());
+                  r.section.c_str(), r.method.c_str(), r.data.c_str(), r.points, r.layout.c_str(),
+                  r.ms, r.iterations.c_str(), r.residual_rms_mm, r.true_max_mm, r.true_rms_mm,
+                  r.edge_mm, r.note.c_str());
     }
   }
 
@@ -103,8 +110,9 @@ double best_ms(int runs, const std::function<void()>& work) {
   for (int r = 0; r < runs; ++r) {
     const auto start = std::chrono::steady_clock::now();
     work();
-    best = std::min(best, std::chrono::duration<double, std::milli>(
-                              std::chrono::steady_clock::now() - start).count());
+    best = std::min(
+        best, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+                  .count());
   }
   return best;
 }
@@ -174,8 +182,8 @@ Scan scan_of(const BSplineSurface& plate, std::size_t count, bool profiles) {
 // === Section: fit
 
 void fit_row(const Settings& settings, const BSplineSurface& plate, const Scan& scan,
-             const std::string& data, const SurfaceFitOptions& options,
-             const std::string& layout, Table& table) {
+             const std::string& data, const SurfaceFitOptions& options, const std::string& layout,
+             Table& table) {
   std::optional<hullform::geometry::SurfaceFitResult> result;
   const double ms = best_ms(settings.runs, [&] {
     auto fit = hullform::geometry::fit_surface(scan.points, options);
@@ -184,6 +192,7 @@ void fit_row(const Settings& settings, const BSplineSurface& plate, const Scan& 
   Row row{"fit", "hullform fit_surface", data, scan.points.size(), layout, ms, "", 0, 0, 0, 0, ""};
   if (!result) {
     row.note = "FAILED: " + hullform::geometry::fit_surface(scan.points, options).error().message;
+    row.measured = false;
     table.add(row);
     return;
   }
@@ -213,8 +222,12 @@ std::optional<double> occt_row(const BSplineSurface& plate, const Scan& scan, Ta
   constexpr double kWeightLength = 1e-3;
   constexpr double kWeightCurvature = 1e-6;
   constexpr double kWeightTorsion = 1e-9;
-  Row row{"fit", "OCCT PointsToBSpline", "profiles", scan.points.size(), "", 0, "", 0, 0, 0, 0,
-          "smoothing weights 1e-3/1e-6/1e-9, DegMax 8"};
+  Row row{"fit",      "OCCT PointsToBSpline",
+          "profiles", scan.points.size(),
+          "",         0,
+          "",         0,
+          0,          0,
+          0,          "smoothing weights 1e-3/1e-6/1e-9, DegMax 8"};
   opencascade::handle<Geom_BSplineSurface> surface;
   const auto start = std::chrono::steady_clock::now();
   try {
@@ -224,9 +237,11 @@ std::optional<double> occt_row(const BSplineSurface& plate, const Scan& scan, Ta
   } catch (const Standard_Failure& failure) {
     row.note = std::string("FAILED: ") + failure.GetMessageString();
   }
-  row.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  row.ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   if (surface.IsNull()) {
     if (row.note.rfind("FAILED", 0) != 0) row.note = "FAILED: not done";
+    row.measured = false;
     table.add(row);
     return std::nullopt;
   }
@@ -263,12 +278,19 @@ void fit_section(const Settings& settings, const BSplineSurface& plate, Table& t
       if (!profiles) continue;
       // OpenCASCADE on 10^6 points takes many minutes: its time on a 10^5 grid decides.
       if (count > kProbePoints) {
-        if (!occt_probe_ms) occt_probe_ms = occt_row(plate, scan_of(plate, kProbePoints, true), table);
+        if (!occt_probe_ms)
+          occt_probe_ms = occt_row(plate, scan_of(plate, kProbePoints, true), table);
         const double expected_s =
             occt_probe_ms.value_or(1e300) / 1000 *
             std::pow(static_cast<double>(count) / static_cast<double>(kProbePoints), 1.5);
         if (expected_s > settings.occt_budget_s) {
-          Row skipped{"fit", "OCCT PointsToBSpline", "profiles", count, "", 0, "", 0, 0, 0, 0, ""};
+          Row skipped{"fit",      "OCCT PointsToBSpline",
+                      "profiles", scan.points.size(),
+                      "",         0,
+                      "",         0,
+                      0,          0,
+                      0,          "",
+                      false};
           skipped.note = "skipped: ~" + std::to_string(static_cast<int>(expected_s)) +
                          " s expected from 10^5 points, over --occt-budget";
           table.add(skipped);

@@ -123,8 +123,7 @@ std::optional<std::vector<std::size_t>> profiles_in_plane(std::span<const Vec3> 
     const Vec2 chord = previous - origin;
     const double chord_length = chord.norm();
     const double step_length = step.norm();
-    if (chord_length > 0 && step_length > 0 &&
-        step.dot(chord) < 0.5 * step_length * chord_length) {
+    if (chord_length > 0 && step_length > 0 && step.dot(chord) < 0.5 * step_length * chord_length) {
       starts.push_back(k);
       origin = current;
     }
@@ -141,9 +140,10 @@ std::optional<std::vector<std::size_t>> profiles_in_plane(std::span<const Vec3> 
                    sorted.end());
   const std::size_t median = sorted[profiles / 2];
   if (median < 4) return std::nullopt;
-  const auto typical = static_cast<std::size_t>(
-      std::count_if(counts.begin(), counts.end(),
-                    [&](std::size_t c) { return 2 * c >= median && c <= 2 * median; }));
+  const auto typical =
+      static_cast<std::size_t>(std::count_if(counts.begin(), counts.end(), [&](std::size_t c) {
+        return 2 * c >= median && c <= 2 * median;
+      }));
   if (10 * typical < 9 * profiles) return std::nullopt;
 
   // The profiles must follow each other across the plate: their centroids advance
@@ -221,7 +221,9 @@ Parameters chordal_parameters(std::span<const Vec3> points, const std::vector<st
   constexpr std::size_t kSamples = 9;
   constexpr std::size_t kNodeProfiles = 64;
   const std::size_t profiles = starts.size();
-  const auto end_of = [&](std::size_t k) { return k + 1 < profiles ? starts[k + 1] : points.size(); };
+  const auto end_of = [&](std::size_t k) {
+    return k + 1 < profiles ? starts[k + 1] : points.size();
+  };
   std::vector<Vec2> params(points.size());
   std::vector<std::uint8_t> pins(points.size(), kFree);
   std::vector<std::array<Vec3, kSamples>> samples(profiles);
@@ -314,7 +316,7 @@ std::vector<std::size_t> convex_hull(const std::vector<Vec2>& q) {
     return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
   };
   std::array<std::size_t, 8> extreme{};
-  const std::array<Vec2, 8> directions = {Vec2(1, 0), Vec2(1, 1),  Vec2(0, 1),  Vec2(-1, 1),
+  const std::array<Vec2, 8> directions = {Vec2(1, 0),  Vec2(1, 1),   Vec2(0, 1),  Vec2(-1, 1),
                                           Vec2(-1, 0), Vec2(-1, -1), Vec2(0, -1), Vec2(1, -1)};
   for (std::size_t d = 0; d < 8; ++d) {
     for (std::size_t i = 1; i < q.size(); ++i) {
@@ -445,7 +447,8 @@ Parameters plane_parameters(std::span<const Vec3> points, const PlaneFrame& fram
   const std::vector<std::size_t> hull = convex_hull(plan);
   if (hull.size() < 4) return {onto_domain(std::move(plan), domain), {}};
   const std::array<std::size_t, 4> quad = largest_quadrilateral(plan, hull);
-  const std::vector<std::size_t> corners = {hull[quad[0]], hull[quad[1]], hull[quad[2]], hull[quad[3]]};
+  const std::vector<std::size_t> corners = {hull[quad[0]], hull[quad[1]], hull[quad[2]],
+                                            hull[quad[3]]};
   if (polygon_area(plan, corners) < 0.5 * polygon_area(plan, hull)) {
     return {onto_domain(std::move(plan), domain), {}};
   }
@@ -585,8 +588,8 @@ struct Direction {
   int degree = 3;
   int count = 0;
   std::vector<double> knots;
-  std::vector<double> breaks;     // span ends: breaks[e] .. breaks[e + 1] is span e
-  std::vector<int> first_basis;   // per span: index of its first non-zero basis function
+  std::vector<double> breaks;    // span ends: breaks[e] .. breaks[e + 1] is span e
+  std::vector<int> first_basis;  // per span: index of its first non-zero basis function
   std::vector<std::array<std::vector<double>, 4>> gram;  // per span, (p+1)^2 each
   // Per span, the reciprocals of the knot differences the Cox-de Boor recursion divides by
   // (p (p + 1) / 2 of them): the fit evaluates the basis once per point and fit.
@@ -644,7 +647,8 @@ Direction make_direction(int degree, int count, std::vector<double> knots) {
     for (int j = 1; j <= degree; ++j) {
       for (int r = 0; r < j; ++r) {
         // right[r + 1] + left[j - r] of A2.2: a knot interval that holds the whole span.
-        reciprocal.push_back(1.0 / (d.knots[to_index(s + r + 1)] - d.knots[to_index(s + r + 1 - j)]));
+        reciprocal.push_back(1.0 /
+                             (d.knots[to_index(s + r + 1)] - d.knots[to_index(s + r + 1 - j)]));
       }
     }
     d.reciprocals.push_back(std::move(reciprocal));
@@ -754,9 +758,8 @@ class LeastSquares {
     const std::size_t w = cell_width();
     const std::size_t partial_doubles = cells() * w * (w + 3);
     const std::size_t by_memory = std::max<std::size_t>(1, kMaxPartialDoubles / partial_doubles);
-    const std::size_t blocks =
-        std::clamp((points.size() + kPointsPerBlock - 1) / kPointsPerBlock, std::size_t{1},
-                   std::min(kMaxBlocks, by_memory));
+    const std::size_t blocks = std::clamp((points.size() + kPointsPerBlock - 1) / kPointsPerBlock,
+                                          std::size_t{1}, std::min(kMaxBlocks, by_memory));
     std::vector<CellSums> partial(blocks);
     for_each_block(blocks, threads, [&](std::size_t b) {
       CellSums& sums = partial[b];
@@ -850,7 +853,8 @@ class LeastSquares {
     const std::array<double, 4> tu = traces(u_);
     const std::array<double, 4> tv = traces(v_);
     double sum = 0;
-    for (const EnergyTerm& term : energy) sum += term.coefficient * tu[term.order_u] * tv[term.order_v];
+    for (const EnergyTerm& term : energy)
+      sum += term.coefficient * tu[term.order_u] * tv[term.order_v];
     return sum;
   }
 
@@ -895,7 +899,8 @@ class LeastSquares {
   // three quarters, so they do not pass for a span the data fix.
   void add_smoothing(NormalEquations& s, double smoothing) const {
     double data_trace = 0;
-    for (std::size_t k = 0; k < unknowns_; ++k) data_trace += s.band[k * band_width_ + band_width_ / 2];
+    for (std::size_t k = 0; k < unknowns_; ++k)
+      data_trace += s.band[k * band_width_ + band_width_ / 2];
     const double energy = energy_trace(third_order_);
     if (!(energy > 0) || !(data_trace > 0)) return;
     const double lambda = smoothing * data_trace / energy;
@@ -936,7 +941,8 @@ class LeastSquares {
     Eigen::SparseMatrix<double> matrix(n, n);
     matrix.setFromTriplets(entries.begin(), entries.end());
     Eigen::MatrixX3d rhs(n, 3);
-    for (Eigen::Index k = 0; k < n; ++k) rhs.row(k) = s.rhs[static_cast<std::size_t>(k)].transpose();
+    for (Eigen::Index k = 0; k < n; ++k)
+      rhs.row(k) = s.rhs[static_cast<std::size_t>(k)].transpose();
     const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(matrix);
     const auto not_determined = [&] {
       return fit_error("the points do not determine the ", u_.count, " x ", nv,
@@ -949,7 +955,8 @@ class LeastSquares {
     const Eigen::MatrixX3d solution = ldlt.solve(rhs);
     if (!solution.allFinite()) return not_determined();
     std::vector<Vec3> net(unknowns_);
-    for (Eigen::Index k = 0; k < n; ++k) net[static_cast<std::size_t>(k)] = solution.row(k).transpose();
+    for (Eigen::Index k = 0; k < n; ++k)
+      net[static_cast<std::size_t>(k)] = solution.row(k).transpose();
     return BSplineSurface(u_.degree, v_.degree, u_.knots, v_.knots, u_.count, v_.count,
                           std::move(net));
   }
@@ -999,19 +1006,19 @@ std::vector<double> uniform_knots(int count, int degree) {
 Result<std::pair<Direction, Direction>> layout_of(const SurfaceFitOptions& o) {
   constexpr long long kMaxUnknowns = 250000;
   if (static_cast<long long>(o.ctrl_u) * o.ctrl_v > kMaxUnknowns) {
-    return fit_error("control net ", o.ctrl_u, " x ", o.ctrl_v, " is larger than ",
-                     kMaxUnknowns, " control points");
+    return fit_error("control net ", o.ctrl_u, " x ", o.ctrl_v, " is larger than ", kMaxUnknowns,
+                     " control points");
   }
   const bool sizes_ok = o.degree_u >= 1 && o.degree_u <= kMaxDegree && o.degree_v >= 1 &&
-                        o.degree_v <= kMaxDegree && o.ctrl_u > o.degree_u &&
-                        o.ctrl_v > o.degree_v;
-  std::vector<double> ku = o.knots_u ? *o.knots_u
+                        o.degree_v <= kMaxDegree && o.ctrl_u > o.degree_u && o.ctrl_v > o.degree_v;
+  std::vector<double> ku = o.knots_u  ? *o.knots_u
                            : sizes_ok ? uniform_knots(o.ctrl_u, o.degree_u)
                                       : std::vector<double>{};
-  std::vector<double> kv = o.knots_v ? *o.knots_v
+  std::vector<double> kv = o.knots_v  ? *o.knots_v
                            : sizes_ok ? uniform_knots(o.ctrl_v, o.degree_v)
                                       : std::vector<double>{};
-  const std::size_t net = o.ctrl_u > 0 && o.ctrl_v > 0 ? to_index(o.ctrl_u) * to_index(o.ctrl_v) : 0;
+  const std::size_t net =
+      o.ctrl_u > 0 && o.ctrl_v > 0 ? to_index(o.ctrl_u) * to_index(o.ctrl_v) : 0;
   const auto problem = BSplineSurface::check_definition(
       o.degree_u, o.degree_v, ku, kv, o.ctrl_u, o.ctrl_v, std::vector<Vec3>(net, Vec3::Zero()), {});
   if (problem) return fit_error(*problem);
@@ -1110,9 +1117,9 @@ Residual residual_of(const std::vector<double>& distance_mm) {
 struct Correction {
   const LeastSquares* least_squares = nullptr;
   double smoothing = 0;
-  double fairing = 0;     // SurfaceFitOptions::fairing
-  double area_mm2 = 0;    // of the plate, for the fairing weight
-  double tolerance = 0;   // SurfaceFitOptions::correction_tolerance
+  double fairing = 0;    // SurfaceFitOptions::fairing
+  double area_mm2 = 0;   // of the plate, for the fairing weight
+  double tolerance = 0;  // SurfaceFitOptions::correction_tolerance
   int max_fits = 1;
   int threads = 0;
 };
@@ -1141,9 +1148,9 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
     const Residual residual =
         residual_of(project(*surface, points, params, c.threads, kStepToleranceMm));
     const double noise_variance = residual.sum_sq_mm2 / dof;
-    const bool settled = last && fit > 2 &&
-                         last->residual.sum_sq_mm2 - residual.sum_sq_mm2 <
-                             c.tolerance * noise_variance * unknowns;
+    const bool settled =
+        last && fit > 2 &&
+        last->residual.sum_sq_mm2 - residual.sum_sq_mm2 < c.tolerance * noise_variance * unknowns;
     last = Corrected{std::move(*surface), residual, noise_variance, fit};
     if (settled) break;
     fairing_mm4 = c.fairing * noise_variance * c.area_mm2;
@@ -1173,9 +1180,12 @@ std::vector<std::size_t> spread_subset(const Parameters& params, std::size_t cou
 
 const char* to_string(Parameterization parameterization) {
   switch (parameterization) {
-    case Parameterization::automatic: return "automatic";
-    case Parameterization::chordal: return "chordal";
-    case Parameterization::base_surface: return "base-surface";
+    case Parameterization::automatic:
+      return "automatic";
+    case Parameterization::chordal:
+      return "chordal";
+    case Parameterization::base_surface:
+      return "base-surface";
   }
   return "automatic";
 }
@@ -1237,8 +1247,9 @@ Result<SurfaceFitResult> fit_surface(std::span<const Vec3> points,
     profiles = profiles_in_plane(points, *frame);
   }
   if (options.parameterization == Parameterization::chordal && !profiles) {
-    return fit_error("chordal parameterisation needs the points as profiles (rows of a scan in "
-                     "order); these are not (use automatic or base-surface)");
+    return fit_error(
+        "chordal parameterisation needs the points as profiles (rows of a scan in "
+        "order); these are not (use automatic or base-surface)");
   }
   if (profiles) {
     params = chordal_parameters(points, *profiles, *frame, domain);

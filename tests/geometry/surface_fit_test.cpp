@@ -54,7 +54,8 @@ BSplineSurface sample_plate() {
   const std::vector<double> kv = section("knots_v:", "control_points:");
   const std::vector<double> xyz = section("control_points:", "");
   std::vector<Vec3> net;
-  for (std::size_t i = 0; i + 2 < xyz.size(); i += 3) net.emplace_back(xyz[i], xyz[i + 1], xyz[i + 2]);
+  for (std::size_t i = 0; i + 2 < xyz.size(); i += 3)
+    net.emplace_back(xyz[i], xyz[i + 1], xyz[i + 2]);
   return {3, 3, ku, kv, 6, 6, net};
 }
 
@@ -155,7 +156,8 @@ TEST(SurfaceFit, NoisyResidualRmsIsTheNoiseWithinTenPercent) {
   for (const bool grid : {false, true}) {
     for (const double sigma : {0.1, 0.5, 2.0}) {
       SCOPED_TRACE(testing::Message() << "grid " << grid << " sigma " << sigma);
-      const auto fit = fit_surface(scan_of(plate, 5000, sigma, 5, grid), SurfaceFitOptions::like(plate));
+      const auto fit =
+          fit_surface(scan_of(plate, 5000, sigma, 5, grid), SurfaceFitOptions::like(plate));
       ASSERT_TRUE(fit) << fit.error().message;
       EXPECT_NEAR(fit->rms_mm, sigma, 0.1 * sigma);
       EXPECT_GT(fit->max_mm, 2 * sigma);  // Gaussian tails are there: the fit did not chase them
@@ -170,10 +172,10 @@ TEST(SurfaceFit, ScatteredScansOf1433PointsMatchTheTruePlate) {
   // no design to project on (best-fit plane). Targets: max <= 0.7 mm and RMS <= 0.1 mm between
   // RD and the true plate, along the normal (a sparse scan's outline is uncertain by its
   // spacing, ~25 mm here: RD's edges are not the plate's). The noise makes each scan's error a
-  // draw, largest at the corners, which the data fix worst: with exact parameters plain least
-  // squares meets both targets in about 4 scans of 10. Over 30 scans: the medians meet them,
-  // at least 70 % of the scans meet both (100 scans measured: 83 %), and the fairing prior is
-  // what gets there (without it, fewer than half).
+  // draw, largest at the corners, which the data fix worst: even with the exact parameters
+  // plain least squares meets both targets in only half the scans. Over 30 scans: the medians
+  // meet them, at least 70 % of the scans meet both (100 scans measured: 83 %), and the
+  // fairing prior is what gets there (without it, fewer than half: 37 of 100).
   const BSplineSurface plate = sample_plate();
   constexpr int kScans = 30;
   int met = 0;
@@ -225,7 +227,8 @@ TEST(SurfaceFit, DenseScanGetsCloserToTheTruthThanASparseOne) {
   const BSplineSurface plate = sample_plate();
   for (const bool grid : {false, true}) {
     SCOPED_TRACE(testing::Message() << "grid " << grid);
-    const auto fit = fit_surface(scan_of(plate, 100000, 0.5, 3, grid), SurfaceFitOptions::like(plate));
+    const auto fit =
+        fit_surface(scan_of(plate, 100000, 0.5, 3, grid), SurfaceFitOptions::like(plate));
     ASSERT_TRUE(fit) << fit.error().message;
     const Deviation e = shape_error(fit->surface, plate);
     // Noise alone: 0.5 * sqrt(36 / 1e5) = 0.0095 mm RMS.
@@ -284,7 +287,8 @@ TEST(SurfaceFit, ChordalForProfilesBaseSurfaceForAShuffledScan) {
   // sample_surface's grid: rows along v at even u steps, as many as it chose.
   const std::size_t cols = static_cast<std::size_t>(
       std::find_if(profiles.begin() + 1, profiles.end(),
-                   [&](const Vec3& p) { return p.y() < profiles[1].y(); }) - profiles.begin());
+                   [&](const Vec3& p) { return p.y() < profiles[1].y(); }) -
+      profiles.begin());
   EXPECT_EQ(organised->profiles, profiles.size() / cols);
 
   std::vector<std::size_t> order(profiles.size());
@@ -336,7 +340,8 @@ TEST(SurfaceFit, ProfilesAreFoundInZigzagOrderAndAcrossDropouts) {
 // === Layout
 
 TEST(SurfaceFit, KnotsLikeReusesAnotherSurfacesLayout) {
-  const BSplineSurface& wavy = test::shape("wavy-deg4x2").surface;  // 4 x 2, double knot, v in [10, 12]
+  const BSplineSurface& wavy =
+      test::shape("wavy-deg4x2").surface;  // 4 x 2, double knot, v in [10, 12]
   const auto fit = fit_surface(scan_of(wavy, 3000, 0.2, 7), SurfaceFitOptions::like(wavy));
   ASSERT_TRUE(fit) << fit.error().message;
   EXPECT_EQ(fit->surface.degree_u(), 4);
@@ -345,7 +350,8 @@ TEST(SurfaceFit, KnotsLikeReusesAnotherSurfacesLayout) {
   EXPECT_EQ(fit->surface.count_v(), wavy.count_v());
   EXPECT_EQ(fit->surface.knots_u(), wavy.knots_u());
   EXPECT_EQ(fit->surface.knots_v(), wavy.knots_v());
-  for (const Vec2& uv : fit->parameters) EXPECT_TRUE(fit->surface.domain().contains(uv.x(), uv.y()));
+  for (const Vec2& uv : fit->parameters)
+    EXPECT_TRUE(fit->surface.domain().contains(uv.x(), uv.y()));
   EXPECT_NEAR(fit->rms_mm, 0.2, 0.02);
 
   // Default: uniform clamped knots on [0, 1].
@@ -354,7 +360,8 @@ TEST(SurfaceFit, KnotsLikeReusesAnotherSurfacesLayout) {
   uniform.ctrl_v = 5;
   const auto plain = fit_surface(scan_of(wavy, 3000, 0.2, 7), uniform);
   ASSERT_TRUE(plain) << plain.error().message;
-  EXPECT_EQ(plain->surface.knots_u(), (std::vector<double>{0, 0, 0, 0, 0.25, 0.5, 0.75, 1, 1, 1, 1}));
+  EXPECT_EQ(plain->surface.knots_u(),
+            (std::vector<double>{0, 0, 0, 0, 0.25, 0.5, 0.75, 1, 1, 1, 1}));
   EXPECT_EQ(plain->surface.knots_v(), (std::vector<double>{0, 0, 0, 0, 0.5, 1, 1, 1, 1}));
 }
 
@@ -369,12 +376,14 @@ TEST(SurfaceFit, RigidMotionOfTheScanMovesTheFitWithIt) {
     ASSERT_TRUE(fit) << fit.error().message;
     for (int trial = 0; trial < 3; ++trial) {
       const Eigen::Isometry3d motion = test::random_rigid(rng);
-      SCOPED_TRACE(testing::Message() << "grid " << grid << " " << rng.trace() << " trial " << trial);
+      SCOPED_TRACE(testing::Message()
+                   << "grid " << grid << " " << rng.trace() << " trial " << trial);
       std::vector<Vec3> moved;
       for (const Vec3& p : points) moved.push_back(motion * p);
       const auto moved_fit = fit_surface(moved, SurfaceFitOptions::like(plate));
       ASSERT_TRUE(moved_fit) << moved_fit.error().message;
-      EXPECT_LT(max_control_point_error(moved_fit->surface, fit->surface.transformed(motion)), 1e-6);
+      EXPECT_LT(max_control_point_error(moved_fit->surface, fit->surface.transformed(motion)),
+                1e-6);
       EXPECT_NEAR(moved_fit->rms_mm, fit->rms_mm, 1e-9);
       EXPECT_EQ(moved_fit->iterations, fit->iterations);
     }
@@ -409,7 +418,8 @@ TEST(SurfaceFit, BadInputGetsAnErrorThatSaysWhat) {
     return r.error().message;
   };
   SurfaceFitOptions o = SurfaceFitOptions::like(plate);
-  EXPECT_NE(message(fit_surface(std::span(points).first(20), o)).find("need at least 36"), std::string::npos);
+  EXPECT_NE(message(fit_surface(std::span(points).first(20), o)).find("need at least 36"),
+            std::string::npos);
 
   SurfaceFitOptions knots = o;
   knots.knots_u->pop_back();

@@ -58,8 +58,9 @@ struct SurfaceFitOptions {
   /// sum |residual|^2 + fairing * sigma^2 * area * E, sigma being the scan's noise as the
   /// previous fit's residuals show it (so exact data get none, and the weight against the data
   /// falls as the scan grows denser). It takes the noise out of the coefficients the data fix
-  /// worst, at the corners. 50 halves the share of 1433-point, 0.5 mm scans of the sample plate
-  /// whose fit misses the true plate by more than 0.7 mm. 0 = off.
+  /// worst, at the corners. Chosen on 100 scans of the sample plate (1433 points, sigma 0.5 mm,
+  /// its own 6 x 6 layout): the fit is within 0.7 mm max and 0.1 mm RMS of the true plate in
+  /// 83 of them with 50, in 37 with 0 (25: 78, 100: 84). 0 = off.
   double fairing = 50.0;
   /// Fits (each followed by a re-projection of the points) at most.
   int max_corrections = 12;
@@ -77,11 +78,11 @@ struct SurfaceFitOptions {
 /// The fitted surface and how well it fits.
 struct SurfaceFitResult {
   BSplineSurface surface;
-  double max_mm = 0;  ///< largest distance from a point to `surface` (exact footpoints)
-  double rms_mm = 0;  ///< RMS of those distances
+  double max_mm = 0;   ///< largest distance from a point to `surface` (exact footpoints)
+  double rms_mm = 0;   ///< RMS of those distances
   int iterations = 0;  ///< fits made (the first fit plus the parameter corrections)
   Parameterization used = Parameterization::base_surface;  ///< chordal or base_surface
-  std::size_t profiles = 0;  ///< profiles found in the scan (0: not organised)
+  std::size_t profiles = 0;      ///< profiles found in the scan (0: not organised)
   std::vector<Vec2> parameters;  ///< each point's footpoint (u, v) on `surface`, in input order
 };
 
@@ -106,8 +107,9 @@ struct SurfaceFitResult {
 /// Base-surface parameters on the best-fit plane map the largest quadrilateral of the scan's
 /// outline onto the domain: a sparse scan's outline is known only to its point spacing, and
 /// RD's edges and corners are as uncertain (several mm at 1433 points on 949 x 799 mm).
-/// Scans of more than about 40 000 points run the corrections on an evenly spread subset, then
-/// fit all points once with the parameters that fit gives them.
+/// Scans of more than 2 x max(20 000, 256 x control points) points run the corrections on an
+/// evenly spread subset of that size, then fit all points once with the parameters that fit
+/// gives them (and project them once more for the residual).
 ///
 /// Errors (InvalidInput): a point that is not finite, fewer points than control points, a
 /// layout that is not valid (counts, degrees, knots), all points on one line, chordal asked
