@@ -272,9 +272,16 @@ Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& be
   const double rms_k = 1000.0 * std::sqrt(total_k.pred2 / total_k.weight);
   if (rms_k >= options.min_curvature_signal_per_m) {
     result.angle_ratio = median_ratio(curvature, used);
-    result.constants.angle_coefficient *=
-        1.0 - lambda + lambda * clamp_ratio(result.angle_ratio, options.max_ratio);
-    result.angle_updated = true;
+    if (result.angle_ratio > 0.0) {
+      result.constants.angle_coefficient *=
+          1.0 - lambda + lambda * clamp_ratio(result.angle_ratio, options.max_ratio);
+      result.angle_updated = true;
+    } else {
+      // No plant bends the wrong way, and no change at all says nothing about the constants:
+      // the heater did not fire, or the scans do not describe the plate the same way round.
+      result.note += "no curvature change, or one opposite to the prediction (ratio " +
+                     number(result.angle_ratio) + "): C_theta unchanged; ";
+    }
   } else {
     result.note += "curvature signal " + number(rms_k) + " 1/m below the floor; ";
   }
@@ -283,9 +290,14 @@ Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& be
     result.note += "shrink update off; ";
   } else if (rms_e >= options.min_strain_signal) {
     result.shrink_ratio = median_ratio(strain, used);
-    result.constants.shrink_coefficient *=
-        1.0 - lambda + lambda * clamp_ratio(result.shrink_ratio, options.max_ratio);
-    result.shrink_updated = true;
+    if (result.shrink_ratio > 0.0) {
+      result.constants.shrink_coefficient *=
+          1.0 - lambda + lambda * clamp_ratio(result.shrink_ratio, options.max_ratio);
+      result.shrink_updated = true;
+    } else {
+      result.note += "no strain change, or one opposite to the prediction (ratio " +
+                     number(result.shrink_ratio) + "): C_T unchanged; ";
+    }
   } else {
     result.note += "strain signal " + number(rms_e) + " below the floor; ";
   }

@@ -40,6 +40,9 @@ Result<void> check_options(const PlanOptions& o) {
   if (!(o.defer_ratio >= 0.0 && std::isfinite(o.defer_ratio))) {
     return bad("defer_ratio must be a non-negative number");
   }
+  if (!(o.min_turn_over_heating_s >= 0.0 && std::isfinite(o.min_turn_over_heating_s))) {
+    return bad("min_turn_over_heating_s must be a non-negative number");
+  }
   if (!(o.power_kw >= 0.0 && std::isfinite(o.power_kw))) {
     return bad("power_kw must be a non-negative number (0: the machine's maximum)");
   }
@@ -458,7 +461,9 @@ Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOpt
   }
   summary.up_face_passes = static_cast<int>(up_face.size());
   summary.other_face_passes = static_cast<int>(other_face.size());
-  summary.deferred = !other_face.empty() &&
+  const bool other_face_counts =
+      !other_face.empty() && summary.other_face_heating_s >= options.min_turn_over_heating_s;
+  summary.deferred = other_face_counts &&
                      summary.up_face_heating_s < options.defer_ratio * summary.other_face_heating_s;
 
   Vec3 centre = Vec3::Zero();
@@ -471,7 +476,7 @@ Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOpt
   job.plate_id = options.plate_id;
   job.thickness_mm = options.thickness_mm;
   job.cell_from_plate = options.cell_from_plate;
-  job.turn_over_after = !other_face.empty();
+  job.turn_over_after = other_face_counts;
   std::vector<const Candidate*> emitted;
   if (!summary.deferred) {
     emitted = execution_order(up_face, centre, plan.params.lines.separation_factor,

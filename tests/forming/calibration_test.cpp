@@ -109,7 +109,9 @@ TEST(Calibration, PullsTheConstantsTowardThePlantsOverRounds) {
     ASSERT_EQ(job.passes.size(), 7u);
     const auto after = make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(kRadius),
                                  plant_response(job, truth));
-    auto calibrated = calibrate(job, before, after, model);
+    CalibrationOptions o;
+    o.update_shrink = true;  // the synthetic plant moves the points with the material
+    auto calibrated = calibrate(job, before, after, model, o);
     ASSERT_TRUE(calibrated) << calibrated.error().message;
     EXPECT_TRUE(calibrated->angle_updated);
     EXPECT_TRUE(calibrated->shrink_updated);
@@ -136,17 +138,37 @@ TEST(Calibration, PullsTheConstantsTowardThePlantsOverRounds) {
   EXPECT_LT(shrink_error, 0.25 * shrink_error_0);
 }
 
-TEST(Calibration, NoResponseMovesTheConstantsByTheBoundedStepOnly) {
+TEST(Calibration, AWeakResponseMovesTheConstantsByTheBoundedStepOnly) {
+  const ProcessConstants model;
+  ProcessConstants truth;
+  truth.angle_coefficient = 0.03;  // a tenth of the model
+  truth.shrink_coefficient = 0.03;
+  const auto before = flat_start();
+  auto planned = plan_heating(before, options(model));
+  ASSERT_TRUE(planned);
+  const auto after = make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(kRadius),
+                               plant_response(planned->job, truth));
+  CalibrationOptions o;
+  o.update_shrink = true;
+  auto calibrated = calibrate(planned->job, before, after, model, o);
+  ASSERT_TRUE(calibrated) << calibrated.error().message;
+  EXPECT_NEAR(calibrated->angle_ratio, 0.1, 0.02);
+  // r is clamped to 1/2: C ← C (1 − λ + λ/2) = 0.75 C.
+  EXPECT_NEAR(calibrated->constants.angle_coefficient, 0.75 * model.angle_coefficient, 1e-15);
+  EXPECT_NEAR(calibrated->constants.shrink_coefficient, 0.75 * model.shrink_coefficient, 1e-15);
+}
+
+TEST(Calibration, NoChangeAtAllIsNoEvidence) {
+  // The same scan twice, or a heater that did not fire: nothing to learn from.
   const ProcessConstants model;
   const auto before = flat_start();
   auto planned = plan_heating(before, options(model));
   ASSERT_TRUE(planned);
   auto calibrated = calibrate(planned->job, before, before, model);
-  ASSERT_TRUE(calibrated) << calibrated.error().message;
+  ASSERT_TRUE(calibrated);
   EXPECT_NEAR(calibrated->angle_ratio, 0.0, 1e-12);
-  // r is clamped to 1/2: C ← C (1 − λ + λ/2) = 0.75 C.
-  EXPECT_NEAR(calibrated->constants.angle_coefficient, 0.75 * model.angle_coefficient, 1e-15);
-  EXPECT_NEAR(calibrated->constants.shrink_coefficient, 0.75 * model.shrink_coefficient, 1e-15);
+  EXPECT_FALSE(calibrated->angle_updated);
+  EXPECT_EQ(calibrated->constants.angle_coefficient, model.angle_coefficient);
 }
 
 TEST(Calibration, WithoutSignalTheConstantsStay) {
@@ -172,23 +194,41 @@ TEST(Calibration, WithoutSignalTheConstantsStay) {
   EXPECT_EQ(calibrated->constants.angle_coefficient, model.angle_coefficient);
 }
 
-TEST(Calibration, ShrinkUpdateCanBeTurnedOff) {
+TEST(Calibration, ShrinkUpdateIsOffUnlessAskedFor) {
   ProcessConstants model;
   ProcessConstants truth;
   truth.angle_coefficient = 0.36;
+  truth.shrink_coefficient = 0.2;
   const auto before = flat_start();
   auto planned = plan_heating(before, options(model));
   ASSERT_TRUE(planned);
   const auto after = make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(kRadius),
                                plant_response(planned->job, truth));
-  CalibrationOptions o;
-  o.update_shrink = false;
-  auto calibrated = calibrate(planned->job, before, after, model, o);
+  auto calibrated = calibrate(planned->job, before, after, model);
   ASSERT_TRUE(calibrated);
   EXPECT_TRUE(calibrated->angle_updated);
   EXPECT_FALSE(calibrated->shrink_updated);
   EXPECT_EQ(calibrated->constants.shrink_coefficient, model.shrink_coefficient);
   EXPECT_GT(calibrated->constants.angle_coefficient, model.angle_coefficient);
+  EXPECT_NE(calibrated->note.find("shrink update off"), std::string::npos);
+}
+
+TEST(Calibration, AChangeOppositeToThePredictionChangesNothing) {
+  // The scan after the job is bent the other way: not a weak plant but inconsistent scans
+  // (a turn-over registered with the wrong face up).
+  const ProcessConstants model;
+  const auto before = flat_start();
+  auto planned = plan_heating(before, options(model));
+  ASSERT_TRUE(planned);
+  const auto after = make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(kRadius),
+                               test::cylinder_across_x(-20000.0));
+  auto calibrated = calibrate(planned->job, before, after, model);
+  ASSERT_TRUE(calibrated);
+  EXPECT_LT(calibrated->angle_ratio, 0.0);
+  EXPECT_FALSE(calibrated->angle_updated);
+  EXPECT_EQ(calibrated->constants.angle_coefficient, model.angle_coefficient);
+  EXPECT_EQ(calibrated->constants.calibration_rounds, 0);
+  EXPECT_NE(calibrated->note.find("opposite"), std::string::npos) << calibrated->note;
 }
 
 TEST(Calibration, RejectsScansThatDoNotMatch) {

@@ -245,6 +245,24 @@ TEST(Planner, TheFaceWithMoreWorkGoesFirstAndNeverTwiceInARow) {
   EXPECT_TRUE(eager.job.turn_over_after);
 }
 
+TEST(Planner, ARemnantOnTheOtherFaceIsNotWorthATurnOver) {
+  PlanOptions o = options();
+  o.membrane_correction = false;
+  // Strong bending toward the top (5 m), a trace toward the bottom (30 m): one pass there.
+  const auto grid =
+      make_grid(kRows, kCols, kWidth, kLength, test::saddle(5000.0, 30000.0), test::flat());
+  o.min_turn_over_heating_s = 0.0;
+  const PlanResult any = plan(grid, o);
+  ASSERT_EQ(any.summary.other_face_passes, 1);
+  EXPECT_TRUE(any.job.turn_over_after);
+  const double remnant_s = any.summary.other_face_heating_s;
+  o.min_turn_over_heating_s = 1.01 * remnant_s;
+  const PlanResult thresholded = plan(grid, o);
+  EXPECT_FALSE(thresholded.job.turn_over_after);
+  EXPECT_EQ(thresholded.job.passes.size(), any.job.passes.size());
+  EXPECT_EQ(thresholded.job.prediction.other_face_passes, 1);  // still reported
+}
+
 TEST(Planner, CurrentEqualToDesignGivesAnEmptyJob) {
   const PlanResult r = plan(make_grid(kRows, kCols, kWidth, kLength, test::wavy(), test::wavy()));
   EXPECT_TRUE(r.job.passes.empty());

@@ -21,12 +21,14 @@
 /// few passes the scan sees badly, as next to the plate edge where smoothing across a fold
 /// overstates it). C ← C (1 − λ + λ r), with λ = 0.5 and r clamped to [1/2, 2]; passes
 /// with fewer than three band nodes, and updates whose predicted signal is below a floor,
-/// are left out.
+/// are left out; a ratio ≤ 0 (no change at all, or the plate changed the other way: the
+/// heater did not fire, or the scans are inconsistent, e.g. a turn-over registered with the
+/// wrong face up) is no evidence about the constants and changes nothing.
 ///
 /// η is never updated: the model has it only in the products η C_θ and η C_T, so a scan
 /// cannot separate it from them even when the power varies. Shrinkage is poorly observable
 /// through the mapping (the points d follow the lines a_i b_i, not the material), so its
-/// update needs a clear signal and can be turned off.
+/// update is off unless asked for.
 
 #include <string>
 #include <vector>
@@ -47,7 +49,12 @@ struct CalibrationOptions {
   double min_curvature_signal_per_m = 0.01;
   /// No C_T update when the predicted strain over the bands is smaller (RMS).
   double min_strain_signal = 5e-5;
-  bool update_shrink = true;
+  /// Off by default: through the mapping grid the shrinkage a pass made hardly shows (the
+  /// points d follow the lines a_i b_i, not the material). In the offline loop on a
+  /// cylinder target every C_T update observed about no shrinkage and hit the lower clamp,
+  /// against a plant 0.8 times the model. Turn it on when d follows the material (markers,
+  /// or a mapping that tracks it), as in the synthetic tests.
+  bool update_shrink = false;
   /// Analysis of the scan before and after the job (after a turn-over the scanned face
   /// differs: see StrainOptions::measured_offset_mm). The up face is the job's.
   StrainOptions before;

@@ -32,11 +32,14 @@
 ///    shrink lines on a plain cylinder (the slower outer lines shrink more); whatever it does
 ///    to the shape shows in the next scan.
 /// 5. Sides and order: the job carries only passes for the face that is up (all `top`); when
-///    the other face has work, `turn_over_after` is set. The face with more work goes first:
+///    the other face has work (at least min_turn_over_heating_s of it), `turn_over_after` is
+///    set. The face with more work goes first:
 ///    when the up face's heating time is below defer_ratio (0.5) times the other face's, the
 ///    job has no passes and only asks for the turn-over. Right after that turn-over the face
 ///    now up has at least twice the other's work, so a job is never deferred twice in a
-///    row. Passes run bending before shrink, each group from the middle outward, each pass
+///    row, provided the up face in the plate frame is right after the turn-over: on a still
+///    flat plate the registration cannot tell the faces apart, so the loop must give
+///    cell_from_plate the face its own turn count says is up. Passes run bending before shrink, each group from the middle outward, each pass
 ///    at least 2 s from the one before when the plate allows. No track is heated twice in one
 ///    job: of two passes of a face on one track (within a coil length, parallel, for over
 ///    30% of the length), the bending pass is dropped, since the bending lines were planned
@@ -88,6 +91,10 @@ struct PlanOptions {
   LineOptions lines;
   bool membrane_correction = true;
   double defer_ratio = 0.5;  ///< see step 5 of the file comment; 0 never defers
+  /// The other face asks for a turn-over only when its passes would heat at least this long
+  /// (about one pass): a remnant (overshoot, scan noise) is not worth a turn-over and a
+  /// rescan, and is left to later iterations.
+  double min_turn_over_heating_s = 60.0;
 };
 
 /// Figures of one plan, for the loop's table and for reports.
