@@ -136,7 +136,7 @@ void basis_derivatives(const std::vector<double>& knots, int degree, int span, d
   }
   for (std::size_t j = 0; j <= p; ++j) out.ders[0][j] = ndu[j][p];
   const int max_order = std::min(order, degree);
-  for (int k = max_order + 1; k <= 2; ++k) {
+  for (int k = max_order + 1; k <= 3; ++k) {
     for (std::size_t j = 0; j <= p; ++j) out.ders[static_cast<std::size_t>(k)][j] = 0.0;
   }
   double a[2][kN];

@@ -9,11 +9,11 @@
 
 namespace hullform::geometry::detail {
 
-/// Basis values and derivatives up to order 2 for one parameter: ders[k][r] is the k-th
+/// Basis values and derivatives up to order 3 for one parameter: ders[k][r] is the k-th
 /// derivative of N_{span-degree+r, degree}.
 struct BasisDerivatives {
   int span = 0;
-  std::array<std::array<double, kMaxDegree + 1>, 3> ders{};
+  std::array<std::array<double, kMaxDegree + 1>, 4> ders{};
 };
 
 /// Index of the knot span holding t (clamped knots): knots[span] <= t < knots[span+1], with the
@@ -24,7 +24,7 @@ int find_span(const std::vector<double>& knots, int degree, int count, double t)
 void basis_values(const std::vector<double>& knots, int degree, int span, double t,
                   BasisDerivatives& out);
 
-/// Basis values and derivatives up to `order` (<= 2).
+/// Basis values and derivatives up to `order` (<= 3; orders above it are zero).
 void basis_derivatives(const std::vector<double>& knots, int degree, int span, double t,
                        int order, BasisDerivatives& out);
 

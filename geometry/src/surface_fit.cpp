@@ -520,67 +520,6 @@ void gauss_legendre(int n, std::vector<double>& nodes, std::vector<double>& weig
   }
 }
 
-// Basis values and derivatives up to order 3 at t in knot span `span` (The NURBS Book A2.3,
-// as detail::basis_derivatives, which stops at order 2): ders[k][r] is the k-th derivative
-// of N_{span-degree+r, degree}.
-using Derivatives3 = std::array<std::array<double, kMaxDegree + 1>, 4>;
-void basis_derivatives3(const std::vector<double>& knots, int degree, int span, double t,
-                        Derivatives3& ders) {
-  constexpr int kN = kMaxDegree + 1;
-  const auto at = [](int i) { return static_cast<std::size_t>(i); };
-  double ndu[kN][kN];
-  std::array<double, kN> left{};
-  std::array<double, kN> right{};
-  ndu[0][0] = 1.0;
-  for (int j = 1; j <= degree; ++j) {
-    left[at(j)] = t - knots[at(span + 1 - j)];
-    right[at(j)] = knots[at(span + j)] - t;
-    double saved = 0.0;
-    for (int r = 0; r < j; ++r) {
-      ndu[j][r] = right[at(r + 1)] + left[at(j - r)];
-      const double temp = ndu[r][j - 1] / ndu[j][r];
-      ndu[r][j] = saved + right[at(r + 1)] * temp;
-      saved = left[at(j - r)] * temp;
-    }
-    ndu[j][j] = saved;
-  }
-  for (auto& row : ders) row.fill(0.0);
-  for (int j = 0; j <= degree; ++j) ders[0][at(j)] = ndu[j][degree];
-  const int max_order = std::min(3, degree);
-  double a[2][kN];
-  for (int r = 0; r <= degree; ++r) {
-    int s1 = 0;
-    int s2 = 1;
-    a[0][0] = 1.0;
-    for (int k = 1; k <= max_order; ++k) {
-      double d = 0.0;
-      const int rk = r - k;
-      const int pk = degree - k;
-      if (r >= k) {
-        a[s2][0] = a[s1][0] / ndu[pk + 1][rk];
-        d = a[s2][0] * ndu[rk][pk];
-      }
-      const int j1 = rk >= -1 ? 1 : -rk;
-      const int j2 = r - 1 <= pk ? k - 1 : degree - r;
-      for (int j = j1; j <= j2; ++j) {
-        a[s2][j] = (a[s1][j] - a[s1][j - 1]) / ndu[pk + 1][rk + j];
-        d += a[s2][j] * ndu[rk + j][pk];
-      }
-      if (r <= pk) {
-        a[s2][k] = -a[s1][k - 1] / ndu[pk + 1][r];
-        d += a[s2][k] * ndu[r][pk];
-      }
-      ders[at(k)][at(r)] = d;
-      std::swap(s1, s2);
-    }
-  }
-  double factor = degree;
-  for (int k = 1; k <= max_order; ++k) {
-    for (int j = 0; j <= degree; ++j) ders[at(k)][at(j)] *= factor;
-    factor *= degree - k;
-  }
-}
-
 // One direction of the tensor product: its knot spans and, per span, the Gram matrices
 // G_r[a][b] = integral over the span of N_a^(r) N_b^(r) for r = 0..3 (exact: Gauss with
 // p + 1 nodes integrates the degree-2p products exactly).
@@ -635,7 +574,7 @@ Direction make_direction(int degree, int count, std::vector<double> knots) {
   std::vector<double> weights;
   gauss_legendre(degree + 1, nodes, weights);
   const std::size_t w = to_index(degree + 1);
-  Derivatives3 basis;
+  detail::BasisDerivatives basis;
   for (int s = degree; s < count; ++s) {
     const double lo = d.knots[to_index(s)];
     const double hi = d.knots[to_index(s + 1)];
@@ -657,10 +596,10 @@ Direction make_direction(int degree, int count, std::vector<double> knots) {
     for (std::size_t k = 0; k < nodes.size(); ++k) {
       const double t = 0.5 * (lo + hi) + 0.5 * (hi - lo) * nodes[k];
       const double dt = 0.5 * (hi - lo) * weights[k];
-      basis_derivatives3(d.knots, degree, s, t, basis);
+      detail::basis_derivatives(d.knots, degree, s, t, 3, basis);
       for (std::size_t r = 0; r < 4; ++r) {
         for (std::size_t a = 0; a < w; ++a) {
-          for (std::size_t b = 0; b < w; ++b) gram[r][a * w + b] += dt * basis[r][a] * basis[r][b];
+          for (std::size_t b = 0; b < w; ++b) gram[r][a * w + b] += dt * basis.ders[r][a] * basis.ders[r][b];
         }
       }
     }
