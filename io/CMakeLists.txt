@@ -17,6 +17,7 @@ hf_add_library(NAME io
     src/surface_cad.cpp
     src/surface_file.cpp
     src/surface_yaml.cpp
+    src/yaml_documents.cpp
   PUBLIC_DEPS hullform::core hullform::geometry hullform::forming nlohmann_json::nlohmann_json TKernel TKMath TKG3d
   PRIVATE_DEPS yaml-cpp TKXSBase TKIGES TKSTEP TKSTEPBase TKGeomBase TKBRep)
 # occt_surface.hpp includes OpenCASCADE headers, so users need them too (as system headers:

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "file_util.hpp"
+#include "yaml_documents.hpp"
 #include "hullform/io/surface_file.hpp"
 #include "surface_formats.hpp"
 
@@ -47,40 +48,6 @@ bool is_yaml_non_finite(std::string_view text) {
          text == ".NAN";
 }
 
-class DocumentCounter : public YAML::EventHandler {
- public:
-  void OnDocumentStart(const YAML::Mark& mark) override {
-    if (++documents_ == 2) second_ = mark;
-  }
-  void OnDocumentEnd() override {}
-  void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
-  void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
-  void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t,
-                const std::string&) override {}
-  void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
-                       YAML::EmitterStyle::value) override {}
-  void OnSequenceEnd() override {}
-  void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
-                  YAML::EmitterStyle::value) override {}
-  void OnMapEnd() override {}
-
-  [[nodiscard]] int documents() const { return documents_; }
-  [[nodiscard]] const YAML::Mark& second() const { return second_; }
-
- private:
-  int documents_ = 0;
-  YAML::Mark second_;
-};
-
-std::optional<YAML::Mark> second_document(const std::string& text) {
-  std::istringstream stream(text);
-  YAML::Parser parser(stream);
-  DocumentCounter counter;
-  for (int k = 0; k < 2 && parser.HandleNextDocument(counter); ++k) {
-  }
-  if (counter.documents() < 2) return std::nullopt;
-  return counter.second();
-}
 
 class YamlSurfaceParser {
  public:
@@ -96,7 +63,7 @@ class YamlSurfaceParser {
                                                      ":1:1: expected a mapping with 'kind: "
                                                      "bspline-surface', found an empty document");
     }
-    if (const auto second = second_document(owned)) {
+    if (const auto second = detail::second_document(owned)) {
       return make_error(ErrorCode::InvalidInput, std::string(source_) + ":" +
                                                      std::to_string(second->line + 1) + ":" +
                                                      std::to_string(second->column + 1) +
