@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "hullform/geometry/footpoint.hpp"
+#include "hullform/io/job_file.hpp"
 #include "hullform/io/point_file.hpp"
 #include "hullform/io/surface_file.hpp"
 
@@ -410,4 +411,83 @@ TEST_F(Cli, MapPutsEveryNodeOnItsLineWithRaAboveRb) {
                              " --scan " + path("scan.ply") + " --nodes 1x5 --out " + path("m2.csv"));
   EXPECT_EQ(bad.status, 2);
   EXPECT_NE(bad.err.find("at least 2"), std::string::npos) << bad.err;
+}
+
+// The flat plate as delivered (RB on the bed) against the sample plate's design: the job has
+// passes that hullform's own job reader accepts (paths in both frames agree, one speed per
+// segment), in the cell frame the map found, within the machine's speeds.
+TEST_F(Cli, PlanTurnsTheMapOfAFlatPlateIntoACheckedJob) {
+  ASSERT_EQ(run_cli("develop " + plate_ + " --out " + path("rb.yaml")).status, 0);
+  ASSERT_EQ(run_cli("sample " + path("rb.yaml") + " --count 20000 --noise-mm 0.5 --seed 3 "
+                    "--rotate-deg 0,0,30 --translate-mm 1000,500,0 --out " + path("flat.ply")).status, 0);
+  const CliRun mapped = run_cli("map --design " + plate_ + " --developed " + path("rb.yaml") +
+                                " --scan " + path("flat.ply") + " --side-up design --out " +
+                                path("map.csv"));
+  ASSERT_EQ(mapped.status, 0) << mapped.err;
+  std::ofstream(path("map.json")) << mapped.out;
+  const CliRun run = run_cli("plan --design " + plate_ + " --map " + path("map.csv") +
+                             " --placement " + path("map.json") + " --out " + path("job.json"));
+  ASSERT_EQ(run.status, 0) << run.err;
+  const auto summary = nlohmann::json::parse(run.out);
+  EXPECT_EQ(summary["scanned_face"], "top");
+  EXPECT_GT(summary["improvement"].get<double>(), 0.2) << run.out;
+  const auto job = hullform::io::read_job_file(path("job.json"));
+  ASSERT_TRUE(job) << job.error().message;
+  ASSERT_FALSE(job->passes.empty()) << run.out;
+  EXPECT_EQ(static_cast<int>(job->passes.size()), summary["passes"].get<int>());
+  EXPECT_DOUBLE_EQ(job->thickness_mm, 29.0);
+  for (const auto& pass : job->passes) {
+    for (double speed : pass.speed_mm_s) {
+      EXPECT_GE(speed, 5.0);
+      EXPECT_LE(speed, 30.0);
+    }
+  }
+  // cell_from_plate is the inverse of the map's reference_from_scan (the scan is in the cell).
+  const auto map_json = nlohmann::json::parse(slurp(path("map.json")));
+  Eigen::Matrix4d reference_from_scan;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) reference_from_scan(r, c) = map_json["reference_from_scan"][r][c].get<double>();
+  EXPECT_LT((job->cell_from_plate.matrix() * reference_from_scan - Eigen::Matrix4d::Identity()).cwiseAbs().maxCoeff(), 1e-9);
+}
+
+TEST_F(Cli, PlanOfAPlateAlreadyAtItsDesignIsAnEmptyJob) {
+  ASSERT_EQ(run_cli("develop " + plate_ + " --out " + path("rb.yaml")).status, 0);
+  ASSERT_EQ(run_cli("sample " + plate_ + " --count 20000 --noise-mm 0.5 --seed 4 --out " +
+                    path("done.ply")).status, 0);
+  ASSERT_EQ(run_cli("map --design " + plate_ + " --developed " + path("rb.yaml") + " --scan " +
+                    path("done.ply") + " --out " + path("map.csv")).status, 0);
+  const CliRun run = run_cli("plan --design " + plate_ + " --map " + path("map.csv") + " --out " +
+                             path("job.json"));
+  ASSERT_EQ(run.status, 0) << run.err;
+  const auto job = hullform::io::read_job_file(path("job.json"));
+  ASSERT_TRUE(job) << job.error().message;
+  EXPECT_TRUE(job->passes.empty()) << run.out;
+  EXPECT_FALSE(job->turn_over_after) << run.out;
+}
+
+TEST_F(Cli, PlanRefusesAMapOfAnotherDesignAndBadOptions) {
+  ASSERT_EQ(run_cli("develop " + plate_ + " --nodes 12x10 --out " + path("rb.yaml")).status, 0);
+  ASSERT_EQ(run_cli("sample " + plate_ + " --count 6000 --seed 9 --out " + path("scan.ply")).status, 0);
+  ASSERT_EQ(run_cli("map --design " + plate_ + " --developed " + path("rb.yaml") + " --scan " +
+                    path("scan.ply") + " --nodes 12x10 --out " + path("map.csv")).status, 0);
+  const std::string saddle = std::string(HULLFORM_DATA_DIR) + "/samples/saddle.yaml";
+  const CliRun other = run_cli("plan --design " + saddle + " --map " + path("map.csv") + " --out " + path("j.json"));
+  EXPECT_EQ(other.status, 1);
+  EXPECT_NE(other.err.find("another design"), std::string::npos) << other.err;
+  EXPECT_FALSE(fs::exists(path("j.json")));
+  const std::string base = "plan --design " + plate_ + " --map " + path("map.csv") + " --out " + path("j.json");
+  const CliRun model = run_cli(base + " --model " + path("missing-model.yaml"));
+  EXPECT_EQ(model.status, 1);
+  EXPECT_NE(model.err.find("missing-model.yaml"), std::string::npos) << model.err;
+  std::ofstream(path("bad-model.yaml")) << "kind: process-model\nefficiency: 0.6\nangle_coeficient: 0.3\n";
+  const CliRun misspelt = run_cli(base + " --model " + path("bad-model.yaml"));
+  EXPECT_EQ(misspelt.status, 1);
+  EXPECT_NE(misspelt.err.find("angle_coeficient"), std::string::npos) << misspelt.err;
+  EXPECT_EQ(run_cli(base + " --gain 1.5").status, 2);
+  EXPECT_EQ(run_cli(base + " --thickness-mm -3").status, 2);
+  std::ofstream(path("placement.json")) << R"({"cell_from_plate": [[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]})";
+  const CliRun placement = run_cli(base + " --placement " + path("placement.json"));
+  EXPECT_EQ(placement.status, 1);
+  EXPECT_NE(placement.err.find("rigid"), std::string::npos) << placement.err;
+  EXPECT_FALSE(fs::exists(path("j.json")));
 }

@@ -297,24 +297,6 @@ int run_sample(const SampleCommandOptions& options) {
 namespace {
 
 // A 4x4 row-major matrix from JSON, as a rigid transform; nullopt when it is not one.
-std::optional<Eigen::Isometry3d> rigid_from_json(const nlohmann::json& rows) {
-  if (!rows.is_array() || rows.size() != 4) return std::nullopt;
-  Eigen::Matrix4d m;
-  for (int r = 0; r < 4; ++r) {
-    if (!rows[r].is_array() || rows[r].size() != 4) return std::nullopt;
-    for (int c = 0; c < 4; ++c) {
-      if (!rows[r][c].is_number()) return std::nullopt;
-      m(r, c) = rows[r][c].get<double>();
-    }
-  }
-  const Eigen::Matrix3d rot = m.topLeftCorner<3, 3>();
-  if ((rot * rot.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6 ||
-      rot.determinant() < 0 || (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-12) {
-    return std::nullopt;
-  }
-  return Eigen::Isometry3d(m);
-}
-
 // The operator's placement hint: {"cell_from_design": [[...4x4...]]} (the scan is in the
 // cell frame), turned into design_from_scan.
 Result<Eigen::Isometry3d> read_hint(const std::string& file) {

@@ -104,8 +104,26 @@ struct MapOptions {
   std::array<int, 2> nodes{30, 30};
   std::array<int, 2> ctrl{0, 0};  ///< RD's net when fitted; 0 = the design's
   std::string out_file;
+  std::string side_up = "auto";  ///< auto | design | other: which face of the design is up
   int threads = 0;
 };
 int run_map(const MapOptions& options);
+
+struct PlanCommandOptions {
+  std::string design_file;
+  std::string map_file;
+  std::string model_file;      ///< empty: the research note's starting constants
+  std::string placement_file;  ///< empty: the plate frame is the cell frame
+  std::string out_file;
+  std::string plate_id;        ///< empty: the design file's stem
+  int surface_index = 0;
+  double thickness_mm = 29.0;  ///< the paper's sample plate
+  double gain = 0.7;
+  double power_kw = 0.0;       ///< 0: the machine's maximum
+  /// Which face the scan saw: "auto" (the placement's: the design's bottom face when the
+  /// plate's Z points down in the cell), "top" (the face the design describes) or "bottom".
+  std::string scanned_face = "auto";
+};
+int run_plan(const PlanCommandOptions& options);
 
 }  // namespace hullform::tools

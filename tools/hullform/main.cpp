@@ -130,7 +130,24 @@ int main(int argc, char** argv) {
   add_grid(map_cmd, "--nodes", map.nodes, "node grid rows x cols (default 30x30)");
   add_grid(map_cmd, "--ctrl", map.ctrl, "RD's control net when fitted (default: the design's layout)");
   map_cmd->add_option("--out", map.out_file, "mapping CSV to write")->required();
+  map_cmd->add_option("--side-up", map.side_up, "auto (default: the best fit) | design (the design's face is up) | other (the plate lies turned over); give it for a still flat plate, which fits about as well either way up")
+      ->check(CLI::IsMember({"auto", "design", "other"}));
   map_cmd->add_option("--threads", map.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+
+  PlanCommandOptions plan;
+  auto* plan_cmd = app.add_subcommand("plan", "Plan the next heating job (lines, speeds, side, turn-over) from a mapping CSV");
+  plan_cmd->add_option("--design", plan.design_file, "design surface RA the map was made from")->required();
+  plan_cmd->add_option("--map", plan.map_file, "mapping CSV from hullform map")->required();
+  plan_cmd->add_option("--surface", plan.surface_index, "which B-spline surface of the design file")->check(CLI::NonNegativeNumber);
+  plan_cmd->add_option("--thickness-mm", plan.thickness_mm, "plate thickness (default 29 mm, the paper's sample plate)");
+  plan_cmd->add_option("--model", plan.model_file, "process-model YAML of this cell (default: the starting constants)");
+  plan_cmd->add_option("--placement", plan.placement_file, "JSON with cell_from_plate, or hullform map's output (reference_from_scan); default: plate frame = cell frame");
+  plan_cmd->add_option("--gain", plan.gain, "share of the required change this job asks for, in (0, 1] (default 0.7)");
+  plan_cmd->add_option("--power-kw", plan.power_kw, "head power for every pass (default: the machine's maximum, 90 kW)")->check(CLI::PositiveNumber);
+  plan_cmd->add_option("--scanned-face", plan.scanned_face, "auto (default: from --placement, bottom when the plate lies turned over) | top (the face the design describes) | bottom")
+      ->check(CLI::IsMember({"auto", "top", "bottom"}));
+  plan_cmd->add_option("--plate-id", plan.plate_id, "plate id written into the job (default: the design file's name)");
+  plan_cmd->add_option("--out", plan.out_file, "heating job JSON to write")->required();
 
   try {
     app.parse(argc, argv);
@@ -146,5 +163,6 @@ int main(int argc, char** argv) {
   if (*develop_cmd) return run_develop(develop);
   if (*fit_cmd) return run_fit(fit);
   if (*map_cmd) return run_map(map);
+  if (*plan_cmd) return run_plan(plan);
   return kExitUsage;
 }

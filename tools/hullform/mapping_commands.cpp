@@ -226,6 +226,7 @@ int run_map(const MapOptions& options) {
   const geometry::FootpointSolver design_solver(*design);
   geometry::RegistrationOptions registration;
   registration.threads = options.threads;
+  if (options.side_up != "auto") registration.flipped = options.side_up == "other";
   const auto registered = geometry::register_scan(design_solver, *scan, registration);
   if (!registered) return fail("map", options.scan_file + ": " + registered.error().message);
   const geometry::FootpointSolver design_ref_solver(design_reference);
@@ -292,6 +293,7 @@ int run_map(const MapOptions& options) {
   out["max_line_distance_mm"] = max_line_mm;
   out["compare_rms_mm"] = registered->stats.rms_mm;
   out["compare_max_mm"] = registered->stats.max_mm;
+  out["flipped"] = registered->flipped;
   out["dual_iterations"] = aligned->iterations;
   out["dual_converged"] = aligned->converged;
   out["dual_rms_mm"] = std::sqrt(aligned->mean_squares_mm2 / 2.0);

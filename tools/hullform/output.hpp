@@ -2,9 +2,11 @@
 // Text output helpers of the command line: exact numbers, buffered CSV, transforms.
 
 #include <cstdio>
+#include <optional>
 #include <string>
 
 #include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
 
 namespace hullform::tools {
 
@@ -17,6 +19,9 @@ void append_exact(std::string& out, double value);
 /// A rigid transform as "[[r00, r01, r02, t0], ...]" rows, row-major 4x4.
 std::string matrix_rows(const Eigen::Isometry3d& transform);
 
+/// A 4x4 row-major JSON array as a rigid transform; nullopt unless it is one (orthonormal
+/// rotation within 1e-6, determinant +1, last row 0 0 0 1).
+std::optional<Eigen::Isometry3d> rigid_from_json(const nlohmann::json& rows);
 /// Writes `text` to `file`, failing loudly (a full disk must not pass silently).
 bool write_all(std::FILE* file, const std::string& text);
 
