@@ -54,7 +54,10 @@ struct ControllerState {
   std::optional<geometry::MappingGrid> last_grid;
   bool turned_since_last_scan = false;
   double last_offset_mm = 0.0;  // the measured face's offset at the last scan
-  std::optional<bool> flipped;  // the side up, from the first scan and the turn-overs since
+  // The side up: the cell loads a plate with the face the design describes up (the developed
+  // plate is flat, so either face could become that one, but the plan's frame and the
+  // scanned face's offset must agree from the first iteration on); the turn-overs toggle it.
+  bool flipped = false;
 };
 
 // The design side, prepared once per plate: RA, its development RB, the node pairs.
@@ -145,7 +148,6 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
     const auto registered = geometry::register_scan(design_solver, points, registration);
     if (!registered) return make_error(registered.error().code, "compare " + std::to_string(k) + ": " + registered.error().message);
     row.compare_s = seconds_since(start);
-    if (!controller.flipped) controller.flipped = registered->flipped;
     std::vector<Vec3> in_design;
     in_design.reserve(points.size());
     for (const Vec3& p : points) in_design.push_back(registered->design_from_scan * p);
@@ -269,7 +271,7 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
     if (planned->job.turn_over_after) {
       plate.turn_over();
       ++result.turn_overs;
-      controller.flipped = !*controller.flipped;
+      controller.flipped = !controller.flipped;
     }
     controller.last_job = planned->job;
     controller.last_offset_mm = offset_mm;
