@@ -406,7 +406,9 @@ Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOpt
   auto model = ProcessModel::create(options.model, options.thickness_mm, power, options.limits);
   if (!model) return tl::unexpected(model.error());
   const Vec3 up = up_in_plate(options.cell_from_plate);
-  auto analysed = analyse_strain(grid, up, options.strain);
+  StrainOptions analysis = options.strain;
+  if (options.mid_surface_membrane) analysis.thickness_mm = options.thickness_mm;
+  auto analysed = analyse_strain(grid, up, analysis);
   if (!analysed) return tl::unexpected(analysed.error());
 
   PlanResult result;

@@ -304,6 +304,23 @@ Result<void> check_grid(const MappingGrid& grid) {
   return {};
 }
 
+// Each point moved by `offset_mm` along its grid normal, oriented toward `up`; points without
+// derivatives stay (they are not analysed).
+std::vector<Vec3> offset_along_normals(const std::vector<Vec3>& points,
+                                       const std::vector<std::optional<Derivatives>>& d,
+                                       const Vec3& up, double offset_mm) {
+  std::vector<Vec3> out = points;
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    if (!d[k]) continue;
+    Vec3 normal = d[k]->u.cross(d[k]->v);
+    if (normal.norm() < 1e-12) continue;
+    normal.normalize();
+    if (normal.dot(up) < 0.0) normal = -normal;
+    out[k] += offset_mm * normal;
+  }
+  return out;
+}
+
 }  // namespace
 
 Result<StrainField> analyse_strain(const MappingGrid& grid, const Vec3& up_plate,
@@ -313,9 +330,11 @@ Result<StrainField> analyse_strain(const MappingGrid& grid, const Vec3& up_plate
     return make_error(ErrorCode::InvalidInput, "strain analysis: the up direction has no length");
   }
   if (!std::isfinite(options.smoothing_sigma_nodes) || options.smoothing_sigma_nodes < 0.0 ||
-      !std::isfinite(options.measured_offset_mm)) {
+      !std::isfinite(options.measured_offset_mm) || !std::isfinite(options.thickness_mm) ||
+      options.thickness_mm < 0.0) {
     return make_error(ErrorCode::InvalidInput,
-                      "strain analysis: smoothing_sigma_nodes must be a non-negative number");
+                      "strain analysis: smoothing_sigma_nodes and thickness_mm must be non-negative "
+                      "numbers, measured_offset_mm a number");
   }
   const Vec3 up = up_plate.normalized();
   const int rows = grid.rows;
@@ -347,6 +366,17 @@ Result<StrainField> analyse_strain(const MappingGrid& grid, const Vec3& up_plate
     current_d = differentiate(smooth_current, valid, rows, cols);
   }
   const auto design_d = differentiate(smooth_design, valid, rows, cols);
+  // The mid-surface, for the membrane strain: the design's face lies measured_offset_mm below
+  // the face that is up, the middle half a thickness below that.
+  auto current_mid_d = current_d;
+  auto design_mid_d = design_d;
+  if (options.thickness_mm > 0.0) {
+    const double to_mid_mm = options.measured_offset_mm - 0.5 * options.thickness_mm;
+    current_mid_d = differentiate(offset_along_normals(smooth_current, current_d, up, to_mid_mm),
+                                  valid, rows, cols);
+    design_mid_d = differentiate(offset_along_normals(smooth_design, design_d, up, to_mid_mm),
+                                 valid, rows, cols);
+  }
 
   StrainField field;
   field.rows = rows;
@@ -375,7 +405,10 @@ Result<StrainField> analyse_strain(const MappingGrid& grid, const Vec3& up_plate
     Eigen::Matrix2d t;
     t << out.t1.dot(x.u), out.t1.dot(x.v), out.t2.dot(x.u), out.t2.dot(x.v);
     const Eigen::Matrix2d t_inv = t.inverse();
-    const Eigen::Matrix2d metric_change = first_form(X) - first_form(x);
+    if (!current_mid_d[k] || !design_mid_d[k]) continue;
+    // The mid-surfaces' tangents differ from the faces' by O(h κ): the membrane strain is
+    // expressed in the face's frame T, which changes it by O(h κ E), far below what it reads.
+    const Eigen::Matrix2d metric_change = first_form(*design_mid_d[k]) - first_form(*current_mid_d[k]);
     const Eigen::Matrix2d form_change = second_form(X, design_normal) - second_form(x, normal);
     out.membrane_strain = 0.5 * t_inv.transpose() * metric_change * t_inv;
     out.curvature_change_per_mm = t_inv.transpose() * form_change * t_inv;

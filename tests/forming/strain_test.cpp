@@ -223,6 +223,29 @@ TEST(Strain, MeasuredOffsetBringsTheOtherFaceBackToTheDesignFace) {
   EXPECT_LT(worst_corrected, 1e-6);
 }
 
+TEST(Strain, MembraneOnTheMidSurfaceSeesNoStrainInPureBending) {
+  // A flat 29 mm plate whose middle rolls onto the middle of a cylinder (design face concave
+  // up, R = 5 m): the face the design describes shortens by h / 2R, the middle does not.
+  const double h = 29.0;
+  const double R = 5000.0;
+  const double mid_stretch = 1.0 + 0.5 * h / R;
+  const auto flat_plate = [&](double x, double y) { return Vec3(x * mid_stretch, y, 0.0); };
+  const auto grid = make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(R), flat_plate);
+  const StrainField on_face = analyse(grid);
+  StrainOptions options;
+  options.thickness_mm = h;
+  const StrainField on_middle = analyse(grid, Vec3::UnitZ(), options);
+  ASSERT_EQ(on_middle.valid_count, kRows * kCols);
+  for (std::size_t k = 0; k < grid.nodes.size(); ++k) {
+    const NodeStrain& face = on_face.nodes[k];
+    const NodeStrain& middle = on_middle.nodes[k];
+    EXPECT_NEAR(along(face, face.membrane_strain, Vec3::UnitX()), -0.5 * h / R, 2e-5);
+    EXPECT_LT(middle.membrane_strain.norm(), 2e-6);
+    // The curvature change is the face's either way.
+    EXPECT_LT((middle.curvature_change_per_mm - face.curvature_change_per_mm).norm(), 1e-12);
+  }
+}
+
 TEST(Strain, RejectsMalformedGrids) {
   auto grid = make_grid(5, 5, 100, 100, test::flat(), test::flat());
   grid.nodes.pop_back();

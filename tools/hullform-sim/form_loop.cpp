@@ -14,6 +14,7 @@
 #include "hullform/geometry/registration.hpp"
 #include "hullform/geometry/surface_fit.hpp"
 #include "hullform/io/compare_report.hpp"
+#include "hullform/io/job_file.hpp"
 #include "hullform/io/mapping_file.hpp"
 #include "hullform/io/surface_file.hpp"
 #include "hullform/plant/plant.hpp"
@@ -68,19 +69,60 @@ struct DesignSide {
   std::vector<Vec3> a_reference, b_reference;
 };
 
+// RA moved half a thickness toward the plate's middle: the mid-surface, fitted as a B-spline
+// (base-surface parameters on RA, exact points, so no fairing). `up_design` is the design
+// face's up normal in the design frame.
+Result<BSplineSurface> mid_surface(const BSplineSurface& design, const Vec3& up_design,
+                                   double thickness_mm) {
+  constexpr int kSamples = 80;
+  const geometry::ParamDomain d = design.domain();
+  std::vector<Vec3> points;
+  points.reserve(kSamples * kSamples);
+  for (int i = 0; i < kSamples; ++i)
+    for (int j = 0; j < kSamples; ++j) {
+      const double u = d.u_min + (d.u_max - d.u_min) * i / (kSamples - 1);
+      const double v = d.v_min + (d.v_max - d.v_min) * j / (kSamples - 1);
+      Vec3 n = design.normal(u, v);
+      if (n.dot(up_design) < 0.0) n = -n;
+      points.push_back(design.point(u, v) - 0.5 * thickness_mm * n);
+    }
+  geometry::SurfaceFitOptions fit;
+  fit.ctrl_u = std::max(design.count_u(), 12);
+  fit.ctrl_v = std::max(design.count_v(), 12);
+  fit.base_surface = &design;
+  fit.fairing = 0.0;
+  auto fitted = geometry::fit_surface(points, fit);
+  if (!fitted) return tl::unexpected(fitted.error());
+  return std::move(fitted->surface);
+}
+
+// The plate is cut from flat stock so that its middle, which bending does not stretch,
+// develops onto the mid-surface of the design (the design describes the face that is up when
+// the plate is delivered): developing the face itself would leave h κ / 2 of membrane strain
+// for line heating to make (3e-3 on a 20 mm plate bent to a 3 m radius).
 Result<DesignSide> prepare_design(const Scenario& s) {
   auto loaded = io::read_surface(s.design_file, s.surface_index);
   if (!loaded) return tl::unexpected(loaded.error());
   geometry::DevelopmentOptions o;
   o.rows = s.nodes_rows;
   o.cols = s.nodes_cols;
-  auto developed = geometry::develop(loaded->surface, o);
-  if (!developed) {
-    return make_error(developed.error().code, "developing " + s.design_file.string() + ": " + developed.error().message);
-  }
+  const auto failed = [&](const Error& e, const char* what) {
+    return make_error(e.code, std::string(what) + s.design_file.string() + ": " + e.message);
+  };
+  auto of_face = geometry::develop(loaded->surface, o);
+  if (!of_face) return failed(of_face.error(), "developing ");
+  const Vec3 up_design = of_face->reference_from_design.linear().transpose() * Vec3::UnitZ();
+  auto mid = mid_surface(loaded->surface, up_design, s.thickness_mm);
+  if (!mid) return failed(mid.error(), "mid-surface of ");
+  auto developed = geometry::develop(*mid, o);
+  if (!developed) return failed(developed.error(), "developing the mid-surface of ");
   DesignSide side{loaded->surface, *developed, loaded->surface.transformed(developed->reference_from_design), {}, {}};
+  const Eigen::Matrix3d rotation = developed->reference_from_design.linear();
   for (const auto& node : developed->nodes) {
-    side.a_reference.push_back(node.design_point_reference);
+    // a on the design's face: half a thickness up from the mid-surface node.
+    Vec3 n = rotation * mid->normal(node.u, node.v);
+    if (n.z() < 0.0) n = -n;
+    side.a_reference.push_back(node.design_point_reference + 0.5 * s.thickness_mm * n);
     side.b_reference.push_back(node.developed_point);
   }
   return side;
@@ -228,6 +270,7 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
       forming::CalibrationOptions calibration;
       calibration.before.measured_offset_mm = controller.last_offset_mm;
       calibration.after.measured_offset_mm = controller.turned_since_last_scan ? -offset_mm : offset_mm;
+      calibration.before.thickness_mm = calibration.after.thickness_mm = s.thickness_mm;
       const auto calibrated = forming::calibrate(*controller.last_job, *controller.last_grid, *grid,
                                                  controller.model, calibration);
       if (calibrated) {
@@ -258,6 +301,7 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
     if (!options.report_dir.empty()) {
       const auto dir = options.report_dir / ("iteration-" + std::to_string(k));
       if (auto written = io::write_mapping_csv(*grid, dir / "map.csv"); !written) return tl::unexpected(written.error());
+      if (auto written = io::write_job_file(planned->job, dir / "job.json"); !written) return tl::unexpected(written.error());
     }
     result.rows.push_back(row);
     if (options.on_row) options.on_row(row);

@@ -90,6 +90,9 @@ struct PlanOptions {
   StrainOptions strain;
   LineOptions lines;
   bool membrane_correction = true;
+  /// Membrane strain on the mid-surface (strain.thickness_mm = thickness_mm), where heating
+  /// shrinks; false: on the design's face (StrainOptions::thickness_mm as given).
+  bool mid_surface_membrane = true;
   double defer_ratio = 0.5;  ///< see step 5 of the file comment; 0 never defers
   /// The other face asks for a turn-over only when its passes would heat at least this long
   /// (about one pass): a remnant (overshoot, scan noise) is not worth a turn-over and a

@@ -46,6 +46,12 @@ struct StrainOptions {
   /// the scanner sees the face the design describes; ±thickness when it sees the other one
   /// (after a turn-over), so that both metrics describe the same face.
   double measured_offset_mm = 0.0;
+  /// Plate thickness: when > 0 the membrane strain is taken on the mid-surface (both grids
+  /// moved half a thickness along their normals from the design's face to the middle), since
+  /// heating shrinks the middle and bending alone stretches one face and shortens the other
+  /// by h κ / 2: on the faces, a plate that only needs bending (a 20 mm plate bent to a 3 m
+  /// radius: 3e-3) would ask for shrink lines it does not need. 0: the design's face.
+  double thickness_mm = 0.0;
 };
 
 /// A symmetric 2x2 tensor's eigen pairs, with the directions as unit vectors in the plate frame.

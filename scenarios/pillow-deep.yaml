@@ -1,0 +1,19 @@
+# The deep pillow plate (development strain 6.7e-3, 8x the paper's plate): a stress case that
+# does not reach tolerance in five iterations (see data/samples/pillow-deep.yaml). Formed from its developed plate; plant 10-30 % off the planner's model and
+# scattered per pass, scanner noise 0.5 mm.
+name: pillow-deep
+design: ../data/samples/pillow-deep.yaml
+thickness_mm: 25
+plant:
+  angle_gain: 1.25
+  shrink_gain: 0.8
+  scatter: 0.08
+scanner:
+  noise_mm: 0.5
+  spacing_mm: 10
+placement:
+  x_mm: -1200
+  y_mm: 400
+  yaw_deg: -40
+max_iterations: 5
+seed: 2
