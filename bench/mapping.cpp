@@ -1,19 +1,31 @@
 /// \file
 /// bench/mapping: the mapping data for the next heating (issue 4) on the sample plate, timed,
 /// with the error against the true plate wherever there is one. Sections, one function each:
-///   fit   the measured surface RD from 1433 and 1,000,000 points (organised profiles and
-///         scattered, sigma 0.5 mm) into the plate's own 6 x 6 layout and into a 30 x 30 net,
-///         with OpenCASCADE's smoothing approximation (GeomAPI_PointsToBSplineSurface with
-///         weights) on the same gridded points beside it.
-/// (The development of the design and the correspondences join as further sections.)
+///   fit       the measured surface RD from 1433 and 1,000,000 points (organised profiles and
+///             scattered, sigma 0.5 mm) into the plate's own 6 x 6 layout and into a 30 x 30
+///             net, with OpenCASCADE's smoothing approximation (GeomAPI_PointsToBSplineSurface
+///             with weights) on the same gridded points beside it.
+///   accuracy  the fit's error against the true plate over --seeds noise draws (median in the
+///             columns, worst in the note) of 1433 and 1,000,000 scattered points, 6 x 6 layout,
+///             beside the plain least-squares fit of the same points on their true (u, v): the
+///             noise floor of the layout (what the data alone fix; fit_surface adds a prior).
+///   develop   the design developed at 50 x 50 nodes (strain of development; no peer: OCCT has
+///             no developer), and at 100 x 100 for the node pairs of `map`.
+///   map       10,000 correspondences (100 x 100 node pairs a on RA placed above RB, b on RB)
+///             on RD fitted to 1433 points of the placed RA, and on RA half formed (its heights
+///             above RB's plane halved); case counts.
 ///
 /// "true max/rms" is the distance between RD and the true plate along the normal, the larger
 /// of RD's grid on the plate and the plate's grid on RD (100 x 100 each); "edge" is what is
 /// left along the surface, i.e. how far RD's outline is from the plate's. Times are best of
-/// --runs (default 3) on all cores; the machine's load shows in them.
+/// --runs (default 3) on all cores (accuracy: the median of single runs); the machine's load
+/// shows in them. Targets (issue 4): fit of 10^6 points <= 1 s, development <= 0.5 s, 10,000
+/// correspondences <= 10 ms; from 1433 scattered points true max <= 0.7 mm and RMS <= 0.1 mm,
+/// from 10^6 true max <= 0.02 mm.
 ///
-/// Usage: mapping [--quick] [--runs N] [--occt-budget S] [SURFACE.yaml]
+/// Usage: mapping [--quick] [--runs N] [--seeds N] [--occt-budget S] [SURFACE.yaml]
 ///   --quick         1433 points only
+///   --seeds         noise draws of the accuracy section (default 20)
 ///   --occt-budget   OpenCASCADE's approximation runs on 10^6 points only if its time on
 ///                   10^5 points, scaled by n^1.5 (as it grows from 10^4 to 10^5), fits in S
 ///                   seconds (default 300; on 10^6 points it took 17 min on this loaded
@@ -24,6 +36,7 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -34,6 +47,8 @@
 #include <TColgp_Array2OfPnt.hxx>
 #include <gp_Pnt.hxx>
 
+#include "hullform/geometry/correspondence.hpp"
+#include "hullform/geometry/development.hpp"
 #include "hullform/geometry/footpoint.hpp"
 #include "hullform/geometry/sampling.hpp"
 #include "hullform/geometry/surface_fit.hpp"
@@ -47,6 +62,7 @@ using hullform::geometry::Footpoint;
 using hullform::geometry::FootpointSolver;
 using hullform::geometry::ParamDomain;
 using hullform::geometry::SurfaceFitOptions;
+using hullform::geometry::Vec2;
 using hullform::geometry::Vec3;
 
 constexpr double kSigmaMm = 0.5;
@@ -55,6 +71,7 @@ constexpr std::uint64_t kSeed = 2007;
 struct Settings {
   bool quick = false;
   int runs = 3;
+  int seeds = 20;  // noise draws of the accuracy section
   double occt_budget_s = 300;
   std::string surface_file;
 };
@@ -80,6 +97,7 @@ struct Row {
 class Table {
  public:
   void add(Row row) { rows_.push_back(std::move(row)); }
+  Row& last() { return rows_.back(); }
 
   void print() const {
     std::printf("%-8s %-22s %-9s %9s %-10s %10s %4s %9s %9s %9s %8s  %s\n", "section", "method",
@@ -92,16 +110,27 @@ class Table {
                     r.note.c_str());
         continue;
       }
-      std::printf("%-8s %-22s %-9s %9zu %-10s %10.1f %4s %9.4f %9.4f %9.4f %8.3f  %s\n",
-                  r.section.c_str(), r.method.c_str(), r.data.c_str(), r.points, r.layout.c_str(),
-                  r.ms, r.iterations.c_str(), r.residual_rms_mm, r.true_max_mm, r.true_rms_mm,
-                  r.edge_mm, r.note.c_str());
+      std::printf("%-8s %-22s %-9s %9zu %-10s %10s %4s %9s %9s %9s %8s  %s\n", r.section.c_str(),
+                  r.method.c_str(), r.data.c_str(), r.points, r.layout.c_str(),
+                  cell(r.ms, 1).c_str(), r.iterations.c_str(), cell(r.residual_rms_mm, 4).c_str(),
+                  cell(r.true_max_mm, 4).c_str(), cell(r.true_rms_mm, 4).c_str(),
+                  cell(r.edge_mm, 3).c_str(), r.note.c_str());
     }
   }
 
  private:
+  // A figure, or "-" where the row has none (NaN).
+  static std::string cell(double value, int precision) {
+    if (std::isnan(value)) return "-";
+    char text[32];
+    std::snprintf(text, sizeof text, "%.*f", precision, value);
+    return text;
+  }
+
   std::vector<Row> rows_;
 };
+
+constexpr double kNone = std::numeric_limits<double>::quiet_NaN();  // a column a row lacks
 
 // === Measures
 
@@ -157,19 +186,27 @@ Deviation against_truth(const BSplineSurface& fitted, const BSplineSurface& trut
 
 struct Scan {
   std::vector<Vec3> points;
+  std::vector<Vec2> true_uv;  // where on the plate each point was sampled (before the noise)
   int rows = 0;  // profiles (organised scans), else 0
   int cols = 0;
 };
 
-Scan scan_of(const BSplineSurface& plate, std::size_t count, bool profiles) {
+Scan scan_of(const BSplineSurface& plate, std::size_t count, bool profiles,
+             std::uint64_t seed = kSeed,
+             const Eigen::Isometry3d& scan_from_design = Eigen::Isometry3d::Identity()) {
   hullform::geometry::SampleOptions o;
   o.count = count;
   o.grid = profiles;
   o.noise_sigma_mm = kSigmaMm;
-  o.seed = kSeed;
+  o.seed = seed;
   Scan scan;
-  const auto samples = hullform::geometry::sample_surface(plate, o);
-  for (const auto& s : samples) scan.points.push_back(s.point);
+  const auto samples = hullform::geometry::sample_surface(plate, o, scan_from_design);
+  scan.points.reserve(samples.size());
+  scan.true_uv.reserve(samples.size());
+  for (const auto& s : samples) {
+    scan.points.push_back(s.point);
+    scan.true_uv.emplace_back(s.u, s.v);
+  }
   if (profiles) {
     std::size_t cols = 1;
     while (cols < samples.size() && samples[cols].u == samples[0].u) ++cols;
@@ -302,8 +339,287 @@ void fit_section(const Settings& settings, const BSplineSurface& plate, Table& t
   }
 }
 
-// === Sections to come (the lead adds them): development of the design at 50 x 50 nodes,
-// 10,000 correspondences. Each is a function (const Settings&, const BSplineSurface&, Table&).
+// === Section: develop
+
+constexpr int kDevelopNodes = 50;  // the issue's 50 x 50 node grid
+constexpr double kDevelopTargetMs = 500;
+
+// RA developed into RB at rows x cols nodes: best-of-runs time and the strain of development.
+std::optional<hullform::geometry::Development> develop_row(const BSplineSurface& plate, int nodes,
+                                                           int runs, const std::string& purpose,
+                                                           Table& table) {
+  hullform::geometry::DevelopmentOptions o;
+  o.rows = o.cols = nodes;
+  std::optional<hullform::geometry::Development> developed;
+  std::string failure;
+  const double ms = best_ms(runs, [&] {
+    auto d = hullform::geometry::develop(plate, o);
+    if (d) {
+      developed = std::move(*d);
+    } else {
+      failure = d.error().message;
+    }
+  });
+  const std::string layout = std::to_string(nodes) + "x" + std::to_string(nodes) + " nodes";
+  Row row{"develop", "hullform develop", "design", static_cast<std::size_t>(nodes * nodes),
+          layout, ms, "", kNone, kNone, kNone, kNone, ""};
+  if (!developed) {
+    row.note = "FAILED: " + failure;
+    row.measured = false;
+    table.add(row);
+    return std::nullopt;
+  }
+  char note[256];
+  std::snprintf(note, sizeof note,
+                "strain max %.2e mean %.2e, RB fit %.4f mm, %s%s", developed->max_strain,
+                developed->mean_strain, developed->developed_fit_max_mm,
+                developed->converged ? "converged" : "NOT converged", purpose.c_str());
+  row.iterations = std::to_string(developed->iterations);
+  row.note = note;
+  table.add(row);
+  return developed;
+}
+
+void develop_section(const Settings& settings, const BSplineSurface& plate, Table& table) {
+  const auto developed = develop_row(plate, kDevelopNodes, settings.runs, "", table);
+  if (developed) {
+    Row& row = table.last();
+    row.note += row.ms <= kDevelopTargetMs ? "; target <= 500 ms met" : "; target <= 500 ms NOT met";
+  }
+  table.add(Row{"develop", "peer: none", "design", kDevelopNodes * kDevelopNodes, "", 0, "", 0, 0,
+                0, 0, "OpenCASCADE has no surface development; no other peer at hand", false});
+}
+
+// === Section: map
+
+constexpr int kMapNodes = 100;  // 100 x 100 = 10,000 correspondences
+constexpr double kMapTargetMs = 10;
+
+// RA in the reference frame with its heights above RB's plane scaled by `share`: a plate
+// formed part of the way (the lines a b cross it between a and b, and beyond its outline where
+// RB reaches further than RA in plan).
+BSplineSurface part_formed(const BSplineSurface& design_reference, double share) {
+  std::vector<Vec3> net = design_reference.control_points();
+  for (Vec3& p : net) p.z() *= share;
+  return BSplineSurface(design_reference.degree_u(), design_reference.degree_v(),
+                        design_reference.knots_u(), design_reference.knots_v(),
+                        design_reference.count_u(), design_reference.count_v(), std::move(net),
+                        design_reference.weights());
+}
+
+void map_row(const Settings& settings, const BSplineSurface& measured, const std::string& data,
+             const std::vector<Vec3>& a, const std::vector<Vec3>& b, Table& table) {
+  std::optional<FootpointSolver> solver;
+  const double solver_ms = best_ms(settings.runs, [&] { solver.emplace(measured); });
+  std::optional<hullform::geometry::MappingGrid> grid;
+  std::string failure;
+  const double ms = best_ms(settings.runs, [&] {
+    auto g = hullform::geometry::map_correspondences(*solver, kMapNodes, kMapNodes, a, b);
+    if (g) {
+      grid = std::move(*g);
+    } else {
+      failure = g.error().message;
+    }
+  });
+  const std::string layout = std::to_string(kMapNodes) + "x" + std::to_string(kMapNodes);
+  Row row{"map", "map_correspondences", data, a.size(), layout, ms, "", kNone, kNone, kNone,
+          kNone, ""};
+  if (!grid) {
+    row.note = "FAILED: " + failure;
+    row.measured = false;
+    table.add(row);
+    return;
+  }
+  int inside = 0, margin = 0, none = 0;
+  double max_line_mm = 0;
+  for (const auto& n : grid->nodes) {
+    inside += n.kind == hullform::geometry::CorrespondenceCase::inside;
+    margin += n.kind == hullform::geometry::CorrespondenceCase::margin;
+    none += n.kind == hullform::geometry::CorrespondenceCase::none;
+    if (n.kind != hullform::geometry::CorrespondenceCase::none)
+      max_line_mm = std::max(max_line_mm, n.line_distance_mm);
+  }
+  char note[256];
+  std::snprintf(note, sizeof note,
+                "inside %d margin %d none %d, line max %.1e mm; RD solver %.2f ms; target <= 10 ms %s",
+                inside, margin, none, max_line_mm, solver_ms,
+                ms <= kMapTargetMs ? "met" : "NOT met");
+  row.note = note;
+  table.add(row);
+}
+
+void map_section(const Settings& settings, const BSplineSurface& plate, Table& table) {
+  // The node pairs: RA's nodes placed above RB (§5.1.1) and their developed points.
+  const auto developed =
+      develop_row(plate, kMapNodes, 1, " (the node pairs for map)", table);
+  if (!developed) return;
+  std::vector<Vec3> a, b;
+  for (const auto& node : developed->nodes) {
+    a.push_back(node.design_point_reference);
+    b.push_back(node.developed_point);
+  }
+  const BSplineSurface design_reference = plate.transformed(developed->reference_from_design);
+  // RD nearly formed: fitted to 1433 scattered points of RA (sigma 0.5 mm), RA as base surface
+  // (as hullform map does).
+  const Scan scan = scan_of(plate, 1433, false, kSeed, developed->reference_from_design);
+  SurfaceFitOptions fit = SurfaceFitOptions::like(plate);
+  fit.base_surface = &design_reference;
+  const auto fitted = hullform::geometry::fit_surface(scan.points, fit);
+  if (fitted) {
+    map_row(settings, fitted->surface, "RD fit", a, b, table);
+  } else {
+    table.add(Row{"map", "map_correspondences", "RD fit", a.size(), "", 0, "", 0, 0, 0, 0,
+                  "FAILED: fitting RD: " + fitted.error().message, false});
+  }
+  map_row(settings, part_formed(design_reference, 0.5), "RD half", a, b, table);
+}
+
+// === Section: accuracy of the fit against the true plate, over many noise draws
+
+// The clamped B-spline basis at t: the span s and the degree + 1 values of N_{s-p..s}(t).
+int basis_at(const std::vector<double>& knots, int degree, double t, std::vector<double>& n) {
+  const int count = static_cast<int>(knots.size()) - degree - 1;
+  int span = degree;
+  while (span < count - 1 && t >= knots[static_cast<std::size_t>(span + 1)]) ++span;
+  const auto k = [&](int i) { return knots[static_cast<std::size_t>(i)]; };
+  n.assign(static_cast<std::size_t>(degree + 1), 0.0);
+  std::vector<double> left(n.size()), right(n.size());
+  n[0] = 1.0;
+  for (int j = 1; j <= degree; ++j) {
+    const auto uj = static_cast<std::size_t>(j);
+    left[uj] = t - k(span + 1 - j);
+    right[uj] = k(span + j) - t;
+    double saved = 0.0;
+    for (std::size_t r = 0; r < uj; ++r) {
+      const double temp = n[r] / (right[r + 1] + left[uj - r]);
+      n[r] = saved + right[r + 1] * temp;
+      saved = left[uj - r] * temp;
+    }
+    n[uj] = saved;
+  }
+  return span;
+}
+
+// The plain least-squares fit of the points on `layout`'s net with the points' true
+// parameters: the best any fit into that net can do on average without a prior, the noise
+// floor of the layout. The surface's corners are its corner control points, so their standard
+// deviation from the noise alone is sigma sqrt((N^T N)^-1) at those (where the largest errors
+// of a dense scan are).
+struct NoiseFloor {
+  BSplineSurface surface;
+  double corner_sd_mm = 0;  // the largest of the four
+};
+
+NoiseFloor least_squares_on_true_parameters(const BSplineSurface& layout, const Scan& scan) {
+  const int pu = layout.degree_u(), pv = layout.degree_v();
+  const int nv = layout.count_v();
+  const auto unknowns = static_cast<Eigen::Index>(layout.count_u() * nv);
+  Eigen::MatrixXd normal = Eigen::MatrixXd::Zero(unknowns, unknowns);
+  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(unknowns, 3);
+  std::vector<double> bu, bv;
+  std::vector<Eigen::Index> index;
+  std::vector<double> value;
+  for (std::size_t k = 0; k < scan.points.size(); ++k) {
+    const int su = basis_at(layout.knots_u(), pu, scan.true_uv[k].x(), bu);
+    const int sv = basis_at(layout.knots_v(), pv, scan.true_uv[k].y(), bv);
+    index.clear();
+    value.clear();
+    for (int i = 0; i <= pu; ++i)
+      for (int j = 0; j <= pv; ++j) {
+        index.push_back((su - pu + i) * nv + (sv - pv + j));
+        value.push_back(bu[static_cast<std::size_t>(i)] * bv[static_cast<std::size_t>(j)]);
+      }
+    for (std::size_t r = 0; r < index.size(); ++r) {
+      for (std::size_t c = 0; c < index.size(); ++c) normal(index[r], index[c]) += value[r] * value[c];
+      rhs.row(index[r]) += value[r] * scan.points[k].transpose();
+    }
+  }
+  const auto solver = normal.ldlt();
+  const Eigen::MatrixXd net = solver.solve(rhs);
+  std::vector<Vec3> points;
+  for (Eigen::Index i = 0; i < unknowns; ++i) points.emplace_back(net.row(i).transpose());
+  double corner_variance = 0;
+  for (const Eigen::Index corner : {Eigen::Index{0}, Eigen::Index{nv - 1}, unknowns - nv,
+                                    unknowns - 1}) {
+    corner_variance =
+        std::max(corner_variance, solver.solve(Eigen::VectorXd::Unit(unknowns, corner))(corner));
+  }
+  return {BSplineSurface(pu, pv, layout.knots_u(), layout.knots_v(), layout.count_u(), nv,
+                         std::move(points)),
+          kSigmaMm * std::sqrt(corner_variance)};
+}
+
+double median(std::vector<double> values) {
+  std::sort(values.begin(), values.end());
+  const std::size_t n = values.size();
+  return n % 2 == 1 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
+}
+
+double worst(const std::vector<double>& values) {
+  return *std::max_element(values.begin(), values.end());
+}
+
+// Per seed: the true max and RMS of one way of fitting.
+struct Draws {
+  std::vector<double> ms, residual_rms, max, rms, edge;
+  std::vector<double> corner_sd;  // the noise floor's only
+  void add(double time_ms, double residual, const Deviation& e) {
+    ms.push_back(time_ms);
+    residual_rms.push_back(residual);
+    max.push_back(e.max_mm);
+    rms.push_back(e.rms_mm);
+    edge.push_back(e.edge_mm);
+  }
+};
+
+void draws_row(const std::string& method, std::size_t points, const Draws& d, double max_target,
+               double rms_target, Table& table) {
+  int met = 0;
+  for (std::size_t k = 0; k < d.max.size(); ++k)
+    met += d.max[k] <= max_target && (rms_target <= 0 || d.rms[k] <= rms_target);
+  char note[256];
+  std::snprintf(note, sizeof note, "median of %zu seeds; worst max %.4f rms %.4f; %s %d/%zu",
+                d.max.size(), worst(d.max), worst(d.rms),
+                rms_target > 0 ? "max <= 0.7 & rms <= 0.1 in" : "max <= 0.02 in", met,
+                d.max.size());
+  std::string text = note;
+  if (!d.corner_sd.empty()) {
+    std::snprintf(note, sizeof note, "; corner sd %.4f mm", median(d.corner_sd));
+    text += note;
+  }
+  table.add(Row{"accuracy", method, "scattered", points, "6x6 own", median(d.ms), "",
+                median(d.residual_rms), median(d.max), median(d.rms), median(d.edge), text});
+}
+
+void accuracy_section(const Settings& settings, const BSplineSurface& plate, Table& table) {
+  const SurfaceFitOptions own = SurfaceFitOptions::like(plate);
+  std::vector<std::size_t> counts{1433};
+  if (!settings.quick) counts.push_back(1'000'000);
+  for (const std::size_t count : counts) {
+    Draws fitted, floor;
+    for (int seed = 1; seed <= settings.seeds; ++seed) {
+      const Scan scan = scan_of(plate, count, false, kSeed + static_cast<std::uint64_t>(seed));
+      const auto start = std::chrono::steady_clock::now();
+      const auto fit = hullform::geometry::fit_surface(scan.points, own);
+      const double ms =
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+              .count();
+      if (!fit) {
+        table.add(Row{"accuracy", "hullform fit_surface", "scattered", count, "", 0, "", 0, 0, 0,
+                      0, "FAILED (seed " + std::to_string(seed) + "): " + fit.error().message,
+                      false});
+        return;
+      }
+      fitted.add(ms, fit->rms_mm, against_truth(fit->surface, plate));
+      const NoiseFloor exact = least_squares_on_true_parameters(plate, scan);
+      floor.add(kNone, kNone, against_truth(exact.surface, plate));
+      floor.corner_sd.push_back(exact.corner_sd_mm);
+    }
+    const bool sparse = count < 10'000;
+    draws_row("hullform fit_surface", count, fitted, sparse ? 0.7 : 0.02, sparse ? 0.1 : 0, table);
+    draws_row("LSQ on true (u,v)", count, floor, sparse ? 0.7 : 0.02, sparse ? 0.1 : 0, table);
+  }
+}
 
 Settings parse(int argc, char** argv) {
   Settings s;
@@ -314,6 +630,8 @@ Settings parse(int argc, char** argv) {
       s.quick = true;
     } else if (arg == "--runs" && i + 1 < argc) {
       s.runs = std::max(1, std::stoi(argv[++i]));
+    } else if (arg == "--seeds" && i + 1 < argc) {
+      s.seeds = std::max(1, std::stoi(argv[++i]));
     } else if (arg == "--occt-budget" && i + 1 < argc) {
       s.occt_budget_s = std::stod(argv[++i]);
     } else {
@@ -337,6 +655,9 @@ int main(int argc, char** argv) {
               settings.runs);
   Table table;
   fit_section(settings, plate->surface, table);
+  accuracy_section(settings, plate->surface, table);
+  develop_section(settings, plate->surface, table);
+  map_section(settings, plate->surface, table);
   table.print();
   return 0;
 }

@@ -1,8 +1,12 @@
 #include "hullform/geometry/correspondence.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <functional>
 #include <sstream>
+#include <thread>
+#include <vector>
 
 namespace hullform::geometry {
 namespace {
@@ -22,14 +26,12 @@ Vec3 across(const Vec3& point, const Vec3& a, const Vec3& direction) {
   return offset - direction * direction.dot(offset);
 }
 
-}  // namespace
-
-LineCorrespondence nearest_to_line(const FootpointSolver& measured, const Vec3& a, const Vec3& b,
-                                   const CorrespondenceOptions& options) {
+// Gauss-Newton on the distance from RD to the line a b, from `uv` (inside RD's domain); the
+// answer is never farther from the line than the start.
+LineCorrespondence descend_to_line(const FootpointSolver& measured, const Vec3& a, const Vec3& b,
+                                   Vec2 uv, const CorrespondenceOptions& options) {
   const ParamDomain dom = measured.surface().domain();
   const Vec3 direction = (b - a).normalized();
-  const Footpoint start = measured.project(0.5 * (a + b));
-  Vec2 uv(start.u, start.v);
   SurfaceDerivatives d = measured.derivatives(uv.x(), uv.y());
   Vec3 r = across(d.point, a, direction);
   double f = r.squaredNorm();
@@ -88,6 +90,46 @@ LineCorrespondence nearest_to_line(const FootpointSolver& measured, const Vec3& 
   return c;
 }
 
+// Runs row(i) for every i in [0, rows) on `threads` threads (0 = all cores), each row on one
+// thread: a row's nodes start from each other, so the answers depend on the rows alone, not on
+// how they are shared out. Rows are handed out one at a time (rows whose lines miss RD cost
+// more).
+void for_each_row(int rows, int cols, int threads, const std::function<void(int)>& row) {
+  const int hardware = static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
+  // Below a thousand nodes a thread costs more than it saves.
+  const int workers = rows * cols < 1024 ? 1 : std::min(rows, threads > 0 ? threads : hardware);
+  std::atomic<int> next{0};
+  const auto work = [&] {
+    for (int i = next++; i < rows; i = next++) row(i);
+  };
+  std::vector<std::thread> pool;
+  pool.reserve(static_cast<std::size_t>(workers - 1));
+  for (int w = 1; w < workers; ++w) pool.emplace_back(work);
+  work();
+  for (std::thread& t : pool) t.join();
+}
+
+// Where the next node of a row should start: its neighbour's answer, moved on by the step
+// between the two before it when both met RD (the nodes are evenly spaced along the row).
+Vec2 predicted_start(const ParamDomain& dom, const LineCorrespondence& previous,
+                     const LineCorrespondence* before_previous) {
+  Vec2 uv(previous.u, previous.v);
+  if (before_previous != nullptr && previous.intersects && before_previous->intersects) {
+    uv += uv - Vec2(before_previous->u, before_previous->v);
+  }
+  uv.x() = std::clamp(uv.x(), dom.u_min, dom.u_max);
+  uv.y() = std::clamp(uv.y(), dom.v_min, dom.v_max);
+  return uv;
+}
+
+}  // namespace
+
+LineCorrespondence nearest_to_line(const FootpointSolver& measured, const Vec3& a, const Vec3& b,
+                                   const CorrespondenceOptions& options) {
+  const Footpoint start = measured.project(0.5 * (a + b));
+  return descend_to_line(measured, a, b, Vec2(start.u, start.v), options);
+}
+
 Result<MappingGrid> map_correspondences(const FootpointSolver& measured, int rows, int cols,
                                         std::span<const Vec3> design_points,
                                         std::span<const Vec3> developed_points,
@@ -117,12 +159,26 @@ Result<MappingGrid> map_correspondences(const FootpointSolver& measured, int row
   grid.rows = rows;
   grid.cols = cols;
   grid.nodes.resize(count);
-  parallel_for_chunks(count, options.threads, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t k = begin; k < end; ++k) {
-      const int i = static_cast<int>(k / static_cast<std::size_t>(cols));
-      const int j = static_cast<int>(k % static_cast<std::size_t>(cols));
-      const LineCorrespondence c =
-          nearest_to_line(measured, design_points[k], developed_points[k], options);
+  const ParamDomain dom = measured.surface().domain();
+  for_each_row(rows, cols, options.threads, [&](int i) {
+    // The first node of a row starts cold (RD's footpoint of the midpoint of a and b); every
+    // other from its neighbour's answer, which is a few Gauss-Newton steps from its own. A
+    // line that misses RD from there gets the cold answer, nearest_to_line's exactly.
+    std::vector<LineCorrespondence> answers(static_cast<std::size_t>(cols));
+    for (int j = 0; j < cols; ++j) {
+      const std::size_t k = static_cast<std::size_t>(i) * static_cast<std::size_t>(cols) +
+                            static_cast<std::size_t>(j);
+      const auto uj = static_cast<std::size_t>(j);
+      LineCorrespondence c;
+      if (j > 0) {
+        const Vec2 start =
+            predicted_start(dom, answers[uj - 1], j > 1 ? &answers[uj - 2] : nullptr);
+        c = descend_to_line(measured, design_points[k], developed_points[k], start, options);
+      }
+      if (j == 0 || !c.intersects) {
+        c = nearest_to_line(measured, design_points[k], developed_points[k], options);
+      }
+      answers[uj] = c;
       MappingNode& node = grid.nodes[k];
       node.design_point = design_points[k];
       node.developed_point = developed_points[k];

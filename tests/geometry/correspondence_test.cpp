@@ -186,6 +186,50 @@ TEST(Correspondence, ResultDoesNotDependOnThreads) {
   }
 }
 
+TEST(Correspondence, GridAnswersEachNodeAsNearestToLineDoes) {
+  // The grid starts each node from its neighbour's answer; it must find what the cold search
+  // finds node by node: RD lower, flatter and smaller than RA, the lines slanting outward (as
+  // from RA to its larger development), so the outline's lines miss RD.
+  const BSplineSurface ra = test::shape("plate").surface;
+  std::vector<Vec3> net;
+  for (int i = 0; i < ra.count_u(); ++i)
+    for (int j = 0; j < ra.count_v(); ++j) {
+      const Vec3 p = ra.control_point(i, j);
+      net.emplace_back(p.x(), p.y(), 0.5 * p.z() - 60);
+    }
+  const BSplineSurface lowered(3, 3, ra.knots_u(), ra.knots_v(), ra.count_u(), ra.count_v(), net);
+  const FootpointSolver rd(lowered.sub_patch(0.04, 0.96, 0.03, 0.97));
+  NodePairs n = vertical_pairs(ra, 37, 31);
+  for (Vec3& b : n.b) b = Vec3(475 + 1.05 * (b.x() - 475), 400 + 1.05 * (b.y() - 400), -150);
+  for (int threads : {1, 2}) {
+    CorrespondenceOptions o;
+    o.threads = threads;
+    const auto grid = map_correspondences(rd, n.rows, n.cols, n.a, n.b, o);
+    ASSERT_TRUE(grid) << grid.error().message;
+    int none = 0;
+    for (std::size_t k = 0; k < grid->nodes.size(); ++k) {
+      SCOPED_TRACE(k);
+      const MappingNode& node = grid->nodes[k];
+      const LineCorrespondence c = nearest_to_line(rd, n.a[k], n.b[k], o);
+      ASSERT_EQ(node.kind == CorrespondenceCase::none, !c.intersects);
+      const double u = static_cast<double>(k / static_cast<std::size_t>(n.cols)) / (n.rows - 1);
+      const double v = static_cast<double>(k % static_cast<std::size_t>(n.cols)) / (n.cols - 1);
+      const bool well_inside = u > 0.1 && u < 0.9 && v > 0.1 && v < 0.9;
+      if (well_inside) {
+        EXPECT_TRUE(c.intersects) << "lines well inside RD's outline meet it";
+      }
+      if (c.intersects) {
+        EXPECT_LT((node.measured_point - c.point).norm(), 1e-6);
+        EXPECT_LE(node.line_distance_mm, o.intersection_tolerance_mm);
+      } else {
+        EXPECT_EQ(node.measured_point, c.point) << "a line that misses RD: the cold answer";
+        ++none;
+      }
+    }
+    EXPECT_GT(none, 0) << "the outline's lines must miss RD";
+  }
+}
+
 TEST(Correspondence, RejectsGridsThatDoNotAddUp) {
   const BSplineSurface ra = test::shape("plate").surface;
   const FootpointSolver rd(ra);

@@ -44,8 +44,12 @@ struct LineCorrespondence {
                                                  const CorrespondenceOptions& options = {});
 
 /// The mapping grid of rows x cols node pairs (row-major a_i, b_i, all in one frame with RD):
-/// d_i, the line distance and the case of each node (inside / margin / none). Errors: sizes
-/// that do not match rows x cols, a grid smaller than 2 x 2, or a node with a_i = b_i.
+/// d_i, the line distance and the case of each node (inside / margin / none). Each row is
+/// solved on one thread, its first node as nearest_to_line does, every other from its
+/// neighbour's answer (a few Gauss-Newton steps away on a grid of nodes); a line that does not
+/// meet RD from there gets nearest_to_line's answer exactly. (On an RD that a line meets
+/// twice, the warm start follows the row's intersection.) Errors: sizes that do not match
+/// rows x cols, a grid smaller than 2 x 2, or a node with a_i = b_i.
 [[nodiscard]] Result<MappingGrid> map_correspondences(const FootpointSolver& measured, int rows,
                                                       int cols, std::span<const Vec3> design_points,
                                                       std::span<const Vec3> developed_points,
