@@ -407,7 +407,12 @@ Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOpt
   if (!model) return tl::unexpected(model.error());
   const Vec3 up = up_in_plate(options.cell_from_plate);
   StrainOptions analysis = options.strain;
-  if (options.mid_surface_membrane) analysis.thickness_mm = options.thickness_mm;
+  if (options.mid_surface_membrane) {
+    analysis.thickness_mm = options.thickness_mm;
+    // The scanner sees the face that is up: the design's face, or the other one a thickness
+    // above it.
+    analysis.design_face_up = std::abs(options.strain.measured_offset_mm) < 0.5 * options.thickness_mm;
+  }
   auto analysed = analyse_strain(grid, up, analysis);
   if (!analysed) return tl::unexpected(analysed.error());
 

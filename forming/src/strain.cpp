@@ -366,12 +366,12 @@ Result<StrainField> analyse_strain(const MappingGrid& grid, const Vec3& up_plate
     current_d = differentiate(smooth_current, valid, rows, cols);
   }
   const auto design_d = differentiate(smooth_design, valid, rows, cols);
-  // The mid-surface, for the membrane strain: the design's face lies measured_offset_mm below
-  // the face that is up, the middle half a thickness below that.
+  // The mid-surface, for the membrane strain: half a thickness from the design's face, toward
+  // the other face (both grids describe the design's face by now).
   auto current_mid_d = current_d;
   auto design_mid_d = design_d;
   if (options.thickness_mm > 0.0) {
-    const double to_mid_mm = options.measured_offset_mm - 0.5 * options.thickness_mm;
+    const double to_mid_mm = (options.design_face_up ? -0.5 : 0.5) * options.thickness_mm;
     current_mid_d = differentiate(offset_along_normals(smooth_current, current_d, up, to_mid_mm),
                                   valid, rows, cols);
     design_mid_d = differentiate(offset_along_normals(smooth_design, design_d, up, to_mid_mm),

@@ -244,6 +244,15 @@ TEST(Strain, MembraneOnTheMidSurfaceSeesNoStrainInPureBending) {
     // The curvature change is the face's either way.
     EXPECT_LT((middle.curvature_change_per_mm - face.curvature_change_per_mm).norm(), 1e-12);
   }
+  // With the design's face down the middle lies above it (radius R - h/2, this plate's middle
+  // R + h/2): Green strain 1/2 ((1 - e)^2 - (1 + e)^2) / (1 + e)^2 with e = h / 2R, in the
+  // current frame.
+  options.design_face_up = false;
+  const StrainField face_down = analyse(grid, Vec3::UnitZ(), options);
+  const double e = 0.5 * h / R;
+  for (const NodeStrain& n : face_down.nodes) {
+    EXPECT_NEAR(along(n, n.membrane_strain, Vec3::UnitX()), -2.0 * e / ((1 + e) * (1 + e)), 2e-6);
+  }
 }
 
 TEST(Strain, RejectsMalformedGrids) {

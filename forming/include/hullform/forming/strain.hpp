@@ -52,6 +52,10 @@ struct StrainOptions {
   /// by h κ / 2: on the faces, a plate that only needs bending (a 20 mm plate bent to a 3 m
   /// radius: 3e-3) would ask for shrink lines it does not need. 0: the design's face.
   double thickness_mm = 0.0;
+  /// Whether the design's face is the one up (the middle lies half a thickness below it) or
+  /// down (above it). Not the same as which face was measured: a scan after a turn-over is
+  /// analysed with the job's up face, the face the scanner no longer sees.
+  bool design_face_up = true;
 };
 
 /// A symmetric 2x2 tensor's eigen pairs, with the directions as unit vectors in the plate frame.
