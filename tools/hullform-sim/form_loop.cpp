@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <numbers>
 
 #include <nlohmann/json.hpp>
@@ -278,10 +276,6 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
       calibration.before.design_face_up = calibration.after.design_face_up = controller.last_offset_mm == 0.0;
       const auto calibrated = forming::calibrate(*controller.last_job, *controller.last_grid, *grid,
                                                  controller.model, calibration);
-      if (calibrated && std::getenv("HF_DEBUG_CAL")) {
-        std::fprintf(stderr, "calib k=%d ratio=%.3f turned=%d\n", k, calibrated->angle_ratio, int(controller.turned_since_last_scan));
-        for (const auto& p : calibrated->passes) std::fprintf(stderr, "   pass %2d used=%d nodes=%3d pred=%.4f obs=%.4f  ratio=%.2f\n", p.index, int(p.used), p.band_nodes, p.predicted_curvature_per_m, p.observed_curvature_per_m, p.predicted_curvature_per_m != 0 ? p.observed_curvature_per_m / p.predicted_curvature_per_m : 0.0);
-      }
       if (calibrated) {
         controller.model = calibrated->constants;
         if (!calibrated->note.empty()) row.note = calibrated->note;
