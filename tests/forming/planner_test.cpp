@@ -88,7 +88,10 @@ std::vector<const HeatingPass*> sorted_by_x(const HeatingJob& job) {
 
 TEST(Planner, CylinderFromFlatGivesParallelLinesAcrossTheBendAtTheRightSpacingAndSpeed) {
   const double R = 5000.0;
-  const PlanOptions o = options();
+  // At the research note's gain, 0.7, every line's need is within the slowest speed's angle
+  // (at 0.9 the outer lines, which also serve the strip to the edge, are capped).
+  PlanOptions o = options();
+  o.gain = 0.7;
   const PlanResult r =
       plan(make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(R), test::flat()), o);
   const HeatingJob& job = r.job;

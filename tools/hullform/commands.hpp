@@ -118,7 +118,7 @@ struct PlanCommandOptions {
   std::string plate_id;        ///< empty: the design file's stem
   int surface_index = 0;
   double thickness_mm = 29.0;  ///< the paper's sample plate
-  double gain = 0.7;
+  double gain = 0.9;
   double power_kw = 0.0;       ///< 0: the machine's maximum
   /// Which face the scan saw: "auto" (the placement's: the design's bottom face when the
   /// plate's Z points down in the cell), "top" (the face the design describes) or "bottom".

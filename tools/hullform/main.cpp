@@ -142,7 +142,7 @@ int main(int argc, char** argv) {
   plan_cmd->add_option("--thickness-mm", plan.thickness_mm, "plate thickness (default 29 mm, the paper's sample plate)");
   plan_cmd->add_option("--model", plan.model_file, "process-model YAML of this cell (default: the starting constants)");
   plan_cmd->add_option("--placement", plan.placement_file, "JSON with cell_from_plate, or hullform map's output (reference_from_scan); default: plate frame = cell frame");
-  plan_cmd->add_option("--gain", plan.gain, "share of the required change this job asks for, in (0, 1] (default 0.7)");
+  plan_cmd->add_option("--gain", plan.gain, "share of the required change this job asks for, in (0, 1] (default 0.9)");
   plan_cmd->add_option("--power-kw", plan.power_kw, "head power for every pass (default: the machine's maximum, 90 kW)")->check(CLI::PositiveNumber);
   plan_cmd->add_option("--scanned-face", plan.scanned_face, "auto (default: from --placement, bottom when the plate lies turned over) | top (the face the design describes) | bottom")
       ->check(CLI::IsMember({"auto", "top", "bottom"}));

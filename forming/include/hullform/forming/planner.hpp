@@ -4,7 +4,7 @@
 /// job for the face that is up.
 ///
 /// 1. Strain analysis (strain.hpp); the required curvature change and membrane strain are
-///    both scaled by the gain (0.7 < 1, so a pass sequence never overshoots by design).
+///    both scaled by the gain (0.9 < 1, so a pass sequence never overshoots by design).
 /// 2. Bending lines (after step 4's shrink lines), per face: the top face takes the positive principal curvature changes,
 ///    the bottom face the negative ones. Each face has a primary family (its largest need)
 ///    and, where the other principal value needs the same face by at least k_min, a
@@ -84,7 +84,14 @@ struct PlanOptions {
   ProcessConstants model;
   MachineLimits limits;
   double power_kw = 0.0;  ///< 0: limits.max_power_kw
-  double gain = 0.7;      ///< share of the required change one job asks for, in (0, 1]
+  /// Share of the required change one job asks for, in (0, 1]. The research note starts
+  /// from 0.7; 0.9 here because a curved plate already answers a band of heating with less
+  /// curvature than the flat-plate model predicts (calibration sees 0.6-0.8 of it in the
+  /// offline loop), so 0.7 on top of that damped twice: over the five scenarios and three
+  /// seeds each, 0.7 left 8 of 15 runs within tolerance after five heatings, 0.9 14 of 15,
+  /// every RMS falling from the second iteration on (1.0 overshoots nothing yet, but leaves
+  /// no margin for a plant that answers more than its model).
+  double gain = 0.9;
   /// Maps the plate (reference) frame into the cell frame; its inverse's Z is the up face.
   Eigen::Isometry3d cell_from_plate = Eigen::Isometry3d::Identity();
   StrainOptions strain;
