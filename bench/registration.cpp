@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <ctime>
 #include <cstdio>
 #include <numbers>
 #include <random>
@@ -227,16 +228,128 @@ void run_size(const BSplineSurface& plate, const DesignSampling& design, std::si
               hullform::bench::open3d_point_to_plane_icp(scan, target, guess, settings), notes);
 }
 
+// Placement k of the accuracy sweep: k = 0 is the bed placement of the timed runs, the others
+// yaw, tilt and shift it (either side up) so a bias tied to one placement shows.
+Eigen::Isometry3d sweep_placement(int k) {
+  if (k == 0) return bed_placement();
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = (Eigen::AngleAxisd((3.0 + 2.0 * k) * kRad, Vec3(0.8, -0.6, 0)) *
+                Eigen::AngleAxisd((37.0 + 71.0 * k) * kRad, Vec3::UnitZ()) *
+                Eigen::AngleAxisd(k % 2 == 0 ? std::numbers::pi : 0.0, Vec3::UnitX()))
+                   .toRotationMatrix();
+  t.translation() = Vec3(2000.0 + 1500.0 * k, 900.0 + 400.0 * k, 300.0);
+  return t;
+}
+
+// --seeds N [--placements K] [--points M]: hullform alone on M points (default 1,000,000) for N
+// noise seeds x K placements: time (wall and process CPU: the machine may be shared), corner
+// error next to the reported sigma, and the error of the pose in the design frame (rotation
+// about the plate's centre x its half-diagonal, and the centre's shift), averaged over the
+// runs so a bias stands out from the scatter, and scored against the reported covariance.
+int run_accuracy_sweep(const BSplineSurface& plate, int seeds, int placements, std::size_t count) {
+  const auto d = plate.domain();
+  const Vec3 centre = plate.point(0.5 * (d.u_min + d.u_max), 0.5 * (d.v_min + d.v_max));
+  const double radius_mm =
+      0.5 * (plate.point(d.u_min, d.v_min) - plate.point(d.u_max, d.v_max)).norm();
+  std::printf("accuracy sweep: %zu points, sigma 0.5 mm, %d seeds x %d placements\n", count,
+              seeds, placements);
+  std::printf("%4s %6s %9s %9s %5s %10s %9s   %-27s %-27s\n", "pose", "seed", "ms", "cpu ms",
+              "iter",
+              "corner mm", "sigma mm", "rot x radius (mm, design)", "centre shift (mm, design)");
+  Eigen::Matrix<double, 6, 1> sum = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Matrix<double, 6, 1> sum2 = Eigen::Matrix<double, 6, 1>::Zero();
+  double corner_sum2 = 0, sigma_sum = 0, best_ms = 1e300, chi2_sum = 0;
+  int runs = 0;
+  for (int k = 0; k < placements; ++k) {
+    const Eigen::Isometry3d placement = sweep_placement(k);
+    for (int seed = 0; seed < seeds; ++seed) {
+      hullform::geometry::SampleOptions sample;
+      sample.count = count;
+      sample.noise_sigma_mm = 0.5;
+      sample.seed = 2007 + static_cast<std::uint64_t>(seed);
+      std::vector<Vec3> scan;
+      for (const auto& s : hullform::geometry::sample_surface(plate, sample, placement)) {
+        scan.push_back(s.point);
+      }
+      const auto start = Clock::now();
+      const std::clock_t cpu_start = std::clock();
+      const hullform::geometry::FootpointSolver solver(plate);
+      const auto result = hullform::geometry::register_scan(solver, scan);
+      const double ms = ms_since(start);
+      const double cpu_ms = 1000.0 * static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
+      if (!result) {
+        std::printf("FAILED: %s\n", result.error().message.c_str());
+        return 1;
+      }
+      const Eigen::Isometry3d error = result->design_from_scan * placement;
+      Eigen::Matrix<double, 6, 1> e;
+      const Eigen::AngleAxisd rotation(error.linear());
+      e.head<3>() = rotation.angle() * rotation.axis() * radius_mm;
+      e.tail<3>() = error * centre - centre;
+      const double corner = corner_error_mm(plate, result->design_from_scan, placement);
+      std::printf("%4d %6d %9.1f %9.1f %5d %10.4f %9.4f   %8.4f %8.4f %8.4f  %8.4f %8.4f %8.4f\n",
+                  k, seed, ms, cpu_ms, result->iterations, corner, result->pose_sigma_mm, e(0),
+                  e(1), e(2),
+                  e(3), e(4), e(5));
+      // The same error in the reported covariance's terms (rotation vector, shift of the
+      // covariance centre): per-component z and chi^2 with 6 degrees of freedom (mean 6 when the
+      // reported uncertainty is honest and there is no bias).
+      Eigen::Matrix<double, 6, 1> m;
+      m.head<3>() = rotation.angle() * rotation.axis();
+      m.tail<3>() = error * result->covariance_centre - result->covariance_centre;
+      const Eigen::Matrix<double, 6, 6>& cov = result->pose_covariance;
+      const double chi2 = m.dot(cov.ldlt().solve(m));
+      std::printf("       z:");
+      for (int q = 0; q < 6; ++q) std::printf(" %6.2f", m(q) / std::sqrt(cov(q, q)));
+      std::printf("  chi2(6) %.2f  sd:", chi2);
+      for (int q = 0; q < 6; ++q) std::printf(" %.5f", std::sqrt(cov(q, q)) * (q < 3 ? radius_mm : 1.0));
+      std::printf("\n");
+      chi2_sum += chi2;
+      sum += e;
+      sum2 += e.cwiseProduct(e);
+      corner_sum2 += corner * corner;
+      sigma_sum += result->pose_sigma_mm;
+      best_ms = std::min(best_ms, ms);
+      ++runs;
+    }
+  }
+  const Eigen::Matrix<double, 6, 1> mean = sum / runs;
+  const Eigen::Matrix<double, 6, 1> rms = (sum2 / runs).cwiseSqrt();
+  std::printf("mean   %8.4f %8.4f %8.4f  %8.4f %8.4f %8.4f\n", mean(0), mean(1), mean(2),
+              mean(3), mean(4), mean(5));
+  std::printf("rms    %8.4f %8.4f %8.4f  %8.4f %8.4f %8.4f\n", rms(0), rms(1), rms(2), rms(3),
+              rms(4), rms(5));
+  std::printf("corner error rms %.4f mm, mean reported sigma %.4f mm, best time %.1f ms, "
+              "mean chi2(6) %.2f\n",
+              std::sqrt(corner_sum2 / runs), sigma_sum / runs, best_ms, chi2_sum / runs);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  const std::string file = argc > 1 ? argv[1] : std::string(HULLFORM_DATA_DIR) + "/samples/plate.yaml";
+  int seeds = 0, placements = 1;
+  std::size_t sweep_count = 1000000;
+  std::string file = std::string(HULLFORM_DATA_DIR) + "/samples/plate.yaml";
+  for (int a = 1; a < argc; ++a) {
+    const std::string arg = argv[a];
+    if (arg == "--seeds" && a + 1 < argc) {
+      seeds = std::stoi(argv[++a]);
+    } else if (arg == "--placements" && a + 1 < argc) {
+      placements = std::stoi(argv[++a]);
+    } else if (arg == "--points" && a + 1 < argc) {
+      sweep_count = static_cast<std::size_t>(std::stoul(argv[++a]));
+    } else {
+      file = arg;
+    }
+  }
   auto plate = hullform::io::read_surface(file);
   if (!plate) {
     std::fprintf(stderr, "bench/registration: %s\n", plate.error().message.c_str());
     return 1;
   }
   const BSplineSurface& design = plate->surface;
+  if (seeds > 0) return run_accuracy_sweep(design, seeds, placements, sweep_count);
   const auto sampling_start = Clock::now();
   const DesignSampling sampling = sample_design(design);
   const double sampling_ms = ms_since(sampling_start);

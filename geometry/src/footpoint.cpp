@@ -395,6 +395,17 @@ std::vector<Footpoint> FootpointSolver::project_all(std::span<const Vec3> points
   return out;
 }
 
+void FootpointSolver::project_all_into(std::span<const Vec3> points,
+                                       std::span<const Vec2> uv_hints, std::span<Footpoint> out,
+                                       int threads, double step_tolerance_mm) const {
+  HF_EXPECTS(points.size() == uv_hints.size() && points.size() == out.size());
+  parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+      out[i] = project(points[i], uv_hints[i], step_tolerance_mm);
+    }
+  });
+}
+
 Footpoint closest_point(const BSplineSurface& surface, const Vec3& p) {
   return FootpointSolver(surface).project(p);
 }

@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <functional>
+#include <limits>
 #include <numbers>
 #include <numeric>
 #include <sstream>
@@ -143,25 +146,27 @@ Eigen::Isometry3d update_transform(const Vec6& delta, const Vec3& c) {
 std::vector<double> robust_weights(const std::vector<double>& e, const RegistrationOptions& o) {
   std::vector<double> w(e.size(), 1.0);
   if (o.robust == RobustLoss::None || e.empty()) return w;
-  std::vector<double> magnitude(e.size());
-  for (std::size_t i = 0; i < e.size(); ++i) magnitude[i] = std::abs(e[i]);
   if (o.robust == RobustLoss::Trim) {
     const double keep = std::clamp(o.trim_fraction, 0.1, 1.0);
     const auto kept = static_cast<std::size_t>(std::ceil(keep * static_cast<double>(e.size())));
     if (kept >= e.size()) return w;
-    std::vector<double> sorted = magnitude;
+    std::vector<double> sorted(e.size());
+    for (std::size_t i = 0; i < e.size(); ++i) sorted[i] = std::abs(e[i]);
     std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(kept - 1),
                      sorted.end());
     const double threshold = sorted[kept - 1];
     // Keep exactly `kept` points: ties at the threshold are kept in scan order.
     std::size_t taken = 0;
     for (std::size_t i = 0; i < e.size(); ++i) {
-      const bool keep_it = magnitude[i] < threshold || (magnitude[i] == threshold && taken < kept);
+      const double magnitude = std::abs(e[i]);
+      const bool keep_it = magnitude < threshold || (magnitude == threshold && taken < kept);
       w[i] = keep_it ? 1.0 : 0.0;
       taken += keep_it ? 1 : 0;
     }
     return w;
   }
+  std::vector<double> magnitude(e.size());
+  for (std::size_t i = 0; i < e.size(); ++i) magnitude[i] = std::abs(e[i]);
   double scale = o.robust_scale_mm;
   if (!(scale > 0)) {
     std::vector<double> sorted = magnitude;
@@ -220,8 +225,93 @@ constexpr std::size_t kCoarseToFineAbove = 30000;
 constexpr std::size_t kCoarsestSubset = 10000;
 // Footpoint precision for refinements whose answer is only a starting point.
 constexpr double kStartingPointTolerance_mm = 1e-5;
+// Footpoint precision of a large scan's first full projection, whose residuals only build the
+// interior's model: a footpoint off by e along the surface changes a tangent-plane residual by
+// about curvature x e^2 / 2 (1e-7 mm here), and the final projection is exact anyway.
+constexpr double kModelTolerance_mm = 0.02;
+// Large scans are refined with the points near the outline apart (the band): inside it a
+// point's residual is linear in the pose to ~1e-6 mm over the few tenths of a mm the last steps
+// move, so the interior is one fixed quadratic model; only the band, where points cross the
+// outline, is re-projected while the step is sought. The band must be wider than those moves.
+constexpr double kBandWidth_mm = 1.5;
+constexpr double kMaxBandShare = 0.2;  // a wider band (a small or odd surface): plain refinement
+constexpr int kBandRounds = 6;
+constexpr int kBandInnerIterations = 60;
+constexpr int kWeightSettling = 8;
 // The corner candidates need the outline, not every point of it.
 constexpr std::size_t kOutlinePoints = 20000;
+
+// First-order footpoint prediction: when a point moves by dx from its footpoint's point, the
+// footpoint moves by about (J^T J)^-1 J^T dx in the parameters (J = [S_u S_v]; the normal part
+// of dx does not move it). J is tabulated on a grid over the domain and interpolated, which is
+// all the accuracy a hint needs: Newton from a hint off by 1e-3 mm stops after one evaluation
+// at a loose tolerance and after two at an exact one (from 0.2 mm off: three).
+class HintCorrector {
+ public:
+  explicit HintCorrector(const FootpointSolver& design) : domain_(design.surface().domain()) {
+    const auto nodes = [](std::size_t spans) { return std::max<std::size_t>(64, 8 * spans); };
+    nu_ = nodes(design.surface().breakpoints_u().size() - 1);
+    nv_ = nodes(design.surface().breakpoints_v().size() - 1);
+    table_.resize((nu_ + 1) * (nv_ + 1), Eigen::Matrix<double, 2, 3>::Zero());
+    for (std::size_t i = 0; i <= nu_; ++i) {
+      for (std::size_t j = 0; j <= nv_; ++j) {
+        const double fu = static_cast<double>(i) / static_cast<double>(nu_);
+        const double fv = static_cast<double>(j) / static_cast<double>(nv_);
+        const SurfaceDerivatives d =
+            design.derivatives(domain_.u_min + (domain_.u_max - domain_.u_min) * fu,
+                               domain_.v_min + (domain_.v_max - domain_.v_min) * fv);
+        Eigen::Matrix<double, 3, 2> jacobian;
+        jacobian << d.du, d.dv;
+        const Eigen::Matrix2d gram = jacobian.transpose() * jacobian;
+        // A degenerate spot (a pole) gets no correction: Newton starts from the old footpoint.
+        if (gram.determinant() > 1e-12 * (gram.trace() * gram.trace() + 1e-300)) {
+          table_[i * (nv_ + 1) + j] = gram.inverse() * jacobian.transpose();
+        }
+      }
+    }
+  }
+
+  // The hint uv moved for a displacement dx of its point (non-finite hints stay as they are).
+  [[nodiscard]] Vec2 correct(const Vec2& uv, const Vec3& dx) const {
+    if (!uv.allFinite() || !dx.allFinite()) return uv;
+    const auto locate = [](double x, double lo, double hi, std::size_t n, std::size_t& k) {
+      const double f = std::clamp((x - lo) / (hi - lo) * static_cast<double>(n), 0.0,
+                                  static_cast<double>(n) - 1e-9);
+      k = static_cast<std::size_t>(f);
+      return f - static_cast<double>(k);
+    };
+    std::size_t i = 0, j = 0;
+    const double a = locate(uv.x(), domain_.u_min, domain_.u_max, nu_, i);
+    const double b = locate(uv.y(), domain_.v_min, domain_.v_max, nv_, j);
+    const auto at = [&](std::size_t p, std::size_t q) -> const Eigen::Matrix<double, 2, 3>& {
+      return table_[p * (nv_ + 1) + q];
+    };
+    const Eigen::Matrix<double, 2, 3> m = (1 - a) * ((1 - b) * at(i, j) + b * at(i, j + 1)) +
+                                          a * ((1 - b) * at(i + 1, j) + b * at(i + 1, j + 1));
+    const Vec2 moved = uv + m * dx;
+    return {std::clamp(moved.x(), domain_.u_min, domain_.u_max),
+            std::clamp(moved.y(), domain_.v_min, domain_.v_max)};
+  }
+
+ private:
+  ParamDomain domain_;
+  std::size_t nu_ = 0, nv_ = 0;
+  std::vector<Eigen::Matrix<double, 2, 3>> table_;
+};
+
+constexpr std::size_t kParallelPointsFrom = 1 << 15;
+
+// fn(begin, end) over the points [0, count): on the option's threads for a large scan, on
+// this one below (the pose search projects hundreds of small sets; a thread each would cost
+// more than the work).
+void for_points(std::size_t count, int threads,
+                const std::function<void(std::size_t, std::size_t)>& fn) {
+  if (count < kParallelPointsFrom) {
+    if (count > 0) fn(0, count);
+    return;
+  }
+  parallel_for_chunks(count, threads, fn);
+}
 
 // === The iteration state shared by the methods
 
@@ -236,16 +326,32 @@ class Aligner {
 
   // Footpoints of the scan moved by T, warm-started from the previous ones.
   const std::vector<Footpoint>& project(const Eigen::Isometry3d& design_from_scan) {
+    const bool predict = corrector_ != nullptr && footpoints_.size() == scan_.size();
     moved_.resize(scan_.size());
-    for (std::size_t i = 0; i < scan_.size(); ++i) moved_[i] = design_from_scan * scan_[i];
-    footpoints_ = design_.project_all(moved_, hints_, options_.threads, footpoint_tolerance_mm_);
-    for (std::size_t i = 0; i < scan_.size(); ++i) hints_[i] = Vec2(footpoints_[i].u, footpoints_[i].v);
+    for_points(scan_.size(), options_.threads, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t i = begin; i < end; ++i) {
+        moved_[i] = design_from_scan * scan_[i];
+        if (predict) hints_[i] = corrector_->correct(hints_[i], moved_[i] - footpoints_[i].point);
+      }
+    });
+    footpoints_.resize(scan_.size());
+    design_.project_all_into(moved_, hints_, footpoints_, options_.threads,
+                             footpoint_tolerance_mm_);
     normals_.resize(scan_.size());
     residuals_.resize(scan_.size());
     extra_a_.resize(scan_.size());
     extra_b_.resize(scan_.size());
     heights_.resize(scan_.size());
-    for (std::size_t i = 0; i < scan_.size(); ++i) {
+    for_points(scan_.size(), options_.threads, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t i = begin; i < end; ++i) describe(i);
+    });
+    return footpoints_;
+  }
+
+  // The residual, its gradient and the further Hessian directions of point i at its footpoint.
+  void describe(std::size_t i) {
+    hints_[i] = Vec2(footpoints_[i].u, footpoints_[i].v);
+    {
       // The gradient of the distance: along the surface normal for an interior footpoint, and
       // towards the point for one on an edge or corner (where the tangent plane would let the
       // point slide off the plate for free).
@@ -259,7 +365,6 @@ class Aligner {
       heights_[i] = n.dot(offset);
       curvature_terms(i);
     }
-    return footpoints_;
   }
 
   // Beyond an edge the squared distance is that to the edge curve, whose Hessian is I - t t^T
@@ -289,10 +394,15 @@ class Aligner {
 
   // Robust weights times the edge weight, for the current residuals.
   std::vector<double> weights() const {
+    return weights_for(heights_);
+  }
+  // The same for given heights (e.g. predicted at a pose near the current one), with the
+  // edge band judged at the current footpoints.
+  std::vector<double> weights_for(const std::vector<double>& heights) const {
     // Judged by the height above or below the plate, not by the distance: a point beyond the
     // outline is evidence of a slide, not a scanner outlier, and trimming it would free the
     // slide the outline is there to stop.
-    std::vector<double> w = robust_weights(heights_, options_);
+    std::vector<double> w = robust_weights(heights, options_);
     if (options_.edge_weight != 1.0) {
       for (std::size_t i = 0; i < w.size(); ++i) {
         if (w[i] > 0 && distance_to_boundary_mm(design_.surface(), footpoints_[i]) <
@@ -310,24 +420,48 @@ class Aligner {
     Mat6 h = Mat6::Zero();
     Vec6 g = Vec6::Zero();
     Vec3 c = Vec3::Zero();
+    double squares = 0;  // sum w r^2
   };
   NormalEquations normal_equations(const std::vector<double>& w) const {
-    NormalEquations ne;
+    Vec3 c = Vec3::Zero();
     double total = 0;
-    for (std::size_t i = 0; i < moved_.size(); ++i) ne.c += w[i] * moved_[i], total += w[i];
-    ne.c = total > 0 ? Vec3(ne.c / total) : moved_.front();
-    for (std::size_t i = 0; i < moved_.size(); ++i) {
-      if (w[i] <= 0) continue;
-      const Vec6 j = plane_jacobian(moved_[i], ne.c, normals_[i]);
-      ne.h.noalias() += w[i] * j * j.transpose();
-      ne.g.noalias() += w[i] * residuals_[i] * j;
-      for (const Vec3* extra : {&extra_a_[i], &extra_b_[i]}) {
-        if (extra->squaredNorm() == 0) continue;
-        const Vec6 k = plane_jacobian(moved_[i], ne.c, *extra);
-        ne.h.noalias() += w[i] * k * k.transpose();
+    for (std::size_t i = 0; i < moved_.size(); ++i) c += w[i] * moved_[i], total += w[i];
+    c = total > 0 ? Vec3(c / total) : moved_.front();
+    return normal_equations_about(w, c);
+  }
+
+  // Runs fn(i) for every point on the option's threads, in fixed blocks, and sums what each
+  // block's calls added to a NormalEquations in block order: the same sums, to the last bit,
+  // for any thread count.
+  template <typename Fn>
+  NormalEquations blocked_sum(const Vec3& c, Fn fn) const {
+    constexpr std::size_t kBlock = 1 << 15;
+    // parallel_for_chunks splits [0, count) by thread: blocks are mapped onto it 512 to one so
+    // it sees enough items to use every thread.
+    constexpr std::size_t kSpread = 512;
+    const std::size_t blocks = (moved_.size() + kBlock - 1) / kBlock;
+    std::vector<NormalEquations> partial(blocks);
+    const auto sum_blocks = [&](std::size_t begin, std::size_t end) {
+      for (std::size_t b = (begin + kSpread - 1) / kSpread; b * kSpread < end; ++b) {
+        NormalEquations& ne = partial[b];
+        ne.c = c;
+        const std::size_t last = std::min(moved_.size(), (b + 1) * kBlock);
+        for (std::size_t i = b * kBlock; i < last; ++i) fn(i, ne);
       }
+    };
+    if (moved_.size() < kParallelPointsFrom) {
+      sum_blocks(0, blocks * kSpread);
+    } else {
+      parallel_for_chunks(blocks * kSpread, options_.threads, sum_blocks);
     }
-    return ne;
+    NormalEquations sum;
+    sum.c = c;
+    for (const NormalEquations& ne : partial) {
+      sum.h += ne.h, sum.g += ne.g, sum.squares += ne.squares;
+    }
+    const Mat6 upper = sum.h;
+    sum.h.triangularView<Eigen::StrictlyLower>() = upper.transpose();
+    return sum;
   }
 
   // The damped step (H + lambda diag(H)) delta = -g: the update, the largest displacement it
@@ -479,6 +613,202 @@ class Aligner {
     return t;
   }
 
+  // sum w r^2 of the tangent-plane residuals: equal to weighted_squares at exact footpoints,
+  // and accurate to second order at loose ones.
+  double weighted_residual_squares(const std::vector<double>& w) const {
+    double sum = 0;
+    for (std::size_t i = 0; i < residuals_.size(); ++i) {
+      if (w[i] > 0) sum += w[i] * residuals_[i] * residuals_[i];
+    }
+    return sum;
+  }
+
+  // The normal equations of the weighted residuals about a given centre c.
+  NormalEquations normal_equations_about(const std::vector<double>& w, const Vec3& c) const {
+    return blocked_sum(c, [&](std::size_t i, NormalEquations& ne) {
+      if (w[i] > 0) accumulate(i, w[i], c, ne);
+    });
+  }
+  void accumulate(std::size_t i, double w, const Vec3& c, NormalEquations& ne) const {
+    const Vec6 j = plane_jacobian(moved_[i], c, normals_[i]);
+    add_outer(ne.h, j, w);
+    ne.g.noalias() += w * residuals_[i] * j;
+    ne.squares += w * residuals_[i] * residuals_[i];
+    for (const Vec3* extra : {&extra_a_[i], &extra_b_[i]}) {
+      if (extra->squaredNorm() == 0) continue;
+      add_outer(ne.h, plane_jacobian(moved_[i], c, *extra), w);
+    }
+  }
+  // h += w j j^T on the upper triangle only (blocked_sum mirrors it): half the work.
+  static void add_outer(Mat6& h, const Vec6& j, double w) {
+    for (int a = 0; a < 6; ++a) {
+      const double wa = w * j(a);
+      for (int b = a; b < 6; ++b) h(a, b) += wa * j(b);
+    }
+  }
+
+  // Parameter widths (u, v) that hold every footpoint within `width_mm` of the outline: the
+  // width over the smallest speed of the surface along each direction (infinite when a
+  // direction has none, e.g. at a pole: then every point is in the band).
+  Vec2 band_parameters(double width_mm) const {
+    const BSplineSurface& surface = design_.surface();
+    const ParamDomain d = surface.domain();
+    double slowest_u = std::numeric_limits<double>::infinity(), slowest_v = slowest_u;
+    constexpr int kProbe = 32;
+    for (int i = 0; i <= kProbe; ++i) {
+      for (int j = 0; j <= kProbe; ++j) {
+        const SurfaceDerivatives sd = design_.derivatives(
+            d.u_min + (d.u_max - d.u_min) * i / kProbe, d.v_min + (d.v_max - d.v_min) * j / kProbe);
+        slowest_u = std::min(slowest_u, sd.du.norm());
+        slowest_v = std::min(slowest_v, sd.dv.norm());
+      }
+    }
+    // The probes miss the slowest spot between them by a little: a margin.
+    const auto width = [&](double speed) {
+      return speed > 1e-9 ? 1.25 * width_mm / speed : std::numeric_limits<double>::infinity();
+    };
+    return {width(slowest_u), width(slowest_v)};
+  }
+
+  // Large scans: Levenberg-Marquardt with the interior frozen into its quadratic model and the
+  // band near the outline projected exactly, then one exact projection of every point to
+  // re-linearise and test convergence (normally the first such test passes). Returns nullopt
+  // when the band would hold too many points for this to pay; the caller refines plainly.
+  std::optional<Eigen::Isometry3d> refine_banded(Eigen::Isometry3d t, int max_iterations,
+                                                 int& iterations, bool& converged) {
+    converged = false;
+    iterations = 0;
+    const Vec2 band_width = band_parameters(kBandWidth_mm);
+    const ParamDomain dom = design_.surface().domain();
+    const auto in_band = [&](const Footpoint& fp) {
+      return std::min(fp.u - dom.u_min, dom.u_max - fp.u) < band_width.x() ||
+             std::min(fp.v - dom.v_min, dom.v_max - fp.v) < band_width.y();
+    };
+    const double tolerance = footpoint_tolerance_mm_;
+    footpoint_tolerance_mm_ = std::max(tolerance, kModelTolerance_mm);
+    project(t);
+    bool exact = false;
+    for (int round = 0; round < kBandRounds && iterations < max_iterations; ++round) {
+      const std::vector<double> w = weights();
+      const NormalEquations full = normal_equations(w);
+      const double small_mm =
+          std::max(1e-7, kConvergedSigmaFraction * pose_sigma_scale_mm(full, w));
+      if (damped_step(full, 1e-9).moved_mm < small_mm) {
+        converged = true;
+        break;
+      }
+      // The band's points, projected exactly while the step is sought.
+      std::vector<std::size_t> band_index;
+      for (std::size_t i = 0; i < scan_.size(); ++i) {
+        if (in_band(footpoints_[i])) band_index.push_back(i);
+      }
+      const auto count = static_cast<double>(scan_.size());
+      if (static_cast<double>(band_index.size()) > kMaxBandShare * count) {
+        footpoint_tolerance_mm_ = tolerance;
+        return std::nullopt;
+      }
+      std::vector<Vec3> band_scan(band_index.size());
+      std::vector<char> is_band(scan_.size(), 0);
+      for (std::size_t k = 0; k < band_index.size(); ++k) {
+        band_scan[k] = scan_[band_index[k]];
+        is_band[band_index[k]] = 1;
+      }
+      Aligner band(design_, band_scan, options_);
+      band.set_hint_corrector(corrector_);
+      for (std::size_t k = 0; k < band_index.size(); ++k) band.hints_[k] = hints_[band_index[k]];
+      // The robust weights follow the step (a trimmed fit's kept set moves with the pose):
+      // the interior's heights at a step are linear in it, so the weights are re-judged on the
+      // model and the step sought again until both settle.
+      const Vec3 c = full.c;
+      Vec6 delta = Vec6::Zero();
+      std::vector<double> predicted = heights_;
+      // The interior's model at the current weights: all points' normal equations less the
+      // band's, then updated by the points whose weight changes.
+      std::vector<double> wk = w;
+      NormalEquations interior = full;
+      {
+        const NormalEquations band_part = blocked_sum(c, [&](std::size_t i, NormalEquations& ne) {
+          if (is_band[i] && w[i] > 0) accumulate(i, w[i], c, ne);
+        });
+        interior.h -= band_part.h, interior.g -= band_part.g, interior.squares -= band_part.squares;
+      }
+      for (int settle = 0; settle < kWeightSettling; ++settle) {
+        if (settle > 0) {
+          std::vector<double> next_w = weights_for(predicted);
+          const NormalEquations change = blocked_sum(c, [&](std::size_t i, NormalEquations& ne) {
+            if (!is_band[i] && next_w[i] != wk[i]) accumulate(i, next_w[i] - wk[i], c, ne);
+          });
+          interior.h += change.h, interior.g += change.g, interior.squares += change.squares;
+          wk = std::move(next_w);
+        }
+        std::vector<double> band_w(band_index.size());
+        for (std::size_t k = 0; k < band_index.size(); ++k) band_w[k] = wk[band_index[k]];
+        const Vec6 next = solve_with_band(t, band, delta, interior, band_w, 0.05 * small_mm);
+        const Vec6 change = next - delta;
+        delta = next;
+        const double change_mm = change.tail<3>().norm() + change.head<3>().norm() * radius_mm_;
+        // What is left after this is about a quarter of this change (the kept set settles by
+        // a ratio near 0.2 a pass), well below what the final test accepts.
+        if (change_mm < small_mm) break;
+        for_points(scan_.size(), options_.threads, [&](std::size_t begin, std::size_t end) {
+          for (std::size_t i = begin; i < end; ++i) {
+            if (is_band[i]) continue;
+            predicted[i] = heights_[i] + plane_jacobian(moved_[i], c, normals_[i]).dot(delta);
+          }
+        });
+        for (std::size_t k = 0; k < band_index.size(); ++k) {
+          predicted[band_index[k]] = band.heights_[k];
+        }
+      }
+      t = update_transform(delta, full.c) * t;
+      footpoint_tolerance_mm_ = tolerance;
+      project(t);
+      exact = true;
+      ++iterations;
+    }
+    footpoint_tolerance_mm_ = tolerance;
+    if (!exact) project(t);
+    return t;
+  }
+
+  // Levenberg-Marquardt on interior model + exact band: the step delta (rotation about the
+  // interior's centre, then translation) from pose t.
+  Vec6 solve_with_band(const Eigen::Isometry3d& t, Aligner& band, Vec6 delta,
+                       const NormalEquations& interior, const std::vector<double>& band_w,
+                       double stop_mm) {
+    const Vec3& c = interior.c;
+    const auto objective = [&](const Vec6& d) {
+      band.project(update_transform(d, c) * t);
+      return interior.squares + 2.0 * interior.g.dot(d) + d.dot(interior.h * d) +
+             band.weighted_residual_squares(band_w);
+    };
+    double current = objective(delta);
+    double lambda = 1e-9;
+    for (int k = 0; k < kBandInnerIterations; ++k) {
+      NormalEquations ne = band.normal_equations_about(band_w, c);
+      ne.h += interior.h;
+      ne.g += interior.g + interior.h * delta;
+      Mat6 h = ne.h;
+      const double floor = 1e-12 * (h.diagonal().maxCoeff() + 1.0);
+      for (int q = 0; q < 6; ++q) h(q, q) += lambda * h(q, q) + floor;
+      const Vec6 step = h.ldlt().solve(-ne.g);
+      const double moved_mm = step.tail<3>().norm() + step.head<3>().norm() * radius_mm_;
+      if (!(moved_mm > 1e-3 * stop_mm)) break;
+      const double trial = objective(delta + step);
+      if (trial <= current) {
+        delta += step;
+        current = trial;
+        lambda = std::max(lambda / 3.0, 1e-9);
+        if (moved_mm < stop_mm) break;
+      } else {
+        lambda = std::max(lambda * 4.0, 1e-4);
+        band.project(update_transform(delta, c) * t);  // back to the footpoints at delta
+        if (lambda > 1e8) break;
+      }
+    }
+    return delta;
+  }
+
   // Point-to-point ICP after Besl & McKay with Horn's quaternion (paper §5.1.3-5.1.4): each
   // iteration takes the closest points Y_k of C_k and the rigid motion C_0 -> Y_k; it stops
   // when the mean squared distance improves by less than tau.
@@ -594,12 +924,9 @@ class Aligner {
     }
     if (count < 7) return;
     c /= count;
-    Mat6 h = Mat6::Zero();
-    for (std::size_t i = 0; i < moved_.size(); ++i) {
-      if (w[i] <= 0) continue;
-      const Vec6 j = plane_jacobian(moved_[i], c, normals_[i]);
-      h.noalias() += j * j.transpose();
-    }
+    const Mat6 h = blocked_sum(c, [&](std::size_t i, NormalEquations& ne) {
+      if (w[i] > 0) add_outer(ne.h, plane_jacobian(moved_[i], c, normals_[i]), 1.0);
+    }).h;
     double variance = sum_squares / (count - 6);
     if (options_.robust == RobustLoss::Trim) variance /= trimmed_variance_factor(options_.trim_fraction);
     const double sigma = options_.noise_sigma_mm > 0 ? options_.noise_sigma_mm : std::sqrt(variance);
@@ -619,8 +946,18 @@ class Aligner {
   // coarse levels, whose answers are only starting points (0.01 um changes no distance that
   // matters there, and saves a surface evaluation per point and iteration).
   void set_footpoint_tolerance(double tolerance_mm) { footpoint_tolerance_mm_ = tolerance_mm; }
+  // Hints of the next projections moved to first order with the points (the corrector must
+  // outlive the aligner).
+  void set_hint_corrector(const HintCorrector* corrector) { corrector_ = corrector; }
+  // Footpoint hints for the first projection (one a scan point; NaN = cold start).
+  void set_hints(std::vector<Vec2> hints) {
+    HF_EXPECTS(hints.size() == scan_.size());
+    hints_ = std::move(hints);
+  }
 
   [[nodiscard]] const std::vector<Footpoint>& footpoints() const { return footpoints_; }
+  // The footpoints, moved out: the aligner keeps everything else (weights() still answers).
+  [[nodiscard]] std::vector<Footpoint> take_footpoints() { return std::move(footpoints_); }
   [[nodiscard]] const std::vector<double>& residuals() const { return residuals_; }
 
  private:
@@ -639,6 +976,7 @@ class Aligner {
   double radius_mm_ = 0;
   int max_attempts_ = 12;
   double footpoint_tolerance_mm_ = 0.0;
+  const HintCorrector* corrector_ = nullptr;
   double previous_moved_mm_ = 0;
   Vec6 previous_direction_ = Vec6::Zero();
 };
@@ -723,23 +1061,99 @@ Eigen::Isometry3d search_pose(const FootpointSolver& design, std::span<const Vec
   return poses[static_cast<std::size_t>(chosen)];
 }
 
+// Footpoint hints for every point of `points` from the footpoints of a subset of them (in
+// the same scan frame): the subset point in the same cell of a grid over the subset's principal
+// plane, when it lies at about the same height. Points without one (a plate folded over itself
+// there, or a cell with no subset point) get no hint: a cold start.
+std::vector<Vec2> hints_from_subset(std::span<const Vec3> points, std::span<const Vec3> subset,
+                                    const std::vector<Footpoint>& footpoints,
+                                    const Eigen::Isometry3d& design_from_scan,
+                                    const HintCorrector& corrector, int threads) {
+  std::vector<Vec2> hints(points.size(), Vec2(NAN, NAN));
+  if (subset.size() < 16) return hints;
+  const PrincipalFrame frame = principal_frame(subset);
+  const Eigen::Matrix3d to_plane = frame.axes.transpose();
+  Eigen::Vector2d lo(INFINITY, INFINITY), hi(-INFINITY, -INFINITY);
+  std::vector<Vec3> local(subset.size());
+  for (std::size_t k = 0; k < subset.size(); ++k) {
+    local[k] = to_plane * (subset[k] - frame.centroid);
+    lo = lo.cwiseMin(local[k].head<2>());
+    hi = hi.cwiseMax(local[k].head<2>());
+  }
+  const Eigen::Vector2d size = (hi - lo).cwiseMax(1e-9);
+  // About four subset points a cell (one in fifty cells is then empty: a cold start there).
+  const double cell = std::sqrt(4.0 * size.x() * size.y() / static_cast<double>(subset.size()));
+  if (!(cell > 0)) return hints;
+  const auto nx = static_cast<std::size_t>(size.x() / cell) + 1;
+  const auto ny = static_cast<std::size_t>(size.y() / cell) + 1;
+  // What a hint needs of a cell's subset point, packed (the lookups are in random order).
+  struct Cell {
+    Vec2 uv = Vec2(NAN, NAN);
+    Vec3 point = Vec3::Zero();  // its footpoint's point, design frame
+    double height = 0;          // its height over the principal plane
+  };
+  std::vector<Cell> grid(nx * ny);
+  const auto cell_of = [&](const Vec3& q, std::size_t& index) {
+    const double fx = (q.x() - lo.x()) / cell, fy = (q.y() - lo.y()) / cell;
+    if (!(fx >= 0 && fy >= 0 && fx < static_cast<double>(nx) && fy < static_cast<double>(ny))) {
+      return false;
+    }
+    index = static_cast<std::size_t>(fy) * nx + static_cast<std::size_t>(fx);
+    return true;
+  };
+  for (std::size_t k = 0; k < subset.size(); ++k) {
+    std::size_t index = 0;
+    if (cell_of(local[k], index)) {
+      grid[index] = Cell{Vec2(footpoints[k].u, footpoints[k].v), footpoints[k].point, local[k].z()};
+    }
+  }
+  for_points(points.size(), threads, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+      const Vec3 q = to_plane * (points[i] - frame.centroid);
+      std::size_t index = 0;
+      if (!cell_of(q, index)) continue;
+      const Cell& c = grid[index];
+      if (c.uv.allFinite() && std::abs(q.z() - c.height) < 2.0 * cell) {
+        hints[i] = corrector.correct(c.uv, design_from_scan * points[i] - c.point);
+      }
+    }
+  });
+  return hints;
+}
+
 // Point-to-plane refinement on nested subsets of a large scan, coarse to fine, each level
-// warm-started from the one before: the full scan then starts within its own noise of the
-// answer and needs only a step or two.
-Eigen::Isometry3d refine_on_subsets(const FootpointSolver& design, std::span<const Vec3> scan,
-                                    const RegistrationOptions& options, Eigen::Isometry3d t) {
+// warm-started from the one before (pose and footpoints): the full scan then starts within its
+// own noise of the answer and needs only a step or two. Returns the pose and footpoint hints
+// for every scan point.
+std::pair<Eigen::Isometry3d, std::vector<Vec2>> refine_on_subsets(
+    const FootpointSolver& design, std::span<const Vec3> scan, const RegistrationOptions& options,
+    Eigen::Isometry3d t, const HintCorrector& corrector) {
   std::vector<std::size_t> sizes;
   for (std::size_t m = kCoarsestSubset; m * 8 < scan.size(); m *= 10) sizes.push_back(m);
+  std::vector<Vec3> previous;
+  std::vector<Footpoint> previous_footpoints;
   for (std::size_t m : sizes) {
     const std::vector<Vec3> subset = subsample(scan, m);
     Aligner aligner(design, subset, options);
     aligner.set_footpoint_tolerance(kStartingPointTolerance_mm);
+    aligner.set_hint_corrector(&corrector);
+    if (!previous.empty()) {
+      aligner.set_hints(hints_from_subset(subset, previous, previous_footpoints, t, corrector,
+                                          options.threads));
+    }
     int iterations = 0;
     bool converged = false;
-    t = aligner.refine_plane(t, options.max_iterations, [&] { return aligner.weights(); },
-                             iterations, converged);
+    std::optional<Eigen::Isometry3d> banded;
+    if (subset.size() > kCoarseToFineAbove) {
+      banded = aligner.refine_banded(t, options.max_iterations, iterations, converged);
+    }
+    t = banded ? *banded
+               : aligner.refine_plane(t, options.max_iterations, [&] { return aligner.weights(); },
+                                      iterations, converged);
+    previous = subset;
+    previous_footpoints = aligner.footpoints();
   }
-  return t;
+  return {t, hints_from_subset(scan, previous, previous_footpoints, t, corrector, options.threads)};
 }
 
 Result<void> check_is_plate(const BSplineSurface& design, std::span<const Vec3> scan) {
@@ -1004,17 +1418,29 @@ Result<RegistrationResult> register_scan(const FootpointSolver& design,
     t = search_pose(design, scan, options, result.pose_candidate);
   }
 
+  std::vector<Vec2> hints;
+  std::optional<HintCorrector> corrector;
   if (options.method != RegistrationMethod::Paper && scan.size() > kCoarseToFineAbove) {
-    t = refine_on_subsets(design, scan, options, t);
+    corrector.emplace(design);
+    std::tie(t, hints) = refine_on_subsets(design, scan, options, t, *corrector);
   }
 
   Aligner aligner(design, scan, options);
+  if (!hints.empty()) aligner.set_hints(std::move(hints));
+  if (corrector) aligner.set_hint_corrector(&*corrector);
   const auto robust = [&] { return aligner.weights(); };
   switch (options.method) {
-    case RegistrationMethod::PointToPlane:
-      t = aligner.refine_plane(t, options.max_iterations, robust, result.iterations,
-                               result.converged);
+    case RegistrationMethod::PointToPlane: {
+      std::optional<Eigen::Isometry3d> banded;
+      if (scan.size() > kCoarseToFineAbove) {
+        banded = aligner.refine_banded(t, options.max_iterations, result.iterations,
+                                       result.converged);
+      }
+      t = banded ? *banded
+                 : aligner.refine_plane(t, options.max_iterations, robust, result.iterations,
+                                        result.converged);
       break;
+    }
     case RegistrationMethod::Paper:
       t = aligner.refine_paper(t, result.iterations, result.converged);
       break;
@@ -1030,8 +1456,8 @@ Result<RegistrationResult> register_scan(const FootpointSolver& design,
 
   result.design_from_scan = t;
   result.flipped = is_flipped(design.surface(), t);
-  result.footpoints = aligner.footpoints();
   result.weights = aligner.weights();
+  result.footpoints = aligner.take_footpoints();
   std::size_t kept = 0;
   for (double w : result.weights) kept += w > 0 ? 1 : 0;
   result.inlier_fraction = static_cast<double>(kept) / static_cast<double>(scan.size());

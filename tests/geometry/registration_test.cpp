@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <span>
 
 #include <Eigen/Eigenvalues>
 
@@ -341,6 +342,88 @@ TEST(Registration, ResultDoesNotDependOnThreads) {
   const auto b = register_scan(solver, scan, two);
   ASSERT_TRUE(a && b);
   EXPECT_EQ(a->design_from_scan.matrix(), b->design_from_scan.matrix());
+}
+
+// Scans above 30,000 points take the coarse-to-fine path (nested subsets, then the full scan
+// with the outline's band apart from the interior's model): these check what it ends on.
+
+// The Gauss-Newton step of the point-to-plane residuals at the result's own footpoints and
+// weights, as the largest displacement it would cause on the scan (mm): zero at an optimum.
+double remaining_step_mm(std::span<const Vec3> scan, const RegistrationResult& r) {
+  using Vec6 = Eigen::Matrix<double, 6, 1>;
+  Vec3 c = Vec3::Zero();
+  double total = 0;
+  for (std::size_t i = 0; i < scan.size(); ++i) c += r.weights[i] * (r.design_from_scan * scan[i]), total += r.weights[i];
+  c /= total;
+  Eigen::Matrix<double, 6, 6> h = Eigen::Matrix<double, 6, 6>::Zero();
+  Vec6 g = Vec6::Zero();
+  double radius = 0;
+  for (std::size_t i = 0; i < scan.size(); ++i) {
+    const Vec3 x = r.design_from_scan * scan[i];
+    radius = std::max(radius, (x - c).norm());
+    if (r.weights[i] <= 0) continue;
+    const Footpoint& fp = r.footpoints[i];
+    const Vec3 offset = x - fp.point;
+    // Off an edge the distance grows towards the point, not along the normal.
+    const Vec3 n = fp.region == FootpointRegion::Interior || fp.distance_mm < 1e-12
+                       ? fp.normal : Vec3(offset / fp.distance_mm);
+    Vec6 j;
+    j << (x - c).cross(n), n;
+    h += r.weights[i] * j * j.transpose();
+    g += r.weights[i] * n.dot(offset) * j;
+  }
+  const Vec6 step = h.ldlt().solve(-g);
+  return step.tail<3>().norm() + step.head<3>().norm() * radius;
+}
+
+TEST(Registration, LargeScanStopsAtTheLeastSquaresOptimum) {
+  const BSplineSurface s = sample_plate();
+  const FootpointSolver solver(s);
+  test::Rng rng(71);
+  const Eigen::Isometry3d placement = random_placement(rng);
+  const auto scan = scan_of(s, placement, 60000, 0.5, 29);
+  const auto r = register_scan(solver, scan);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_TRUE(r->converged);
+  EXPECT_LE(r->iterations, 3);
+  // Converged means: what is left moves the scan by well under its own uncertainty.
+  EXPECT_LT(remaining_step_mm(scan, *r), 0.1 * r->pose_sigma_mm);
+  EXPECT_LT(corner_error_mm(s, r->design_from_scan, placement), 5 * r->pose_sigma_mm);
+  // The same optimum from the true pose as from the pose search.
+  RegistrationOptions from_truth;
+  from_truth.design_from_scan_hint = placement.inverse();
+  const auto t = register_scan(solver, scan, from_truth);
+  ASSERT_TRUE(t);
+  EXPECT_LT(corner_error_mm(s, r->design_from_scan, t->design_from_scan.inverse()),
+            0.2 * r->pose_sigma_mm);
+}
+
+TEST(Registration, LargeNoiseFreeScanComesBackExactly) {
+  const BSplineSurface s = twisted_plate();
+  const FootpointSolver solver(s);
+  test::Rng rng(73);
+  const Eigen::Isometry3d placement = random_placement(rng);
+  const auto scan = scan_of(s, placement, 40000, 0.0, 31);
+  const auto r = register_scan(solver, scan);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_LT(corner_error_mm(s, r->design_from_scan, placement), 1e-5);
+  EXPECT_LT(r->stats.max_mm, 1e-5);
+}
+
+TEST(Registration, LargeScanResultDoesNotDependOnThreads) {
+  const BSplineSurface s = saddle_plate();
+  const FootpointSolver solver(s);
+  test::Rng rng(79);
+  const auto scan = scan_of(s, random_placement(rng), 40000, 0.5, 37);
+  RegistrationOptions one, two;
+  one.threads = 1;
+  two.threads = 2;
+  const auto a = register_scan(solver, scan, one);
+  const auto b = register_scan(solver, scan, two);
+  ASSERT_TRUE(a && b);
+  EXPECT_EQ(a->design_from_scan.matrix(), b->design_from_scan.matrix());
+  EXPECT_EQ(a->weights, b->weights);
+  EXPECT_EQ(a->pose_covariance, b->pose_covariance);
 }
 
 TEST(Registration, RejectsWhatIsNotAPlate) {

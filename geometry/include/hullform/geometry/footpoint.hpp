@@ -76,6 +76,12 @@ class FootpointSolver {
                                                    int threads = 0,
                                                    double step_tolerance_mm = 0.0) const;
 
+  /// Warm batch into the caller's buffer (out.size() == points.size()): the same answers as
+  /// the warm project_all, without allocating a result (an iterative caller reuses one).
+  void project_all_into(std::span<const Vec3> points, std::span<const Vec2> uv_hints,
+                        std::span<Footpoint> out, int threads = 0,
+                        double step_tolerance_mm = 0.0) const;
+
   /// Point and derivatives to second order at (u, v), by the solver's own fast evaluation
   /// (the same values as surface().derivatives, to rounding).
   [[nodiscard]] SurfaceDerivatives derivatives(double u, double v) const;
