@@ -63,7 +63,9 @@ struct RegistrationOptions {
 struct RegistrationResult {
   Eigen::Isometry3d design_from_scan = Eigen::Isometry3d::Identity();
   RegistrationMethod method = RegistrationMethod::PointToPlane;
-  int iterations = 0;   ///< of the final refinement
+  /// Of the final refinement; for a point-to-plane compare of more than 30,000 points, its
+  /// passes over all of them (each re-linearises the fit; normally one).
+  int iterations = 0;
   bool converged = false;
   /// Footpoints of the aligned scan points on the design, in scan order.
   std::vector<Footpoint> footpoints;
