@@ -1,5 +1,6 @@
-// End-to-end tests of `hullform-sim form`: scenario errors name file:line:col and the key, and
-// one short loop runs the whole chain (plant, scan, compare, map, plan, heat) on the sample plate.
+// End-to-end tests of `hullform-sim form`: scenario errors name file:line:col and the key, one
+// short loop runs the whole chain (plant, scan, compare, map, plan, heat) on the sample plate, and
+// every shipped scenario reaches tolerance the way issue 5 asks.
 
 #include <gtest/gtest.h>
 
@@ -99,5 +100,36 @@ TEST_F(SimCli, TwoIterationsRunTheWholeChainAndHeatThePlateTowardsTheDesign) {
   EXPECT_TRUE(fs::exists(dir_ / "report" / "iteration-0" / "map.csv"));
   EXPECT_TRUE(fs::exists(dir_ / "report" / "summary.json"));
 }
+
+// The closed loop on each shipped scenario (plant constants 10-30 % off the planner's, scattered
+// per pass, scanner sigma 0.5 mm): within 10 mm max and 3 mm RMS after at most five heating
+// jobs, and the RMS never rising from the second iteration on (a job asking only for a
+// turn-over changes it by the scan's noise alone, hence the 0.1 mm).
+class ShippedScenario : public SimCli, public ::testing::WithParamInterface<const char*> {};
+
+TEST_P(ShippedScenario, ReachesToleranceWithinFiveHeatingsWithFallingRms) {
+  const std::string scenario = std::string(HULLFORM_DATA_DIR) + "/../scenarios/" + GetParam() + ".yaml";
+  const SimRun r = run("form " + scenario + " --json");
+  ASSERT_EQ(r.status, 0) << r.out << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["within_tolerance"].get<bool>());
+  const auto& rows = j["iterations"];
+  ASSERT_LE(rows.size(), 6u) << "at most five heating jobs before the accepting scan";
+  const auto& last = rows[rows.size() - 1];
+  EXPECT_LE(last["max_mm"].get<double>(), 10.0);
+  EXPECT_LE(last["rms_mm"].get<double>(), 3.0);
+  for (std::size_t k = 2; k < rows.size(); ++k) {
+    EXPECT_LE(rows[k]["rms_mm"].get<double>(), rows[k - 1]["rms_mm"].get<double>() + 0.1) << "scan " << k;
+  }
+  EXPECT_GT(rows[0]["max_mm"].get<double>(), 30.0) << "the flat plate as delivered is far from its design";
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenarios, ShippedScenario,
+                         ::testing::Values("sample-plate", "saddle", "pillow", "twisted", "series60-stern"),
+                         [](const ::testing::TestParamInfo<const char*>& param_info) {
+                           std::string name = param_info.param;
+                           for (char& c : name) if (c == '-') c = '_';
+                           return name;
+                         });
 
 }  // namespace
