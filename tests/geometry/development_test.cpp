@@ -229,6 +229,34 @@ TEST(Development, CylinderDevelopsIsometrically) {
   EXPECT_LE(d.developed_fit_max_mm, DevelopmentOptions{}.fit_tolerance_mm);
 }
 
+// A 30 mm plate whose concave face is the quarter cylinder: its middle is the cylinder of
+// radius R + h/2 in the face's parameterisation, and develops isometrically to that width.
+TEST(Development, MidSurfaceOfACylindricalFaceIsTheCylinderHalfAThicknessOut) {
+  const double R = 500, L = 800, h = 30;
+  const BSplineSurface face = test::make_cylinder(R, L).surface;
+  const Vec3 up = face.normal(0.5, 0.5);  // toward the axis: the face looks at it
+  SurfaceFitOptions layout;
+  layout.ctrl_u = 12;
+  layout.ctrl_v = 4;
+  layout.parameterization = Parameterization::base_surface;
+  auto mid = mid_surface(face, up, h, layout);
+  ASSERT_TRUE(mid) << mid.error().message;
+  test::Rng rng(5);
+  SCOPED_TRACE(rng.trace());
+  for (int k = 0; k < 200; ++k) {
+    const double u = rng.uniform(0, 1), v = rng.uniform(0, 1);
+    const Vec3 p = mid->point(u, v);
+    EXPECT_NEAR(std::hypot(p.x(), p.z()), R + 0.5 * h, 5e-3) << u << " " << v;
+    EXPECT_LT((p - (face.point(u, v) - 0.5 * h * face.normal(u, v))).norm(), 5e-3) << u << " " << v;
+  }
+  const Development d = develop_ok(*mid, 30, 30);
+  const double exact_area = (R + 0.5 * h) * test::kHalfPi * L;
+  EXPECT_NEAR(d.area_developed_mm2, exact_area, 1e-5 * exact_area);
+  EXPECT_LT(d.max_strain, 1e-5);
+  EXPECT_FALSE(mid_surface(face, up, 0.0, layout));
+  EXPECT_FALSE(mid_surface(face, Vec3::Zero(), h, layout));
+}
+
 // Its parameter circles are not geodesics, so this exercises the geodesic edge lengths.
 TEST(Development, ConeDevelopsIntoItsAnnularSector) {
   const double r0 = 600, r1 = 250, h = 500;

@@ -491,3 +491,25 @@ TEST_F(Cli, PlanRefusesAMapOfAnotherDesignAndBadOptions) {
   EXPECT_NE(placement.err.find("rigid"), std::string::npos) << placement.err;
   EXPECT_FALSE(fs::exists(path("j.json")));
 }
+
+// --thickness-mm develops the plate's middle in the design's parameterisation, so hullform
+// map takes it as RB; bending keeps the middle's length, so its area is the face's moved by
+// about h H (the sample plate's mean curvature is under 3e-4 / mm).
+TEST_F(Cli, DevelopOfTheMidSurfaceIsAnRbThatMapAccepts) {
+  const CliRun face = run_cli("develop " + plate_ + " --out " + path("rb-face.yaml"));
+  ASSERT_EQ(face.status, 0) << face.err;
+  const CliRun mid = run_cli("develop " + plate_ + " --thickness-mm 29 --out " + path("rb-mid.yaml"));
+  ASSERT_EQ(mid.status, 0) << mid.err;
+  const auto jf = nlohmann::json::parse(face.out);
+  const auto jm = nlohmann::json::parse(mid.out);
+  EXPECT_EQ(jm["developed_surface"], "mid-surface");
+  EXPECT_EQ(jf["developed_surface"], "design");
+  const double relative = jm["area_developed_mm2"].get<double>() / jf["area_developed_mm2"].get<double>() - 1.0;
+  EXPECT_GT(std::abs(relative), 1e-4) << "the middle is not the face";
+  EXPECT_LT(std::abs(relative), 29.0 * 3e-4) << "but within h H of it";
+  ASSERT_EQ(run_cli("sample " + plate_ + " --count 6000 --seed 9 --out " + path("scan.ply")).status, 0);
+  const CliRun map = run_cli("map --design " + plate_ + " --developed " + path("rb-mid.yaml") +
+                             " --scan " + path("scan.ply") + " --nodes 12x10 --out " + path("map.csv"));
+  EXPECT_EQ(map.status, 0) << map.err;
+  EXPECT_EQ(run_cli("develop " + plate_ + " --thickness-mm -1 --out " + path("x.yaml")).status, 2);
+}

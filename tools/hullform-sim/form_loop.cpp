@@ -69,33 +69,6 @@ struct DesignSide {
   std::vector<Vec3> a_reference, b_reference;
 };
 
-// RA moved half a thickness toward the plate's middle: the mid-surface, fitted as a B-spline
-// (base-surface parameters on RA, exact points, so no fairing). `up_design` is the design
-// face's up normal in the design frame.
-Result<BSplineSurface> mid_surface(const BSplineSurface& design, const Vec3& up_design,
-                                   double thickness_mm) {
-  constexpr int kSamples = 80;
-  const geometry::ParamDomain d = design.domain();
-  std::vector<Vec3> points;
-  points.reserve(kSamples * kSamples);
-  for (int i = 0; i < kSamples; ++i)
-    for (int j = 0; j < kSamples; ++j) {
-      const double u = d.u_min + (d.u_max - d.u_min) * i / (kSamples - 1);
-      const double v = d.v_min + (d.v_max - d.v_min) * j / (kSamples - 1);
-      Vec3 n = design.normal(u, v);
-      if (n.dot(up_design) < 0.0) n = -n;
-      points.push_back(design.point(u, v) - 0.5 * thickness_mm * n);
-    }
-  geometry::SurfaceFitOptions fit;
-  fit.ctrl_u = std::max(design.count_u(), 12);
-  fit.ctrl_v = std::max(design.count_v(), 12);
-  fit.base_surface = &design;
-  fit.fairing = 0.0;
-  auto fitted = geometry::fit_surface(points, fit);
-  if (!fitted) return tl::unexpected(fitted.error());
-  return std::move(fitted->surface);
-}
-
 // The plate is cut from flat stock so that its middle, which bending does not stretch,
 // develops onto the mid-surface of the design (the design describes the face that is up when
 // the plate is delivered): developing the face itself would leave h κ / 2 of membrane strain
@@ -112,7 +85,10 @@ Result<DesignSide> prepare_design(const Scenario& s) {
   auto of_face = geometry::develop(loaded->surface, o);
   if (!of_face) return failed(of_face.error(), "developing ");
   const Vec3 up_design = of_face->reference_from_design.linear().transpose() * Vec3::UnitZ();
-  auto mid = mid_surface(loaded->surface, up_design, s.thickness_mm);
+  geometry::SurfaceFitOptions layout;
+  layout.ctrl_u = std::max(loaded->surface.count_u(), 12);
+  layout.ctrl_v = std::max(loaded->surface.count_v(), 12);
+  auto mid = geometry::mid_surface(loaded->surface, up_design, s.thickness_mm, layout);
   if (!mid) return failed(mid.error(), "mid-surface of ");
   auto developed = geometry::develop(*mid, o);
   if (!developed) return failed(developed.error(), "developing the mid-surface of ");

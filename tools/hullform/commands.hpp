@@ -79,6 +79,7 @@ struct DevelopOptions {
   std::array<int, 2> nodes{30, 30};  ///< rows (along u) x cols (along v)
   std::string out_file;              ///< RB, native YAML
   std::string map_file;              ///< optional node map CSV
+  double thickness_mm = 0.0;         ///< > 0: develop the plate's mid-surface
   int threads = 0;
 };
 int run_develop(const DevelopOptions& options);

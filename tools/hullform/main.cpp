@@ -107,6 +107,7 @@ int main(int argc, char** argv) {
   add_grid(develop_cmd, "--nodes", develop.nodes, "node grid rows x cols over RA's parameters (default 30x30)");
   develop_cmd->add_option("--out", develop.out_file, "developed plate RB to write (.yaml, reference frame, RA's parameterisation)")->required();
   develop_cmd->add_option("--map", develop.map_file, "also write the node map CSV i,j,u,v,a_xyz,b_xyz,strain_major,strain_minor");
+  develop_cmd->add_option("--thickness-mm", develop.thickness_mm, "the design is the face of a plate this thick, up in the reference frame: develop the plate's mid-surface (bending keeps its length), in RA's parameterisation")->check(CLI::PositiveNumber);
   develop_cmd->add_option("--threads", develop.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
 
   FitOptions fit;

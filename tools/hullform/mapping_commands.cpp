@@ -94,6 +94,35 @@ std::optional<geometry::Parameterization> parse_parameterization(const std::stri
 
 }  // namespace
 
+// Clamped knots of `count` control points and `degree`, uniform over [lo, hi].
+std::vector<double> uniform_knots(int count, int degree, double lo, double hi) {
+  std::vector<double> knots(static_cast<std::size_t>(degree + 1), lo);
+  const int spans = count - degree;
+  for (int k = 1; k < spans; ++k) knots.push_back(lo + (hi - lo) * k / spans);
+  knots.insert(knots.end(), static_cast<std::size_t>(degree + 1), hi);
+  return knots;
+}
+
+// The plate's mid-surface below the design face (up = the reference frame's Z, as a first
+// development of the face places it), in the face's parameterisation: base-surface
+// parameters on RA, knots over RA's domain, a net at least 12 x 12 (the offset of a patch is
+// not a patch of the same net).
+Result<BSplineSurface> mid_surface_of(const BSplineSurface& design, double thickness_mm,
+                                      const geometry::DevelopmentOptions& o) {
+  auto of_face = geometry::develop(design, o);
+  if (!of_face) return tl::unexpected(of_face.error());
+  const Vec3 up = of_face->reference_from_design.linear().transpose() * Vec3::UnitZ();
+  const geometry::ParamDomain d = design.domain();
+  geometry::SurfaceFitOptions layout;
+  layout.ctrl_u = std::max(design.count_u(), 12);
+  layout.ctrl_v = std::max(design.count_v(), 12);
+  layout.knots_u = uniform_knots(layout.ctrl_u, layout.degree_u, d.u_min, d.u_max);
+  layout.knots_v = uniform_knots(layout.ctrl_v, layout.degree_v, d.v_min, d.v_max);
+  layout.parameterization = geometry::Parameterization::base_surface;
+  layout.threads = o.threads;
+  return geometry::mid_surface(design, up, thickness_mm, layout);
+}
+
 int run_develop(const DevelopOptions& options) {
   auto design = load("develop", options.design_file, options.surface_index);
   if (!design) return fail("develop", design.error().message);
@@ -102,7 +131,13 @@ int run_develop(const DevelopOptions& options) {
   o.cols = options.nodes[1];
   o.threads = options.threads;
   const auto start = std::chrono::steady_clock::now();
-  const auto developed = geometry::develop(*design, o);
+  std::optional<BSplineSurface> mid;
+  if (options.thickness_mm > 0.0) {
+    auto made = mid_surface_of(*design, options.thickness_mm, o);
+    if (!made) return fail("develop", options.design_file + ": mid-surface: " + made.error().message);
+    mid = std::move(*made);
+  }
+  const auto developed = geometry::develop(mid ? *mid : *design, o);
   if (!developed) return fail("develop", developed.error().message);
   const double ms = elapsed_ms(start);
   if (auto written = io::write_surface_yaml(developed->developed_surface, options.out_file); !written) {
@@ -125,6 +160,8 @@ int run_develop(const DevelopOptions& options) {
   out["iterations"] = developed->iterations;
   out["converged"] = developed->converged;
   out["developed_fit_max_mm"] = developed->developed_fit_max_mm;
+  out["developed_surface"] = mid ? "mid-surface" : "design";
+  out["thickness_mm"] = options.thickness_mm;
   out["reference_from_design"] = ordered_json::parse(matrix_rows(developed->reference_from_design));
   out["elapsed_ms"] = ms;
   std::printf("%s\n", out.dump().c_str());

@@ -14,6 +14,7 @@
 
 #include "hullform/core/result.hpp"
 #include "hullform/geometry/bspline_surface.hpp"
+#include "hullform/geometry/surface_fit.hpp"
 
 namespace hullform::geometry {
 
@@ -97,5 +98,17 @@ struct Development {
 /// when the least-strain development folds over itself.
 [[nodiscard]] Result<Development> develop(const BSplineSurface& design,
                                           const DevelopmentOptions& options = {});
+
+/// The middle of a plate `thickness_mm` thick whose face is `face`, the face looking toward
+/// `up`: the face moved half a thickness along its normal away from `up` (bending keeps the
+/// middle's length, so this is the surface a plate is cut from the development of). Fitted
+/// with `layout` (net, degrees, knots, parameterisation; the base surface is `face` and there is
+/// no fairing: the points are exact) to 80 x 80 points on a grid uniform in the face's
+/// parameters, in rows along v. With Parameterization::base_surface and knots over the face's
+/// domain the face's parameterisation carries over (mid(u, v) lies below face(u, v)); automatic
+/// takes the grid's rows as profiles (chordal). Errors: InvalidInput for a thickness that is not
+/// positive or an `up` of no length; the fit's.
+[[nodiscard]] Result<BSplineSurface> mid_surface(const BSplineSurface& face, const Vec3& up,
+                                                 double thickness_mm, SurfaceFitOptions layout);
 
 }  // namespace hullform::geometry
