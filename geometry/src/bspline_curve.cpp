@@ -58,4 +58,12 @@ void BSplineCurve::derivatives(double t, Vec3 d[3]) const {
   d[2] = (a[2] - 2.0 * w[1] * d[1] - w[2] * d[0]) / w[0];
 }
 
+std::vector<double> uniform_clamped_knots(int degree, int count, double lo, double hi) {
+  std::vector<double> knots(static_cast<std::size_t>(degree + 1), lo);
+  const int spans = count - degree;
+  for (int s = 1; s < spans; ++s) knots.push_back(lo + (hi - lo) * s / spans);
+  knots.insert(knots.end(), static_cast<std::size_t>(degree + 1), hi);
+  return knots;
+}
+
 }  // namespace hullform::geometry

@@ -623,14 +623,6 @@ std::vector<double> halve_spans(const std::vector<double>& knots, int degree) {
   return out;
 }
 
-std::vector<double> uniform_knots(int degree, int count, double lo, double hi) {
-  std::vector<double> k(to_size(degree + 1), lo);
-  const int spans = count - degree;
-  for (int s = 1; s < spans; ++s) k.push_back(lo + (hi - lo) * s / spans);
-  k.insert(k.end(), to_size(degree + 1), hi);
-  return k;
-}
-
 Eigen::MatrixXd collocation(const std::vector<double>& knots, int degree, const std::vector<double>& at) {
   const int count = static_cast<int>(knots.size()) - degree - 1;
   Eigen::MatrixXd n = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(at.size()), count);
@@ -696,14 +688,14 @@ DevelopedSurface fit_developed(const BSplineSurface& design, const Grid& g, cons
   auto start = [](const std::vector<double>& knots, int degree, int design_degree, int count,
                   int nodes, double lo, double hi) {
     if (degree == design_degree && count <= nodes) return knots;
-    return uniform_knots(degree, std::min(count, nodes), lo, hi);
+    return uniform_clamped_knots(degree, std::min(count, nodes), lo, hi);
   };
   std::vector<double> ku = start(design.knots_u(), pu, design.degree_u(), design.count_u(), g.rows, d.u_min, d.u_max);
   std::vector<double> kv = start(design.knots_v(), pv, design.degree_v(), design.count_v(), g.cols, d.v_min, d.v_max);
   SurfaceFit best = fit_nodes(ku, pu, kv, pv, us, vs, x, y);
   if (!best.ok) {  // RA's knots leave a span without nodes: uniform knots always have some
-    ku = uniform_knots(pu, std::min(design.count_u(), g.rows), d.u_min, d.u_max);
-    kv = uniform_knots(pv, std::min(design.count_v(), g.cols), d.v_min, d.v_max);
+    ku = uniform_clamped_knots(pu, std::min(design.count_u(), g.rows), d.u_min, d.u_max);
+    kv = uniform_clamped_knots(pv, std::min(design.count_v(), g.cols), d.v_min, d.v_max);
     best = fit_nodes(ku, pu, kv, pv, us, vs, x, y);
   }
   // Halve the spans of whichever direction helps more (both when neither helps alone), while

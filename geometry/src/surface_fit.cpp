@@ -933,14 +933,6 @@ std::pair<double, double> parameter_scale(std::span<const Vec3> points,
           std::isfinite(s_v) && s_v > 0 ? s_v : fallback};
 }
 
-std::vector<double> uniform_knots(int count, int degree) {
-  std::vector<double> knots(to_index(degree), 0.0);
-  const int spans = count - degree;
-  for (int k = 0; k <= spans; ++k) knots.push_back(static_cast<double>(k) / spans);
-  knots.insert(knots.end(), to_index(degree), 1.0);
-  return knots;
-}
-
 // The layout's problems as an error, or the two directions of the net.
 Result<std::pair<Direction, Direction>> layout_of(const SurfaceFitOptions& o) {
   constexpr long long kMaxUnknowns = 250000;
@@ -951,10 +943,10 @@ Result<std::pair<Direction, Direction>> layout_of(const SurfaceFitOptions& o) {
   const bool sizes_ok = o.degree_u >= 1 && o.degree_u <= kMaxDegree && o.degree_v >= 1 &&
                         o.degree_v <= kMaxDegree && o.ctrl_u > o.degree_u && o.ctrl_v > o.degree_v;
   std::vector<double> ku = o.knots_u  ? *o.knots_u
-                           : sizes_ok ? uniform_knots(o.ctrl_u, o.degree_u)
+                           : sizes_ok ? uniform_clamped_knots(o.degree_u, o.ctrl_u)
                                       : std::vector<double>{};
   std::vector<double> kv = o.knots_v  ? *o.knots_v
-                           : sizes_ok ? uniform_knots(o.ctrl_v, o.degree_v)
+                           : sizes_ok ? uniform_clamped_knots(o.degree_v, o.ctrl_v)
                                       : std::vector<double>{};
   const std::size_t net =
       o.ctrl_u > 0 && o.ctrl_v > 0 ? to_index(o.ctrl_u) * to_index(o.ctrl_v) : 0;

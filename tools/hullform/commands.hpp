@@ -14,6 +14,12 @@ inline constexpr int kExitOk = 0;
 inline constexpr int kExitBadInput = 1;
 inline constexpr int kExitUsage = 2;
 
+/// Parameter of node k of n, uniform over [lo, hi] with both ends: the node layout of
+/// hullform develop and map (and of geometry::develop), which hullform plan checks a map by.
+inline double node_parameter(double lo, double hi, int k, int n) {
+  return k == n - 1 ? hi : lo + (hi - lo) * k / (n - 1);
+}
+
 struct InfoOptions {
   std::string surface_file;
   int surface_index = 0;

@@ -44,11 +44,6 @@ double elapsed_ms(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
 
-// Parameters of node k of n, uniform over [lo, hi] with both ends.
-double node_parameter(double lo, double hi, int k, int n) {
-  return k == n - 1 ? hi : lo + (hi - lo) * k / (n - 1);
-}
-
 std::string development_csv(const geometry::Development& d) {
   std::string out = "i,j,u,v,a_x,a_y,a_z,b_x,b_y,b_z,strain_major,strain_minor\n";
   for (int i = 0; i < d.rows; ++i)
@@ -94,15 +89,6 @@ std::optional<geometry::Parameterization> parse_parameterization(const std::stri
 
 }  // namespace
 
-// Clamped knots of `count` control points and `degree`, uniform over [lo, hi].
-std::vector<double> uniform_knots(int count, int degree, double lo, double hi) {
-  std::vector<double> knots(static_cast<std::size_t>(degree + 1), lo);
-  const int spans = count - degree;
-  for (int k = 1; k < spans; ++k) knots.push_back(lo + (hi - lo) * k / spans);
-  knots.insert(knots.end(), static_cast<std::size_t>(degree + 1), hi);
-  return knots;
-}
-
 // The plate's mid-surface below the design face (up = the reference frame's Z, as a first
 // development of the face places it), in the face's parameterisation: base-surface
 // parameters on RA, knots over RA's domain, a net at least 12 x 12 (the offset of a patch is
@@ -116,8 +102,8 @@ Result<BSplineSurface> mid_surface_of(const BSplineSurface& design, double thick
   geometry::SurfaceFitOptions layout;
   layout.ctrl_u = std::max(design.count_u(), 12);
   layout.ctrl_v = std::max(design.count_v(), 12);
-  layout.knots_u = uniform_knots(layout.ctrl_u, layout.degree_u, d.u_min, d.u_max);
-  layout.knots_v = uniform_knots(layout.ctrl_v, layout.degree_v, d.v_min, d.v_max);
+  layout.knots_u = geometry::uniform_clamped_knots(layout.degree_u, layout.ctrl_u, d.u_min, d.u_max);
+  layout.knots_v = geometry::uniform_clamped_knots(layout.degree_v, layout.ctrl_v, d.v_min, d.v_max);
   layout.parameterization = geometry::Parameterization::base_surface;
   layout.threads = o.threads;
   return geometry::mid_surface(design, up, thickness_mm, layout);

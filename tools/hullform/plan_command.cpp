@@ -35,10 +35,6 @@ int fail(const std::string& message) {
   return kExitBadInput;
 }
 
-double node_parameter(double lo, double hi, int k, int n) {
-  return k == n - 1 ? hi : lo + (hi - lo) * k / (n - 1);
-}
-
 // RMS distance between the map's design points a_ij and RA at the same nodes (uniform over
 // RA's parameters, as hullform map and hullform develop lay them out) after the best rigid fit.
 double design_mismatch_rms_mm(const geometry::BSplineSurface& design,

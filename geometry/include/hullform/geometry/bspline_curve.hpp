@@ -8,6 +8,11 @@
 
 namespace hullform::geometry {
 
+/// The clamped knot vector of `count` control points of `degree` (count >= degree + 1), its
+/// spans uniform over [lo, hi]: degree + 1 copies of each end, count - degree - 1 inner knots.
+[[nodiscard]] std::vector<double> uniform_clamped_knots(int degree, int count, double lo = 0.0,
+                                                        double hi = 1.0);
+
 /// A clamped B-spline curve of any degree, optionally rational.
 class BSplineCurve {
  public:
