@@ -6,6 +6,7 @@ hf_add_library(NAME forming
     src/candidates.cpp
     src/planner.cpp
     src/process_model.cpp
+    src/response.cpp
     src/strain.cpp
     src/streamlines.cpp
   PUBLIC_DEPS hullform::core hullform::geometry)

@@ -9,11 +9,14 @@
 namespace hullform::forming {
 namespace {
 
+using geometry::MappingGrid;
 using geometry::Vec3;
 
 struct Sums {
-  double cross = 0.0;  // Σ w obs · pred (cross / pred2 is the pass's least-squares ratio)
+  double cross = 0.0;  // Σ w obs · pred
   double pred2 = 0.0;  // Σ w pred²
+  double observed = 0.0;   // Σ w obs: the fold the scans show over the band
+  double predicted = 0.0;  // Σ w pred
   double weight = 0.0;
 };
 
@@ -24,6 +27,9 @@ struct Band {
   std::size_t segment;
   Vec3 direction;
   double weight;  // share of the node's strip across the pass that lies inside the band
+  double offset_mm;      // of the node across the path
+  double node_width_mm;  // the node's extent across the path
+  bool beyond_ends;      // the node lies past the path's ends
 };
 
 struct Nearest {
@@ -129,21 +135,160 @@ std::vector<Band> bands_at(const HeatingJob& job,
     const double inside =
         std::min(offset + 0.5 * width, right) - std::max(offset - 0.5 * width, -left);
     if (inside <= 0.0 || width <= 0.0) continue;
-    out.push_back({p, n.segment, n.direction, std::min(1.0, inside / width)});
+    out.push_back({p, n.segment, n.direction, std::min(1.0, inside / width), offset, width,
+                   n.beyond > 0.0});
   }
   return out;
 }
 
-// The weighted median of the passes' observed/predicted ratios, weights Σ w pred²: the
-// least-squares ratio when the passes agree, and unmoved by a few passes the scan sees
-// badly (next to the plate edge, smoothing across a fold overstates it).
-double median_ratio(const std::vector<Sums>& passes, const std::vector<char>& used) {
+// One pass's band at one node: the free plate's curvature θ/s and strain −δ/s across it, at
+// the speed of the segment that heated the node, and the pass's inherent deformation where
+// the heat went (a band of width b = max(w_c, 2d) on the path).
+struct NodeBand {
+  std::size_t pass;
+  Vec3 across;  // unit, in the node's tangent plane, across the pass
+  Vec3 along;
+  double weight;
+  double free_curvature_per_mm;
+  double strain;
+  double heated_share;  // of the node's width across the pass inside the heated band
+  double inherent_curvature_per_mm;  // θ/b
+  double inherent_strain_across;     // −δ/b
+  double inherent_strain_along;      // −F/(E b h)
+};
+
+NodeBand node_band(const HeatingJob& job, const Band& band, const NodeStrain& node,
+                   const ProcessConstants& c, double speed_mm_s) {
+  const HeatingPass& pass = job.passes[band.pass];
+  const double h = job.thickness_mm;
+  const double sign = pass.side == PlateSide::top ? 1.0 : -1.0;
+  const double angle = sign * pass_angle_rad(c, h, pass.power_kw, speed_mm_s);
+  const double shrink = pass_shrink_mm(c, h, pass.power_kw, speed_mm_s);
+  const double heated_mm = std::max(c.coil_length_mm, 2.0 * heated_depth_mm(c, speed_mm_s));
+  const double inside = std::min(band.offset_mm + 0.5 * band.node_width_mm, 0.5 * heated_mm) -
+                        std::max(band.offset_mm - 0.5 * band.node_width_mm, -0.5 * heated_mm);
+  NodeBand out;
+  out.pass = band.pass;
+  out.across = band.direction.cross(node.normal).normalized();
+  out.along = node.normal.cross(out.across);
+  out.weight = band.weight;
+  out.free_curvature_per_mm = angle / pass.spacing_mm;
+  out.strain = -shrink / pass.spacing_mm;
+  out.heated_share = band.beyond_ends ? 0.0 : std::clamp(inside / band.node_width_mm, 0.0, 1.0);
+  out.inherent_curvature_per_mm = angle / heated_mm;
+  out.inherent_strain_across = -shrink / heated_mm;
+  out.inherent_strain_along = -longitudinal_shrink_force_n(c, pass.power_kw, speed_mm_s) /
+                              (c.youngs_modulus_mpa * heated_mm * h);
+  return out;
+}
+
+std::vector<std::vector<NodeBand>> node_bands(const HeatingJob& job,
+                                              const std::vector<std::pair<double, double>>& strip,
+                                              const StrainField& before, const StrainField& after,
+                                              const ProcessConstants& constants) {
+  std::vector<std::vector<NodeBand>> out(before.nodes.size());
+  for (std::size_t k = 0; k < before.nodes.size(); ++k) {
+    const NodeStrain& b = before.nodes[k];
+    if (!b.valid || !after.nodes[k].valid) continue;
+    for (const Band& band : bands_at(job, strip, b, before.up_plate)) {
+      const HeatingPass& pass = job.passes[band.pass];
+      const double v = band.segment < pass.speed_mm_s.size() ? pass.speed_mm_s[band.segment] : 0.0;
+      if (v > 0.0) out[k].push_back(node_band(job, band, b, constants, v));
+    }
+  }
+  return out;
+}
+
+// The job's inherent curvature and strain per node, where the heat goes: what the model of
+// the plate is loaded with. A band laid over one already heated in the same job bends the
+// plate less (research note §5(b)3: θ × 0.7 where the bands overlap), so passes are taken in
+// the order they run and each node remembers how much of it earlier passes heated.
+InherentLoad inherent_load(const HeatingJob& job, const StrainField& field,
+                           const std::vector<std::vector<NodeBand>>& bands,
+                           double overlap_angle_factor) {
+  InherentLoad load;
+  load.curvature_per_mm.assign(field.nodes.size(), Eigen::Matrix3d::Zero());
+  load.strain.assign(field.nodes.size(), Eigen::Matrix3d::Zero());
+  std::vector<std::size_t> order(job.passes.size());
+  for (std::size_t p = 0; p < order.size(); ++p) order[p] = p;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return job.passes[a].index < job.passes[b].index;
+  });
+  std::vector<double> heated_before(field.nodes.size(), 0.0);
+  std::vector<double> heated_now(field.nodes.size(), 0.0);
+  for (const std::size_t pass : order) {
+    for (std::size_t k = 0; k < bands.size(); ++k) {
+      for (const NodeBand& band : bands[k]) {
+        if (band.pass != pass || !(band.heated_share > 0.0)) continue;
+        const Eigen::Matrix3d across = band.across * band.across.transpose();
+        const Eigen::Matrix3d along = band.along * band.along.transpose();
+        const double overlap =
+            1.0 - (1.0 - overlap_angle_factor) * std::min(1.0, heated_before[k]);
+        load.curvature_per_mm[k] +=
+            band.heated_share * overlap * band.inherent_curvature_per_mm * across;
+        load.strain[k] += band.heated_share * (band.inherent_strain_across * across +
+                                               band.inherent_strain_along * along);
+        heated_now[k] = std::max(heated_now[k], band.heated_share);
+      }
+    }
+    heated_before = heated_now;
+  }
+  return load;
+}
+
+struct ExpectedChange {
+  std::vector<Eigen::Matrix3d> change;  // per node, plate frame
+  std::string note;
+};
+
+// The model's after-shape, analysed like a scan of the face the job was planned from: the
+// curvature it expects the scans to show, filter and all.
+Result<ExpectedChange> expected_curvature_change(const HeatingJob& job, const StrainField& before,
+                                                 const MappingGrid& before_grid,
+                                                 const std::vector<std::vector<NodeBand>>& bands,
+                                                 const CalibrationOptions& options) {
+  auto response = predict_response(before, job.thickness_mm,
+                                   inherent_load(job, before, bands, options.overlap_angle_factor),
+                                   options.response);
+  if (!response) return tl::unexpected(response.error());
+  MappingGrid predicted = before_grid;
+  for (std::size_t k = 0; k < predicted.nodes.size(); ++k) {
+    if (before.nodes[k].valid) predicted.nodes[k].measured_point = response->position_mm[k];
+  }
+  auto field = analyse_strain(predicted, before.up_plate, options.before);
+  if (!field) return tl::unexpected(field.error());
+  ExpectedChange out;
+  out.change.assign(before.nodes.size(), Eigen::Matrix3d::Zero());
+  for (std::size_t k = 0; k < before.nodes.size(); ++k) {
+    const NodeStrain& b = before.nodes[k];
+    const NodeStrain& p = field->nodes[k];
+    if (b.valid && p.valid) {
+      out.change[k] = b.to_plate(b.curvature_change_per_mm) - p.to_plate(p.curvature_change_per_mm);
+    }
+  }
+  if (!response->converged) out.note = "plate response did not converge; ";
+  return out;
+}
+
+// The weighted median of the passes' observed/predicted ratios: the least-squares ratio when
+// the passes agree, and unmoved by a few passes the scan sees badly (next to the plate edge,
+// smoothing across a fold overstates it). Against the free plate's θ/s, constant across a
+// band, each pass's ratio is Σ w obs·pred / Σ w pred², weighted by Σ w pred². Against the
+// plate model's answer, whose profile across a band (a fold) is not the filtered scan's, it
+// is the fold over the band, Σ w obs / Σ w pred, weighted by (Σ w pred)² / Σ w, the same
+// weight for a constant prediction.
+double median_ratio(const std::vector<Sums>& passes, const std::vector<char>& used,
+                    bool compare_folds) {
   std::vector<std::pair<double, double>> ratios;  // (ratio, weight)
   double total = 0.0;
   for (std::size_t p = 0; p < passes.size(); ++p) {
-    if (!used[p] || !(passes[p].pred2 > 0.0)) continue;
-    ratios.emplace_back(passes[p].cross / passes[p].pred2, passes[p].pred2);
-    total += passes[p].pred2;
+    const Sums& s = passes[p];
+    if (!used[p] || !(s.pred2 > 0.0) || !(s.weight > 0.0)) continue;
+    if (compare_folds && s.predicted == 0.0) continue;
+    const double ratio = compare_folds ? s.observed / s.predicted : s.cross / s.pred2;
+    const double weight = compare_folds ? s.predicted * s.predicted / s.weight : s.pred2;
+    ratios.emplace_back(ratio, weight);
+    total += weight;
   }
   if (ratios.empty()) return 1.0;
   std::sort(ratios.begin(), ratios.end());
@@ -166,11 +311,11 @@ std::string number(double x) {
   return buf;
 }
 
-}  // namespace
-
-Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& before,
-                                    const StrainField& after, const ProcessConstants& constants,
-                                    const CalibrationOptions& options) {
+Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainField& before,
+                                           const StrainField& after,
+                                           const ProcessConstants& constants,
+                                           const CalibrationOptions& options,
+                                           const MappingGrid* before_grid) {
   if (auto ok = check_constants(constants); !ok) return tl::unexpected(ok.error());
   if (before.rows != after.rows || before.cols != after.cols ||
       before.nodes.size() != after.nodes.size()) {
@@ -198,6 +343,19 @@ Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& be
     result.passes[p].index = job.passes[p].index;
   }
   const auto strip = strips(job, before.up_plate);
+  const std::vector<std::vector<NodeBand>> bands = node_bands(job, strip, before, after, constants);
+  // The plate's own answer to the job's inherent deformation, read off the predicted shape
+  // with the same analysis as the scans; else the free plate's θ/s.
+  std::vector<Eigen::Matrix3d> expected_change;
+  if (options.structural_prediction && before_grid != nullptr) {
+    auto expected = expected_curvature_change(job, before, *before_grid, bands, options);
+    if (expected) {
+      expected_change = std::move(expected->change);
+      result.note += expected->note;
+    } else {
+      result.note += expected.error().message + ": free-plate prediction; ";
+    }
+  }
   // Per pass, then over the passes that are used.
   std::vector<Sums> curvature(job.passes.size());
   std::vector<Sums> strain(job.passes.size());
@@ -206,33 +364,35 @@ Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& be
   std::vector<double> sum_obs_k(job.passes.size(), 0.0);
   std::vector<double> sum_pred_e(job.passes.size(), 0.0);
   std::vector<double> sum_obs_e(job.passes.size(), 0.0);
+  double free_cross = 0.0, free_squares = 0.0;
   for (std::size_t k = 0; k < before.nodes.size(); ++k) {
+    if (bands[k].empty()) continue;
     const NodeStrain& b = before.nodes[k];
     const NodeStrain& a = after.nodes[k];
-    if (!b.valid || !a.valid) continue;
     const Eigen::Matrix3d curvature_made = b.to_plate(b.curvature_change_per_mm) -
                                            a.to_plate(a.curvature_change_per_mm);
     const Eigen::Matrix3d strain_made = b.to_plate(b.membrane_strain) - a.to_plate(a.membrane_strain);
-    for (const Band& band : bands_at(job, strip, b, before.up_plate)) {
-      const HeatingPass& pass = job.passes[band.pass];
-      const Vec3 across = band.direction.cross(b.normal).normalized();
-      const double v = band.segment < pass.speed_mm_s.size() ? pass.speed_mm_s[band.segment] : 0.0;
-      if (!(v > 0.0)) continue;
-      const double sign = pass.side == PlateSide::top ? 1.0 : -1.0;
-      const double pred_k =
-          sign * pass_angle_rad(constants, job.thickness_mm, pass.power_kw, v) / pass.spacing_mm;
-      const double pred_e = -pass_shrink_mm(constants, job.thickness_mm, pass.power_kw, v) /
-                            pass.spacing_mm;
-      const double obs_k = across.dot(curvature_made * across);
-      const double obs_e = across.dot(strain_made * across);
+    for (const NodeBand& band : bands[k]) {
+      const double pred_k = expected_change.empty()
+                                ? band.free_curvature_per_mm
+                                : band.across.dot(expected_change[k] * band.across);
+      const double pred_e = band.strain;
+      const double obs_k = band.across.dot(curvature_made * band.across);
+      const double obs_e = band.across.dot(strain_made * band.across);
       const double w = band.weight;
+      free_cross += w * pred_k * band.free_curvature_per_mm;
+      free_squares += w * band.free_curvature_per_mm * band.free_curvature_per_mm;
       Sums& ck = curvature[band.pass];
       Sums& ce = strain[band.pass];
       ck.cross += w * obs_k * pred_k;
       ck.pred2 += w * pred_k * pred_k;
+      ck.observed += w * obs_k;
+      ck.predicted += w * pred_k;
       ck.weight += w;
       ce.cross += w * obs_e * pred_e;
       ce.pred2 += w * pred_e * pred_e;
+      ce.observed += w * obs_e;
+      ce.predicted += w * pred_e;
       ce.weight += w;
       ++band_nodes[band.pass];
       sum_pred_k[band.pass] += w * pred_k;
@@ -241,6 +401,8 @@ Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& be
       sum_obs_e[band.pass] += w * obs_e;
     }
   }
+  if (free_squares > 0.0) result.structural_share = free_cross / free_squares;
+
   Sums total_k;
   Sums total_e;
   std::vector<char> used(job.passes.size(), 0);
@@ -271,7 +433,7 @@ Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& be
   }
   const double rms_k = 1000.0 * std::sqrt(total_k.pred2 / total_k.weight);
   if (rms_k >= options.min_curvature_signal_per_m) {
-    result.angle_ratio = median_ratio(curvature, used);
+    result.angle_ratio = median_ratio(curvature, used, !expected_change.empty());
     if (result.angle_ratio > 0.0) {
       result.constants.angle_coefficient *=
           1.0 - lambda + lambda * clamp_ratio(result.angle_ratio, options.max_ratio);
@@ -289,7 +451,7 @@ Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& be
   if (!options.update_shrink) {
     result.note += "shrink update off; ";
   } else if (rms_e >= options.min_strain_signal) {
-    result.shrink_ratio = median_ratio(strain, used);
+    result.shrink_ratio = median_ratio(strain, used, false);
     if (result.shrink_ratio > 0.0) {
       result.constants.shrink_coefficient *=
           1.0 - lambda + lambda * clamp_ratio(result.shrink_ratio, options.max_ratio);
@@ -305,6 +467,14 @@ Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& be
   return result;
 }
 
+}  // namespace
+
+Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& before,
+                                    const StrainField& after, const ProcessConstants& constants,
+                                    const CalibrationOptions& options) {
+  return calibrate_fields(job, before, after, constants, options, nullptr);
+}
+
 Result<CalibrationResult> calibrate(const HeatingJob& job, const geometry::MappingGrid& before,
                                     const geometry::MappingGrid& after,
                                     const ProcessConstants& constants,
@@ -314,7 +484,7 @@ Result<CalibrationResult> calibrate(const HeatingJob& job, const geometry::Mappi
   if (!field_before) return tl::unexpected(field_before.error());
   auto field_after = analyse_strain(after, up, options.after);
   if (!field_after) return tl::unexpected(field_after.error());
-  return calibrate(job, *field_before, *field_after, constants, options);
+  return calibrate_fields(job, *field_before, *field_after, constants, options, &before);
 }
 
 }  // namespace hullform::forming

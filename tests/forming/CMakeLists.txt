@@ -5,3 +5,4 @@ hf_add_test(NAME forming_process_model SRCS process_model_test.cpp DEPS hullform
 hf_add_test(NAME forming_strain SRCS strain_test.cpp DEPS hullform::forming)
 hf_add_test(NAME forming_planner SRCS planner_test.cpp DEPS hullform::forming)
 hf_add_test(NAME forming_calibration SRCS calibration_test.cpp DEPS hullform::forming)
+hf_add_test(NAME forming_response SRCS response_test.cpp DEPS hullform::forming)

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <numbers>
 #include <vector>
@@ -247,6 +248,32 @@ TEST(Calibration, RejectsScansThatDoNotMatch) {
   ProcessConstants bad;
   bad.angle_coefficient = 0.0;
   EXPECT_FALSE(calibrate(planned->job, before, before, bad));
+}
+
+}  // namespace
+}  // namespace hullform::forming
+
+namespace hullform::forming {
+namespace {
+
+// With the plate model on, the prediction knows the plate's stiffness: the cylinder's
+// parallel lines stop at the edge margin (max(30 mm, 1.5 h) = 43.5 mm), so the flat panels
+// between them cannot fold by the whole θ there and, being nearly rigid, not much more
+// elsewhere: about 2 × 43.5 / 799 = 11 % less fold than the free plate's θ/s.
+TEST(Calibration, ThePlateModelExpectsLessFoldFromLinesThatStopShortOfTheEdge) {
+  const auto before = flat_start();
+  auto planned = plan_heating(before, options(ProcessConstants{}));
+  ASSERT_TRUE(planned) << planned.error().message;
+  CalibrationOptions o;
+  o.structural_prediction = true;
+  auto calibrated = calibrate(planned->job, before, before, ProcessConstants{}, o);
+  ASSERT_TRUE(calibrated) << calibrated.error().message;
+  EXPECT_GT(calibrated->structural_share, 0.8);
+  EXPECT_LT(calibrated->structural_share, 0.95);
+  o.structural_prediction = false;
+  calibrated = calibrate(planned->job, before, before, ProcessConstants{}, o);
+  ASSERT_TRUE(calibrated) << calibrated.error().message;
+  EXPECT_EQ(calibrated->structural_share, 1.0);
 }
 
 }  // namespace

@@ -1,3 +1,4 @@
+#include <cstdio>
 #include "form_loop.hpp"
 
 #include <algorithm>
@@ -254,7 +255,10 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
                                                  controller.model, calibration);
       if (calibrated) {
         controller.model = calibrated->constants;
-        if (!calibrated->note.empty()) row.note = calibrated->note;
+        // The ratio the update used: the operator sees why the constant moved.
+        char seen[64];
+        std::snprintf(seen, sizeof seen, "saw %.2f of predicted bending; ", calibrated->angle_ratio);
+        row.note = seen + calibrated->note;
       } else {
         row.note = "calibration skipped: " + calibrated.error().message;
       }

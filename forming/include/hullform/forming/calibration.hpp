@@ -36,6 +36,7 @@
 #include "hullform/core/result.hpp"
 #include "hullform/forming/job.hpp"
 #include "hullform/forming/process_model.hpp"
+#include "hullform/forming/response.hpp"
 #include "hullform/forming/strain.hpp"
 #include "hullform/geometry/mapping_grid.hpp"
 
@@ -55,6 +56,17 @@ struct CalibrationOptions {
   /// against a plant 0.8 times the model. Turn it on when d follows the material (markers,
   /// or a mapping that tracks it), as in the synthetic tests.
   bool update_shrink = false;
+  /// Predict each band's curvature change with the plate's own stiffness (response.hpp: the
+  /// model's after-shape analysed like a scan) rather than the free plate's θ/s: where the job
+  /// changes the Gaussian curvature a plate answers with less, and comparing with θ/s learns a
+  /// constant below the process's. Off by default: in the offline loop the plant answers a
+  /// cylinder's first job with 0.76-0.91 of this prediction at the model's own constants (see
+  /// docs/design-notes.md, "Calibration against a plate model"), so the constants it learns
+  /// are no closer to the plant's yet. Only the grid overload can use it.
+  bool structural_prediction = false;
+  ResponseOptions response;
+  /// A pass over plate already heated in the same job bends it by this share of its angle.
+  double overlap_angle_factor = 0.7;
   /// Analysis of the scan before and after the job (after a turn-over the scanned face
   /// differs: see StrainOptions::measured_offset_mm). The up face is the job's.
   StrainOptions before;
@@ -78,6 +90,9 @@ struct CalibrationResult {
   double shrink_ratio = 1.0;   ///< observed / predicted strain
   bool angle_updated = false;
   bool shrink_updated = false;
+  /// How much of the free plate's θ/s the prediction expects the plate to show over the bands
+  /// (least-squares share; 1 with structural_prediction off).
+  double structural_share = 1.0;
   std::vector<PassResponse> passes;
   std::string note;  ///< why a constant was left alone, for the log
 };
