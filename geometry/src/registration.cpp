@@ -473,19 +473,30 @@ class Aligner {
     Vec6 direction = Vec6::Zero();  // unit (rotation x radius, translation), in mm
   };
   Step damped_step(const NormalEquations& ne, double lambda, double scale = 1.0) const {
-    Mat6 h = ne.h;
-    // A touch of damping always: a flat plate's weak directions (in-plane slide) stay finite.
-    const double floor = 1e-12 * (h.diagonal().maxCoeff() + 1.0);
-    for (int k = 0; k < 6; ++k) h(k, k) += lambda * h(k, k) + floor;
-    const Vec6 delta = scale * h.ldlt().solve(-ne.g);
+    const Vec6 delta = scale * damped_solve(ne, lambda);
     Step step;
     step.update = update_transform(delta, ne.c);
-    step.moved_mm = delta.tail<3>().norm() + delta.head<3>().norm() * radius_mm_;
+    step.moved_mm = displacement_mm(delta);
     step.predicted_decrease = -(2.0 * ne.g.dot(delta) + delta.dot(ne.h * delta));
     Vec6 scaled;
     scaled << delta.head<3>() * radius_mm_, delta.tail<3>();
     if (scaled.norm() > 0) step.direction = scaled.normalized();
     return step;
+  }
+
+  // The solution of (H + lambda diag(H)) delta = -g.
+  static Vec6 damped_solve(const NormalEquations& ne, double lambda) {
+    Mat6 h = ne.h;
+    // A touch of damping always: a flat plate's weak directions (in-plane slide) stay finite.
+    const double floor = 1e-12 * (h.diagonal().maxCoeff() + 1.0);
+    for (int k = 0; k < 6; ++k) h(k, k) += lambda * h(k, k) + floor;
+    return h.ldlt().solve(-ne.g);
+  }
+
+  // The largest displacement a small motion (rotation about some centre on the scan, then
+  // translation) causes on the scan, in mm.
+  double displacement_mm(const Vec6& delta) const {
+    return delta.tail<3>().norm() + delta.head<3>().norm() * radius_mm_;
   }
 
   // How far the scan could move within the pose's 1-sigma uncertainty, from the normal
@@ -647,166 +658,16 @@ class Aligner {
     }
   }
 
-  // Parameter widths (u, v) that hold every footpoint within `width_mm` of the outline: the
-  // width over the smallest speed of the surface along each direction (infinite when a
-  // direction has none, e.g. at a pole: then every point is in the band).
-  Vec2 band_parameters(double width_mm) const {
-    const BSplineSurface& surface = design_.surface();
-    const ParamDomain d = surface.domain();
-    double slowest_u = std::numeric_limits<double>::infinity(), slowest_v = slowest_u;
-    constexpr int kProbe = 32;
-    for (int i = 0; i <= kProbe; ++i) {
-      for (int j = 0; j <= kProbe; ++j) {
-        const SurfaceDerivatives sd = design_.derivatives(
-            d.u_min + (d.u_max - d.u_min) * i / kProbe, d.v_min + (d.v_max - d.v_min) * j / kProbe);
-        slowest_u = std::min(slowest_u, sd.du.norm());
-        slowest_v = std::min(slowest_v, sd.dv.norm());
+  // Point-to-plane refinement: banded for a large scan, plain for a small one or one whose band
+  // would hold too many points.
+  Eigen::Isometry3d refine_point_to_plane(const Eigen::Isometry3d& t, int max_iterations,
+                                          int& iterations, bool& converged) {
+    if (scan_.size() > kCoarseToFineAbove) {
+      if (const auto banded = refine_banded(t, max_iterations, iterations, converged)) {
+        return *banded;
       }
     }
-    // The probes miss the slowest spot between them by a little: a margin.
-    const auto width = [&](double speed) {
-      return speed > 1e-9 ? 1.25 * width_mm / speed : std::numeric_limits<double>::infinity();
-    };
-    return {width(slowest_u), width(slowest_v)};
-  }
-
-  // Large scans: Levenberg-Marquardt with the interior frozen into its quadratic model and the
-  // band near the outline projected exactly, then one exact projection of every point to
-  // re-linearise and test convergence (normally the first such test passes). Returns nullopt
-  // when the band would hold too many points for this to pay; the caller refines plainly.
-  std::optional<Eigen::Isometry3d> refine_banded(Eigen::Isometry3d t, int max_iterations,
-                                                 int& iterations, bool& converged) {
-    converged = false;
-    iterations = 0;
-    const Vec2 band_width = band_parameters(kBandWidth_mm);
-    const ParamDomain dom = design_.surface().domain();
-    const auto in_band = [&](const Footpoint& fp) {
-      return std::min(fp.u - dom.u_min, dom.u_max - fp.u) < band_width.x() ||
-             std::min(fp.v - dom.v_min, dom.v_max - fp.v) < band_width.y();
-    };
-    const double tolerance = footpoint_tolerance_mm_;
-    footpoint_tolerance_mm_ = std::max(tolerance, kModelTolerance_mm);
-    project(t);
-    bool exact = false;
-    for (int round = 0; round < kBandRounds && iterations < max_iterations; ++round) {
-      const std::vector<double> w = weights();
-      const NormalEquations full = normal_equations(w);
-      const double small_mm =
-          std::max(1e-7, kConvergedSigmaFraction * pose_sigma_scale_mm(full, w));
-      if (damped_step(full, 1e-9).moved_mm < small_mm) {
-        converged = true;
-        break;
-      }
-      // The band's points, projected exactly while the step is sought.
-      std::vector<std::size_t> band_index;
-      for (std::size_t i = 0; i < scan_.size(); ++i) {
-        if (in_band(footpoints_[i])) band_index.push_back(i);
-      }
-      const auto count = static_cast<double>(scan_.size());
-      if (static_cast<double>(band_index.size()) > kMaxBandShare * count) {
-        footpoint_tolerance_mm_ = tolerance;
-        return std::nullopt;
-      }
-      std::vector<Vec3> band_scan(band_index.size());
-      std::vector<char> is_band(scan_.size(), 0);
-      for (std::size_t k = 0; k < band_index.size(); ++k) {
-        band_scan[k] = scan_[band_index[k]];
-        is_band[band_index[k]] = 1;
-      }
-      Aligner band(design_, band_scan, options_);
-      band.set_hint_corrector(corrector_);
-      for (std::size_t k = 0; k < band_index.size(); ++k) band.hints_[k] = hints_[band_index[k]];
-      // The robust weights follow the step (a trimmed fit's kept set moves with the pose):
-      // the interior's heights at a step are linear in it, so the weights are re-judged on the
-      // model and the step sought again until both settle.
-      const Vec3 c = full.c;
-      Vec6 delta = Vec6::Zero();
-      std::vector<double> predicted = heights_;
-      // The interior's model at the current weights: all points' normal equations less the
-      // band's, then updated by the points whose weight changes.
-      std::vector<double> wk = w;
-      NormalEquations interior = full;
-      {
-        const NormalEquations band_part = blocked_sum(c, [&](std::size_t i, NormalEquations& ne) {
-          if (is_band[i] && w[i] > 0) accumulate(i, w[i], c, ne);
-        });
-        interior.h -= band_part.h, interior.g -= band_part.g, interior.squares -= band_part.squares;
-      }
-      for (int settle = 0; settle < kWeightSettling; ++settle) {
-        if (settle > 0) {
-          std::vector<double> next_w = weights_for(predicted);
-          const NormalEquations change = blocked_sum(c, [&](std::size_t i, NormalEquations& ne) {
-            if (!is_band[i] && next_w[i] != wk[i]) accumulate(i, next_w[i] - wk[i], c, ne);
-          });
-          interior.h += change.h, interior.g += change.g, interior.squares += change.squares;
-          wk = std::move(next_w);
-        }
-        std::vector<double> band_w(band_index.size());
-        for (std::size_t k = 0; k < band_index.size(); ++k) band_w[k] = wk[band_index[k]];
-        const Vec6 next = solve_with_band(t, band, delta, interior, band_w, 0.05 * small_mm);
-        const Vec6 change = next - delta;
-        delta = next;
-        const double change_mm = change.tail<3>().norm() + change.head<3>().norm() * radius_mm_;
-        // What is left after this is about a quarter of this change (the kept set settles by
-        // a ratio near 0.2 a pass), well below what the final test accepts.
-        if (change_mm < small_mm) break;
-        for_points(scan_.size(), options_.threads, [&](std::size_t begin, std::size_t end) {
-          for (std::size_t i = begin; i < end; ++i) {
-            if (is_band[i]) continue;
-            predicted[i] = heights_[i] + plane_jacobian(moved_[i], c, normals_[i]).dot(delta);
-          }
-        });
-        for (std::size_t k = 0; k < band_index.size(); ++k) {
-          predicted[band_index[k]] = band.heights_[k];
-        }
-      }
-      t = update_transform(delta, full.c) * t;
-      footpoint_tolerance_mm_ = tolerance;
-      project(t);
-      exact = true;
-      ++iterations;
-    }
-    footpoint_tolerance_mm_ = tolerance;
-    if (!exact) project(t);
-    return t;
-  }
-
-  // Levenberg-Marquardt on interior model + exact band: the step delta (rotation about the
-  // interior's centre, then translation) from pose t.
-  Vec6 solve_with_band(const Eigen::Isometry3d& t, Aligner& band, Vec6 delta,
-                       const NormalEquations& interior, const std::vector<double>& band_w,
-                       double stop_mm) {
-    const Vec3& c = interior.c;
-    const auto objective = [&](const Vec6& d) {
-      band.project(update_transform(d, c) * t);
-      return interior.squares + 2.0 * interior.g.dot(d) + d.dot(interior.h * d) +
-             band.weighted_residual_squares(band_w);
-    };
-    double current = objective(delta);
-    double lambda = 1e-9;
-    for (int k = 0; k < kBandInnerIterations; ++k) {
-      NormalEquations ne = band.normal_equations_about(band_w, c);
-      ne.h += interior.h;
-      ne.g += interior.g + interior.h * delta;
-      Mat6 h = ne.h;
-      const double floor = 1e-12 * (h.diagonal().maxCoeff() + 1.0);
-      for (int q = 0; q < 6; ++q) h(q, q) += lambda * h(q, q) + floor;
-      const Vec6 step = h.ldlt().solve(-ne.g);
-      const double moved_mm = step.tail<3>().norm() + step.head<3>().norm() * radius_mm_;
-      if (!(moved_mm > 1e-3 * stop_mm)) break;
-      const double trial = objective(delta + step);
-      if (trial <= current) {
-        delta += step;
-        current = trial;
-        lambda = std::max(lambda / 3.0, 1e-9);
-        if (moved_mm < stop_mm) break;
-      } else {
-        lambda = std::max(lambda * 4.0, 1e-4);
-        band.project(update_transform(delta, c) * t);  // back to the footpoints at delta
-        if (lambda > 1e8) break;
-      }
-    }
-    return delta;
+    return refine_plane(t, max_iterations, [&] { return weights(); }, iterations, converged);
   }
 
   // Point-to-point ICP after Besl & McKay with Horn's quaternion (paper §5.1.3-5.1.4): each
@@ -961,6 +822,72 @@ class Aligner {
   [[nodiscard]] const std::vector<double>& residuals() const { return residuals_; }
 
  private:
+  // === Banded refinement's parts (defined after the class, with Band)
+
+  // The points near the outline, with an aligner of their own that projects them alone.
+  struct Band;
+
+  // Large scans: Levenberg-Marquardt with the interior frozen into its quadratic model and the
+  // band near the outline projected exactly, then one exact projection of every point to
+  // re-linearise and test convergence (normally the first such test passes). Returns nullopt
+  // when the band would hold too many points for this to pay; the caller refines plainly.
+  std::optional<Eigen::Isometry3d> refine_banded(Eigen::Isometry3d t, int max_iterations,
+                                                 int& iterations, bool& converged);
+
+  // Parameter widths (u, v) that hold every footpoint within `width_mm` of the outline: the
+  // width over the smallest speed of the surface along each direction (infinite when a
+  // direction has none, e.g. at a pole: then every point is in the band).
+  Vec2 band_parameters(double width_mm) const {
+    const BSplineSurface& surface = design_.surface();
+    const ParamDomain d = surface.domain();
+    double slowest_u = std::numeric_limits<double>::infinity(), slowest_v = slowest_u;
+    constexpr int kProbe = 32;
+    for (int i = 0; i <= kProbe; ++i) {
+      for (int j = 0; j <= kProbe; ++j) {
+        const SurfaceDerivatives sd = design_.derivatives(
+            d.u_min + (d.u_max - d.u_min) * i / kProbe, d.v_min + (d.v_max - d.v_min) * j / kProbe);
+        slowest_u = std::min(slowest_u, sd.du.norm());
+        slowest_v = std::min(slowest_v, sd.dv.norm());
+      }
+    }
+    // The probes miss the slowest spot between them by a little: a margin.
+    const auto width = [&](double speed) {
+      return speed > 1e-9 ? 1.25 * width_mm / speed : std::numeric_limits<double>::infinity();
+    };
+    return {width(slowest_u), width(slowest_v)};
+  }
+
+  // The points whose footpoints lie within `band_width` (parameters, as band_parameters gives)
+  // of the domain's edges.
+  std::vector<std::size_t> points_in_band(const Vec2& band_width) const;
+
+  // The step from pose t with the interior on its linear model and the band projected exactly,
+  // the robust weights settled along with it.
+  Vec6 settled_band_step(const Eigen::Isometry3d& t, Band& band, const NormalEquations& full,
+                         const std::vector<double>& w, double small_mm);
+
+  // The interior's model at weights w: all points' normal equations less the band's.
+  NormalEquations interior_model(const NormalEquations& full, const Band& band,
+                                 const std::vector<double>& w) const;
+
+  // The interior's model moved from weights `from` to weights `to`.
+  void reweight_interior(NormalEquations& interior, const Band& band,
+                         const std::vector<double>& from, const std::vector<double>& to) const;
+
+  // Every point's height at the step delta (rotation about c, then translation).
+  std::vector<double> predicted_heights(const Band& band, const Vec3& c, const Vec6& delta) const;
+
+  // Levenberg-Marquardt on the interior model + the exact band: the step delta from pose t.
+  Vec6 solve_with_band(const Eigen::Isometry3d& t, Aligner& band, Vec6 delta,
+                       const NormalEquations& interior, const std::vector<double>& band_w,
+                       double stop_mm);
+
+  // The normal equations of the step delta's neighbourhood: the band's at its footpoints (at
+  // delta) plus the interior's quadratic model, expanded about delta.
+  static NormalEquations band_and_interior(const Aligner& band, const std::vector<double>& band_w,
+                                           const NormalEquations& interior, const Vec6& delta);
+
+  // === State
   const FootpointSolver& design_;
   std::span<const Vec3> scan_;
   const RegistrationOptions& options_;
@@ -980,6 +907,196 @@ class Aligner {
   double previous_moved_mm_ = 0;
   Vec6 previous_direction_ = Vec6::Zero();
 };
+
+// === Banded refinement (Aligner's members that need Band complete)
+
+// The entries `index` picks from values, in its order.
+template <typename Values>
+auto gathered(const Values& values, const std::vector<std::size_t>& index) {
+  std::vector<std::decay_t<decltype(values[0])>> out(index.size());
+  for (std::size_t k = 0; k < index.size(); ++k) out[k] = values[index[k]];
+  return out;
+}
+
+// The band's points in the whole scan's order. Its aligner projects `scan`, a span into this
+// object's own vector: a Band stays where it is built.
+struct Aligner::Band {
+  Band(const Aligner& whole, std::vector<std::size_t> indices)
+      : index(std::move(indices)),
+        scan(gathered(whole.scan_, index)),
+        is_band(whole.scan_.size(), 0),
+        aligner(whole.design_, scan, whole.options_) {
+    for (std::size_t i : index) is_band[i] = 1;
+    aligner.set_hint_corrector(whole.corrector_);
+    aligner.set_hints(gathered(whole.hints_, index));
+  }
+  Band(const Band&) = delete;
+  Band& operator=(const Band&) = delete;
+
+  std::vector<std::size_t> index;  // the band's points, as indices into the whole scan
+  std::vector<Vec3> scan;          // their scan points
+  std::vector<char> is_band;       // one flag per point of the whole scan
+  Aligner aligner;                 // projects the band's points alone, exactly
+};
+
+std::optional<Eigen::Isometry3d> Aligner::refine_banded(Eigen::Isometry3d t, int max_iterations,
+                                                        int& iterations, bool& converged) {
+  converged = false;
+  iterations = 0;
+  const Vec2 band_width = band_parameters(kBandWidth_mm);
+  const double tolerance = footpoint_tolerance_mm_;
+  footpoint_tolerance_mm_ = std::max(tolerance, kModelTolerance_mm);
+  project(t);
+  bool exact = false;
+  for (int round = 0; round < kBandRounds && iterations < max_iterations; ++round) {
+    const std::vector<double> w = weights();
+    const NormalEquations full = normal_equations(w);
+    const double small_mm = std::max(1e-7, kConvergedSigmaFraction * pose_sigma_scale_mm(full, w));
+    if (damped_step(full, 1e-9).moved_mm < small_mm) {
+      converged = true;
+      break;
+    }
+    // The band's points, projected exactly while the step is sought.
+    std::vector<std::size_t> band_index = points_in_band(band_width);
+    const auto count = static_cast<double>(scan_.size());
+    if (static_cast<double>(band_index.size()) > kMaxBandShare * count) {
+      footpoint_tolerance_mm_ = tolerance;
+      return std::nullopt;
+    }
+    Band band(*this, std::move(band_index));
+    const Vec6 delta = settled_band_step(t, band, full, w, small_mm);
+    t = update_transform(delta, full.c) * t;
+    // Exact from here on: this projection re-linearises the model and tests convergence.
+    footpoint_tolerance_mm_ = tolerance;
+    project(t);
+    exact = true;
+    ++iterations;
+  }
+  footpoint_tolerance_mm_ = tolerance;
+  if (!exact) project(t);
+  return t;
+}
+
+std::vector<std::size_t> Aligner::points_in_band(const Vec2& band_width) const {
+  const ParamDomain dom = design_.surface().domain();
+  std::vector<std::size_t> index;
+  for (std::size_t i = 0; i < scan_.size(); ++i) {
+    const Footpoint& fp = footpoints_[i];
+    if (std::min(fp.u - dom.u_min, dom.u_max - fp.u) < band_width.x() ||
+        std::min(fp.v - dom.v_min, dom.v_max - fp.v) < band_width.y()) {
+      index.push_back(i);
+    }
+  }
+  return index;
+}
+
+// The robust weights follow the step (a trimmed fit's kept set moves with the pose): the
+// interior's heights at a step are linear in it, so the weights are re-judged on the model and
+// the step sought again until both settle.
+Vec6 Aligner::settled_band_step(const Eigen::Isometry3d& t, Band& band, const NormalEquations& full,
+                                const std::vector<double>& w, double small_mm) {
+  Vec6 delta = Vec6::Zero();
+  std::vector<double> settled_w = w;
+  NormalEquations interior = interior_model(full, band, w);
+  std::vector<double> predicted;
+  for (int settle = 0; settle < kWeightSettling; ++settle) {
+    if (settle > 0) {
+      std::vector<double> next_w = weights_for(predicted);
+      reweight_interior(interior, band, settled_w, next_w);
+      settled_w = std::move(next_w);
+    }
+    const Vec6 next = solve_with_band(t, band.aligner, delta, interior,
+                                      gathered(settled_w, band.index), 0.05 * small_mm);
+    const double change_mm = displacement_mm(next - delta);
+    delta = next;
+    // What is left after this is about a quarter of this change (the kept set settles by
+    // a ratio near 0.2 a pass), well below what the final test accepts.
+    if (change_mm < small_mm) break;
+    predicted = predicted_heights(band, full.c, delta);
+  }
+  return delta;
+}
+
+// Built once a round, then only updated by the points whose weight changes (reweight_interior).
+Aligner::NormalEquations Aligner::interior_model(const NormalEquations& full, const Band& band,
+                                                 const std::vector<double>& w) const {
+  const Vec3 c = full.c;
+  NormalEquations interior = full;
+  const NormalEquations band_part = blocked_sum(c, [&](std::size_t i, NormalEquations& ne) {
+    if (band.is_band[i] && w[i] > 0) accumulate(i, w[i], c, ne);
+  });
+  interior.h -= band_part.h, interior.g -= band_part.g, interior.squares -= band_part.squares;
+  return interior;
+}
+
+void Aligner::reweight_interior(NormalEquations& interior, const Band& band,
+                                const std::vector<double>& from,
+                                const std::vector<double>& to) const {
+  const Vec3 c = interior.c;
+  const NormalEquations change = blocked_sum(c, [&](std::size_t i, NormalEquations& ne) {
+    if (!band.is_band[i] && to[i] != from[i]) accumulate(i, to[i] - from[i], c, ne);
+  });
+  interior.h += change.h, interior.g += change.g, interior.squares += change.squares;
+}
+
+// The interior's on its linear model; the band's as its aligner last projected them, which
+// solve_with_band leaves at the step it returns.
+std::vector<double> Aligner::predicted_heights(const Band& band, const Vec3& c,
+                                               const Vec6& delta) const {
+  std::vector<double> predicted(scan_.size());
+  for_points(scan_.size(), options_.threads, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+      if (band.is_band[i]) continue;
+      predicted[i] = heights_[i] + plane_jacobian(moved_[i], c, normals_[i]).dot(delta);
+    }
+  });
+  for (std::size_t k = 0; k < band.index.size(); ++k) {
+    predicted[band.index[k]] = band.aligner.heights_[k];
+  }
+  return predicted;
+}
+
+// The step is rotation about the interior's centre, then translation; the band's footpoints
+// are left at the step returned.
+Vec6 Aligner::solve_with_band(const Eigen::Isometry3d& t, Aligner& band, Vec6 delta,
+                              const NormalEquations& interior, const std::vector<double>& band_w,
+                              double stop_mm) {
+  const Vec3& c = interior.c;
+  const auto objective = [&](const Vec6& d) {
+    band.project(update_transform(d, c) * t);
+    return interior.squares + 2.0 * interior.g.dot(d) + d.dot(interior.h * d) +
+           band.weighted_residual_squares(band_w);
+  };
+  double current = objective(delta);
+  double lambda = 1e-9;
+  for (int k = 0; k < kBandInnerIterations; ++k) {
+    const Vec6 step = damped_solve(band_and_interior(band, band_w, interior, delta), lambda);
+    const double moved_mm = displacement_mm(step);
+    if (!(moved_mm > 1e-3 * stop_mm)) break;
+    const double trial = objective(delta + step);
+    if (trial <= current) {
+      delta += step;
+      current = trial;
+      lambda = std::max(lambda / 3.0, 1e-9);
+      if (moved_mm < stop_mm) break;
+    } else {
+      lambda = std::max(lambda * 4.0, 1e-4);
+      band.project(update_transform(delta, c) * t);  // back to the footpoints at delta
+      if (lambda > 1e8) break;
+    }
+  }
+  return delta;
+}
+
+Aligner::NormalEquations Aligner::band_and_interior(const Aligner& band,
+                                                    const std::vector<double>& band_w,
+                                                    const NormalEquations& interior,
+                                                    const Vec6& delta) {
+  NormalEquations ne = band.normal_equations_about(band_w, interior.c);
+  ne.h += interior.h;
+  ne.g += interior.g + interior.h * delta;
+  return ne;
+}
 
 // Every k-th scan point, at most `count` of them: the pose search works on these.
 std::vector<Vec3> subsample(std::span<const Vec3> scan, std::size_t count) {
@@ -1143,13 +1260,7 @@ std::pair<Eigen::Isometry3d, std::vector<Vec2>> refine_on_subsets(
     }
     int iterations = 0;
     bool converged = false;
-    std::optional<Eigen::Isometry3d> banded;
-    if (subset.size() > kCoarseToFineAbove) {
-      banded = aligner.refine_banded(t, options.max_iterations, iterations, converged);
-    }
-    t = banded ? *banded
-               : aligner.refine_plane(t, options.max_iterations, [&] { return aligner.weights(); },
-                                      iterations, converged);
+    t = aligner.refine_point_to_plane(t, options.max_iterations, iterations, converged);
     previous = subset;
     previous_footpoints = aligner.footpoints();
   }
@@ -1188,6 +1299,164 @@ Result<void> check_is_plate(const BSplineSurface& design, std::span<const Vec3> 
     return make_error(ErrorCode::InvalidInput, out.str());
   }
   return {};
+}
+
+// The chosen method's refinement of the aligner's scan from t, its iterations and convergence
+// into the result; leaves the aligner's footpoints at the pose returned.
+Eigen::Isometry3d refine_by_method(Aligner& aligner, Eigen::Isometry3d t,
+                                   const RegistrationOptions& options, RegistrationResult& result) {
+  switch (options.method) {
+    case RegistrationMethod::PointToPlane:
+      return aligner.refine_point_to_plane(t, options.max_iterations, result.iterations,
+                                           result.converged);
+    case RegistrationMethod::Paper:
+      return aligner.refine_paper(t, result.iterations, result.converged);
+    case RegistrationMethod::Minimax: {
+      t = aligner.refine_plane(t, options.max_iterations, [&] { return aligner.weights(); },
+                               result.iterations, result.converged);
+      aligner.project(t);
+      const std::vector<double> inlier = aligner.weights();
+      return aligner.refine_minimax(t, inlier, result.iterations);
+    }
+  }
+  return t;
+}
+
+// The result's account of the fit at the final pose t, where the aligner's footpoints are (they
+// move into the result): side up, weights, deviation and the pose's own uncertainty.
+void describe_fit(const BSplineSurface& design, Aligner& aligner, const Eigen::Isometry3d& t,
+                  RegistrationResult& result) {
+  result.design_from_scan = t;
+  result.flipped = is_flipped(design, t);
+  result.weights = aligner.weights();
+  result.footpoints = aligner.take_footpoints();
+  std::size_t kept = 0;
+  for (double w : result.weights) kept += w > 0 ? 1 : 0;
+  result.inlier_fraction = static_cast<double>(kept) / static_cast<double>(result.weights.size());
+  result.stats = deviation_stats(std::span<const Footpoint>(result.footpoints));
+  aligner.pose_uncertainty(result.weights, result);
+}
+
+// === Dual alignment
+
+// The dual alignment's objective: the scan's footpoints on both surfaces at a pose, each
+// evaluation warm-started from the last one's, and the midpoints between them (Horn's next
+// targets).
+class DualObjective {
+ public:
+  DualObjective(const FootpointSolver& design, const FootpointSolver& developed,
+                std::span<const Vec3> scan, int threads)
+      : design_(design),
+        developed_(developed),
+        scan_(scan),
+        threads_(threads),
+        moved_(scan.size()),
+        midpoints_(scan.size()),
+        hints_a_(scan.size(), Vec2(NAN, NAN)),
+        hints_b_(scan.size(), Vec2(NAN, NAN)) {}
+
+  // (sum |r_A - c'|^2 + |r_B - c'|^2) / n with the scan at `pose`; the midpoints are then its.
+  double mean_squares(const Eigen::Isometry3d& pose) {
+    for (std::size_t i = 0; i < scan_.size(); ++i) moved_[i] = pose * scan_[i];
+    const std::vector<Footpoint> on_a = design_.project_all(moved_, hints_a_, threads_);
+    const std::vector<Footpoint> on_b = developed_.project_all(moved_, hints_b_, threads_);
+    double sum = 0;
+    for (std::size_t i = 0; i < scan_.size(); ++i) {
+      hints_a_[i] = Vec2(on_a[i].u, on_a[i].v);
+      hints_b_[i] = Vec2(on_b[i].u, on_b[i].v);
+      midpoints_[i] = 0.5 * (on_a[i].point + on_b[i].point);
+      sum += on_a[i].distance_mm * on_a[i].distance_mm + on_b[i].distance_mm * on_b[i].distance_mm;
+    }
+    return sum / static_cast<double>(scan_.size());
+  }
+
+  [[nodiscard]] const std::vector<Vec3>& midpoints() const { return midpoints_; }
+
+ private:
+  const FootpointSolver& design_;
+  const FootpointSolver& developed_;
+  std::span<const Vec3> scan_;
+  int threads_ = 0;
+  std::vector<Vec3> moved_;
+  std::vector<Vec3> midpoints_;
+  std::vector<Vec2> hints_a_;
+  std::vector<Vec2> hints_b_;
+};
+
+// Rigid increments of the scan as (rotation vector x radius, translation of the centroid), in
+// mm: comparable between iterations.
+class ScanIncrements {
+ public:
+  explicit ScanIncrements(std::span<const Vec3> scan) {
+    for (const Vec3& p : scan) centroid_ += p;
+    centroid_ /= static_cast<double>(scan.size());
+    for (const Vec3& p : scan) radius_mm_ = std::max(radius_mm_, (p - centroid_).norm());
+  }
+
+  // The increment from pose `from` to pose `to`.
+  [[nodiscard]] Vec6 between(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) const {
+    const Eigen::Isometry3d delta = to * from.inverse();
+    const Eigen::AngleAxisd rotation(delta.linear());
+    Vec6 v;
+    v.head<3>() = rotation.angle() * rotation.axis() * radius_mm_;
+    v.tail<3>() = delta * (from * centroid_) - from * centroid_;
+    return v;
+  }
+
+  // Pose `from` moved on by the increment v.
+  [[nodiscard]] Eigen::Isometry3d apply(const Eigen::Isometry3d& from, const Vec6& v) const {
+    const Vec3 c = from * centroid_;
+    Eigen::Isometry3d delta = Eigen::Isometry3d::Identity();
+    const double angle = v.head<3>().norm() / radius_mm_;
+    if (angle > 0) {
+      delta.linear() = Eigen::AngleAxisd(angle, v.head<3>().normalized()).toRotationMatrix();
+    }
+    delta.translation() = c + v.tail<3>() - delta.linear() * c;
+    return delta * from;
+  }
+
+ private:
+  Vec3 centroid_ = Vec3::Zero();
+  double radius_mm_ = 1.0;  // turns a rotation (rad) into the displacement it causes (mm)
+};
+
+// A pose and the dual objective there.
+struct ScoredPose {
+  Eigen::Isometry3d pose;
+  double mean_squares_mm2 = 0;
+};
+
+// Two successive ICP steps that agree in direction: the iteration is creeping.
+bool steps_agree(const Vec6& step, const Vec6& last_step) {
+  const double cosine = last_step.norm() > 0 && step.norm() > 0
+                            ? step.dot(last_step) / (step.norm() * last_step.norm())
+                            : 0.0;
+  return cosine > 0.99;
+}
+
+// Besl & McKay's acceleration along `step` from t, when the steps agree: a parabola fitted to
+// the objective through the current pose (`previous`), the plain step and a long step, and
+// its minimum. Returns the best of those poses and `plain`.
+ScoredPose accelerated(DualObjective& objective, const ScanIncrements& increments,
+                       const Eigen::Isometry3d& t, const Vec6& step, const Vec6& last_step,
+                       double previous, const ScoredPose& plain) {
+  ScoredPose best = plain;
+  const double ratio = std::min(step.norm() / last_step.norm(), 0.99);
+  const double long_step = std::min(1.0 / (1.0 - ratio), 100.0);
+  const Eigen::Isometry3d far = increments.apply(t, step * long_step);
+  const double far_squares = objective.mean_squares(far);
+  if (far_squares < best.mean_squares_mm2) best = {far, far_squares};
+  // Parabola through (0, previous), (1, plain), (long_step, far).
+  const double f0 = previous, f1 = plain.mean_squares_mm2, fm = far_squares, m = long_step;
+  const double curvature = ((fm - f0) / m - (f1 - f0)) / (m - 1.0);
+  if (curvature > 0) {
+    const double slope = (f1 - f0) - curvature;
+    const double at = std::clamp(-slope / (2.0 * curvature), 1.0, m);
+    const Eigen::Isometry3d vertex = increments.apply(t, step * at);
+    const double vertex_squares = objective.mean_squares(vertex);
+    if (vertex_squares < best.mean_squares_mm2) best = {vertex, vertex_squares};
+  }
+  return best;
 }
 
 }  // namespace
@@ -1235,95 +1504,34 @@ Result<DualAlignmentResult> align_dual(const FootpointSolver& design,
                       "dual alignment needs at least 3 scan points, got " +
                           std::to_string(scan.size()));
   }
+  DualObjective objective(design, developed, scan, options.threads);
+  const ScanIncrements increments(scan);
   DualAlignmentResult result;
   Eigen::Isometry3d t = start;
-  std::vector<Vec3> moved(scan.size());
-  std::vector<Vec3> midpoints(scan.size());
-  std::vector<Vec2> hints_a(scan.size(), Vec2(NAN, NAN));
-  std::vector<Vec2> hints_b(scan.size(), Vec2(NAN, NAN));
-  double previous = std::numeric_limits<double>::infinity();
-  const auto mean_squares = [&](const Eigen::Isometry3d& pose) {
-    for (std::size_t i = 0; i < scan.size(); ++i) moved[i] = pose * scan[i];
-    const std::vector<Footpoint> on_a = design.project_all(moved, hints_a, options.threads);
-    const std::vector<Footpoint> on_b = developed.project_all(moved, hints_b, options.threads);
-    double sum = 0;
-    for (std::size_t i = 0; i < scan.size(); ++i) {
-      hints_a[i] = Vec2(on_a[i].u, on_a[i].v);
-      hints_b[i] = Vec2(on_b[i].u, on_b[i].v);
-      midpoints[i] = 0.5 * (on_a[i].point + on_b[i].point);
-      sum += on_a[i].distance_mm * on_a[i].distance_mm + on_b[i].distance_mm * on_b[i].distance_mm;
-    }
-    return sum / static_cast<double>(scan.size());
-  };
-  // Scale that turns a rotation (rad) into the displacement it causes on the scan (mm).
-  Vec3 centroid = Vec3::Zero();
-  for (const Vec3& p : scan) centroid += p;
-  centroid /= static_cast<double>(scan.size());
-  double radius_mm = 1.0;
-  for (const Vec3& p : scan) radius_mm = std::max(radius_mm, (p - centroid).norm());
-  // The increment from `from` to `to` as (rotation vector x radius, translation of the
-  // centroid), in mm: comparable between iterations.
-  const auto increment = [&](const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
-    const Eigen::Isometry3d delta = to * from.inverse();
-    const Eigen::AngleAxisd rotation(delta.linear());
-    Vec6 v;
-    v.head<3>() = rotation.angle() * rotation.axis() * radius_mm;
-    v.tail<3>() = delta * (from * centroid) - from * centroid;
-    return v;
-  };
-  const auto apply = [&](const Eigen::Isometry3d& from, const Vec6& v) {
-    const Vec3 c = from * centroid;
-    Eigen::Isometry3d delta = Eigen::Isometry3d::Identity();
-    const double angle = v.head<3>().norm() / radius_mm;
-    if (angle > 0) delta.linear() = Eigen::AngleAxisd(angle, v.head<3>().normalized()).toRotationMatrix();
-    delta.translation() = c + v.tail<3>() - delta.linear() * c;
-    return delta * from;
-  };
-
-  double current = mean_squares(t);
+  double current = objective.mean_squares(t);
   Vec6 last_step = Vec6::Zero();
   for (result.iterations = 0; result.iterations < options.max_iterations;) {
-    const Eigen::Isometry3d next = horn_rigid_transform(scan, midpoints);
-    const Vec6 step = increment(t, next);
+    const Eigen::Isometry3d next = horn_rigid_transform(scan, objective.midpoints());
+    const Vec6 step = increments.between(t, next);
     ++result.iterations;
-    previous = current;
+    const double previous = current;
     // Besl & McKay's accelerated ICP: point-to-point ICP creeps along a steady direction (on a
-    // curved plate by a ratio near 1 per iteration). When two successive steps agree in
-    // direction, fit a parabola to the objective along that direction through the current
-    // pose, the plain step and a long step, and move to its minimum if that is better.
-    const Eigen::Isometry3d plain = next;
-    const double plain_squares = mean_squares(plain);
-    Eigen::Isometry3d best = plain;
-    double best_squares = plain_squares;
-    const double cosine = last_step.norm() > 0 && step.norm() > 0
-                              ? step.dot(last_step) / (step.norm() * last_step.norm()) : 0.0;
-    const bool accelerate = cosine > 0.99;
-    if (accelerate) {
-      const double ratio = std::min(step.norm() / last_step.norm(), 0.99);
-      const double long_step = std::min(1.0 / (1.0 - ratio), 100.0);
-      const Eigen::Isometry3d far = apply(t, step * long_step);
-      const double far_squares = mean_squares(far);
-      if (far_squares < best_squares) best = far, best_squares = far_squares;
-      // Parabola through (0, previous), (1, plain), (long_step, far).
-      const double f0 = previous, f1 = plain_squares, fm = far_squares, m = long_step;
-      const double curvature = ((fm - f0) / m - (f1 - f0)) / (m - 1.0);
-      if (curvature > 0) {
-        const double slope = (f1 - f0) - curvature;
-        const double at = std::clamp(-slope / (2.0 * curvature), 1.0, m);
-        const Eigen::Isometry3d vertex = apply(t, step * at);
-        const double vertex_squares = mean_squares(vertex);
-        if (vertex_squares < best_squares) best = vertex, best_squares = vertex_squares;
-      }
-    }
+    // curved plate by a ratio near 1 per iteration); when two successive steps agree in
+    // direction, try further along it.
+    const ScoredPose plain{next, objective.mean_squares(next)};
+    const bool accelerate = steps_agree(step, last_step);
+    const ScoredPose best =
+        accelerate ? accelerated(objective, increments, t, step, last_step, previous, plain)
+                   : plain;
     // Re-evaluate at the pose kept, so the midpoints are its own.
-    if (best_squares < plain_squares) {
-      t = best;
-      current = mean_squares(t);
+    if (best.mean_squares_mm2 < plain.mean_squares_mm2) {
+      t = best.pose;
+      current = objective.mean_squares(t);
       last_step = Vec6::Zero();
     } else {
-      t = plain;
-      current = plain_squares;
-      if (accelerate) mean_squares(t);
+      t = plain.pose;
+      current = plain.mean_squares_mm2;
+      if (accelerate) objective.mean_squares(t);
       last_step = step;
     }
     if (previous - current < std::max(options.tau_mm2, options.relative_tau * current)) {
@@ -1428,41 +1636,8 @@ Result<RegistrationResult> register_scan(const FootpointSolver& design,
   Aligner aligner(design, scan, options);
   if (!hints.empty()) aligner.set_hints(std::move(hints));
   if (corrector) aligner.set_hint_corrector(&*corrector);
-  const auto robust = [&] { return aligner.weights(); };
-  switch (options.method) {
-    case RegistrationMethod::PointToPlane: {
-      std::optional<Eigen::Isometry3d> banded;
-      if (scan.size() > kCoarseToFineAbove) {
-        banded = aligner.refine_banded(t, options.max_iterations, result.iterations,
-                                       result.converged);
-      }
-      t = banded ? *banded
-                 : aligner.refine_plane(t, options.max_iterations, robust, result.iterations,
-                                        result.converged);
-      break;
-    }
-    case RegistrationMethod::Paper:
-      t = aligner.refine_paper(t, result.iterations, result.converged);
-      break;
-    case RegistrationMethod::Minimax: {
-      t = aligner.refine_plane(t, options.max_iterations, robust, result.iterations,
-                               result.converged);
-      aligner.project(t);
-      const std::vector<double> inlier = aligner.weights();
-      t = aligner.refine_minimax(t, inlier, result.iterations);
-      break;
-    }
-  }
-
-  result.design_from_scan = t;
-  result.flipped = is_flipped(design.surface(), t);
-  result.weights = aligner.weights();
-  result.footpoints = aligner.take_footpoints();
-  std::size_t kept = 0;
-  for (double w : result.weights) kept += w > 0 ? 1 : 0;
-  result.inlier_fraction = static_cast<double>(kept) / static_cast<double>(scan.size());
-  result.stats = deviation_stats(std::span<const Footpoint>(result.footpoints));
-  aligner.pose_uncertainty(result.weights, result);
+  t = refine_by_method(aligner, t, options, result);
+  describe_fit(design.surface(), aligner, t, result);
   return result;
 }
 
