@@ -30,6 +30,7 @@ struct Band {
   double offset_mm;      // of the node across the path
   double node_width_mm;  // the node's extent across the path
   bool beyond_ends;      // the node lies past the path's ends
+  double from_end_mm;    // along the path, from the nearer of its ends to the node's foot
 };
 
 struct Nearest {
@@ -38,17 +39,24 @@ struct Nearest {
   Vec3 direction = Vec3::UnitX();
   std::size_t segment = 0;
   double beyond = 0.0;  // how far past the polyline's ends the foot lies
+  double along_mm = 0.0;   // arc length from the path's start to the foot
+  double length_mm = 0.0;  // of the whole path
 };
 
 Nearest nearest_on(const std::vector<Vec3>& path, const Vec3& q) {
   Nearest out;
+  double walked = 0.0;
   for (std::size_t k = 0; k + 1 < path.size(); ++k) {
     const Vec3 ab = path[k + 1] - path[k];
     const double len2 = ab.squaredNorm();
     const double t = len2 > 0.0 ? std::clamp((q - path[k]).dot(ab) / len2, 0.0, 1.0) : 0.0;
     const Vec3 foot = path[k] + t * ab;
     const double d = (q - foot).norm();
+    const double start = walked;
+    walked += std::sqrt(len2);
+    out.length_mm = walked;
     if (d >= out.distance) continue;
+    out.along_mm = start + t * std::sqrt(len2);
     out.distance = d;
     out.point = foot;
     out.direction = ab.normalized();
@@ -136,7 +144,7 @@ std::vector<Band> bands_at(const HeatingJob& job,
         std::min(offset + 0.5 * width, right) - std::max(offset - 0.5 * width, -left);
     if (inside <= 0.0 || width <= 0.0) continue;
     out.push_back({p, n.segment, n.direction, std::min(1.0, inside / width), offset, width,
-                   n.beyond > 0.0});
+                   n.beyond > 0.0, std::min(n.along_mm, n.length_mm - n.along_mm)});
   }
   return out;
 }
@@ -157,8 +165,15 @@ struct NodeBand {
   double inherent_strain_along;      // −F/(E b h)
 };
 
+// The edge effect (research note §2.3): near a path's start and end a pass gives less.
+double end_ramp(const Band& band, const CalibrationOptions& options) {
+  if (!(options.end_ramp_mm > 0.0)) return 1.0;
+  return options.end_start_factor + (1.0 - options.end_start_factor) *
+                                        std::clamp(band.from_end_mm / options.end_ramp_mm, 0.0, 1.0);
+}
+
 NodeBand node_band(const HeatingJob& job, const Band& band, const NodeStrain& node,
-                   const ProcessConstants& c, double speed_mm_s) {
+                   const ProcessConstants& c, double speed_mm_s, const CalibrationOptions& options) {
   const HeatingPass& pass = job.passes[band.pass];
   const double h = job.thickness_mm;
   const double sign = pass.side == PlateSide::top ? 1.0 : -1.0;
@@ -174,7 +189,9 @@ NodeBand node_band(const HeatingJob& job, const Band& band, const NodeStrain& no
   out.weight = band.weight;
   out.free_curvature_per_mm = angle / pass.spacing_mm;
   out.strain = -shrink / pass.spacing_mm;
-  out.heated_share = band.beyond_ends ? 0.0 : std::clamp(inside / band.node_width_mm, 0.0, 1.0);
+  out.heated_share = band.beyond_ends ? 0.0
+                                      : std::clamp(inside / band.node_width_mm, 0.0, 1.0) *
+                                            end_ramp(band, options);
   out.inherent_curvature_per_mm = angle / heated_mm;
   out.inherent_strain_across = -shrink / heated_mm;
   out.inherent_strain_along = -longitudinal_shrink_force_n(c, pass.power_kw, speed_mm_s) /
@@ -185,7 +202,8 @@ NodeBand node_band(const HeatingJob& job, const Band& band, const NodeStrain& no
 std::vector<std::vector<NodeBand>> node_bands(const HeatingJob& job,
                                               const std::vector<std::pair<double, double>>& strip,
                                               const StrainField& before, const StrainField& after,
-                                              const ProcessConstants& constants) {
+                                              const ProcessConstants& constants,
+                                              const CalibrationOptions& options) {
   std::vector<std::vector<NodeBand>> out(before.nodes.size());
   for (std::size_t k = 0; k < before.nodes.size(); ++k) {
     const NodeStrain& b = before.nodes[k];
@@ -193,7 +211,7 @@ std::vector<std::vector<NodeBand>> node_bands(const HeatingJob& job,
     for (const Band& band : bands_at(job, strip, b, before.up_plate)) {
       const HeatingPass& pass = job.passes[band.pass];
       const double v = band.segment < pass.speed_mm_s.size() ? pass.speed_mm_s[band.segment] : 0.0;
-      if (v > 0.0) out[k].push_back(node_band(job, band, b, constants, v));
+      if (v > 0.0) out[k].push_back(node_band(job, band, b, constants, v, options));
     }
   }
   return out;
@@ -343,7 +361,7 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
     result.passes[p].index = job.passes[p].index;
   }
   const auto strip = strips(job, before.up_plate);
-  const std::vector<std::vector<NodeBand>> bands = node_bands(job, strip, before, after, constants);
+  const std::vector<std::vector<NodeBand>> bands = node_bands(job, strip, before, after, constants, options);
   // The plate's own answer to the job's inherent deformation, read off the predicted shape
   // with the same analysis as the scans; else the free plate's θ/s.
   std::vector<Eigen::Matrix3d> expected_change;
@@ -468,6 +486,14 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
 }
 
 }  // namespace
+
+InherentLoad job_inherent_load(const HeatingJob& job, const StrainField& field,
+                               const ProcessConstants& constants,
+                               const CalibrationOptions& options) {
+  const auto strip = strips(job, field.up_plate);
+  return inherent_load(job, field, node_bands(job, strip, field, field, constants, options),
+                       options.overlap_angle_factor);
+}
 
 Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& before,
                                     const StrainField& after, const ProcessConstants& constants,

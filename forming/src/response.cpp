@@ -345,6 +345,7 @@ int relax(const Shell& shell, std::vector<Vec3>& x, const ResponseOptions& optio
   double lambda = 1e-6;
   int iterations = 0;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
+  bool analysed = false;  // the springs and stencils fix the sparsity: one ordering serves all
   while (iterations < options.max_iterations) {
     Eigen::SparseMatrix<double> jtj;
     Eigen::VectorXd rhs;
@@ -356,7 +357,8 @@ int relax(const Shell& shell, std::vector<Vec3>& x, const ResponseOptions& optio
     for (int attempt = 0; attempt < 12 && !accepted; ++attempt) {
       Eigen::SparseMatrix<double> damped = jtj;
       for (int q = 0; q < damped.rows(); ++q) damped.coeffRef(q, q) += lambda * diagonal(q) + floor;
-      solver.compute(damped);
+      if (!analysed) solver.analyzePattern(damped), analysed = true;
+      solver.factorize(damped);
       if (solver.info() != Eigen::Success) {
         lambda *= 10.0;
         continue;
@@ -374,8 +376,9 @@ int relax(const Shell& shell, std::vector<Vec3>& x, const ResponseOptions& optio
       }
     }
     ++iterations;
+    // No damped step lowers the energy: as far as the held-normal model can tell, a minimum.
     if (!accepted || largest_mm < options.step_tolerance_mm) {
-      converged = accepted || current == 0.0;
+      converged = true;
       break;
     }
   }

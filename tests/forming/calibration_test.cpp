@@ -14,6 +14,7 @@
 #include "grids.hpp"
 #include "hullform/forming/calibration.hpp"
 #include "hullform/forming/planner.hpp"
+#include "hullform/forming/response.hpp"
 
 namespace hullform::forming {
 namespace {
@@ -112,6 +113,8 @@ TEST(Calibration, PullsTheConstantsTowardThePlantsOverRounds) {
                                  plant_response(job, truth));
     CalibrationOptions o;
     o.update_shrink = true;  // the synthetic plant moves the points with the material
+    // The hinge plant folds the whole length of every line: the free plate's θ/s.
+    o.structural_prediction = false;
     auto calibrated = calibrate(job, before, after, model, o);
     ASSERT_TRUE(calibrated) << calibrated.error().message;
     EXPECT_TRUE(calibrated->angle_updated);
@@ -151,6 +154,7 @@ TEST(Calibration, AWeakResponseMovesTheConstantsByTheBoundedStepOnly) {
                                plant_response(planned->job, truth));
   CalibrationOptions o;
   o.update_shrink = true;
+  o.structural_prediction = false;  // a hinge plant, as above
   auto calibrated = calibrate(planned->job, before, after, model, o);
   ASSERT_TRUE(calibrated) << calibrated.error().message;
   EXPECT_NEAR(calibrated->angle_ratio, 0.1, 0.02);
@@ -259,21 +263,53 @@ namespace {
 // With the plate model on, the prediction knows the plate's stiffness: the cylinder's
 // parallel lines stop at the edge margin (max(30 mm, 1.5 h) = 43.5 mm), so the flat panels
 // between them cannot fold by the whole θ there and, being nearly rigid, not much more
-// elsewhere: about 2 × 43.5 / 799 = 11 % less fold than the free plate's θ/s.
+// elsewhere (2 × 43.5 / 799 = 11 %); and each line gives less over its last 100 mm (half at
+// the end: another 2 × 25 / 712 = 7 %).
 TEST(Calibration, ThePlateModelExpectsLessFoldFromLinesThatStopShortOfTheEdge) {
   const auto before = flat_start();
   auto planned = plan_heating(before, options(ProcessConstants{}));
   ASSERT_TRUE(planned) << planned.error().message;
   CalibrationOptions o;
-  o.structural_prediction = true;
   auto calibrated = calibrate(planned->job, before, before, ProcessConstants{}, o);
   ASSERT_TRUE(calibrated) << calibrated.error().message;
-  EXPECT_GT(calibrated->structural_share, 0.8);
-  EXPECT_LT(calibrated->structural_share, 0.95);
+  EXPECT_GT(calibrated->structural_share, 0.72);
+  EXPECT_LT(calibrated->structural_share, 0.88);
   o.structural_prediction = false;
   calibrated = calibrate(planned->job, before, before, ProcessConstants{}, o);
   ASSERT_TRUE(calibrated) << calibrated.error().message;
   EXPECT_EQ(calibrated->structural_share, 1.0);
+}
+
+// Against a plant that answers like the plate model but with its own constants, calibration
+// with the model recovers their ratio and converges on the plant's constant over rounds.
+TEST(Calibration, WithThePlateModelItConvergesOnAPlantThatAnswersLikeIt) {
+  const auto design = test::cylinder_across_x(kRadius);
+  ProcessConstants model;
+  ProcessConstants truth;
+  truth.angle_coefficient = 0.4;
+  const double error_0 = std::abs(model.angle_coefficient - truth.angle_coefficient);
+  for (int round = 0; round < 3; ++round) {
+    SCOPED_TRACE(round);
+    const auto before = flat_start();
+    auto planned = plan_heating(before, options(model));
+    ASSERT_TRUE(planned) << planned.error().message;
+    const HeatingJob& job = planned->job;
+    auto field = analyse_strain(before, up_in_plate(job.cell_from_plate));
+    ASSERT_TRUE(field) << field.error().message;
+    auto answer = predict_response(*field, job.thickness_mm, job_inherent_load(job, *field, truth));
+    ASSERT_TRUE(answer) << answer.error().message;
+    geometry::MappingGrid after = before;
+    for (std::size_t k = 0; k < after.nodes.size(); ++k) {
+      after.nodes[k].measured_point = answer->position_mm[k];
+    }
+    auto calibrated = calibrate(job, before, after, model);
+    ASSERT_TRUE(calibrated) << calibrated.error().message;
+    EXPECT_TRUE(calibrated->angle_updated);
+    // The plate answers the angle almost linearly: the ratio is the constants' ratio.
+    EXPECT_NEAR(calibrated->angle_ratio, truth.angle_coefficient / model.angle_coefficient, 0.03);
+    model = calibrated->constants;
+  }
+  EXPECT_LT(std::abs(model.angle_coefficient - truth.angle_coefficient), 0.15 * error_0);
 }
 
 }  // namespace

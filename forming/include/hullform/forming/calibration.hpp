@@ -19,7 +19,14 @@
 /// pass gives its weighted least-squares ratio Σ w obs·pred / Σ w pred²; r is their median
 /// weighted by Σ w pred² (the pooled least-squares ratio when the passes agree, unmoved by a
 /// few passes the scan sees badly, as next to the plate edge where smoothing across a fold
-/// overstates it). C ← C (1 − λ + λ r), with λ = 0.5 and r clamped to [1/2, 2]; passes
+/// overstates it).
+///
+/// By default the predicted curvature is the plate's own answer instead (structural_prediction):
+/// the planner's shell model of the scanned plate (response.hpp) is loaded with every pass's
+/// inherent curvature, shrinkage and tendon strain in its heated band b = max(w_c, 2d) — ramped
+/// near the path's ends, reduced where it crosses a band heated earlier in the job — and its
+/// after-shape is analysed like a scan; each pass's ratio is then its band's observed over
+/// predicted fold, Σ w obs / Σ w pred. C ← C (1 − λ + λ r), with λ = 0.5 and r clamped to [1/2, 2]; passes
 /// with fewer than three band nodes, and updates whose predicted signal is below a floor,
 /// are left out; a ratio ≤ 0 (no change at all, or the plate changed the other way: the
 /// heater did not fire, or the scans are inconsistent, e.g. a turn-over registered with the
@@ -57,16 +64,22 @@ struct CalibrationOptions {
   /// or a mapping that tracks it), as in the synthetic tests.
   bool update_shrink = false;
   /// Predict each band's curvature change with the plate's own stiffness (response.hpp: the
-  /// model's after-shape analysed like a scan) rather than the free plate's θ/s: where the job
-  /// changes the Gaussian curvature a plate answers with less, and comparing with θ/s learns a
-  /// constant below the process's. Off by default: in the offline loop the plant answers a
-  /// cylinder's first job with 0.76-0.91 of this prediction at the model's own constants (see
-  /// docs/design-notes.md, "Calibration against a plate model"), so the constants it learns
-  /// are no closer to the plant's yet. Only the grid overload can use it.
-  bool structural_prediction = false;
+  /// model's after-shape analysed like a scan, compared fold for fold over each band) rather
+  /// than the free plate's θ/s. Where a job changes the Gaussian curvature a plate answers
+  /// with less, lines that stop short of the edge fold less, and a line's ends give less: a
+  /// comparison with θ/s learns an effective constant below the process's (the offline
+  /// pillow ended at 0.24 against a plant at 0.375; with the model 0.32). Only the grid
+  /// overload can use it; the field overload always compares with θ/s.
+  bool structural_prediction = true;
   ResponseOptions response;
-  /// A pass over plate already heated in the same job bends it by this share of its angle.
+  /// A pass over plate already heated in the same job bends it by this share of its angle
+  /// (research note §2.3: a line near or across an earlier one gives less).
   double overlap_angle_factor = 0.7;
+  /// The edge effect (§2.3: within about a thickness to 100 mm of a path's start and end the
+  /// pass gives less): the plate model's load ramps from end_start_factor at the ends to 1 at
+  /// end_ramp_mm from them (0: no ramp).
+  double end_ramp_mm = 100.0;
+  double end_start_factor = 0.5;
   /// Analysis of the scan before and after the job (after a turn-over the scanned face
   /// differs: see StrainOptions::measured_offset_mm). The up face is the job's.
   StrainOptions before;
@@ -105,6 +118,12 @@ struct CalibrationResult {
                                                   const StrainField& after,
                                                   const ProcessConstants& constants,
                                                   const CalibrationOptions& options = {});
+
+/// What the plate model is loaded with for `job` on the plate `field` describes, at
+/// `constants`: each pass's inherent deformation in its heated band (see the file comment).
+[[nodiscard]] InherentLoad job_inherent_load(const HeatingJob& job, const StrainField& field,
+                                             const ProcessConstants& constants,
+                                             const CalibrationOptions& options = {});
 
 /// The same from the mapping grids of the scans before and after the job.
 [[nodiscard]] Result<CalibrationResult> calibrate(const HeatingJob& job,
