@@ -15,6 +15,10 @@
 ///             on RD fitted to 1433 points of the placed RA, and on RA half formed (its heights
 ///             above RB's plane halved); case counts.
 ///
+/// "cpu ms" is the process's CPU time (all threads) of the run that was fastest in CPU time, for
+/// the fit rows: on this shared 2-core machine the wall time shows the other processes' load
+/// as much as the fit's, its CPU time much less.
+///
 /// "true max/rms" is the distance between RD and the true plate along the normal, the larger
 /// of RD's grid on the plate and the plate's grid on RD (100 x 100 each); "edge" is what is
 /// left along the surface, i.e. how far RD's outline is from the plate's. Times are best of
@@ -23,8 +27,10 @@
 /// correspondences <= 10 ms; from 1433 scattered points true max <= 0.7 mm and RMS <= 0.1 mm,
 /// from 10^6 true max <= 0.02 mm.
 ///
-/// Usage: mapping [--quick] [--runs N] [--seeds N] [--occt-budget S] [SURFACE.yaml]
+/// Usage: mapping [--quick] [--runs N] [--seeds N] [--occt-budget S] [--sections LIST]
+///                [SURFACE.yaml]
 ///   --quick         1433 points only
+///   --sections      comma-separated sections to run: fit,accuracy,develop,map (default all)
 ///   --seeds         noise draws of the accuracy section (default 20)
 ///   --occt-budget   OpenCASCADE's approximation runs on 10^6 points only if its time on
 ///                   10^5 points, scaled by n^1.5 (as it grows from 10^4 to 10^5), fits in S
@@ -35,6 +41,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <ctime>
 #include <functional>
 #include <limits>
 #include <optional>
@@ -73,10 +81,17 @@ struct Settings {
   int runs = 3;
   int seeds = 20;  // noise draws of the accuracy section
   double occt_budget_s = 300;
+  std::string sections = "fit,accuracy,develop,map";
   std::string surface_file;
+
+  [[nodiscard]] bool runs_section(const std::string& name) const {
+    return ("," + sections + ",").find("," + name + ",") != std::string::npos;
+  }
 };
 
 // === The table every section prints into
+
+constexpr double kNoCpu = std::numeric_limits<double>::quiet_NaN();
 
 struct Row {
   std::string section;
@@ -92,6 +107,7 @@ struct Row {
   double edge_mm = 0;
   std::string note;
   bool measured = true;  // false: only the method, data and note are printed
+  double cpu_ms = kNoCpu;  // see the file comment; NaN: not measured
 };
 
 class Table {
@@ -100,19 +116,20 @@ class Table {
   Row& last() { return rows_.back(); }
 
   void print() const {
-    std::printf("%-8s %-22s %-9s %9s %-10s %10s %4s %9s %9s %9s %8s  %s\n", "section", "method",
-                "data", "points", "layout", "ms", "it", "res rms", "true max", "true rms", "edge",
-                "note");
+    std::printf("%-8s %-22s %-9s %9s %-10s %10s %8s %4s %9s %9s %9s %8s  %s\n", "section",
+                "method", "data", "points", "layout", "ms", "cpu ms", "it", "res rms", "true max",
+                "true rms", "edge", "note");
     for (const Row& r : rows_) {
       if (!r.measured) {
-        std::printf("%-8s %-22s %-9s %9zu %-10s %10s %4s %9s %9s %9s %8s  %s\n", r.section.c_str(),
-                    r.method.c_str(), r.data.c_str(), r.points, "-", "-", "-", "-", "-", "-", "-",
-                    r.note.c_str());
+        std::printf("%-8s %-22s %-9s %9zu %-10s %10s %8s %4s %9s %9s %9s %8s  %s\n",
+                    r.section.c_str(), r.method.c_str(), r.data.c_str(), r.points, "-", "-", "-",
+                    "-", "-", "-", "-", "-", r.note.c_str());
         continue;
       }
-      std::printf("%-8s %-22s %-9s %9zu %-10s %10s %4s %9s %9s %9s %8s  %s\n", r.section.c_str(),
-                  r.method.c_str(), r.data.c_str(), r.points, r.layout.c_str(),
-                  cell(r.ms, 1).c_str(), r.iterations.c_str(), cell(r.residual_rms_mm, 4).c_str(),
+      std::printf("%-8s %-22s %-9s %9zu %-10s %10s %8s %4s %9s %9s %9s %8s  %s\n",
+                  r.section.c_str(), r.method.c_str(), r.data.c_str(), r.points, r.layout.c_str(),
+                  cell(r.ms, 1).c_str(), cell(r.cpu_ms, 1).c_str(), r.iterations.c_str(),
+                  cell(r.residual_rms_mm, 4).c_str(),
                   cell(r.true_max_mm, 4).c_str(), cell(r.true_rms_mm, 4).c_str(),
                   cell(r.edge_mm, 3).c_str(), r.note.c_str());
     }
@@ -134,16 +151,28 @@ constexpr double kNone = std::numeric_limits<double>::quiet_NaN();  // a column 
 
 // === Measures
 
-double best_ms(int runs, const std::function<void()>& work) {
-  double best = 1e300;
+// Best-of-runs wall time and, separately, best-of-runs process CPU time (all threads), ms.
+struct Timing {
+  double wall_ms = 1e300;
+  double cpu_ms = 1e300;
+};
+
+Timing best_timing(int runs, const std::function<void()>& work) {
+  Timing best;
   for (int r = 0; r < runs; ++r) {
+    const std::clock_t cpu_start = std::clock();
     const auto start = std::chrono::steady_clock::now();
     work();
-    best = std::min(
-        best, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-                  .count());
+    const auto wall = std::chrono::steady_clock::now() - start;
+    const std::clock_t cpu = std::clock() - cpu_start;
+    best.wall_ms = std::min(best.wall_ms, std::chrono::duration<double, std::milli>(wall).count());
+    best.cpu_ms = std::min(best.cpu_ms, 1000.0 * static_cast<double>(cpu) / CLOCKS_PER_SEC);
   }
   return best;
+}
+
+double best_ms(int runs, const std::function<void()>& work) {
+  return best_timing(runs, work).wall_ms;
 }
 
 struct Deviation {
@@ -222,11 +251,13 @@ void fit_row(const Settings& settings, const BSplineSurface& plate, const Scan& 
              const std::string& data, const SurfaceFitOptions& options, const std::string& layout,
              Table& table) {
   std::optional<hullform::geometry::SurfaceFitResult> result;
-  const double ms = best_ms(settings.runs, [&] {
+  const Timing timing = best_timing(settings.runs, [&] {
     auto fit = hullform::geometry::fit_surface(scan.points, options);
     if (fit) result = std::move(*fit);
   });
-  Row row{"fit", "hullform fit_surface", data, scan.points.size(), layout, ms, "", 0, 0, 0, 0, ""};
+  Row row{"fit", "hullform fit_surface", data, scan.points.size(), layout, timing.wall_ms,
+          "", 0, 0, 0, 0, ""};
+  row.cpu_ms = timing.cpu_ms;
   if (!result) {
     row.note = "FAILED: " + hullform::geometry::fit_surface(scan.points, options).error().message;
     row.measured = false;
@@ -621,7 +652,19 @@ void accuracy_section(const Settings& settings, const BSplineSurface& plate, Tab
   }
 }
 
-Settings parse(int argc, char** argv) {
+constexpr const char* kUsage =
+    "Usage: mapping [--quick] [--runs N] [--seeds N] [--occt-budget S] [--sections LIST]\n"
+    "               [SURFACE.yaml]\n"
+    "  --quick         1433 points only\n"
+    "  --runs N        timed runs per row, best of them reported (default 3)\n"
+    "  --seeds N       noise draws of the accuracy section (default 20)\n"
+    "  --occt-budget S OpenCASCADE runs on 10^6 points only if its time on 10^5 points,\n"
+    "                  scaled by n^1.5, fits in S seconds (default 300)\n"
+    "  --sections LIST comma-separated sections: fit,accuracy,develop,map (default all)\n"
+    "  SURFACE.yaml    the plate (default data/samples/plate.yaml)\n";
+
+// The settings, or nothing when the program should stop (help asked for, or bad usage).
+std::optional<Settings> parse(int argc, char** argv) {
   Settings s;
   s.surface_file = std::string(HULLFORM_DATA_DIR) + "/samples/plate.yaml";
   for (int i = 1; i < argc; ++i) {
@@ -634,6 +677,15 @@ Settings parse(int argc, char** argv) {
       s.seeds = std::max(1, std::stoi(argv[++i]));
     } else if (arg == "--occt-budget" && i + 1 < argc) {
       s.occt_budget_s = std::stod(argv[++i]);
+    } else if (arg == "--sections" && i + 1 < argc) {
+      s.sections = argv[++i];
+    } else if (arg == "--help" || arg == "-h") {
+      std::fputs(kUsage, stdout);
+      return std::nullopt;
+    } else if (arg.rfind("--", 0) == 0) {
+      std::fprintf(stderr, "bench/mapping: unknown option %s (or its value missing)\n%s",
+                   arg.c_str(), kUsage);
+      std::exit(2);
     } else {
       s.surface_file = arg;
     }
@@ -644,7 +696,9 @@ Settings parse(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const Settings settings = parse(argc, argv);
+  const std::optional<Settings> parsed = parse(argc, argv);
+  if (!parsed) return 0;
+  const Settings& settings = *parsed;
   auto plate = hullform::io::read_surface(settings.surface_file);
   if (!plate) {
     std::fprintf(stderr, "bench/mapping: %s\n", plate.error().message.c_str());
@@ -654,10 +708,10 @@ int main(int argc, char** argv) {
               settings.surface_file.c_str(), kSigmaMm, static_cast<unsigned long long>(kSeed),
               settings.runs);
   Table table;
-  fit_section(settings, plate->surface, table);
-  accuracy_section(settings, plate->surface, table);
-  develop_section(settings, plate->surface, table);
-  map_section(settings, plate->surface, table);
+  if (settings.runs_section("fit")) fit_section(settings, plate->surface, table);
+  if (settings.runs_section("accuracy")) accuracy_section(settings, plate->surface, table);
+  if (settings.runs_section("develop")) develop_section(settings, plate->surface, table);
+  if (settings.runs_section("map")) map_section(settings, plate->surface, table);
   table.print();
   return 0;
 }

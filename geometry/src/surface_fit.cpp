@@ -20,8 +20,10 @@
 namespace hullform::geometry {
 namespace {
 
-// Scans up to twice this size (or 256 points per control point) are corrected whole.
+// Scans up to twice this size (or twice kSubsetPerControlPoint points per control point) are
+// corrected whole; larger ones on a subset of that size.
 constexpr std::size_t kMinSubset = 20000;
+constexpr std::size_t kSubsetPerControlPoint = 64;
 // Footpoint precision of the correction steps (see project()).
 constexpr double kStepToleranceMm = 1e-5;
 
@@ -318,9 +320,15 @@ std::vector<std::size_t> convex_hull(const std::vector<Vec2>& q) {
   std::array<std::size_t, 8> extreme{};
   const std::array<Vec2, 8> directions = {Vec2(1, 0),  Vec2(1, 1),   Vec2(0, 1),  Vec2(-1, 1),
                                           Vec2(-1, 0), Vec2(-1, -1), Vec2(0, -1), Vec2(1, -1)};
-  for (std::size_t d = 0; d < 8; ++d) {
-    for (std::size_t i = 1; i < q.size(); ++i) {
-      if (q[i].dot(directions[d]) > q[extreme[d]].dot(directions[d])) extreme[d] = i;
+  std::array<double, 8> reach{};  // the extremes' dot products
+  for (std::size_t d = 0; d < 8; ++d) reach[d] = q[0].dot(directions[d]);
+  for (std::size_t i = 1; i < q.size(); ++i) {
+    for (std::size_t d = 0; d < 8; ++d) {
+      const double along = q[i].dot(directions[d]);
+      if (along > reach[d]) {
+        reach[d] = along;
+        extreme[d] = i;
+      }
     }
   }
   std::vector<std::size_t> candidates;
@@ -537,10 +545,19 @@ struct Direction {
   [[nodiscard]] int spans() const { return static_cast<int>(first_basis.size()); }
   [[nodiscard]] int width() const { return degree + 1; }
 
-  // The span holding t (clamped into the domain; the last parameter belongs to the last span).
+  // The span holding t (clamped into the domain; the last parameter belongs to the last span):
+  // the count of interior breaks <= t, by a binary search without branches (for scattered
+  // points the branches of std::upper_bound are coin flips).
   [[nodiscard]] int span_at(double t) const {
-    const auto it = std::upper_bound(breaks.begin() + 1, breaks.end() - 1, t);
-    return static_cast<int>(it - breaks.begin()) - 1;
+    std::size_t n = breaks.size() - 2;  // interior breaks, from breaks[1]
+    if (n == 0) return 0;
+    const double* base = breaks.data() + 1;
+    while (n > 1) {
+      const std::size_t half = n / 2;
+      base = base[half] <= t ? base + half : base;
+      n -= half;
+    }
+    return static_cast<int>(base - (breaks.data() + 1)) + (*base <= t ? 1 : 0);
   }
 
   // The p + 1 basis functions that are not zero on span e, at t (The NURBS Book A2.2).
@@ -619,16 +636,44 @@ struct NormalEquations {
 
 // The data term gathered per Bezier span ("cell"): each point touches the (p+1)(q+1) basis
 // functions of its cell only, so a dense local matrix per cell takes its outer product with
-// contiguous, vectorisable updates; the cells go into the band once at the end.
+// contiguous, vectorisable updates; the cells go into the band once at the end. A block of
+// points holds sums only for the cells it touches, in the order it touches them ("slots"):
+// a block of a scan sorted by span touches a few cells, and its sums are then small to clear
+// and to add up, where dense sums of every cell per block would be most of the work.
 struct CellSums {
-  std::vector<double> matrix;  // per cell: W x W, upper triangle filled (W = (p+1)(q+1))
-  std::vector<Vec3> rhs;       // per cell: W
-  std::vector<int> points;     // per cell: 4 counts, one per quarter (half a span each way)
+  std::vector<int> slot_of_cell;  // -1: no point in that cell
+  std::vector<std::size_t> cell_of_slot;
+  std::vector<double> matrix;  // per slot: W x W, upper triangle filled (W = (p+1)(q+1))
+  std::vector<Vec3> rhs;       // per slot: W
+  std::vector<int> points;     // per slot: 4 counts, one per quarter (half a span each way)
 
-  void add(const CellSums& other) {
-    for (std::size_t i = 0; i < matrix.size(); ++i) matrix[i] += other.matrix[i];
-    for (std::size_t i = 0; i < rhs.size(); ++i) rhs[i] += other.rhs[i];
-    for (std::size_t i = 0; i < points.size(); ++i) points[i] += other.points[i];
+  CellSums(std::size_t cells, bool every_cell, std::size_t w) : slot_of_cell(cells, -1) {
+    if (!every_cell) return;
+    for (std::size_t c = 0; c < cells; ++c) std::ignore = slot(c, w);
+  }
+
+  // The slot of `cell` (a new one, zeroed, on its first point).
+  [[nodiscard]] std::size_t slot(std::size_t cell, std::size_t w) {
+    int& at = slot_of_cell[cell];
+    if (at < 0) {
+      at = static_cast<int>(cell_of_slot.size());
+      cell_of_slot.push_back(cell);
+      matrix.resize(matrix.size() + w * w, 0.0);
+      rhs.resize(rhs.size() + w, Vec3::Zero());
+      points.resize(points.size() + 4, 0);
+    }
+    return static_cast<std::size_t>(at);
+  }
+
+  // Adds `other`'s sums into these, which hold every cell (slot = cell).
+  void add(const CellSums& other, std::size_t w) {
+    for (std::size_t k = 0; k < other.cell_of_slot.size(); ++k) {
+      const std::size_t cell = other.cell_of_slot[k];
+      const std::size_t ww = w * w;
+      for (std::size_t i = 0; i < ww; ++i) matrix[cell * ww + i] += other.matrix[k * ww + i];
+      for (std::size_t i = 0; i < w; ++i) rhs[cell * w + i] += other.rhs[k * w + i];
+      for (std::size_t i = 0; i < 4; ++i) points[cell * 4 + i] += other.points[k * 4 + i];
+    }
   }
 };
 
@@ -664,6 +709,15 @@ class LeastSquares {
 
   [[nodiscard]] std::size_t unknowns() const { return unknowns_; }
 
+  [[nodiscard]] std::size_t cells() const { return to_index(u_.spans() * v_.spans()); }
+
+  // The Bezier span (cell, row-major over the spans) that holds parameters uv.
+  [[nodiscard]] std::size_t cell_at(const Vec2& uv) const {
+    const double u = detail::clamp_param(uv.x(), u_.knots.front(), u_.knots.back());
+    const double v = detail::clamp_param(uv.y(), v_.knots.front(), v_.knots.back());
+    return to_index(u_.span_at(u) * v_.spans() + v_.span_at(v));
+  }
+
   // The fit for fixed parameters: least squares, plus the energy where data are missing
   // (`smoothing`, relative to the data) and everywhere (`fairing_mm4`, absolute: mm^4 per unit
   // of energy, so that it weighs against the sum of squares in mm^2).
@@ -684,7 +738,6 @@ class LeastSquares {
   };
   using Energy = std::vector<EnergyTerm>;
 
-  [[nodiscard]] std::size_t cells() const { return to_index(u_.spans() * v_.spans()); }
   [[nodiscard]] std::size_t cell_width() const { return to_index(u_.width() * v_.width()); }
 
   // Sums the data term over the points in fixed blocks (partial sums added in block order,
@@ -699,18 +752,16 @@ class LeastSquares {
     const std::size_t by_memory = std::max<std::size_t>(1, kMaxPartialDoubles / partial_doubles);
     const std::size_t blocks = std::clamp((points.size() + kPointsPerBlock - 1) / kPointsPerBlock,
                                           std::size_t{1}, std::min(kMaxBlocks, by_memory));
-    std::vector<CellSums> partial(blocks);
+    std::vector<CellSums> partial(blocks, CellSums(cells(), false, w));
     for_each_block(blocks, threads, [&](std::size_t b) {
-      CellSums& sums = partial[b];
-      sums.matrix.assign(cells() * w * w, 0.0);
-      sums.rhs.assign(cells() * w, Vec3::Zero());
-      sums.points.assign(4 * cells(), 0);
       const std::size_t begin = points.size() * b / blocks;
       const std::size_t end = points.size() * (b + 1) / blocks;
-      for (std::size_t i = begin; i < end; ++i) add_point(sums, points[i], params[i]);
+      for (std::size_t i = begin; i < end; ++i) add_point(partial[b], points[i], params[i]);
     });
-    for (std::size_t b = 1; b < blocks; ++b) partial[0].add(partial[b]);
-    return to_band(partial[0]);
+    // In block order, from zero (0 + x is x: the same sums as adding the blocks to the first).
+    CellSums total(cells(), true, w);
+    for (const CellSums& sums : partial) total.add(sums, w);
+    return to_band(total);
   }
 
   void add_point(CellSums& sums, const Vec3& point, const Vec2& uv) const {
@@ -730,12 +781,12 @@ class LeastSquares {
     for (std::size_t a = 0; a < wu; ++a) {
       for (std::size_t c = 0; c < wv; ++c) product[a * wv + c] = bu[a] * bv[c];
     }
-    const std::size_t cell = to_index(eu * v_.spans() + ev);
+    const std::size_t slot = sums.slot(to_index(eu * v_.spans() + ev), w);
     const bool upper_u = 2 * u > u_.breaks[to_index(eu)] + u_.breaks[to_index(eu) + 1];
     const bool upper_v = 2 * v > v_.breaks[to_index(ev)] + v_.breaks[to_index(ev) + 1];
-    sums.points[4 * cell + (upper_u ? 2 : 0) + (upper_v ? 1 : 0)] += 1;
-    double* matrix = sums.matrix.data() + cell * w * w;
-    Vec3* rhs = sums.rhs.data() + cell * w;
+    sums.points[4 * slot + (upper_u ? 2 : 0) + (upper_v ? 1 : 0)] += 1;
+    double* matrix = sums.matrix.data() + slot * w * w;
+    Vec3* rhs = sums.rhs.data() + slot * w;
     for (std::size_t l = 0; l < w; ++l) {
       const double bl = product[l];
       rhs[l] += bl * point;
@@ -1030,6 +1081,65 @@ std::vector<double> project(const BSplineSurface& surface, std::span<const Vec3>
   return distance_mm;
 }
 
+// Newton's step for the footpoint of p on the surface from (u, v), where S and its
+// derivatives there are `d`, when it is a safe shortcut for the search: the step (a, b) lands
+// within about 1.5 |Q| of the footpoint, Q = S_uu a^2 + 2 S_uv a b + S_vv b^2 the second-order
+// term of S along it (Newton's error is quadratic in the step); on fits of noisy scans of the
+// sample plate the error reached 8 |Q| (third derivatives), hence the margin. Nothing when
+// that bound exceeds kStepToleranceMm, the Hessian is not positive or the step would leave
+// the domain (the search holds parameters on the edges). It is the first step the search
+// (FootpointSolver) takes from there too: where the search stops after it, the two agree to
+// the last bit, and the shortcut saves the evaluation that tells the search to stop.
+std::optional<Vec2> safe_newton_step(const SurfaceDerivatives& d, const Vec3& p, const Vec2& uv,
+                                     const ParamDomain& domain) {
+  constexpr double kErrorPerQ = 8.0;
+  const Vec3 r = d.point - p;
+  const double gu = r.dot(d.du);
+  const double gv = r.dot(d.dv);
+  const double huu = d.du.squaredNorm() + r.dot(d.duu);
+  const double huv = d.du.dot(d.dv) + r.dot(d.duv);
+  const double hvv = d.dv.squaredNorm() + r.dot(d.dvv);
+  const double det = huu * hvv - huv * huv;
+  if (!(huu > 0 && det > 0)) return std::nullopt;
+  const double a = (-gu * hvv + gv * huv) / det;
+  const double b = (gu * huv - gv * huu) / det;
+  const Vec2 next(uv.x() + a, uv.y() + b);
+  if (!(next.x() >= domain.u_min && next.x() <= domain.u_max && next.y() >= domain.v_min &&
+        next.y() <= domain.v_max)) {
+    return std::nullopt;
+  }
+  const Vec3 q = d.duu * (a * a) + d.duv * (2 * a * b) + d.dvv * (b * b);
+  if (!(kErrorPerQ * q.norm() <= kStepToleranceMm)) return std::nullopt;
+  return next;
+}
+
+// The correction step of the points that `done` does not mark (all free) onto `surface`:
+// their parameters become their footpoints there, to kStepToleranceMm, as project() gives
+// them, but where one Newton step from the current parameters is enough (safe_newton_step,
+// if `newton_shortcut`) it costs one evaluation of the surface instead of the search's two.
+void correct_rest(const BSplineSurface& surface, std::span<const Vec3> points, Parameters& params,
+                  std::span<const std::uint8_t> done, bool newton_shortcut, int threads) {
+  const FootpointSolver solver(surface);
+  const ParamDomain domain = surface.domain();
+  parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+      if (done[i] != 0) continue;
+      Vec2& uv = params.uv[i];
+      uv = Vec2(std::clamp(uv.x(), domain.u_min, domain.u_max),
+                std::clamp(uv.y(), domain.v_min, domain.v_max));
+      const auto step = newton_shortcut ? safe_newton_step(solver.derivatives(uv.x(), uv.y()),
+                                                           points[i], uv, domain)
+                                        : std::nullopt;
+      if (step) {
+        uv = *step;
+      } else {
+        const Footpoint fp = solver.project(points[i], uv, kStepToleranceMm);
+        uv = Vec2(fp.u, fp.v);
+      }
+    }
+  });
+}
+
 struct Residual {
   double sum_sq_mm2 = 0;
   double max_mm = 0;
@@ -1052,6 +1162,7 @@ struct Correction {
   double area_mm2 = 0;   // of the plate, for the fairing weight
   double tolerance = 0;  // SurfaceFitOptions::correction_tolerance
   int max_fits = 1;
+  bool newton_shortcut = true;  // SurfaceFitOptions::newton_shortcut
   int threads = 0;
 };
 
@@ -1089,22 +1200,108 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
   return std::move(*last);
 }
 
-// About `count` of the n points: those whose index hashes below the share count / n
+// About `count` of the n points, marked 1: those whose index hashes below the share count / n
 // (Fibonacci hashing: a fixed, evenly spread subset that no row length of an organised scan
 // can alias with), and every point that is held on the outline.
-std::vector<std::size_t> spread_subset(const Parameters& params, std::size_t count) {
+std::vector<std::uint8_t> spread_subset(const Parameters& params, std::size_t count) {
   const std::size_t n = params.uv.size();
-  std::vector<std::size_t> subset;
-  subset.reserve(count + count / 8);
+  std::vector<std::uint8_t> chosen(n, 0);
   const double share = static_cast<double>(count) / static_cast<double>(n);
   const auto threshold = static_cast<std::uint64_t>(share * 18446744073709551615.0);
   for (std::size_t i = 0; i < n; ++i) {
     if (static_cast<std::uint64_t>(i) * 11400714819323198485ULL < threshold ||
         params.pin(i) != kFree) {
-      subset.push_back(i);
+      chosen[i] = 1;
     }
   }
-  return subset;
+  return chosen;
+}
+
+// Each point's place when the points are grouped by the Bezier span their parameters fall in
+// (spans in row-major order, points in input order within a span): a pass over the points in
+// that order finds each span's data in cache and its span searches predicted, where a
+// scattered scan would jump across the surface from one point to the next.
+std::vector<std::size_t> span_positions(const LeastSquares& least_squares, std::span<const Vec2> uv,
+                                        int threads) {
+  std::vector<std::size_t> position(uv.size());
+  parallel_for_chunks(uv.size(), threads, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) position[i] = least_squares.cell_at(uv[i]);
+  });
+  std::vector<std::size_t> next(least_squares.cells() + 1, 0);
+  for (const std::size_t cell : position) ++next[cell + 1];
+  for (std::size_t c = 1; c < next.size(); ++c) next[c] += next[c - 1];
+  for (std::size_t& at : position) at = next[at]++;
+  return position;
+}
+
+// Corrections of a large scan on the points `in_subset` marks (see spread_subset: as many as
+// fix the net many times over, every held point among them), then one fit of all points. The
+// subset's fit is within its noise of the full one, so the footpoints on it are as good
+// parameters for the full fit as the full fit's own (a footpoint moves with the surface's
+// slope change, second order in that noise). Leaves `params` at those footpoints (not on the
+// returned surface).
+Result<Corrected> correct_on_subset(const Correction& c, std::span<const Vec3> points,
+                                    Parameters& params, std::span<const std::uint8_t> in_subset) {
+  std::vector<std::size_t> subset;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    if (in_subset[i] != 0) subset.push_back(i);
+  }
+  std::vector<Vec3> subset_points;
+  Parameters subset_params;
+  subset_points.reserve(subset.size());
+  subset_params.uv.reserve(subset.size());
+  for (const std::size_t i : subset) {
+    subset_points.push_back(points[i]);
+    subset_params.uv.push_back(params.uv[i]);
+    if (!params.pins.empty()) subset_params.pins.push_back(params.pins[i]);
+  }
+  auto coarse = correct(c, subset_points, subset_params);
+  if (!coarse) return coarse;
+  // The subset is at its footpoints on the coarse fit already, and holds every held point.
+  for (std::size_t k = 0; k < subset.size(); ++k) params.uv[subset[k]] = subset_params.uv[k];
+  correct_rest(coarse->surface, points, params, in_subset, c.newton_shortcut, c.threads);
+  const double fairing_mm4 = c.fairing * coarse->noise_variance_mm2 * c.area_mm2;
+  auto surface = c.least_squares->fit(points, params.uv, c.smoothing, fairing_mm4, c.threads);
+  if (!surface) return tl::unexpected(surface.error());
+  return Corrected{std::move(*surface), {}, coarse->noise_variance_mm2, coarse->fits + 1};
+}
+
+// A scan of more than 2 x subset_size points: corrected on a subset and fitted whole
+// (correct_on_subset), worked on as a copy sorted by span (span_positions). Returns the fit
+// and each point's distance to it at its exact footpoint, which `params` become (all free, in
+// input order).
+Result<std::pair<Corrected, std::vector<double>>> fit_large_scan(const Correction& c,
+                                                                 std::span<const Vec3> points,
+                                                                 Parameters& params,
+                                                                 std::size_t subset_size) {
+  const std::vector<std::uint8_t> chosen = spread_subset(params, subset_size);
+  const std::vector<std::size_t> position = span_positions(*c.least_squares, params.uv, c.threads);
+  // Gathered by scattering: the reads go in order, the writes of each span advance in step.
+  std::vector<Vec3> sorted_points(points.size());
+  Parameters sorted;
+  sorted.uv.resize(points.size());
+  std::vector<std::uint8_t> sorted_chosen(points.size());
+  if (!params.pins.empty()) sorted.pins.resize(points.size());
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    sorted_points[position[i]] = points[i];
+    sorted.uv[position[i]] = params.uv[i];
+    sorted_chosen[position[i]] = chosen[i];
+    if (!params.pins.empty()) sorted.pins[position[i]] = params.pins[i];
+  }
+  auto corrected = correct_on_subset(c, sorted_points, sorted, sorted_chosen);
+  if (!corrected) return tl::unexpected(corrected.error());
+  sorted.pins.clear();
+  const std::vector<double> sorted_distance_mm =
+      project(corrected->surface, sorted_points, sorted, c.threads, 0.0);
+  std::vector<double> distance_mm(points.size());
+  params.pins.clear();
+  parallel_for_chunks(points.size(), c.threads, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+      distance_mm[i] = sorted_distance_mm[position[i]];
+      params.uv[i] = sorted.uv[position[i]];
+    }
+  });
+  return std::pair{std::move(*corrected), std::move(distance_mm)};
 }
 
 }  // namespace
@@ -1199,41 +1396,28 @@ Result<SurfaceFitResult> fit_surface(std::span<const Vec3> points,
   correction.area_mm2 = s_u * s_v * (domain.u_max - domain.u_min) * (domain.v_max - domain.v_min);
   correction.tolerance = options.correction_tolerance;
   correction.max_fits = options.max_corrections;
+  correction.newton_shortcut = options.newton_shortcut;
   correction.threads = options.threads;
 
-  // Large scans: the corrections run on an evenly spread subset (as many points as fix the
-  // net many times over); then every point is projected on that fit, the whole scan fitted
-  // once with those parameters and projected again for the residual. The subset's fit is
-  // within its noise of the full one, so the parameters it gives are as good as the full fit's
-  // (a footpoint moves with the surface's slope change, second order in that noise).
-  const std::size_t subset_size = std::max<std::size_t>(kMinSubset, 256 * least_squares.unknowns());
-  const auto corrected = [&]() -> Result<Corrected> {
-    if (points.size() <= 2 * subset_size) return correct(correction, points, params);
-    const std::vector<std::size_t> subset = spread_subset(params, subset_size);
-    std::vector<Vec3> subset_points;
-    Parameters subset_params;
-    subset_points.reserve(subset.size());
-    subset_params.uv.reserve(subset.size());
-    for (const std::size_t i : subset) {
-      subset_points.push_back(points[i]);
-      subset_params.uv.push_back(params.uv[i]);
-      if (!params.pins.empty()) subset_params.pins.push_back(params.pins[i]);
-    }
-    auto coarse = correct(correction, subset_points, subset_params);
-    if (!coarse) return coarse;
-    std::ignore = project(coarse->surface, points, params, options.threads, kStepToleranceMm);
-    const double fairing_mm4 = options.fairing * coarse->noise_variance_mm2 * correction.area_mm2;
-    auto surface =
-        least_squares.fit(points, params.uv, options.smoothing, fairing_mm4, options.threads);
-    if (!surface) return tl::unexpected(surface.error());
-    return Corrected{std::move(*surface), {}, coarse->noise_variance_mm2, coarse->fits + 1};
-  }();
-  if (!corrected) return tl::unexpected(corrected.error());
-
-  // The reported residual: exact footpoints on the final surface, every point free.
-  params.pins.clear();
-  const Residual residual =
-      residual_of(project(corrected->surface, points, params, options.threads, 0.0));
+  // Scans larger than twice the subset: see fit_large_scan.
+  const std::size_t subset_size =
+      std::max<std::size_t>(kMinSubset, kSubsetPerControlPoint * least_squares.unknowns());
+  std::optional<Corrected> corrected;
+  std::vector<double> distance_mm;
+  if (points.size() <= 2 * subset_size) {
+    auto whole = correct(correction, points, params);
+    if (!whole) return tl::unexpected(whole.error());
+    corrected = std::move(*whole);
+    // The reported residual: exact footpoints on the final surface, every point free.
+    params.pins.clear();
+    distance_mm = project(corrected->surface, points, params, options.threads, 0.0);
+  } else {
+    auto large = fit_large_scan(correction, points, params, subset_size);
+    if (!large) return tl::unexpected(large.error());
+    corrected = std::move(large->first);
+    distance_mm = std::move(large->second);
+  }
+  const Residual residual = residual_of(distance_mm);
   return SurfaceFitResult{corrected->surface,
                           residual.max_mm,
                           std::sqrt(residual.sum_sq_mm2 / static_cast<double>(points.size())),

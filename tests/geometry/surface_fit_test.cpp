@@ -7,10 +7,13 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <numeric>
 #include <sstream>
+#include <tuple>
+#include <utility>
 
 #include "hullform/geometry/sampling.hpp"
 #include "hullform/geometry/surface_fit.hpp"
@@ -392,9 +395,16 @@ TEST(SurfaceFit, RigidMotionOfTheScanMovesTheFitWithIt) {
 
 TEST(SurfaceFit, ResultDoesNotDependOnTheThreadCount) {
   const BSplineSurface plate = sample_plate();
-  for (const std::size_t count : {std::size_t{1433}, std::size_t{60000}}) {  // whole and subset
+  SurfaceFitOptions fine;
+  fine.ctrl_u = fine.ctrl_v = 30;
+  // Whole and subset (6 x 6: more than 40 000 points; 30 x 30: more than 115 200).
+  for (const auto& [count, layout] : {std::pair{std::size_t{1433}, SurfaceFitOptions::like(plate)},
+                                      std::pair{std::size_t{60000}, SurfaceFitOptions::like(plate)},
+                                      std::pair{std::size_t{120000}, fine}}) {
+    SCOPED_TRACE(testing::Message()
+                 << count << " points, " << layout.ctrl_u << " x " << layout.ctrl_v);
     const std::vector<Vec3> points = scan_of(plate, count, 0.5, 13);
-    SurfaceFitOptions o = SurfaceFitOptions::like(plate);
+    SurfaceFitOptions o = layout;
     o.threads = 1;
     const auto one = fit_surface(points, o);
     o.threads = 3;
@@ -404,6 +414,80 @@ TEST(SurfaceFit, ResultDoesNotDependOnTheThreadCount) {
     EXPECT_EQ(one->rms_mm, three->rms_mm);
     EXPECT_EQ(one->parameters, three->parameters);
   }
+}
+
+// === Large scans
+
+TEST(SurfaceFit, LargeScansNewtonShortcutGivesTheFitOfTheFootpointSearch) {
+  // The points outside the corrections' subset take one Newton step towards their footpoints
+  // where its error bound is below 1e-5 mm, the footpoint search elsewhere. Against the search
+  // for every point the nets agree to ~1e-8 mm on these scans (a step taken without its
+  // bound, at sigma 2 mm, moves them by 2e-4 to 9e-4 mm). (30 x 30 nets agree as closely:
+  // ~1e-8 mm at 10^5 and 10^6 points, too slow a check for this suite.)
+  const BSplineSurface plate = sample_plate();
+  const BSplineSurface stand_in = test::shape("plate").surface;  // z to 120 mm
+  struct Case {
+    const BSplineSurface& surface;
+    double sigma_mm;
+    bool grid;
+    SurfaceFitOptions layout;
+    std::size_t count;
+  };
+  for (const Case& c : {Case{plate, 0.5, false, SurfaceFitOptions::like(plate), 60000},
+                        Case{stand_in, 2.0, false, SurfaceFitOptions::like(stand_in), 60000},
+                        Case{stand_in, 2.0, true, SurfaceFitOptions::like(stand_in), 60000}}) {
+    SCOPED_TRACE(testing::Message()
+                 << c.count << " points, sigma " << c.sigma_mm << ", grid " << c.grid << ", "
+                 << c.layout.ctrl_u << " x " << c.layout.ctrl_v);
+    const std::vector<Vec3> points = scan_of(c.surface, c.count, c.sigma_mm, 17, c.grid);
+    SurfaceFitOptions o = c.layout;
+    const auto shortcut = fit_surface(points, o);
+    o.newton_shortcut = false;
+    const auto search = fit_surface(points, o);
+    ASSERT_TRUE(shortcut && search);
+    EXPECT_LT(max_control_point_error(shortcut->surface, search->surface), 1e-6);
+    EXPECT_NEAR(shortcut->rms_mm, search->rms_mm, 1e-9);
+    EXPECT_NEAR(shortcut->max_mm, search->max_mm, 1e-6);
+    EXPECT_EQ(shortcut->iterations, search->iterations);
+    double worst_uv = 0;
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      worst_uv = std::max(worst_uv,
+                          (shortcut->parameters[i] - search->parameters[i]).cwiseAbs().maxCoeff());
+    }
+    EXPECT_LT(worst_uv, 1e-9);  // of a unit domain ~1000 mm across: 1e-6 mm
+  }
+}
+
+TEST(SurfaceFit, LargeScansParametersAreEachPointsFootpointInInputOrder) {
+  // A large scan is worked on sorted by Bezier span; its parameters come back in input order,
+  // each the footpoint of its own point: the residual they give is the one reported, and the
+  // point lies on the normal there (where the footpoint is inside the domain, not on an edge).
+  const BSplineSurface plate = sample_plate();
+  SurfaceFitOptions o;
+  o.ctrl_u = o.ctrl_v = 30;
+  const std::vector<Vec3> points = scan_of(plate, 120000, 0.5, 19);
+  const auto fit = fit_surface(points, o);
+  ASSERT_TRUE(fit) << fit.error().message;
+  ASSERT_EQ(fit->parameters.size(), points.size());
+  double sum_sq = 0;
+  double worst = 0;
+  double worst_tangential = 0;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const Vec2& uv = fit->parameters[i];
+    const SurfaceDerivatives d = fit->surface.derivatives(uv.x(), uv.y());
+    const Vec3 r = points[i] - d.point;
+    sum_sq += r.squaredNorm();
+    worst = std::max(worst, r.norm());
+    const ParamDomain domain = fit->surface.domain();
+    if (uv.x() > domain.u_min && uv.x() < domain.u_max && uv.y() > domain.v_min &&
+        uv.y() < domain.v_max) {
+      worst_tangential = std::max({worst_tangential, std::abs(r.dot(d.du.normalized())),
+                                   std::abs(r.dot(d.dv.normalized()))});
+    }
+  }
+  EXPECT_NEAR(std::sqrt(sum_sq / static_cast<double>(points.size())), fit->rms_mm, 1e-12);
+  EXPECT_NEAR(worst, fit->max_mm, 1e-12);
+  EXPECT_LT(worst_tangential, 1e-9);
 }
 
 // === Bad input

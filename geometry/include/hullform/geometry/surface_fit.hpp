@@ -69,6 +69,12 @@ struct SurfaceFitOptions {
   /// error is then well below the fit's own. (A relative change of the RMS cannot see that on
   /// a dense scan: at 10^6 points a 0.01 mm bias moves the RMS of 0.5 mm noise by 2e-4.)
   double correction_tolerance = 0.1;
+  /// Large scans (see fit_surface): the points outside the corrections' subset move to their
+  /// footpoints on the subset's fit, for the fit of all points, by one Newton step where its
+  /// error bound is below 1e-5 mm (one surface evaluation), else by the footpoint search to
+  /// 1e-5 mm (two or more). false = the search for every point: slower, and on scans of the
+  /// sample plate the same net to ~1e-8 mm (it is there to show that).
+  bool newton_shortcut = true;
   int threads = 0;  ///< 0 = all cores; results do not depend on it
 
   /// Options that fit into `layout`'s net: its control counts, degrees and knots (--knots-like).
@@ -107,9 +113,10 @@ struct SurfaceFitResult {
 /// Base-surface parameters on the best-fit plane map the largest quadrilateral of the scan's
 /// outline onto the domain: a sparse scan's outline is known only to its point spacing, and
 /// RD's edges and corners are as uncertain (several mm at 1433 points on 949 x 799 mm).
-/// Scans of more than 2 x max(20 000, 256 x control points) points run the corrections on an
+/// Scans of more than 2 x max(20 000, 64 x control points) points run the corrections on an
 /// evenly spread subset of that size, then fit all points once with the parameters that fit
-/// gives them (and project them once more for the residual).
+/// gives them (and project them once more for the residual); they are worked on grouped by
+/// Bezier span (sorted copies), and the parameters come back in input order.
 ///
 /// Errors (InvalidInput): a point that is not finite, fewer points than control points, a
 /// layout that is not valid (counts, degrees, knots), all points on one line, chordal asked
