@@ -219,8 +219,9 @@ std::vector<std::vector<NodeBand>> node_bands(const HeatingJob& job,
 
 // The job's inherent curvature and strain per node, where the heat goes: what the model of
 // the plate is loaded with. A band laid over one already heated in the same job bends the
-// plate less (research note §5(b)3: θ × 0.7 where the bands overlap), so passes are taken in
-// the order they run and each node remembers how much of it earlier passes heated.
+// plate less (research note §2.3: a line near or across an earlier one gives less; 0.7 of it
+// here), so passes are taken in the order they run and each node remembers how much of it
+// earlier passes heated.
 InherentLoad inherent_load(const HeatingJob& job, const StrainField& field,
                            const std::vector<std::vector<NodeBand>>& bands,
                            double overlap_angle_factor) {
