@@ -296,25 +296,12 @@ int run_sample(const SampleCommandOptions& options) {
 
 namespace {
 
-// A 4x4 row-major matrix from JSON, as a rigid transform; nullopt when it is not one.
 // The operator's placement hint: {"cell_from_design": [[...4x4...]]} (the scan is in the
 // cell frame), turned into design_from_scan.
 Result<Eigen::Isometry3d> read_hint(const std::string& file) {
-  std::ifstream in(file);
-  if (!in) return make_error(ErrorCode::NotFound, file + ": cannot open the placement hint");
-  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
-  if (j.is_discarded() || !j.contains("cell_from_design")) {
-    return make_error(ErrorCode::InvalidInput,
-                      file + ": expected a JSON object with \"cell_from_design\": a 4x4 row-major "
-                             "rigid transform");
-  }
-  const auto t = rigid_from_json(j["cell_from_design"]);
-  if (!t) {
-    return make_error(ErrorCode::InvalidInput,
-                      file + ": cell_from_design is not a 4x4 rigid transform (orthonormal "
-                             "rotation, last row 0 0 0 1)");
-  }
-  return t->inverse();
+  auto hint = read_transform_file(file, {"cell_from_design"}, "the placement hint");
+  if (!hint) return tl::unexpected(hint.error());
+  return hint->transform.inverse();
 }
 
 ordered_json compare_json(const geometry::RegistrationResult& r, double tolerance_mm,

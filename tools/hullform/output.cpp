@@ -1,6 +1,7 @@
 #include "output.hpp"
 
 #include <charconv>
+#include <fstream>
 
 namespace hullform::tools {
 
@@ -46,6 +47,28 @@ std::optional<Eigen::Isometry3d> rigid_from_json(const nlohmann::json& rows) {
     return std::nullopt;
   }
   return Eigen::Isometry3d(m);
+}
+
+Result<KeyedTransform> read_transform_file(const std::string& file,
+                                           std::initializer_list<const char*> keys,
+                                           const std::string& what) {
+  std::ifstream in(file);
+  if (!in) return make_error(ErrorCode::NotFound, file + ": cannot open " + what);
+  const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  std::string expected;
+  for (const char* key : keys) {
+    expected += std::string(expected.empty() ? "" : " or ") + "\"" + key + "\"";
+    if (j.is_discarded() || !j.is_object() || !j.contains(key)) continue;
+    const auto t = rigid_from_json(j[key]);
+    if (!t) {
+      return make_error(ErrorCode::InvalidInput,
+                        file + ": " + key +
+                            " is not a 4x4 rigid transform (orthonormal rotation, last row 0 0 0 1)");
+    }
+    return KeyedTransform{key, *t};
+  }
+  return make_error(ErrorCode::InvalidInput, file + ": expected a JSON object with " + expected +
+                                                 ": a 4x4 row-major rigid transform");
 }
 
 bool write_all(std::FILE* file, const std::string& text) {

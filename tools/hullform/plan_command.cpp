@@ -58,22 +58,11 @@ double design_mismatch_rms_mm(const geometry::BSplineSurface& design,
 // Where the plate lies in the cell: {"cell_from_plate": 4x4} or hullform map's output
 // {"reference_from_scan": 4x4, ...} (the scan is taken in the cell frame).
 Result<Eigen::Isometry3d> read_placement(const std::string& file) {
-  std::ifstream in(file);
-  if (!in) return make_error(ErrorCode::NotFound, file + ": cannot open the placement file");
-  const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
-  const char* expected = ": expected a JSON object with \"cell_from_plate\" or \"reference_from_scan\" "
-                         "(hullform map's output): a 4x4 row-major rigid transform";
-  if (j.is_discarded() || !j.is_object()) return make_error(ErrorCode::InvalidInput, file + expected);
-  const bool direct = j.contains("cell_from_plate");
-  const char* key = direct ? "cell_from_plate" : "reference_from_scan";
-  if (!j.contains(key)) return make_error(ErrorCode::InvalidInput, file + expected);
-  const auto t = rigid_from_json(j[key]);
-  if (!t) {
-    return make_error(ErrorCode::InvalidInput, file + ": " + key +
-                                                   " is not a 4x4 rigid transform (orthonormal "
-                                                   "rotation, last row 0 0 0 1)");
-  }
-  return direct ? *t : t->inverse();
+  auto placement = read_transform_file(file, {"cell_from_plate", "reference_from_scan"},
+                                       "the placement file");
+  if (!placement) return tl::unexpected(placement.error());
+  return placement->key == "cell_from_plate" ? placement->transform
+                                             : placement->transform.inverse();
 }
 
 ordered_json summary_json(const forming::PlanResult& plan, const PlanCommandOptions& options,
