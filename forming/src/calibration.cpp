@@ -379,10 +379,6 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
   std::vector<Sums> curvature(job.passes.size());
   std::vector<Sums> strain(job.passes.size());
   std::vector<int> band_nodes(job.passes.size(), 0);
-  std::vector<double> sum_pred_k(job.passes.size(), 0.0);
-  std::vector<double> sum_obs_k(job.passes.size(), 0.0);
-  std::vector<double> sum_pred_e(job.passes.size(), 0.0);
-  std::vector<double> sum_obs_e(job.passes.size(), 0.0);
   double free_cross = 0.0, free_squares = 0.0;
   for (std::size_t k = 0; k < before.nodes.size(); ++k) {
     if (bands[k].empty()) continue;
@@ -414,10 +410,6 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
       ce.predicted += w * pred_e;
       ce.weight += w;
       ++band_nodes[band.pass];
-      sum_pred_k[band.pass] += w * pred_k;
-      sum_obs_k[band.pass] += w * obs_k;
-      sum_pred_e[band.pass] += w * pred_e;
-      sum_obs_e[band.pass] += w * obs_e;
     }
   }
   if (free_squares > 0.0) result.structural_share = free_cross / free_squares;
@@ -430,10 +422,10 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
     r.band_nodes = band_nodes[p];
     const double w = curvature[p].weight;
     if (w > 0.0) {
-      r.predicted_curvature_per_m = 1000.0 * sum_pred_k[p] / w;
-      r.observed_curvature_per_m = 1000.0 * sum_obs_k[p] / w;
-      r.predicted_strain = sum_pred_e[p] / w;
-      r.observed_strain = sum_obs_e[p] / w;
+      r.predicted_curvature_per_m = 1000.0 * curvature[p].predicted / w;
+      r.observed_curvature_per_m = 1000.0 * curvature[p].observed / w;
+      r.predicted_strain = strain[p].predicted / w;
+      r.observed_strain = strain[p].observed / w;
     }
     r.used = r.band_nodes >= options.min_band_nodes;
     used[p] = r.used;

@@ -46,6 +46,17 @@ BSplineSurface flat_below(double x0, double x1, double y0, double y1) {
                          Vec3(x1, y1, -150)});
 }
 
+// An intermediate plate: the design's shape lowered by 60 mm and flattened by half.
+BSplineSurface lowered_and_flattened(const BSplineSurface& ra) {
+  std::vector<Vec3> net;
+  for (int i = 0; i < ra.count_u(); ++i)
+    for (int j = 0; j < ra.count_v(); ++j) {
+      const Vec3 p = ra.control_point(i, j);
+      net.emplace_back(p.x(), p.y(), 0.5 * p.z() - 60);
+    }
+  return BSplineSurface(3, 3, ra.knots_u(), ra.knots_v(), ra.count_u(), ra.count_v(), net);
+}
+
 TEST(Correspondence, OnTheDesignItselfEveryNodeMapsToItsDesignPoint) {
   const BSplineSurface ra = test::shape("plate").surface;
   const FootpointSolver rd(ra);
@@ -76,14 +87,7 @@ TEST(Correspondence, OnTheDevelopedPlateEveryNodeMapsToItsDevelopedPoint) {
 TEST(Correspondence, IntermediatePlateIsMetWhereTheLineCrossesIt) {
   // RD between RA and RB: the design shape lowered by 60 mm and flattened by half.
   const BSplineSurface ra = test::shape("plate").surface;
-  std::vector<Vec3> net;
-  for (int i = 0; i < ra.count_u(); ++i)
-    for (int j = 0; j < ra.count_v(); ++j) {
-      const Vec3 p = ra.control_point(i, j);
-      net.emplace_back(p.x(), p.y(), 0.5 * p.z() - 60);
-    }
-  const BSplineSurface rd_surface(3, 3, ra.knots_u(), ra.knots_v(), ra.count_u(), ra.count_v(), net);
-  const FootpointSolver rd(rd_surface);
+  const FootpointSolver rd(lowered_and_flattened(ra));
   const NodePairs n = vertical_pairs(ra, 11, 11);
   const auto grid = map_correspondences(rd, n.rows, n.cols, n.a, n.b);
   ASSERT_TRUE(grid);
@@ -191,14 +195,7 @@ TEST(Correspondence, GridAnswersEachNodeAsNearestToLineDoes) {
   // finds node by node: RD lower, flatter and smaller than RA, the lines slanting outward (as
   // from RA to its larger development), so the outline's lines miss RD.
   const BSplineSurface ra = test::shape("plate").surface;
-  std::vector<Vec3> net;
-  for (int i = 0; i < ra.count_u(); ++i)
-    for (int j = 0; j < ra.count_v(); ++j) {
-      const Vec3 p = ra.control_point(i, j);
-      net.emplace_back(p.x(), p.y(), 0.5 * p.z() - 60);
-    }
-  const BSplineSurface lowered(3, 3, ra.knots_u(), ra.knots_v(), ra.count_u(), ra.count_v(), net);
-  const FootpointSolver rd(lowered.sub_patch(0.04, 0.96, 0.03, 0.97));
+  const FootpointSolver rd(lowered_and_flattened(ra).sub_patch(0.04, 0.96, 0.03, 0.97));
   NodePairs n = vertical_pairs(ra, 37, 31);
   for (Vec3& b : n.b) b = Vec3(475 + 1.05 * (b.x() - 475), 400 + 1.05 * (b.y() - 400), -150);
   for (int threads : {1, 2}) {

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <numbers>
 #include <span>
+#include <utility>
 
 #include <Eigen/Eigenvalues>
 
@@ -330,16 +331,20 @@ TEST(Registration, AKnownSideUpRestrictsThePoseSearchToIt) {
   }
 }
 
+// The same scan registered on one thread and on two.
+std::pair<Result<RegistrationResult>, Result<RegistrationResult>> on_one_and_two_threads(
+    const FootpointSolver& solver, const std::vector<Vec3>& scan) {
+  RegistrationOptions one, two;
+  one.threads = 1;
+  two.threads = 2;
+  return {register_scan(solver, scan, one), register_scan(solver, scan, two)};
+}
+
 TEST(Registration, ResultDoesNotDependOnThreads) {
   const BSplineSurface s = sample_plate();
   const FootpointSolver solver(s);
   test::Rng rng(61);
-  const auto scan = scan_of(s, random_placement(rng), 6000, 0.5, 13);
-  RegistrationOptions one, two;
-  one.threads = 1;
-  two.threads = 2;
-  const auto a = register_scan(solver, scan, one);
-  const auto b = register_scan(solver, scan, two);
+  const auto [a, b] = on_one_and_two_threads(solver, scan_of(s, random_placement(rng), 6000, 0.5, 13));
   ASSERT_TRUE(a && b);
   EXPECT_EQ(a->design_from_scan.matrix(), b->design_from_scan.matrix());
 }
@@ -414,12 +419,7 @@ TEST(Registration, LargeScanResultDoesNotDependOnThreads) {
   const BSplineSurface s = saddle_plate();
   const FootpointSolver solver(s);
   test::Rng rng(79);
-  const auto scan = scan_of(s, random_placement(rng), 40000, 0.5, 37);
-  RegistrationOptions one, two;
-  one.threads = 1;
-  two.threads = 2;
-  const auto a = register_scan(solver, scan, one);
-  const auto b = register_scan(solver, scan, two);
+  const auto [a, b] = on_one_and_two_threads(solver, scan_of(s, random_placement(rng), 40000, 0.5, 37));
   ASSERT_TRUE(a && b);
   EXPECT_EQ(a->design_from_scan.matrix(), b->design_from_scan.matrix());
   EXPECT_EQ(a->weights, b->weights);
