@@ -31,7 +31,9 @@ enable_testing()
 
 # Where tests and the demo find shipped data.
 set(HULLFORM_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
-set(HULLFORM_SHARED_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../shared/data)
+# Public hull IGES files (copies of ../shared/data, with their sources and licences in
+# data/hulls/README.md): in the repository so that a clone on its own tests them.
+set(HULLFORM_HULL_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data/hulls)
 
 add_subdirectory(core)
 add_subdirectory(geometry)

@@ -43,7 +43,7 @@ function(hf_add_test)
   target_link_libraries(${target} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${target} PRIVATE
     HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}"
-    HULLFORM_SHARED_DATA_DIR="${HULLFORM_SHARED_DATA_DIR}"
+    HULLFORM_HULL_DATA_DIR="${HULLFORM_HULL_DATA_DIR}"
     HULLFORM_TEST_DATA_DIR="${CMAKE_SOURCE_DIR}/tests/data")
   hf_project_options(${target})
   gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -1,6 +1,6 @@
 kind: bspline-surface      # hullform surface v1
 # A stern shell plate of the full-scale Series 60 hull (mathLab/WaveBEM iges-files/series_60.iges,
-# LGPL-2.1; ../shared/data/wavebem_series_60.iges), cut as an exact sub-patch with
+# LGPL-2.1; data/hulls/wavebem_series_60.iges), cut as an exact sub-patch with
 #   hullform extract wavebem_series_60.iges --u 0.3,0.4 --v 0.9,0.912
 # about 2.2 x 1.3 m (bounding box), 1.88 m^2, principal radii down to 3.1 m.
 units: mm

@@ -34,7 +34,7 @@ using test::error_of;
 using test::sample_surface;
 using test::TempDir;
 
-const std::filesystem::path kShared = HULLFORM_SHARED_DATA_DIR;
+const std::filesystem::path kShared = HULLFORM_HULL_DATA_DIR;
 
 // === The raw numbers of an IGES entity, read without OpenCASCADE
 

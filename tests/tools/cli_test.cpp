@@ -63,7 +63,7 @@ class Cli : public ::testing::Test {
   [[nodiscard]] std::string path(const std::string& name) const { return (dir_ / name).string(); }
 
   const std::string plate_ = std::string(HULLFORM_DATA_DIR) + "/samples/plate.yaml";
-  const std::string hull_ = std::string(HULLFORM_SHARED_DATA_DIR) + "/ship_part4.igs";
+  const std::string hull_ = std::string(HULLFORM_HULL_DATA_DIR) + "/ship_part4.igs";
   fs::path dir_;
 };
 
