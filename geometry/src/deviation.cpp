@@ -73,4 +73,9 @@ DeviationStats deviation_stats(std::span<const Footpoint> footpoints, int histog
   return deviation_stats(std::span<const double>(signed_distances), histogram_bins);
 }
 
+double shape_deviation_mm(const Footpoint& footpoint, const Vec3& point) {
+  if (footpoint.region == FootpointRegion::Interior) return footpoint.distance_mm;
+  return std::abs(footpoint.normal.dot(point - footpoint.point));
+}
+
 }  // namespace hullform::geometry

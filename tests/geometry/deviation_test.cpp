@@ -193,5 +193,32 @@ TEST(Deviation, FootpointOverloadEqualsSignedOverload) {
   EXPECT_EQ(a.histogram.counts, b.histogram.counts);
 }
 
+// On a 300 x 200 mm plane in z = 0: inside the outline the shape deviation is the distance;
+// past an edge or a corner only the height above the plane counts, not the overhang.
+TEST(ShapeDeviation, PastTheOutlineOnlyTheOffsetFromTheTangentPlaneCounts) {
+  const FootpointSolver plane(test::corpus().front().surface);
+  struct Case {
+    Vec3 point;
+    FootpointRegion region;
+    double shape_mm;
+  };
+  const Case cases[] = {
+      {Vec3(150, 100, 3), FootpointRegion::Interior, 3.0},
+      {Vec3(150, 100, -2), FootpointRegion::Interior, 2.0},
+      {Vec3(340, 100, 3), FootpointRegion::Edge, 3.0},    // 40 mm past the edge x = 300
+      {Vec3(150, -25, -4), FootpointRegion::Edge, 4.0},   // 25 mm past y = 0
+      {Vec3(320, 230, 5), FootpointRegion::Corner, 5.0},  // past the corner (300, 200)
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(test::str(c.point));
+    const Footpoint f = plane.project(c.point);
+    ASSERT_EQ(f.region, c.region);
+    EXPECT_NEAR(shape_deviation_mm(f, c.point), c.shape_mm, 1e-9);
+    if (c.region != FootpointRegion::Interior) {
+      EXPECT_GT(f.distance_mm, c.shape_mm + 10.0);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace hullform::geometry

@@ -47,4 +47,11 @@ struct DeviationStats {
 [[nodiscard]] DeviationStats deviation_stats(std::span<const Footpoint> footpoints,
                                              int histogram_bins = 20);
 
+/// The deviation of `point` from a surface's shape rather than from its outline: the distance
+/// to its footpoint, except past the surface's boundary (a footpoint on an edge or a corner),
+/// where it is the distance from the tangent plane there — how far the point lies beyond the
+/// outline is left out. For acceptance of a formed plate, whose outline was cut before forming
+/// and which heating does not move.
+[[nodiscard]] double shape_deviation_mm(const Footpoint& footpoint, const Vec3& point);
+
 }  // namespace hullform::geometry
