@@ -289,6 +289,20 @@ Result<ExpectedChange> expected_curvature_change(const HeatingJob& job, const St
   return out;
 }
 
+// The least-squares share of the free plate's θ/s that a predicted curvature change shows
+// across the passes over their bands, Σ w pred·free / Σ w free²; 1 without bands.
+double share_of_free(const std::vector<std::vector<NodeBand>>& bands,
+                     const std::vector<Eigen::Matrix3d>& change) {
+  double cross = 0.0, squares = 0.0;
+  for (std::size_t k = 0; k < bands.size(); ++k) {
+    for (const NodeBand& band : bands[k]) {
+      cross += band.weight * band.across.dot(change[k] * band.across) * band.free_curvature_per_mm;
+      squares += band.weight * band.free_curvature_per_mm * band.free_curvature_per_mm;
+    }
+  }
+  return squares > 0.0 ? cross / squares : 1.0;
+}
+
 // The weighted median of the passes' observed/predicted ratios: the least-squares ratio when
 // the passes agree, and unmoved by a few passes the scan sees badly (next to the plate edge,
 // smoothing across a fold overstates it). Against the free plate's θ/s, constant across a
@@ -379,7 +393,6 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
   std::vector<Sums> curvature(job.passes.size());
   std::vector<Sums> strain(job.passes.size());
   std::vector<int> band_nodes(job.passes.size(), 0);
-  double free_cross = 0.0, free_squares = 0.0;
   for (std::size_t k = 0; k < before.nodes.size(); ++k) {
     if (bands[k].empty()) continue;
     const NodeStrain& b = before.nodes[k];
@@ -395,8 +408,6 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
       const double obs_k = band.across.dot(curvature_made * band.across);
       const double obs_e = band.across.dot(strain_made * band.across);
       const double w = band.weight;
-      free_cross += w * pred_k * band.free_curvature_per_mm;
-      free_squares += w * band.free_curvature_per_mm * band.free_curvature_per_mm;
       Sums& ck = curvature[band.pass];
       Sums& ce = strain[band.pass];
       ck.cross += w * obs_k * pred_k;
@@ -412,7 +423,7 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
       ++band_nodes[band.pass];
     }
   }
-  if (free_squares > 0.0) result.structural_share = free_cross / free_squares;
+  if (!expected_change.empty()) result.structural_share = share_of_free(bands, expected_change);
 
   Sums total_k;
   Sums total_e;
@@ -486,6 +497,26 @@ InherentLoad job_inherent_load(const HeatingJob& job, const StrainField& field,
   const auto strip = strips(job, field.up_plate);
   return inherent_load(job, field, node_bands(job, strip, field, field, constants, options),
                        options.overlap_angle_factor);
+}
+
+Result<double> predicted_bending_share(const HeatingJob& job, const StrainField& field,
+                                       const geometry::MappingGrid& grid,
+                                       const ProcessConstants& constants,
+                                       const CalibrationOptions& options) {
+  if (auto ok = check_constants(constants); !ok) return tl::unexpected(ok.error());
+  if (!(job.thickness_mm > 0.0)) {
+    return make_error(ErrorCode::InvalidInput, "bending share: the job has no thickness");
+  }
+  if (field.nodes.size() != grid.nodes.size()) {
+    return make_error(ErrorCode::InvalidInput,
+                      "bending share: the strain field has " + std::to_string(field.nodes.size()) +
+                          " nodes, the grid " + std::to_string(grid.nodes.size()));
+  }
+  const auto strip = strips(job, field.up_plate);
+  const auto bands = node_bands(job, strip, field, field, constants, options);
+  auto expected = expected_curvature_change(job, field, grid, bands, options);
+  if (!expected) return tl::unexpected(expected.error());
+  return share_of_free(bands, expected->change);
 }
 
 Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& before,

@@ -8,6 +8,8 @@
 #include <numbers>
 #include <string>
 
+#include "hullform/forming/calibration.hpp"
+
 #include "candidates.hpp"
 #include "grid_math.hpp"
 #include "streamlines.hpp"
@@ -37,6 +39,9 @@ Result<void> check_options(const PlanOptions& o) {
     return make_error(ErrorCode::InvalidConfig, "plan options: " + what);
   };
   if (!(o.gain > 0.0 && o.gain <= 1.0)) return bad("gain must be in (0, 1]");
+  if (!(o.max_compensated_gain >= o.gain && o.max_compensated_gain <= 2.0)) {
+    return bad("max_compensated_gain must be in [gain, 2]");
+  }
   if (!(o.defer_ratio >= 0.0 && std::isfinite(o.defer_ratio))) {
     return bad("defer_ratio must be a non-negative number");
   }
@@ -49,7 +54,8 @@ Result<void> check_options(const PlanOptions& o) {
   if (!o.cell_from_plate.matrix().allFinite()) return bad("cell_from_plate is not finite");
   const LineOptions& l = o.lines;
   const double values[] = {l.min_spacing_mm,      l.max_spacing_mm,         l.reference_speed_mm_s,
-                           l.edge_margin_mm,      l.min_length_mm,          l.straight_tolerance_mm,
+                           l.edge_margin_mm,      l.min_length_mm,          l.min_bending_length_mm,
+                           l.straight_tolerance_mm,
                            l.min_segment_mm,      l.max_straight_segment_mm, l.max_turn_deg,
                            l.speed_resolution_mm_s, l.min_shrink_strain,     l.separation_factor,
                            l.step_mm};
@@ -115,15 +121,17 @@ FamilyNeed tensor_need(const FieldSampler& sampler, const std::vector<Eigen::Mat
 
 std::vector<Candidate> plan_family(Plan& plan, const FamilySpec& spec, PassKind kind, int face,
                                    int priority) {
+  LineParams params = plan.params;
+  if (kind == PassKind::bending) params.lines.min_length_mm = params.lines.min_bending_length_mm;
   TraceOptions trace;
-  trace.step_mm = plan.params.lines.step_mm;
-  trace.edge_margin_mm = plan.params.lines.edge_margin_mm;
-  trace.min_length_mm = plan.params.lines.min_length_mm;
+  trace.step_mm = params.lines.step_mm;
+  trace.edge_margin_mm = params.lines.edge_margin_mm;
+  trace.min_length_mm = params.lines.min_length_mm;
   const std::vector<Streamline> lines = trace_family(plan.sampler, spec, trace);
   std::vector<Candidate> out;
   const int family = plan.next_family++;
   for (const Streamline& line : lines) {
-    for (Candidate& c : build_candidates(line, plan.sampler, plan.model, plan.params, kind, face,
+    for (Candidate& c : build_candidates(line, plan.sampler, plan.model, params, kind, face,
                                          family, priority)) {
       out.push_back(std::move(c));
     }
@@ -398,14 +406,7 @@ HeatingPass finish_pass(const Candidate& c, const Eigen::Isometry3d& cell_from_p
   return pass;
 }
 
-}  // namespace
-
-Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOptions& options) {
-  if (auto ok = check_options(options); !ok) return tl::unexpected(ok.error());
-  const double power = options.power_kw > 0.0 ? options.power_kw : options.limits.max_power_kw;
-  auto model = ProcessModel::create(options.model, options.thickness_mm, power, options.limits);
-  if (!model) return tl::unexpected(model.error());
-  const Vec3 up = up_in_plate(options.cell_from_plate);
+StrainOptions strain_analysis_options(const PlanOptions& options) {
   StrainOptions analysis = options.strain;
   if (options.mid_surface_membrane) {
     analysis.thickness_mm = options.thickness_mm;
@@ -413,7 +414,18 @@ Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOpt
     // above it.
     analysis.design_face_up = std::abs(options.strain.measured_offset_mm) < 0.5 * options.thickness_mm;
   }
-  auto analysed = analyse_strain(grid, up, analysis);
+  return analysis;
+}
+
+// One plan asking for `asked_share` of the required change (the gain, or the gain compensated
+// for the plate's own answer).
+Result<PlanResult> plan_once(const geometry::MappingGrid& grid, const PlanOptions& options,
+                             double asked_share) {
+  const double power = options.power_kw > 0.0 ? options.power_kw : options.limits.max_power_kw;
+  auto model = ProcessModel::create(options.model, options.thickness_mm, power, options.limits);
+  if (!model) return tl::unexpected(model.error());
+  const Vec3 up = up_in_plate(options.cell_from_plate);
+  auto analysed = analyse_strain(grid, up, strain_analysis_options(options));
   if (!analysed) return tl::unexpected(analysed.error());
 
   PlanResult result;
@@ -436,8 +448,8 @@ Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOpt
     const NodeStrain& node = field.nodes[k];
     if (!node.valid) continue;
     full_curvature[k] = node.to_plate(node.curvature_change_per_mm);
-    curvature[k] = options.gain * full_curvature[k];
-    strain[k] = options.gain * node.to_plate(node.membrane_strain);
+    curvature[k] = asked_share * full_curvature[k];
+    strain[k] = asked_share * node.to_plate(node.membrane_strain);
   }
 
   // Bending lines, then the membrane correction, twice (§5(a)6e).
@@ -538,7 +550,33 @@ Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOpt
   summary.min_curvature_per_m = 1000.0 * plan.k_min;
   summary.reference_angle_deg = plan.theta_ref * 180.0 / std::numbers::pi;
   summary.speeds = speeds;
+  summary.asked_share = asked_share;
   return result;
+}
+
+// The plate model's share of the free plate's bending for the job, over the job's bands.
+Result<double> bending_share(const PlanResult& planned, const geometry::MappingGrid& grid,
+                             const PlanOptions& options) {
+  CalibrationOptions analysis;
+  analysis.before = analysis.after = strain_analysis_options(options);
+  return predicted_bending_share(planned.job, planned.strain, grid, options.model, analysis);
+}
+
+}  // namespace
+
+Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOptions& options) {
+  if (auto ok = check_options(options); !ok) return tl::unexpected(ok.error());
+  auto first = plan_once(grid, options, options.gain);
+  if (!first || !options.structural_compensation || first->job.passes.empty()) return first;
+  const auto share = bending_share(*first, grid, options);
+  if (!share || !(*share > 0.0)) return first;  // no prediction: the free plate's plan stands
+  first->summary.response_share = *share;
+  // A plate bends less than the free plate, never more: the compensation only raises the ask.
+  const double asked = std::clamp(options.gain / *share, options.gain, options.max_compensated_gain);
+  if (asked <= options.gain * 1.01) return first;
+  auto second = plan_once(grid, options, asked);
+  if (second) second->summary.response_share = *share;
+  return second;
 }
 
 // === Machine checks

@@ -280,6 +280,27 @@ TEST(Calibration, ThePlateModelExpectsLessFoldFromLinesThatStopShortOfTheEdge) {
   EXPECT_EQ(calibrated->structural_share, 1.0);
 }
 
+// The planner's question, asked of the plate model before any rescan, gets the share that
+// calibration expects of the same job; grids that do not match are refused.
+TEST(Calibration, TheBendingShareBeforeTheJobIsTheOneCalibrationExpects) {
+  const auto before = flat_start();
+  auto planned = plan_heating(before, options(ProcessConstants{}));
+  ASSERT_TRUE(planned) << planned.error().message;
+  const HeatingJob& job = planned->job;
+  auto field = analyse_strain(before, up_in_plate(job.cell_from_plate));
+  ASSERT_TRUE(field) << field.error().message;
+  auto share = predicted_bending_share(job, *field, before, ProcessConstants{});
+  ASSERT_TRUE(share) << share.error().message;
+  auto calibrated = calibrate(job, before, before, ProcessConstants{});
+  ASSERT_TRUE(calibrated) << calibrated.error().message;
+  EXPECT_NEAR(*share, calibrated->structural_share, 1e-12);
+  EXPECT_LT(*share, 0.9);
+  const auto smaller = make_grid(kRows - 1, kCols, kWidth, kLength, test::flat(), test::flat());
+  auto refused = predicted_bending_share(job, *field, smaller, ProcessConstants{});
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().code, ErrorCode::InvalidInput);
+}
+
 // Against a plant that answers like the plate model but with its own constants, calibration
 // with the model recovers their ratio and converges on the plant's constant over rounds.
 TEST(Calibration, WithThePlateModelItConvergesOnAPlantThatAnswersLikeIt) {

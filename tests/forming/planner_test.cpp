@@ -25,10 +25,13 @@ constexpr double kLength = 799.0;  // along y
 constexpr double kThickness = 29.0;
 constexpr double kMargin = 43.5;  // max(30, 1.5 h)
 
+// The free plate's plan, whose spacing and speeds have exact answers; the compensation for
+// the plate's own answer is tested on its own.
 PlanOptions options() {
   PlanOptions o;
   o.plate_id = "test-plate";
   o.thickness_mm = kThickness;
+  o.structural_compensation = false;
   return o;
 }
 
@@ -58,12 +61,15 @@ void expect_runnable(const HeatingJob& job, const PlanOptions& o) {
     EXPECT_EQ(p.side, PlateSide::top);
     ASSERT_GE(p.path_plate_mm.size(), 2u);
     ASSERT_EQ(p.speed_mm_s.size() + 1, p.path_plate_mm.size());
-    EXPECT_GE(p.length_mm(), 150.0 - 1e-6);
+    EXPECT_GE(p.length_mm(),
+              (p.kind == PassKind::bending ? o.lines.min_bending_length_mm : o.lines.min_length_mm) - 1e-6);
     int runs = 1;
     for (std::size_t k = 1; k < p.speed_mm_s.size(); ++k) runs += p.speed_mm_s[k] != p.speed_mm_s[k - 1];
     EXPECT_LE(runs, 5);
     for (std::size_t k = 0; k + 1 < p.path_plate_mm.size(); ++k) {
-      EXPECT_GE((p.path_plate_mm[k + 1] - p.path_plate_mm[k]).norm(), 100.0 - 1e-6);
+      // A straight pass shorter than a segment is one segment.
+      EXPECT_GE((p.path_plate_mm[k + 1] - p.path_plate_mm[k]).norm(),
+                std::min(100.0, p.length_mm()) - 1e-6);
       EXPECT_NEAR((o.cell_from_plate * p.path_plate_mm[k] - p.path_cell_mm[k]).norm(), 0.0, 1e-9);
     }
     for (std::size_t k = 1; k + 1 < p.path_plate_mm.size(); ++k) {
@@ -158,6 +164,53 @@ TEST(Planner, SpacingIsTheReferenceAngleOverTheNeedWhenNotClamped) {
   // The centre line serves exactly one spacing, so it runs at the reference speed.
   EXPECT_NEAR(lines[1]->spacing_mm, spacing, 0.5);
   for (const double v : lines[1]->speed_mm_s) EXPECT_NEAR(v, 15.0, 0.051);
+}
+
+// Lines that stop at the edge margin fold the plate by less than the free plate's θ/s: the
+// plate model expects a share below 1, and the planner asks for gain / share of the change,
+// which on a cylinder shows as a spacing θ_ref / (asked / R) at the reference speed.
+TEST(Planner, CompensatesForThePlatesOwnAnswerByAskingForMore) {
+  const double R = 20000.0;
+  const auto grid = make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(R), test::flat());
+  const PlanOptions plain_options = options();
+  const PlanResult plain = plan(grid, plain_options);
+  EXPECT_EQ(plain.summary.response_share, 1.0) << "not asked";
+  EXPECT_EQ(plain.summary.asked_share, plain_options.gain);
+  PlanOptions o = options();
+  o.structural_compensation = true;
+  const PlanResult compensated = plan(grid, o);
+  expect_runnable(compensated.job, o);
+  const double share = compensated.summary.response_share;
+  EXPECT_GT(share, 0.6);
+  EXPECT_LT(share, 0.95);
+  EXPECT_DOUBLE_EQ(compensated.summary.asked_share,
+                   std::clamp(o.gain / share, o.gain, o.max_compensated_gain));
+  auto model = ProcessModel::create(o.model, kThickness, 90.0, o.limits);
+  ASSERT_TRUE(model);
+  const double spacing = model->angle_rad(15.0) / (compensated.summary.asked_share / R);
+  const auto lines = sorted_by_x(compensated.job);
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_NEAR(lines[2]->path_plate_mm.front().x() - lines[1]->path_plate_mm.front().x(), spacing, 0.5);
+  EXPECT_LT(spacing, model->angle_rad(15.0) / (o.gain / R) - 20.0) << "closer than without";
+  for (const double v : lines[1]->speed_mm_s) EXPECT_NEAR(v, 15.0, 0.051);
+}
+
+// With the cap at the gain the compensation can ask for nothing more: the job is the plain one.
+TEST(Planner, CompensationCappedAtTheGainChangesNothing) {
+  const auto grid = make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(5000.0), test::flat());
+  const PlanOptions plain_options = options();
+  PlanOptions capped = options();
+  capped.structural_compensation = true;
+  capped.max_compensated_gain = capped.gain;
+  const PlanResult a = plan(grid, plain_options);
+  const PlanResult b = plan(grid, capped);
+  EXPECT_LT(b.summary.response_share, 1.0);
+  EXPECT_EQ(b.summary.asked_share, capped.gain);
+  ASSERT_EQ(a.job.passes.size(), b.job.passes.size());
+  for (std::size_t k = 0; k < a.job.passes.size(); ++k) {
+    EXPECT_EQ(a.job.passes[k].path_plate_mm, b.job.passes[k].path_plate_mm);
+    EXPECT_EQ(a.job.passes[k].speed_mm_s, b.job.passes[k].speed_mm_s);
+  }
 }
 
 TEST(Planner, LinesFollowTheAxis) {
@@ -432,6 +485,11 @@ TEST(Planner, RejectsImpossibleRequests) {
   o = options();
   o.gain = 1.5;
   EXPECT_FALSE(plan_heating(grid, o));
+  o = options();
+  o.max_compensated_gain = 0.5 * o.gain;
+  r = plan_heating(grid, o);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("max_compensated_gain"), std::string::npos);
   o = options();
   o.thickness_mm = 0.0;
   EXPECT_FALSE(plan_heating(grid, o));

@@ -12,6 +12,7 @@
 #include "hullform/forming/planner.hpp"
 #include "hullform/geometry/correspondence.hpp"
 #include "hullform/geometry/development.hpp"
+#include "hullform/geometry/deviation.hpp"
 #include "hullform/geometry/registration.hpp"
 #include "hullform/geometry/surface_fit.hpp"
 #include "hullform/io/compare_report.hpp"
@@ -186,7 +187,10 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
     std::size_t kept = 0;
     for (std::size_t i = 0; i < points.size(); ++i) {
       if (on_rd[i].distance_mm > outlier_mm) continue;
-      const double deviation = registered->footpoints[i].distance_mm;
+      // The shape's deviation: a corner overhanging the design's outline (the best fit slides
+      // the plate by a few mm) is outline, which heating does not change; counted as
+      // deviation it held a hull plate at 14 mm with 5 mm of shape error there.
+      const double deviation = geometry::shape_deviation_mm(registered->footpoints[i], in_design[i]);
       row.max_mm = std::max(row.max_mm, deviation);
       sum_squares += deviation * deviation;
       ++kept;
@@ -276,6 +280,12 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
     const double plan_start_s = seconds_since(start);
     auto planned = forming::plan_heating(*grid, plan);
     row.plan_s = seconds_since(start) - plan_start_s;
+    if (planned && planned->summary.response_share < 1.0) {
+      char asked[96];
+      std::snprintf(asked, sizeof asked, "plate shows %.2f of free bending, job asks %.2f; ",
+                    planned->summary.response_share, planned->summary.asked_share);
+      row.note += asked;
+    }
     if (!planned) return make_error(planned.error().code, "plan " + std::to_string(k) + ": " + planned.error().message);
     row.compute_s = seconds_since(start);
     row.passes = static_cast<int>(planned->job.passes.size());

@@ -125,6 +125,17 @@ struct CalibrationResult {
                                              const ProcessConstants& constants,
                                              const CalibrationOptions& options = {});
 
+/// How much of the free plate's bending θ/s the plate model (response.hpp) expects `job` to
+/// show across its passes over their bands on the plate `grid` describes: the least-squares
+/// share, as CalibrationResult::structural_share (below 1 where the job changes the Gaussian
+/// curvature, near a line's ends, where it stops short of the edge). `field` is `grid`
+/// analysed with `options.before`. The planner divides its request by it.
+[[nodiscard]] Result<double> predicted_bending_share(const HeatingJob& job,
+                                                     const StrainField& field,
+                                                     const geometry::MappingGrid& grid,
+                                                     const ProcessConstants& constants,
+                                                     const CalibrationOptions& options = {});
+
 /// The same from the mapping grids of the scans before and after the job.
 [[nodiscard]] Result<CalibrationResult> calibrate(const HeatingJob& job,
                                                   const geometry::MappingGrid& before,

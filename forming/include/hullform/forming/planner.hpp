@@ -11,8 +11,8 @@
 ///    secondary one. Lines run perpendicular to the direction that must bend and are traced
 ///    as evenly spaced streamlines at s = clamp(θ_ref / k, s_min, s_max) (θ_ref the angle at
 ///    the reference speed), clipped to the analysed nodes, to where the need falls below
-///    k_min = θ(v_max) / s_max, and to the edge margin max(30 mm, 1.5 h); lines under 150 mm
-///    are dropped. A line within 20 mm of its chord becomes straight; others become
+///    k_min = θ(v_max) / s_max, and to the edge margin max(30 mm, 1.5 h); bending lines under
+///    80 mm (shrink lines under 150 mm) are dropped. A line within 20 mm of its chord becomes straight; others become
 ///    polylines with segments of at least 100 mm and turns of at most 15° (split where
 ///    sharper).
 /// 3. Speeds: each segment must give θ = k · s_loc (s_loc the width it serves), inverted on
@@ -44,7 +44,13 @@
 ///    job: of two passes of a face on one track (within a coil length, parallel, for over
 ///    30% of the length), the bending pass is dropped, since the bending lines were planned
 ///    counting on the shrink pass's bending.
-/// 6. Every pass is checked against the machine limits and the bed envelope (cell frame)
+/// 6. Compensation for the plate's own answer (structural_compensation): a plate answers a
+///    band of heating with less than the free plate's θ/s where the job changes its Gaussian
+///    curvature, near a line's ends and where lines stop short of the edge. The first plan's
+///    job is loaded into the plate model (calibration.hpp, predicted_bending_share) and, when
+///    the model shows less than the free plate, the job is planned again asking for gain /
+///    share of the curvature change (at most max_compensated_gain).
+/// 7. Every pass is checked against the machine limits and the bed envelope (cell frame)
 ///    before it is emitted; a violation is an error naming the pass, never a clipped job.
 
 #include <string>
@@ -66,7 +72,12 @@ struct LineOptions {
   double max_spacing_mm = 400.0;
   double reference_speed_mm_s = 15.0;  ///< θ_ref is the angle at this speed
   double edge_margin_mm = 0.0;         ///< 0: max(30 mm, 1.5 h)
-  double min_length_mm = 150.0;
+  double min_length_mm = 150.0;  ///< shrink lines (the research note's recipe, §5(a)3d)
+  /// Bending lines may be shorter: at 150 mm the corners of a twisted plate, where the lines
+  /// across a diagonal are short, stayed unformed (12-15 mm off after five jobs, the rest
+  /// of the plate within 2 mm RMS, nothing left to plan). Shrink lines keep 150 mm: shorter
+  /// ones answered the scanner's noise on a plate already at its design.
+  double min_bending_length_mm = 80.0;
   double straight_tolerance_mm = 20.0;
   double min_segment_mm = 100.0;
   double max_straight_segment_mm = 200.0;  ///< vertices of a straight pass, on the surface
@@ -92,6 +103,12 @@ struct PlanOptions {
   /// every RMS falling from the second iteration on (1.0 overshoots nothing yet, but leaves
   /// no margin for a plant that answers more than its model).
   double gain = 0.9;
+  /// Plan against the plate model's answer (step 6 of the file comment).
+  bool structural_compensation = true;
+  /// The most of the required curvature change a compensated job asks the free-plate model
+  /// for (gain / share is capped here): with 1.1 over five scenarios and five seeds each, 25
+  /// of 25 runs ended within tolerance (gain 0.9 alone: 22 of 25), with 1.0 14 of 15.
+  double max_compensated_gain = 1.1;
   /// Maps the plate (reference) frame into the cell frame; its inverse's Z is the up face.
   Eigen::Isometry3d cell_from_plate = Eigen::Isometry3d::Identity();
   StrainOptions strain;
@@ -119,6 +136,10 @@ struct PlanSummary {
   int capped_passes = 0;   ///< in the job
   int close_successions = 0;  ///< consecutive passes closer than separation_factor spacings
   int dropped_same_track = 0;
+  /// The plate model's share of the free plate's bending for the first plan's job (1: not
+  /// computed), and the share of the required curvature change the job asked for.
+  double response_share = 1.0;
+  double asked_share = 0.0;
   // The derived parameters the plan used.
   double min_spacing_mm = 0.0;
   double max_spacing_mm = 0.0;
