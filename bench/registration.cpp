@@ -6,6 +6,8 @@
 // sampling of the design (250,000 points with analytic normals) and cannot search for the pose,
 // so they start from the true pose perturbed by 10 degrees and 110 mm; hullform gets no hint.
 // A peer that is not installed is reported as missing (scripts/bench installs both).
+// --robust none|trim|huber|tukey and --reweight-sigmas K set hullform's options (defaults:
+// register_scan's), in both modes.
 
 #include <algorithm>
 #include <chrono>
@@ -172,10 +174,11 @@ void print_row(const Row& row) {
 }
 
 void run_hullform(const BSplineSurface& plate, std::span<const Vec3> scan,
-                  const Eigen::Isometry3d& placement, double target_ms) {
+                  const Eigen::Isometry3d& placement, double target_ms,
+                  const hullform::geometry::RegistrationOptions& options) {
   const auto start = Clock::now();
   const hullform::geometry::FootpointSolver solver(plate);
-  const auto result = hullform::geometry::register_scan(solver, scan);
+  const auto result = hullform::geometry::register_scan(solver, scan, options);
   const double ms = ms_since(start);
   if (!result) {
     std::printf("hullform, %zu points: FAILED: %s\n", scan.size(), result.error().message.c_str());
@@ -202,7 +205,8 @@ void report_peer(const char* method, const BSplineSurface& plate, std::size_t po
 }
 
 void run_size(const BSplineSurface& plate, const DesignSampling& design, std::size_t count,
-              double target_ms, std::vector<std::string>& notes) {
+              double target_ms, const hullform::geometry::RegistrationOptions& options,
+              std::vector<std::string>& notes) {
   hullform::geometry::SampleOptions sample;
   sample.count = count;
   sample.noise_sigma_mm = 0.5;
@@ -212,7 +216,7 @@ void run_size(const BSplineSurface& plate, const DesignSampling& design, std::si
   for (const auto& s : hullform::geometry::sample_surface(plate, sample, placement)) {
     scan.push_back(s.point);
   }
-  run_hullform(plate, scan, placement, target_ms);
+  run_hullform(plate, scan, placement, target_ms, options);
 
   const Eigen::Isometry3d guess = perturbed(placement.inverse(), design.centroid);
   const PeerTarget target{design.points, design.normals};
@@ -242,17 +246,22 @@ Eigen::Isometry3d sweep_placement(int k) {
 }
 
 // --seeds N [--placements K] [--points M]: hullform alone on M points (default 1,000,000) for N
-// noise seeds x K placements: time (wall and process CPU: the machine may be shared), corner
+// noise seeds x K placements, each (seed, placement) its own scan (sampling seed 2007 +
+// placement x N + seed: the same draw moved to another placement would only move its error
+// with it, and add no statistics): time (wall and process CPU: the machine may be shared), corner
 // error next to the reported sigma, and the error of the pose in the design frame (rotation
 // about the plate's centre x its half-diagonal, and the centre's shift), averaged over the
 // runs so a bias stands out from the scatter, and scored against the reported covariance.
-int run_accuracy_sweep(const BSplineSurface& plate, int seeds, int placements, std::size_t count) {
+int run_accuracy_sweep(const BSplineSurface& plate, int seeds, int placements, std::size_t count,
+                       const hullform::geometry::RegistrationOptions& options) {
   const auto d = plate.domain();
   const Vec3 centre = plate.point(0.5 * (d.u_min + d.u_max), 0.5 * (d.v_min + d.v_max));
   const double radius_mm =
       0.5 * (plate.point(d.u_min, d.v_min) - plate.point(d.u_max, d.v_max)).norm();
-  std::printf("accuracy sweep: %zu points, sigma 0.5 mm, %d seeds x %d placements\n", count,
-              seeds, placements);
+  std::printf("accuracy sweep: %zu points, sigma 0.5 mm, %d seeds x %d placements, robust %s "
+              "(reweight at %g sigmas)\n",
+              count, seeds, placements, hullform::geometry::to_string(options.robust),
+              options.reweight_sigmas);
   std::printf("%4s %6s %9s %9s %5s %10s %9s   %-27s %-27s\n", "pose", "seed", "ms", "cpu ms",
               "iter",
               "corner mm", "sigma mm", "rot x radius (mm, design)", "centre shift (mm, design)");
@@ -266,7 +275,7 @@ int run_accuracy_sweep(const BSplineSurface& plate, int seeds, int placements, s
       hullform::geometry::SampleOptions sample;
       sample.count = count;
       sample.noise_sigma_mm = 0.5;
-      sample.seed = 2007 + static_cast<std::uint64_t>(seed);
+      sample.seed = 2007 + static_cast<std::uint64_t>(k * seeds + seed);
       std::vector<Vec3> scan;
       for (const auto& s : hullform::geometry::sample_surface(plate, sample, placement)) {
         scan.push_back(s.point);
@@ -274,7 +283,7 @@ int run_accuracy_sweep(const BSplineSurface& plate, int seeds, int placements, s
       const auto start = Clock::now();
       const std::clock_t cpu_start = std::clock();
       const hullform::geometry::FootpointSolver solver(plate);
-      const auto result = hullform::geometry::register_scan(solver, scan);
+      const auto result = hullform::geometry::register_scan(solver, scan, options);
       const double ms = ms_since(start);
       const double cpu_ms = 1000.0 * static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
       if (!result) {
@@ -330,6 +339,7 @@ int run_accuracy_sweep(const BSplineSurface& plate, int seeds, int placements, s
 int main(int argc, char** argv) {
   int seeds = 0, placements = 1;
   std::size_t sweep_count = 1000000;
+  hullform::geometry::RegistrationOptions options;
   std::string file = std::string(HULLFORM_DATA_DIR) + "/samples/plate.yaml";
   for (int a = 1; a < argc; ++a) {
     const std::string arg = argv[a];
@@ -339,6 +349,15 @@ int main(int argc, char** argv) {
       placements = std::stoi(argv[++a]);
     } else if (arg == "--points" && a + 1 < argc) {
       sweep_count = static_cast<std::size_t>(std::stoul(argv[++a]));
+    } else if (arg == "--robust" && a + 1 < argc) {
+      const auto robust = hullform::geometry::parse_robust_loss(argv[++a]);
+      if (!robust) {
+        std::fprintf(stderr, "bench/registration: --robust is none|trim|huber|tukey\n");
+        return 1;
+      }
+      options.robust = *robust;
+    } else if (arg == "--reweight-sigmas" && a + 1 < argc) {
+      options.reweight_sigmas = std::stod(argv[++a]);
     } else {
       file = arg;
     }
@@ -349,7 +368,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   const BSplineSurface& design = plate->surface;
-  if (seeds > 0) return run_accuracy_sweep(design, seeds, placements, sweep_count);
+  if (seeds > 0) return run_accuracy_sweep(design, seeds, placements, sweep_count, options);
   const auto sampling_start = Clock::now();
   const DesignSampling sampling = sample_design(design);
   const double sampling_ms = ms_since(sampling_start);
@@ -357,8 +376,9 @@ int main(int argc, char** argv) {
   const Eigen::Isometry3d guess = perturbed(placement.inverse(), sampling.centroid);
   const PeerIcpSettings settings = peer_settings();
 
-  std::printf("bench/registration: full compare of %s, sigma 0.5 mm, plate turned over on the bed\n",
-              file.c_str());
+  std::printf("bench/registration: full compare of %s, sigma 0.5 mm, plate turned over on the bed; "
+              "hullform robust %s (reweight at %g sigmas)\n",
+              file.c_str(), hullform::geometry::to_string(options.robust), options.reweight_sigmas);
   std::printf("peers: target = %zu design points with analytic normals (sampled in %.0f ms, not "
               "timed below); start = true pose turned %.0f deg and shifted %.0f mm (corner error "
               "%.1f mm, rotation %.1f deg); correspondence distance %.0f mm, at most %d "
@@ -368,8 +388,8 @@ int main(int argc, char** argv) {
               settings.max_correspondence_mm, settings.max_iterations);
   print_header();
   std::vector<std::string> notes;
-  run_size(design, sampling, 1433, 10.0, notes);
-  run_size(design, sampling, 1000000, 1000.0, notes);
+  run_size(design, sampling, 1433, 10.0, options, notes);
+  run_size(design, sampling, 1000000, 1000.0, options, notes);
   std::printf("ms: hullform's whole compare (pose search, refinement, statistics, uncertainty); "
               "the peers' ICP call alone. tree ms: the peer's target KD-tree build, outside its ms "
               "(PCL, built once and handed over) or, marked *, inside it (Open3D builds its own "

@@ -204,6 +204,23 @@ double trimmed_variance_factor(double fraction) {
   return 1.0 - 2.0 * z * density / fraction;
 }
 
+// Share of a normal distribution within `sigmas` of its mean: what a gate at that many sigmas
+// keeps of a clean scan.
+double normal_share_within(double sigmas) { return std::erf(sigmas / std::sqrt(2.0)); }
+
+// The reweighting's gate is never tighter than this: a noise-free scan's residuals are rounding,
+// and a gate at three times rounding would reject points that fit exactly.
+constexpr double kGateFloor_mm = 1e-6;
+
+// Weights of a gated fit: 1 within the gate, 0 beyond it.
+std::vector<double> gated_weights(const std::vector<double>& heights, double gate_mm) {
+  std::vector<double> w(heights.size());
+  for (std::size_t i = 0; i < heights.size(); ++i) {
+    w[i] = std::abs(heights[i]) <= gate_mm ? 1.0 : 0.0;
+  }
+  return w;
+}
+
 // Distance in mm from a footpoint to the nearest boundary of the domain, along the surface
 // (parameter distance times the local speed).
 double distance_to_boundary_mm(const BSplineSurface& s, const Footpoint& fp) {
@@ -348,6 +365,28 @@ class Aligner {
     return footpoints_;
   }
 
+  // Reweighted least trimmed squares (Rousseeuw & Leroy), at a pose where the trimmed fit has
+  // settled and where the points have these heights: the noise from the trimmed heights,
+  // corrected for the trim, and a gate at `sigmas` of it. From then on the weights keep every
+  // point within the gate (by its height, as the trim judges) and reject the rest, so what
+  // follows is plain least squares on the inliers. The gate stays where it was set:
+  // re-estimating the noise from the gated heights would let it creep.
+  void gate_from_trimmed(double sigmas, const std::vector<double>& heights) {
+    const std::vector<double> kept = robust_weights(heights, options_);
+    double count = 0, sum_squares = 0;
+    for (std::size_t i = 0; i < heights.size(); ++i) {
+      if (kept[i] > 0) count += 1, sum_squares += heights[i] * heights[i];
+    }
+    const double variance =
+        count > 6 ? sum_squares / (count - 6) / trimmed_variance_factor(options_.trim_fraction)
+                  : 0.0;
+    gate_sigmas_ = sigmas;
+    gate_mm_ = std::max(sigmas * std::sqrt(variance), kGateFloor_mm);
+  }
+  // The same at the current footpoints.
+  void gate_from_trimmed(double sigmas) { gate_from_trimmed(sigmas, heights_); }
+  [[nodiscard]] bool gated() const { return gate_mm_ > 0; }
+
   // The residual, its gradient and the further Hessian directions of point i at its footpoint.
   void describe(std::size_t i) {
     hints_[i] = Vec2(footpoints_[i].u, footpoints_[i].v);
@@ -392,7 +431,8 @@ class Aligner {
     if (w.norm() > 1e-12 * (tangent.norm() + 1e-300)) extra_a_[i] = w.normalized();
   }
 
-  // Robust weights times the edge weight, for the current residuals.
+  // Robust (or, once gated, the gate's) weights times the edge weight, for the current
+  // residuals.
   std::vector<double> weights() const {
     return weights_for(heights_);
   }
@@ -402,7 +442,8 @@ class Aligner {
     // Judged by the height above or below the plate, not by the distance: a point beyond the
     // outline is evidence of a slide, not a scanner outlier, and trimming it would free the
     // slide the outline is there to stop.
-    std::vector<double> w = robust_weights(heights, options_);
+    std::vector<double> w =
+        gated() ? gated_weights(heights, gate_mm_) : robust_weights(heights, options_);
     if (options_.edge_weight != 1.0) {
       for (std::size_t i = 0; i < w.size(); ++i) {
         if (w[i] > 0 && distance_to_boundary_mm(design_.surface(), footpoints_[i]) <
@@ -659,15 +700,23 @@ class Aligner {
   }
 
   // Point-to-plane refinement: banded for a large scan, plain for a small one or one whose band
-  // would hold too many points.
+  // would hold too many points. gate_sigmas > 0 (a trimmed fit): reweighted, the gate set where
+  // the trimmed fit has settled (gate_from_trimmed), the fit finished on the gated set.
   Eigen::Isometry3d refine_point_to_plane(const Eigen::Isometry3d& t, int max_iterations,
-                                          int& iterations, bool& converged) {
+                                          int& iterations, bool& converged,
+                                          double gate_sigmas = 0) {
     if (scan_.size() > kCoarseToFineAbove) {
-      if (const auto banded = refine_banded(t, max_iterations, iterations, converged)) {
-        return *banded;
-      }
+      const auto banded = refine_banded(t, max_iterations, iterations, converged, gate_sigmas);
+      if (banded) return *banded;
     }
-    return refine_plane(t, max_iterations, [&] { return weights(); }, iterations, converged);
+    Eigen::Isometry3d fit =
+        refine_plane(t, max_iterations, [&] { return weights(); }, iterations, converged);
+    if (gate_sigmas <= 0 || gated()) return fit;
+    gate_from_trimmed(gate_sigmas);
+    int gated_iterations = 0;
+    fit = refine_plane(fit, max_iterations, [&] { return weights(); }, gated_iterations, converged);
+    iterations += gated_iterations;
+    return fit;
   }
 
   // Point-to-point ICP after Besl & McKay with Horn's quaternion (paper §5.1.3-5.1.4): each
@@ -788,17 +837,44 @@ class Aligner {
     const Mat6 h = blocked_sum(c, [&](std::size_t i, NormalEquations& ne) {
       if (w[i] > 0) add_outer(ne.h, plane_jacobian(moved_[i], c, normals_[i]), 1.0);
     }).h;
-    double variance = sum_squares / (count - 6);
-    if (options_.robust == RobustLoss::Trim) variance /= trimmed_variance_factor(options_.trim_fraction);
+    const double kept_variance = sum_squares / (count - 6);
+    const double cut = gated() ? gate_variance_factor(kept_variance) : kept_variance_factor();
+    const double variance = kept_variance / cut;
     const double sigma = options_.noise_sigma_mm > 0 ? options_.noise_sigma_mm : std::sqrt(variance);
     r.noise_sigma_mm = sigma;
-    const Mat6 covariance = sigma * sigma * h.inverse();
+    // A gated fit is a hard-rejection M-estimate: points near the gate pull it less than least
+    // squares would, which costs it the share A / P of least squares' information (P the share
+    // of normal noise the gate keeps, A = P less what the gate cuts off the variance: the cut
+    // is A / P); H counts the P kept, so the covariance is sigma^2 H^-1 P / A (2.7 % above
+    // sigma^2 H^-1 at 3 sigmas).
+    const Mat6 covariance = gated() ? Mat6(sigma * sigma / cut * h.inverse())
+                                    : Mat6(sigma * sigma * h.inverse());
     r.pose_covariance = covariance;
     r.covariance_centre = c;
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> rot(covariance.topLeftCorner<3, 3>());
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> trans(covariance.bottomRightCorner<3, 3>());
     r.pose_sigma_deg = std::sqrt(std::max(0.0, rot.eigenvalues().maxCoeff())) * kDegPerRad;
     r.pose_sigma_mm = std::sqrt(std::max(0.0, trans.eigenvalues().maxCoeff()));
+  }
+
+  // The variance of a unit normal variable kept by the trim's selection (1 without one).
+  double kept_variance_factor() const {
+    if (options_.robust == RobustLoss::Trim) return trimmed_variance_factor(options_.trim_fraction);
+    return 1.0;
+  }
+
+  // The same for the gate, whose half-width in sigmas is judged against the noise the kept
+  // points themselves show (variance `kept_variance` before the correction), solved for that
+  // noise by fixed-point iteration: the gate was set from the trimmed fit's estimate, which
+  // runs high when outliers fill the trim's share (no normal tail was cut, yet the estimate is
+  // corrected as if it had been), and the gate then cuts less than its nominal sigmas.
+  double gate_variance_factor(double kept_variance) const {
+    double cut = trimmed_variance_factor(normal_share_within(gate_sigmas_));
+    if (!(kept_variance > 0)) return cut;
+    for (int k = 0; k < 40; ++k) {
+      cut = trimmed_variance_factor(normal_share_within(gate_mm_ / std::sqrt(kept_variance / cut)));
+    }
+    return cut;
   }
 
   // Damping trials per Levenberg-Marquardt step before giving up on the step.
@@ -831,8 +907,11 @@ class Aligner {
   // band near the outline projected exactly, then one exact projection of every point to
   // re-linearise and test convergence (normally the first such test passes). Returns nullopt
   // when the band would hold too many points for this to pay; the caller refines plainly.
+  // gate_sigmas > 0: the first round's step is settled on the trimmed set, then (on the same
+  // model) on the set gated from its heights there; the later rounds keep that gate.
   std::optional<Eigen::Isometry3d> refine_banded(Eigen::Isometry3d t, int max_iterations,
-                                                 int& iterations, bool& converged);
+                                                 int& iterations, bool& converged,
+                                                 double gate_sigmas);
 
   // Parameter widths (u, v) that hold every footpoint within `width_mm` of the outline: the
   // width over the smallest speed of the surface along each direction (infinite when a
@@ -862,9 +941,12 @@ class Aligner {
   std::vector<std::size_t> points_in_band(const Vec2& band_width) const;
 
   // The step from pose t with the interior on its linear model and the band projected exactly,
-  // the robust weights settled along with it.
+  // the robust weights settled along with it; `full` holds the normal equations at weights w.
+  // Sought from `start`, at weights `start_w` (null: w) there.
   Vec6 settled_band_step(const Eigen::Isometry3d& t, Band& band, const NormalEquations& full,
-                         const std::vector<double>& w, double small_mm);
+                         const std::vector<double>& w, double small_mm,
+                         const Vec6& start = Vec6::Zero(),
+                         const std::vector<double>* start_w = nullptr);
 
   // The interior's model at weights w: all points' normal equations less the band's.
   NormalEquations interior_model(const NormalEquations& full, const Band& band,
@@ -904,6 +986,8 @@ class Aligner {
   int max_attempts_ = 12;
   double footpoint_tolerance_mm_ = 0.0;
   const HintCorrector* corrector_ = nullptr;
+  double gate_mm_ = 0;      // > 0: gated (reweighted) fit, with this half-width
+  double gate_sigmas_ = 0;  // the gate's half-width in noise sigmas
   double previous_moved_mm_ = 0;
   Vec6 previous_direction_ = Vec6::Zero();
 };
@@ -940,7 +1024,8 @@ struct Aligner::Band {
 };
 
 std::optional<Eigen::Isometry3d> Aligner::refine_banded(Eigen::Isometry3d t, int max_iterations,
-                                                        int& iterations, bool& converged) {
+                                                        int& iterations, bool& converged,
+                                                        double gate_sigmas) {
   converged = false;
   iterations = 0;
   const Vec2 band_width = band_parameters(kBandWidth_mm);
@@ -952,7 +1037,9 @@ std::optional<Eigen::Isometry3d> Aligner::refine_banded(Eigen::Isometry3d t, int
     const std::vector<double> w = weights();
     const NormalEquations full = normal_equations(w);
     const double small_mm = std::max(1e-7, kConvergedSigmaFraction * pose_sigma_scale_mm(full, w));
-    if (damped_step(full, 1e-9).moved_mm < small_mm) {
+    // Reweighting: the trimmed optimum is only a waypoint; this round also seeks the gated one.
+    const bool gating = gate_sigmas > 0 && !gated();
+    if (!gating && damped_step(full, 1e-9).moved_mm < small_mm) {
       converged = true;
       break;
     }
@@ -964,7 +1051,18 @@ std::optional<Eigen::Isometry3d> Aligner::refine_banded(Eigen::Isometry3d t, int
       return std::nullopt;
     }
     Band band(*this, std::move(band_index));
-    const Vec6 delta = settled_band_step(t, band, full, w, small_mm);
+    // Reweighting: the trimmed step need only come within the pose's 1-sigma of its optimum,
+    // which moves the gate's edge by a small share of the noise.
+    const double trimmed_small_mm = gating ? small_mm / kConvergedSigmaFraction : small_mm;
+    Vec6 delta = settled_band_step(t, band, full, w, trimmed_small_mm);
+    if (gating) {
+      // The trimmed fit of every point, settled on the model: the gate from its heights there,
+      // and the step settled again on the gated set before anything is projected.
+      const std::vector<double> heights = predicted_heights(band, full.c, delta);
+      gate_from_trimmed(gate_sigmas, heights);
+      const std::vector<double> gated_w = weights_for(heights);
+      delta = settled_band_step(t, band, full, w, small_mm, delta, &gated_w);
+    }
     t = update_transform(delta, full.c) * t;
     // Exact from here on: this projection re-linearises the model and tests convergence.
     footpoint_tolerance_mm_ = tolerance;
@@ -994,10 +1092,15 @@ std::vector<std::size_t> Aligner::points_in_band(const Vec2& band_width) const {
 // interior's heights at a step are linear in it, so the weights are re-judged on the model and
 // the step sought again until both settle.
 Vec6 Aligner::settled_band_step(const Eigen::Isometry3d& t, Band& band, const NormalEquations& full,
-                                const std::vector<double>& w, double small_mm) {
-  Vec6 delta = Vec6::Zero();
+                                const std::vector<double>& w, double small_mm, const Vec6& start,
+                                const std::vector<double>* start_w) {
+  Vec6 delta = start;
   std::vector<double> settled_w = w;
   NormalEquations interior = interior_model(full, band, w);
+  if (start_w != nullptr) {
+    reweight_interior(interior, band, w, *start_w);
+    settled_w = *start_w;
+  }
   std::vector<double> predicted;
   for (int settle = 0; settle < kWeightSettling; ++settle) {
     if (settle > 0) {
@@ -1301,25 +1404,51 @@ Result<void> check_is_plate(const BSplineSurface& design, std::span<const Vec3> 
   return {};
 }
 
+// RobustLoss::Trim's reweighting step is on.
+bool reweights(const RegistrationOptions& options) {
+  return options.robust == RobustLoss::Trim && options.reweight_sigmas > 0;
+}
+
+// The chosen method's least-squares refinement of the aligner's scan from t (its iterations
+// and convergence into the result). Under a reweighted trim: the trimmed fit, the gate set
+// where it has settled, and the same refinement on the gated set from there (iterations counted
+// together; a large scan's point-to-plane fit does both on one model of its interior).
+Eigen::Isometry3d refine_least_squares(Aligner& aligner, Eigen::Isometry3d t,
+                                       const RegistrationOptions& options,
+                                       RegistrationResult& result) {
+  const double gate_sigmas = reweights(options) ? options.reweight_sigmas : 0.0;
+  const auto refine = [&](const Eigen::Isometry3d& from, int& iterations) {
+    switch (options.method) {
+      case RegistrationMethod::PointToPlane:
+        return aligner.refine_point_to_plane(from, options.max_iterations, iterations,
+                                             result.converged, gate_sigmas);
+      case RegistrationMethod::Paper:
+        return aligner.refine_paper(from, iterations, result.converged);
+      case RegistrationMethod::Minimax:
+        return aligner.refine_plane(from, options.max_iterations,
+                                    [&] { return aligner.weights(); }, iterations,
+                                    result.converged);
+    }
+    return from;
+  };
+  t = refine(t, result.iterations);
+  if (gate_sigmas <= 0 || aligner.gated()) return t;
+  aligner.gate_from_trimmed(gate_sigmas);
+  int gated_iterations = 0;
+  t = refine(t, gated_iterations);
+  result.iterations += gated_iterations;
+  return t;
+}
+
 // The chosen method's refinement of the aligner's scan from t, its iterations and convergence
 // into the result; leaves the aligner's footpoints at the pose returned.
 Eigen::Isometry3d refine_by_method(Aligner& aligner, Eigen::Isometry3d t,
                                    const RegistrationOptions& options, RegistrationResult& result) {
-  switch (options.method) {
-    case RegistrationMethod::PointToPlane:
-      return aligner.refine_point_to_plane(t, options.max_iterations, result.iterations,
-                                           result.converged);
-    case RegistrationMethod::Paper:
-      return aligner.refine_paper(t, result.iterations, result.converged);
-    case RegistrationMethod::Minimax: {
-      t = aligner.refine_plane(t, options.max_iterations, [&] { return aligner.weights(); },
-                               result.iterations, result.converged);
-      aligner.project(t);
-      const std::vector<double> inlier = aligner.weights();
-      return aligner.refine_minimax(t, inlier, result.iterations);
-    }
-  }
-  return t;
+  t = refine_least_squares(aligner, t, options, result);
+  if (options.method != RegistrationMethod::Minimax) return t;
+  aligner.project(t);
+  const std::vector<double> inlier = aligner.weights();
+  return aligner.refine_minimax(t, inlier, result.iterations);
 }
 
 // The result's account of the fit at the final pose t, where the aligner's footpoints are (they

@@ -5,6 +5,7 @@ hf_add_test(NAME geometry_footpoint SRCS footpoint_test.cpp DEPS hullform::geome
 hf_add_test(NAME geometry_deviation SRCS deviation_test.cpp DEPS hullform::geometry)
 hf_add_test(NAME geometry_sampling  SRCS sampling_test.cpp  DEPS hullform::geometry)
 hf_add_test(NAME geometry_registration SRCS registration_test.cpp DEPS hullform::geometry)
+hf_add_test(NAME geometry_registration_reweight SRCS registration_reweight_test.cpp DEPS hullform::geometry)
 hf_add_test(NAME geometry_development SRCS development_test.cpp DEPS hullform::geometry)
 hf_add_test(NAME geometry_surface_fit SRCS surface_fit_test.cpp DEPS hullform::geometry)
 hf_add_test(NAME geometry_correspondence SRCS correspondence_test.cpp DEPS hullform::geometry)

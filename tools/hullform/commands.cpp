@@ -355,11 +355,12 @@ int run_compare(const CompareOptions& options) {
   const auto method = geometry::parse_registration_method(options.method);
   const auto robust = geometry::parse_robust_loss(options.robust);
   if (!method || !robust || !(options.trim_fraction > 0 && options.trim_fraction <= 1) ||
-      !(options.tolerance_mm > 0) || !(options.edge_weight > 0)) {
+      !(options.reweight_sigmas >= 0) || !(options.tolerance_mm > 0) ||
+      !(options.edge_weight > 0)) {
     std::fprintf(stderr,
                  "hullform compare: error: --method is point-to-plane|paper|minimax, --robust "
-                 "none|trim|huber|tukey, 0 < --trim-fraction <= 1, --tolerance-mm > 0, "
-                 "--edge-weight > 0\n");
+                 "none|trim|huber|tukey, 0 < --trim-fraction <= 1, --reweight-sigmas >= 0, "
+                 "--tolerance-mm > 0, --edge-weight > 0\n");
     return kExitUsage;
   }
   auto loaded = load_surface("compare", options.design_file, options.surface_index);
@@ -371,6 +372,7 @@ int run_compare(const CompareOptions& options) {
   o.method = *method;
   o.robust = *robust;
   o.trim_fraction = options.trim_fraction;
+  o.reweight_sigmas = options.reweight_sigmas;
   o.edge_weight = options.edge_weight;
   o.edge_band_mm = options.edge_band_mm;
   o.noise_sigma_mm = options.noise_mm;

@@ -66,6 +66,7 @@ struct CompareOptions {
   std::string method = "point-to-plane";
   std::string robust = "trim";
   double trim_fraction = 0.95;
+  double reweight_sigmas = 3.0;  ///< --robust trim's reweighting gate; 0 = none
   double edge_weight = 1.0;
   double edge_band_mm = 50.0;
   double tolerance_mm = 10.0;

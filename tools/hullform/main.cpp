@@ -88,7 +88,8 @@ int main(int argc, char** argv) {
   compare_cmd->add_option("--surface", compare.surface_index, "which B-spline surface of the design file")->check(CLI::NonNegativeNumber);
   compare_cmd->add_option("--method", compare.method, "point-to-plane (default) | paper (Besl-McKay ICP, Horn) | minimax");
   compare_cmd->add_option("--robust", compare.robust, "outlier weighting: none | trim (default) | huber | tukey");
-  compare_cmd->add_option("--trim-fraction", compare.trim_fraction, "share of points kept by --robust trim (default 0.95)");
+  compare_cmd->add_option("--trim-fraction", compare.trim_fraction, "share of points the trimmed fit of --robust trim keeps (default 0.95)");
+  compare_cmd->add_option("--reweight-sigmas", compare.reweight_sigmas, "--robust trim then keeps every point within this many noise sigmas of the trimmed fit and ends on them by least squares (default 3; 0 = the trimmed fit is the answer)");
   compare_cmd->add_option("--edge-weight", compare.edge_weight, "weight of points within --edge-band-mm of the plate's edge (default 1)");
   compare_cmd->add_option("--edge-band-mm", compare.edge_band_mm, "width of the edge band (default 50 mm)");
   compare_cmd->add_option("--tolerance-mm", compare.tolerance_mm, "acceptance: max deviation (default 10 mm)");

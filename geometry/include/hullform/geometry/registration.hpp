@@ -26,7 +26,10 @@ enum class RegistrationMethod {
 /// Weighting of scanner outliers.
 enum class RobustLoss {
   None,   ///< plain least squares
-  Trim,   ///< keep the best `trim_fraction` of the points (trimmed ICP)
+  /// Keep the best `trim_fraction` of the points (trimmed ICP, least trimmed squares), then
+  /// reweight: keep every point within `reweight_sigmas` of the noise and refine by plain least
+  /// squares on those (RegistrationOptions::reweight_sigmas)
+  Trim,
   Huber,  ///< Huber weights, scale from the residuals' MAD unless given
   Tukey,  ///< Tukey biweight, scale from the residuals' MAD unless given
 };
@@ -41,6 +44,14 @@ struct RegistrationOptions {
   RegistrationMethod method = RegistrationMethod::PointToPlane;
   RobustLoss robust = RobustLoss::Trim;
   double trim_fraction = 0.95;        ///< share of points kept by RobustLoss::Trim
+  /// RobustLoss::Trim's reweighting step (Rousseeuw & Leroy's reweighted least trimmed squares):
+  /// once the trimmed fit has settled, the noise is estimated from its kept residuals and every
+  /// point whose height off the design is within this many of those sigmas is kept, the rest
+  /// rejected; the fit then ends by plain least squares on that set, and the weights, the
+  /// inlier fraction and the pose uncertainty are that set's. A clean scan so keeps 99.7 % of
+  /// its points (at 3) and loses almost nothing to the trim's 5 %; gross outliers stay out.
+  /// 0 = no reweighting: the trimmed fit is the answer.
+  double reweight_sigmas = 3.0;
   double robust_scale_mm = 0.0;       ///< Huber/Tukey scale; 0 = 1.4826 MAD of the residuals
   /// Weight of points whose footpoint lies within `edge_band_mm` of the plate's boundary
   /// (paper §7.3: the edges are what templates and the next assembly step see). 1 = none.
