@@ -303,25 +303,18 @@ double share_of_free(const std::vector<std::vector<NodeBand>>& bands,
   return squares > 0.0 ? cross / squares : 1.0;
 }
 
-// The weighted median of the passes' observed/predicted ratios: the least-squares ratio when
-// the passes agree, and unmoved by a few passes the scan sees badly (next to the plate edge,
-// smoothing across a fold overstates it). Against the free plate's θ/s, constant across a
-// band, each pass's ratio is Σ w obs·pred / Σ w pred², weighted by Σ w pred². Against the
-// plate model's answer, whose profile across a band (a fold) is not the filtered scan's, it
-// is the fold over the band, Σ w obs / Σ w pred, weighted by (Σ w pred)² / Σ w, the same
-// weight for a constant prediction.
-double median_ratio(const std::vector<Sums>& passes, const std::vector<char>& used,
-                    bool compare_folds) {
+// The weighted median of the passes' observed/predicted ratios against the free plate's θ/s,
+// constant across a band: each pass's ratio is Σ w obs·pred / Σ w pred², weighted by
+// Σ w pred². The least-squares ratio when the passes agree, and unmoved by a few passes the
+// scan sees badly (next to the plate edge, smoothing across a fold overstates it).
+double median_ratio(const std::vector<Sums>& passes, const std::vector<char>& used) {
   std::vector<std::pair<double, double>> ratios;  // (ratio, weight)
   double total = 0.0;
   for (std::size_t p = 0; p < passes.size(); ++p) {
     const Sums& s = passes[p];
     if (!used[p] || !(s.pred2 > 0.0) || !(s.weight > 0.0)) continue;
-    if (compare_folds && s.predicted == 0.0) continue;
-    const double ratio = compare_folds ? s.observed / s.predicted : s.cross / s.pred2;
-    const double weight = compare_folds ? s.predicted * s.predicted / s.weight : s.pred2;
-    ratios.emplace_back(ratio, weight);
-    total += weight;
+    ratios.emplace_back(s.cross / s.pred2, s.pred2);
+    total += s.pred2;
   }
   if (ratios.empty()) return 1.0;
   std::sort(ratios.begin(), ratios.end());
@@ -331,6 +324,21 @@ double median_ratio(const std::vector<Sums>& passes, const std::vector<char>& us
     if (below >= 0.5 * total) return ratio;
   }
   return ratios.back().first;
+}
+
+// The fold the scans show over all the used passes' bands against the fold the plate model
+// predicts there, Σ w obs / Σ w pred. Pooled, not per pass: two scans mapped with slightly
+// different poses (the weak direction of a nearly screw-symmetric twisted plate) move fold
+// from one band to its neighbour, which scatters the passes' ratios (0.42-2.7 over one job
+// on the twisted plate) but leaves the total alone (1.06 there).
+double pooled_fold_ratio(const std::vector<Sums>& passes, const std::vector<char>& used) {
+  double observed = 0.0, predicted = 0.0;
+  for (std::size_t p = 0; p < passes.size(); ++p) {
+    if (!used[p]) continue;
+    observed += passes[p].observed;
+    predicted += passes[p].predicted;
+  }
+  return predicted != 0.0 ? observed / predicted : 1.0;
 }
 
 double clamp_ratio(double r, double max_ratio) {
@@ -455,7 +463,8 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
   }
   const double rms_k = 1000.0 * std::sqrt(total_k.pred2 / total_k.weight);
   if (rms_k >= options.min_curvature_signal_per_m) {
-    result.angle_ratio = median_ratio(curvature, used, !expected_change.empty());
+    result.angle_ratio = expected_change.empty() ? median_ratio(curvature, used)
+                                                 : pooled_fold_ratio(curvature, used);
     if (result.angle_ratio > 0.0) {
       result.constants.angle_coefficient *=
           1.0 - lambda + lambda * clamp_ratio(result.angle_ratio, options.max_ratio);
@@ -473,7 +482,7 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
   if (!options.update_shrink) {
     result.note += "shrink update off; ";
   } else if (rms_e >= options.min_strain_signal) {
-    result.shrink_ratio = median_ratio(strain, used, false);
+    result.shrink_ratio = median_ratio(strain, used);
     if (result.shrink_ratio > 0.0) {
       result.constants.shrink_coefficient *=
           1.0 - lambda + lambda * clamp_ratio(result.shrink_ratio, options.max_ratio);

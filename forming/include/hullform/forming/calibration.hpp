@@ -25,8 +25,12 @@
 /// the planner's shell model of the scanned plate (response.hpp) is loaded with every pass's
 /// inherent curvature, shrinkage and tendon strain in its heated band b = max(w_c, 2d) — ramped
 /// near the path's ends, reduced where it crosses a band heated earlier in the job — and its
-/// after-shape is analysed like a scan; each pass's ratio is then its band's observed over
-/// predicted fold, Σ w obs / Σ w pred. C ← C (1 − λ + λ r), with λ = 0.5 and r clamped to [1/2, 2]; passes
+/// after-shape is analysed like a scan; r is then the observed over the predicted fold over
+/// all the used passes' bands, Σ w obs / Σ w pred, pooled because two scans mapped with
+/// slightly different poses move fold between neighbouring bands (per pass the twisted
+/// plate's first job read 0.42-2.7, pooled 1.06; over five scenarios and five seeds the
+/// median of the passes left 15 of 20 learning runs nearer the plant than they started, the
+/// pooled fold 20 of 20). C ← C (1 − λ + λ r), with λ = 0.5 and r clamped to [1/2, 2]; passes
 /// with fewer than three band nodes, and updates whose predicted signal is below a floor,
 /// are left out; a ratio ≤ 0 (no change at all, or the plate changed the other way: the
 /// heater did not fire, or the scans are inconsistent, e.g. a turn-over registered with the
