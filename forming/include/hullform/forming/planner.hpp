@@ -105,9 +105,10 @@ struct PlanOptions {
   double gain = 0.9;
   /// Plan against the plate model's answer (step 6 of the file comment).
   bool structural_compensation = true;
-  /// The most of the required curvature change a compensated job asks the free-plate model
-  /// for (gain / share is capped here): with 1.1 over five scenarios and five seeds each, 25
-  /// of 25 runs ended within tolerance (gain 0.9 alone: 22 of 25), with 1.0 14 of 15.
+  /// The most of the required change a compensated job asks the free-plate model for (gain /
+  /// share is capped here). With 1.1 and 80 mm bending lines, 25 of 25 offline runs (five
+  /// scenarios, five seeds each) ended within tolerance; without the compensation and with
+  /// 150 mm lines, 22 of 25.
   double max_compensated_gain = 1.1;
   /// Maps the plate (reference) frame into the cell frame; its inverse's Z is the up face.
   Eigen::Isometry3d cell_from_plate = Eigen::Isometry3d::Identity();
