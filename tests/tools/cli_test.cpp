@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -431,6 +433,12 @@ TEST_F(Cli, PlanTurnsTheMapOfAFlatPlateIntoACheckedJob) {
   const auto summary = nlohmann::json::parse(run.out);
   EXPECT_EQ(summary["scanned_face"], "top");
   EXPECT_GT(summary["improvement"].get<double>(), 0.2) << run.out;
+  // What the plate model expects of the first plan is reported, and the job asks for the
+  // default gain divided by it, never less than the gain and at most 1.1.
+  const double share = summary["response_share"].get<double>();
+  EXPECT_GT(share, 0.3) << run.out;
+  EXPECT_LT(share, 1.5) << run.out;
+  EXPECT_NEAR(summary["asked_share"].get<double>(), std::clamp(0.9 / share, 0.9, 1.1), 1e-12);
   const auto job = hullform::io::read_job_file(path("job.json"));
   ASSERT_TRUE(job) << job.error().message;
   ASSERT_FALSE(job->passes.empty()) << run.out;

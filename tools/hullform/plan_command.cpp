@@ -81,6 +81,8 @@ ordered_json summary_json(const forming::PlanResult& plan, const PlanCommandOpti
   j["rms_curvature_need_before_per_m"] = plan.job.prediction.rms_curvature_need_before_per_m;
   j["rms_curvature_need_after_per_m"] = plan.job.prediction.rms_curvature_need_after_per_m;
   j["improvement"] = plan.job.prediction.improvement;
+  j["response_share"] = s.response_share;
+  j["asked_share"] = s.asked_share;
   j["thickness_mm"] = plan.job.thickness_mm;
   j["scanned_face"] = bottom_scanned ? "bottom" : "top";
   j["speed_range_mm_s"] = {s.speeds.slowest_mm_s, s.speeds.fastest_mm_s};
