@@ -11,42 +11,19 @@
 
 #include "hullform/geometry/registration.hpp"
 #include "hullform/geometry/sampling.hpp"
+#include "registration_scans.hpp"
 #include "shapes.hpp"
 
 namespace hullform::geometry {
 namespace {
 
+using test::corner_error_mm;
+using test::random_placement;
+
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 using Mat6 = Eigen::Matrix<double, 6, 6>;
 
-constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 constexpr double kNoiseMm = 0.5;
-
-// Anywhere on the bed: yaw 0-360 deg, tilt up to 15 deg, either side up.
-Eigen::Isometry3d random_placement(test::Rng& rng) {
-  const double yaw = rng.uniform(0, 360) * kRadPerDeg;
-  const double tilt = rng.uniform(0, 15) * kRadPerDeg;
-  const double tilt_axis = rng.uniform(0, 360) * kRadPerDeg;
-  const bool upside_down = rng.uniform(0, 1) < 0.5;
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.linear() = (Eigen::AngleAxisd(tilt, Vec3(std::cos(tilt_axis), std::sin(tilt_axis), 0)) *
-                Eigen::AngleAxisd(yaw, Vec3::UnitZ()) *
-                Eigen::AngleAxisd(upside_down ? std::numbers::pi : 0.0, Vec3::UnitX()))
-                   .toRotationMatrix();
-  t.translation() = Vec3(rng.uniform(0, 12000), rng.uniform(0, 4000), rng.uniform(0, 300));
-  return t;
-}
-
-std::vector<Vec3> scan_of(const BSplineSurface& s, const Eigen::Isometry3d& scan_from_design,
-                          std::size_t count, std::uint64_t seed) {
-  SampleOptions o;
-  o.count = count;
-  o.noise_sigma_mm = kNoiseMm;
-  o.seed = seed;
-  std::vector<Vec3> out;
-  for (const auto& p : sample_surface(s, o, scan_from_design)) out.push_back(p.point);
-  return out;
-}
 
 // About `share` of the points, chosen at random, moved 20-200 mm off the plate, either side
 // (spatter, clamps, the bed); returns a flag per point.
@@ -60,19 +37,6 @@ std::vector<char> add_outliers(std::vector<Vec3>& scan, const Eigen::Isometry3d&
     outlier[i] = 1;
   }
   return outlier;
-}
-
-// Largest displacement of the design's corners by the error est * truth^-1.
-double corner_error_mm(const BSplineSurface& s, const Eigen::Isometry3d& design_from_scan,
-                       const Eigen::Isometry3d& scan_from_design) {
-  const ParamDomain d = s.domain();
-  double worst = 0;
-  for (double u : {d.u_min, d.u_max})
-    for (double v : {d.v_min, d.v_max}) {
-      const Vec3 c = s.point(u, v);
-      worst = std::max(worst, (design_from_scan * (scan_from_design * c) - c).norm());
-    }
-  return worst;
 }
 
 // The pose error of a result in the terms of a covariance about `centre`: the rotation vector,
@@ -120,7 +84,7 @@ TEST(Reweighting, CleanScanKeepsNearlyEveryPointAndItsCovarianceIsHonest) {
   for (int k = 0; k < kScans; ++k) {
     SCOPED_TRACE("scan " + std::to_string(k));
     const Eigen::Isometry3d placement = random_placement(rng);
-    const auto scan = scan_of(s, placement, 5000, 500 + static_cast<std::uint64_t>(k));
+    const auto scan = test::scan_of(s, placement, 5000, kNoiseMm, 500 + static_cast<std::uint64_t>(k));
     const auto r = register_scan(solver, scan);
     const auto ls = register_scan(solver, scan, least_squares());
     ASSERT_TRUE(r && ls);
@@ -149,7 +113,7 @@ TEST(Reweighting, GrossOutliersAreAllExcludedAndTheFitIsLeastSquaresOnTheInliers
   for (int k = 0; k < kScans; ++k) {
     SCOPED_TRACE("scan " + std::to_string(k));
     const Eigen::Isometry3d placement = random_placement(rng);
-    auto scan = scan_of(s, placement, 5000, 600 + static_cast<std::uint64_t>(k));
+    auto scan = test::scan_of(s, placement, 5000, kNoiseMm, 600 + static_cast<std::uint64_t>(k));
     const std::vector<char> outlier = add_outliers(scan, placement, 0.05, rng);
     const auto r = register_scan(solver, scan);
     ASSERT_TRUE(r) << r.error().message;
@@ -193,7 +157,7 @@ TEST(Reweighting, LargeScanExcludesEveryOutlierOnAnyThreadCount) {
   const FootpointSolver solver(s);
   test::Rng rng(107);
   const Eigen::Isometry3d placement = random_placement(rng);
-  auto scan = scan_of(s, placement, 40000, 700);
+  auto scan = test::scan_of(s, placement, 40000, kNoiseMm, 700);
   const std::vector<char> outlier = add_outliers(scan, placement, 0.05, rng);
   RegistrationOptions one, two;
   one.threads = 1;
@@ -222,7 +186,7 @@ TEST(Reweighting, ZeroTurnsItOffAndTheTrimmedFitIsTheAnswer) {
   const FootpointSolver solver(s);
   test::Rng rng(109);
   const Eigen::Isometry3d placement = random_placement(rng);
-  const auto scan = scan_of(s, placement, 5000, 800);
+  const auto scan = test::scan_of(s, placement, 5000, kNoiseMm, 800);
   RegistrationOptions off;
   off.reweight_sigmas = 0;
   const auto r = register_scan(solver, scan, off);

@@ -1,0 +1,59 @@
+#pragma once
+// Scans for the registration tests: a plate anywhere on the bed, sampled with noise, and the
+// error of a pose at the design's corners.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <numbers>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "hullform/geometry/bspline_surface.hpp"
+#include "hullform/geometry/sampling.hpp"
+#include "shapes.hpp"
+
+namespace hullform::geometry::test {
+
+// Anywhere on the bed: yaw 0-360 deg, tilt up to 15 deg, either side up.
+inline Eigen::Isometry3d random_placement(Rng& rng) {
+  constexpr double kRadPerDeg = std::numbers::pi / 180.0;
+  const double yaw = rng.uniform(0, 360) * kRadPerDeg;
+  const double tilt = rng.uniform(0, 15) * kRadPerDeg;
+  const double tilt_axis = rng.uniform(0, 360) * kRadPerDeg;
+  const bool upside_down = rng.uniform(0, 1) < 0.5;
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = (Eigen::AngleAxisd(tilt, Vec3(std::cos(tilt_axis), std::sin(tilt_axis), 0)) *
+                Eigen::AngleAxisd(yaw, Vec3::UnitZ()) *
+                Eigen::AngleAxisd(upside_down ? std::numbers::pi : 0.0, Vec3::UnitX()))
+                   .toRotationMatrix();
+  t.translation() = Vec3(rng.uniform(0, 12000), rng.uniform(0, 4000), rng.uniform(0, 300));
+  return t;
+}
+
+inline std::vector<Vec3> scan_of(const BSplineSurface& s, const Eigen::Isometry3d& scan_from_design,
+                                 std::size_t count, double sigma, std::uint64_t seed) {
+  SampleOptions o;
+  o.count = count;
+  o.noise_sigma_mm = sigma;
+  o.seed = seed;
+  std::vector<Vec3> out;
+  for (const auto& p : sample_surface(s, o, scan_from_design)) out.push_back(p.point);
+  return out;
+}
+
+// Largest displacement of the design's corners by the error est * truth^-1.
+inline double corner_error_mm(const BSplineSurface& s, const Eigen::Isometry3d& design_from_scan,
+                              const Eigen::Isometry3d& scan_from_design) {
+  const ParamDomain d = s.domain();
+  double worst = 0;
+  for (double u : {d.u_min, d.u_max})
+    for (double v : {d.v_min, d.v_max}) {
+      const Vec3 c = s.point(u, v);
+      worst = std::max(worst, (design_from_scan * (scan_from_design * c) - c).norm());
+    }
+  return worst;
+}
+
+}  // namespace hullform::geometry::test
