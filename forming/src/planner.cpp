@@ -417,19 +417,16 @@ StrainOptions strain_analysis_options(const PlanOptions& options) {
   return analysis;
 }
 
-// One plan asking for `asked_share` of the required change (the gain, or the gain compensated
-// for the plate's own answer).
-Result<PlanResult> plan_once(const geometry::MappingGrid& grid, const PlanOptions& options,
+// One plan on the analysed strain field asking for `asked_share` of the required change (the
+// gain, or the gain compensated for the plate's own answer).
+Result<PlanResult> plan_once(StrainField analysed, const PlanOptions& options,
                              double asked_share) {
   const double power = options.power_kw > 0.0 ? options.power_kw : options.limits.max_power_kw;
   auto model = ProcessModel::create(options.model, options.thickness_mm, power, options.limits);
   if (!model) return tl::unexpected(model.error());
-  const Vec3 up = up_in_plate(options.cell_from_plate);
-  auto analysed = analyse_strain(grid, up, strain_analysis_options(options));
-  if (!analysed) return tl::unexpected(analysed.error());
 
   PlanResult result;
-  result.strain = std::move(*analysed);
+  result.strain = std::move(analysed);
   const StrainField& field = result.strain;
   const FieldSampler sampler(field);
   Plan plan{sampler, *model, resolve_lines(options, field)};
@@ -566,7 +563,10 @@ Result<double> bending_share(const PlanResult& planned, const geometry::MappingG
 
 Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOptions& options) {
   if (auto ok = check_options(options); !ok) return tl::unexpected(ok.error());
-  auto first = plan_once(grid, options, options.gain);
+  auto analysed = analyse_strain(grid, up_in_plate(options.cell_from_plate),
+                                 strain_analysis_options(options));
+  if (!analysed) return tl::unexpected(analysed.error());
+  auto first = plan_once(*analysed, options, options.gain);
   if (!first || !options.structural_compensation || first->job.passes.empty()) return first;
   const auto share = bending_share(*first, grid, options);
   if (!share || !(*share > 0.0)) return first;  // no prediction: the free plate's plan stands
@@ -574,7 +574,7 @@ Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOpt
   // A plate bends less than the free plate, never more: the compensation only raises the ask.
   const double asked = std::clamp(options.gain / *share, options.gain, options.max_compensated_gain);
   if (asked <= options.gain * 1.01) return first;
-  auto second = plan_once(grid, options, asked);
+  auto second = plan_once(std::move(*analysed), options, asked);
   if (second) second->summary.response_share = *share;
   return second;
 }
