@@ -2,6 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+
+#include <Eigen/Dense>
+#include <nanoflann.hpp>
+
+#include "hullform/core/expects.hpp"
 
 namespace hullform::geometry {
 
@@ -76,6 +82,98 @@ DeviationStats deviation_stats(std::span<const Footpoint> footpoints, int histog
 double shape_deviation_mm(const Footpoint& footpoint, const Vec3& point) {
   if (footpoint.region == FootpointRegion::Interior) return footpoint.distance_mm;
   return std::abs(footpoint.normal.dot(point - footpoint.point));
+}
+
+namespace {
+
+// nanoflann adaptor over footpoint positions (indexes the span in place).
+struct FootpointCloud {
+  std::span<const Footpoint> footpoints;
+  [[nodiscard]] std::size_t kdtree_get_point_count() const { return footpoints.size(); }
+  [[nodiscard]] double kdtree_get_pt(std::size_t index, std::size_t dim) const {
+    return footpoints[index].point[static_cast<Eigen::Index>(dim)];
+  }
+  template <class Box>
+  bool kdtree_get_bbox(Box& /*box*/) const {
+    return false;
+  }
+};
+
+using FootpointTree =
+    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, FootpointCloud>,
+                                        FootpointCloud, 3, std::uint32_t>;
+
+double median_of(std::vector<double> values) {
+  if (values.empty()) return 0.0;
+  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
+  std::nth_element(values.begin(), middle, values.end());
+  return *middle;
+}
+
+// The height at point `at`'s footpoint of the plane through the neighbours' heights over that
+// footpoint's tangent plane, fitted so that stray neighbours do not tilt it.
+double neighbours_plane_at(std::span<const Footpoint> footpoints, std::span<const double> heights_mm,
+                           std::size_t at, const std::vector<std::uint32_t>& neighbours) {
+  const Footpoint& centre = footpoints[at];
+  const Vec3 a = centre.normal.unitOrthogonal();
+  const Vec3 b = centre.normal.cross(a);
+  std::vector<Eigen::Vector3d> rows;  // (1, x, y) over the tangent plane, mm
+  std::vector<double> values;
+  for (std::uint32_t j : neighbours) {
+    if (j == at) continue;
+    const Vec3 offset = footpoints[j].point - centre.point;
+    rows.emplace_back(1.0, offset.dot(a), offset.dot(b));
+    values.push_back(heights_mm[j]);
+  }
+  // From the level plane at the neighbours' median height (a third of them may be stray),
+  // least squares on the neighbours within three median distances of the last plane.
+  Eigen::Vector3d plane(median_of(values), 0.0, 0.0);
+  std::vector<double> off(rows.size());
+  for (int round = 0; round < 3; ++round) {
+    for (std::size_t k = 0; k < rows.size(); ++k) off[k] = std::abs(values[k] - rows[k].dot(plane));
+    const double cut = std::max(3.0 * median_of(off), 1e-6);
+    Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+    for (std::size_t k = 0; k < rows.size(); ++k) {
+      if (off[k] > cut) continue;
+      normal += rows[k] * rows[k].transpose();
+      rhs += values[k] * rows[k];
+    }
+    const Eigen::LDLT<Eigen::Matrix3d> solve(normal);
+    // Neighbours in a line (a single scan row) fix no plane: keep the last one.
+    if (solve.info() != Eigen::Success || !(solve.rcond() > 1e-9)) break;
+    plane = solve.solve(rhs);
+  }
+  return plane(0);
+}
+
+}  // namespace
+
+std::vector<char> local_outliers(std::span<const Footpoint> footpoints,
+                                 std::span<const double> heights_mm,
+                                 const LocalOutlierOptions& options) {
+  HF_EXPECTS(heights_mm.size() == footpoints.size());
+  std::vector<char> flagged(footpoints.size(), 0);
+  const auto wanted = static_cast<std::size_t>(std::max(options.neighbours, 3)) + 1;
+  if (footpoints.size() < wanted) return flagged;
+  const FootpointCloud cloud{footpoints};
+  FootpointTree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  tree.buildIndex();
+  std::vector<double> difference(footpoints.size());
+  std::vector<std::uint32_t> index(wanted);
+  std::vector<double> squared_mm2(wanted);
+  for (std::size_t i = 0; i < footpoints.size(); ++i) {
+    const std::size_t found =
+        tree.knnSearch(footpoints[i].point.data(), wanted, index.data(), squared_mm2.data());
+    index.resize(found);
+    difference[i] = heights_mm[i] - neighbours_plane_at(footpoints, heights_mm, i, index);
+    index.resize(wanted);
+  }
+  std::vector<double> magnitude(difference.size());
+  for (std::size_t i = 0; i < difference.size(); ++i) magnitude[i] = std::abs(difference[i]);
+  const double gate_mm = std::max(options.sigmas * 1.4826 * median_of(magnitude), options.min_gate_mm);
+  for (std::size_t i = 0; i < difference.size(); ++i) flagged[i] = magnitude[i] > gate_mm ? 1 : 0;
+  return flagged;
 }
 
 }  // namespace hullform::geometry

@@ -893,6 +893,8 @@ class Aligner {
   }
 
   [[nodiscard]] const std::vector<Footpoint>& footpoints() const { return footpoints_; }
+  // The points' heights off the design along their footpoints' normals.
+  [[nodiscard]] const std::vector<double>& heights() const { return heights_; }
   // The footpoints, moved out: the aligner keeps everything else (weights() still answers).
   [[nodiscard]] std::vector<Footpoint> take_footpoints() { return std::move(footpoints_); }
   [[nodiscard]] const std::vector<double>& residuals() const { return residuals_; }
@@ -1440,6 +1442,21 @@ Eigen::Isometry3d refine_least_squares(Aligner& aligner, Eigen::Isometry3d t,
   return t;
 }
 
+// The points a minimax fit answers for, at the aligner's footpoints: under a robust loss every
+// point but the scanner's stray returns (local_outliers), not the least-squares fit's inliers,
+// since the points farthest off the design are what a minimax fit is about and a trim or a gate
+// drops exactly those on a plate that is off its design.
+std::vector<double> minimax_points(const Aligner& aligner, const RegistrationOptions& options) {
+  const std::vector<Footpoint>& footpoints = aligner.footpoints();
+  std::vector<double> counted(footpoints.size(), 1.0);
+  if (options.robust == RobustLoss::None) return counted;
+  const std::vector<char> stray = local_outliers(footpoints, aligner.heights());
+  for (std::size_t i = 0; i < counted.size(); ++i) {
+    if (stray[i]) counted[i] = 0.0;
+  }
+  return counted;
+}
+
 // The chosen method's refinement of the aligner's scan from t, its iterations and convergence
 // into the result; leaves the aligner's footpoints at the pose returned.
 Eigen::Isometry3d refine_by_method(Aligner& aligner, Eigen::Isometry3d t,
@@ -1447,8 +1464,7 @@ Eigen::Isometry3d refine_by_method(Aligner& aligner, Eigen::Isometry3d t,
   t = refine_least_squares(aligner, t, options, result);
   if (options.method != RegistrationMethod::Minimax) return t;
   aligner.project(t);
-  const std::vector<double> inlier = aligner.weights();
-  return aligner.refine_minimax(t, inlier, result.iterations);
+  return aligner.refine_minimax(t, minimax_points(aligner, options), result.iterations);
 }
 
 // The result's account of the fit at the final pose t, where the aligner's footpoints are (they

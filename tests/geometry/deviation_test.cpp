@@ -220,5 +220,57 @@ TEST(ShapeDeviation, PastTheOutlineOnlyTheOffsetFromTheTangentPlaneCounts) {
   }
 }
 
+// Footpoints on an irregular 1000 x 800 mm patch of the plane z = 0 (normal up), about 25 mm
+// apart, and a smooth height field over them: 0-60 mm, with a slope of up to 0.2 at the edges.
+struct HeightedPatch {
+  std::vector<Footpoint> footpoints;
+  std::vector<double> heights_mm;
+};
+HeightedPatch smooth_patch(test::Rng& rng, double noise_mm) {
+  HeightedPatch patch;
+  for (int i = 0; i < 1280; ++i) {
+    Footpoint f;
+    f.point = Vec3(rng.uniform(0, 1000), rng.uniform(0, 800), 0);
+    f.normal = Vec3::UnitZ();
+    const double x = f.point.x() / 500 - 1, y = f.point.y() / 400 - 1;
+    patch.heights_mm.push_back(40 * x * x + 20 * x * y * y - 15 * y + noise_mm * rng.normal());
+    f.signed_distance_mm = patch.heights_mm.back();
+    f.distance_mm = std::abs(f.signed_distance_mm);
+    patch.footpoints.push_back(f);
+  }
+  return patch;
+}
+
+TEST(LocalOutliers, AShapeHoweverFarOffFlagsNothing) {
+  for (double noise_mm : {0.0, 0.5}) {
+    test::Rng rng(61);
+    const HeightedPatch patch = smooth_patch(rng, noise_mm);
+    const std::vector<char> flagged = local_outliers(patch.footpoints, patch.heights_mm);
+    EXPECT_EQ(std::count(flagged.begin(), flagged.end(), 1), 0) << "noise " << noise_mm;
+  }
+}
+
+TEST(LocalOutliers, StrayReturnsAreFlaggedExactly) {
+  test::Rng rng(67);
+  HeightedPatch patch = smooth_patch(rng, 0.5);
+  std::vector<char> stray(patch.heights_mm.size(), 0);
+  for (std::size_t i = 0; i < stray.size(); ++i) {
+    if (rng.uniform(0, 1) >= 0.05) continue;
+    patch.heights_mm[i] += (rng.uniform(0, 1) < 0.5 ? -1 : 1) * rng.uniform(20, 200);
+    stray[i] = 1;
+  }
+  ASSERT_GT(std::count(stray.begin(), stray.end(), 1), 40);
+  EXPECT_EQ(local_outliers(patch.footpoints, patch.heights_mm), stray);
+}
+
+TEST(LocalOutliers, TooFewPointsToJudgeFlagsNothing) {
+  test::Rng rng(71);
+  HeightedPatch patch = smooth_patch(rng, 0.5);
+  patch.footpoints.resize(10);
+  patch.heights_mm.resize(10);
+  patch.heights_mm[3] += 100;
+  EXPECT_EQ(local_outliers(patch.footpoints, patch.heights_mm), std::vector<char>(10, 0));
+}
+
 }  // namespace
 }  // namespace hullform::geometry

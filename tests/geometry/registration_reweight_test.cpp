@@ -17,6 +17,7 @@
 namespace hullform::geometry {
 namespace {
 
+using test::add_outliers;
 using test::corner_error_mm;
 using test::random_placement;
 
@@ -24,20 +25,6 @@ using Vec6 = Eigen::Matrix<double, 6, 1>;
 using Mat6 = Eigen::Matrix<double, 6, 6>;
 
 constexpr double kNoiseMm = 0.5;
-
-// About `share` of the points, chosen at random, moved 20-200 mm off the plate, either side
-// (spatter, clamps, the bed); returns a flag per point.
-std::vector<char> add_outliers(std::vector<Vec3>& scan, const Eigen::Isometry3d& placement,
-                               double share, test::Rng& rng) {
-  const Vec3 up = placement.linear() * Vec3::UnitZ();
-  std::vector<char> outlier(scan.size(), 0);
-  for (std::size_t i = 0; i < scan.size(); ++i) {
-    if (rng.uniform(0, 1) >= share) continue;
-    scan[i] += (rng.uniform(0, 1) < 0.5 ? -1 : 1) * rng.uniform(20, 200) * up;
-    outlier[i] = 1;
-  }
-  return outlier;
-}
 
 // The pose error of a result in the terms of a covariance about `centre`: the rotation vector,
 // then the shift of the centre.

@@ -43,6 +43,20 @@ inline std::vector<Vec3> scan_of(const BSplineSurface& s, const Eigen::Isometry3
   return out;
 }
 
+// About `share` of the points, chosen at random, moved 20-200 mm off the plate, either side
+// (spatter, clamps, the bed); returns a flag per point.
+inline std::vector<char> add_outliers(std::vector<Vec3>& scan, const Eigen::Isometry3d& placement,
+                                      double share, Rng& rng) {
+  const Vec3 up = placement.linear() * Vec3::UnitZ();
+  std::vector<char> outlier(scan.size(), 0);
+  for (std::size_t i = 0; i < scan.size(); ++i) {
+    if (rng.uniform(0, 1) >= share) continue;
+    scan[i] += (rng.uniform(0, 1) < 0.5 ? -1 : 1) * rng.uniform(20, 200) * up;
+    outlier[i] = 1;
+  }
+  return outlier;
+}
+
 // Largest displacement of the design's corners by the error est * truth^-1.
 inline double corner_error_mm(const BSplineSurface& s, const Eigen::Isometry3d& design_from_scan,
                               const Eigen::Isometry3d& scan_from_design) {

@@ -18,6 +18,7 @@
 namespace hullform::geometry {
 namespace {
 
+using test::add_outliers;
 using test::corner_error_mm;
 using test::random_placement;
 using test::scan_of;
@@ -225,6 +226,47 @@ TEST(Registration, MinimaxNeverExceedsTheLeastSquaresMaximum) {
   const auto b = register_scan(solver, scan, mm);
   ASSERT_TRUE(a && b);
   EXPECT_LT(b->stats.max_mm, 0.95 * a->stats.max_mm);
+}
+
+// Under the default robust weighting, on plates a few mm off their design (where acceptance is
+// decided) and with 5 % gross outliers in every other scan: the minimax fit answers for every
+// point of the plate, so its largest deviation over them is never above least squares', and
+// it does not chase the outliers.
+TEST(Registration, MinimaxUnderRobustWeightingNeverExceedsLeastSquaresOnThePlate) {
+  const auto base = [](double x, double y) { return 70 * x * x + 50 * (x - 0.2) * y * y; };
+  const FootpointSolver solver(plate_with(base));
+  for (int trial = 0; trial < 12; ++trial) {
+    const double twist = 2 + trial % 5 * 2, bulge = trial % 3 * 3.0, lean = trial % 7 - 3.0;
+    const BSplineSurface formed = plate_with([&](double x, double y) {
+      return base(x, y) + twist * x * y * y + bulge * (1 - x * x) * (1 - y * y) + lean * x * x * x;
+    });
+    test::Rng rng(100 + trial);
+    const Eigen::Isometry3d placement = random_placement(rng);
+    auto scan = scan_of(formed, placement, 1433, 0.5, 200 + trial);
+    std::vector<char> outlier(scan.size(), 0);
+    if (trial % 2 == 1) outlier = add_outliers(scan, placement, 0.05, rng);
+    RegistrationOptions least_squares;
+    RegistrationOptions minimax;
+    minimax.method = RegistrationMethod::Minimax;
+    const auto a = register_scan(solver, scan, least_squares);
+    const auto b = register_scan(solver, scan, minimax);
+    ASSERT_TRUE(a && b);
+    // Over the plate's own points, computed here, not taken from the results.
+    const auto plate_max_mm = [&](const Eigen::Isometry3d& design_from_scan) {
+      double max_mm = 0;
+      for (std::size_t i = 0; i < scan.size(); ++i) {
+        if (!outlier[i]) max_mm = std::max(max_mm, solver.project(design_from_scan * scan[i]).distance_mm);
+      }
+      return max_mm;
+    };
+    const double ls_max_mm = plate_max_mm(a->design_from_scan);
+    const double mm_max_mm = plate_max_mm(b->design_from_scan);
+    EXPECT_LE(mm_max_mm, ls_max_mm + 1e-9) << "trial " << trial;
+    EXPECT_LT(mm_max_mm, 15.0) << "trial " << trial << ": the outliers are 20-200 mm off";
+    if (trial % 2 == 0) {
+      EXPECT_LE(b->stats.max_mm, a->stats.max_mm + 1e-9) << "trial " << trial;
+    }
+  }
 }
 
 TEST(Registration, PaperIcpConvergesToThePlacement) {

@@ -54,4 +54,26 @@ struct DeviationStats {
 /// and which heating does not move.
 [[nodiscard]] double shape_deviation_mm(const Footpoint& footpoint, const Vec3& point);
 
+/// Tuning of local_outliers.
+struct LocalOutlierOptions {
+  int neighbours = 12;     ///< nearest scan points (by footpoint) a point is judged against
+  double sigmas = 6.0;     ///< gate, in robust sigmas of every point's difference from its own
+  /// The gate is never narrower than this: below it a deviation field's own bending across a
+  /// neighbourhood (about 1 mm on a plate 50-100 mm off its design) would pass for a stray
+  /// return, and a return within 2 mm of its neighbours cannot move a 10 mm acceptance.
+  double min_gate_mm = 2.0;
+};
+
+/// Scanner outliers by local consistency. `heights_mm[i]` is point i's height off the surface
+/// along its footpoint's normal (signed; past the outline the height above the edge's tangent
+/// plane, as shape_deviation_mm measures, not the distance to the edge). A point is flagged (1)
+/// when its height is farther than the gate from the plane through its neighbours' heights
+/// (over the tangent plane at its footpoint; fitted once, then refitted without the neighbours
+/// far off it). A shape error moves neighbours together and a plane follows its slope, so a
+/// plate however far off its design flags nothing; a stray return 20 mm off its neighbours is
+/// flagged wherever it lies. Fewer points than neighbours + 1: nothing is flagged.
+[[nodiscard]] std::vector<char> local_outliers(std::span<const Footpoint> footpoints,
+                                               std::span<const double> heights_mm,
+                                               const LocalOutlierOptions& options = {});
+
 }  // namespace hullform::geometry

@@ -20,7 +20,11 @@ namespace hullform::geometry {
 enum class RegistrationMethod {
   PointToPlane,  ///< Gauss-Newton on footpoint tangent planes of the exact surface (default)
   Paper,         ///< Besl & McKay point-to-point ICP with Horn's quaternion (paper Eqs. 6-11)
-  Minimax,       ///< minimise the largest deviation (the acceptance criterion itself)
+  /// Minimise the largest deviation (the acceptance criterion itself), from the least-squares
+  /// fit, never ending above its largest deviation. Over every point, or under a robust loss
+  /// every point but the scanner's stray returns (local_outliers): the trim's or the gate's
+  /// rejects on a plate off its design are its farthest points, the ones acceptance is about.
+  Minimax,
 };
 
 /// Weighting of scanner outliers.
