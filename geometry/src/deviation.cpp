@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
+#include <utility>
 
 #include <Eigen/Dense>
 #include <nanoflann.hpp>
@@ -86,12 +88,20 @@ double shape_deviation_mm(const Footpoint& footpoint, const Vec3& point) {
 
 namespace {
 
-// nanoflann adaptor over footpoint positions (indexes the span in place).
-struct FootpointCloud {
-  std::span<const Footpoint> footpoints;
-  [[nodiscard]] std::size_t kdtree_get_point_count() const { return footpoints.size(); }
+// What local_outliers needs of a point: where its footpoint lies, the normal there and its
+// height along it.
+struct Sample {
+  Vec3 point;
+  Vec3 normal;
+  double height_mm;
+};
+
+// nanoflann adaptor over the samples' positions (indexes the vector in place).
+struct SampleCloud {
+  const std::vector<Sample>& samples;
+  [[nodiscard]] std::size_t kdtree_get_point_count() const { return samples.size(); }
   [[nodiscard]] double kdtree_get_pt(std::size_t index, std::size_t dim) const {
-    return footpoints[index].point[static_cast<Eigen::Index>(dim)];
+    return samples[index].point[static_cast<Eigen::Index>(dim)];
   }
   template <class Box>
   bool kdtree_get_bbox(Box& /*box*/) const {
@@ -99,52 +109,94 @@ struct FootpointCloud {
   }
 };
 
-using FootpointTree =
-    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, FootpointCloud>,
-                                        FootpointCloud, 3, std::uint32_t>;
+using SampleTree =
+    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, SampleCloud>,
+                                        SampleCloud, 3, std::uint32_t>;
 
-double median_of(std::vector<double> values) {
+// The median of values (reordered in place).
+double median_in_place(std::vector<double>& values) {
   if (values.empty()) return 0.0;
   const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
   std::nth_element(values.begin(), middle, values.end());
   return *middle;
 }
 
-// The height at point `at`'s footpoint of the plane through the neighbours' heights over that
-// footpoint's tangent plane, fitted so that stray neighbours do not tilt it.
-double neighbours_plane_at(std::span<const Footpoint> footpoints, std::span<const double> heights_mm,
-                           std::size_t at, const std::vector<std::uint32_t>& neighbours) {
-  const Footpoint& centre = footpoints[at];
-  const Vec3 a = centre.normal.unitOrthogonal();
-  const Vec3 b = centre.normal.cross(a);
-  std::vector<Eigen::Vector3d> rows;  // (1, x, y) over the tangent plane, mm
-  std::vector<double> values;
-  for (std::uint32_t j : neighbours) {
-    if (j == at) continue;
-    const Vec3 offset = footpoints[j].point - centre.point;
-    rows.emplace_back(1.0, offset.dot(a), offset.dot(b));
-    values.push_back(heights_mm[j]);
-  }
-  // From the level plane at the neighbours' median height (a third of them may be stray),
-  // least squares on the neighbours within three median distances of the last plane.
-  Eigen::Vector3d plane(median_of(values), 0.0, 0.0);
-  std::vector<double> off(rows.size());
-  for (int round = 0; round < 3; ++round) {
-    for (std::size_t k = 0; k < rows.size(); ++k) off[k] = std::abs(values[k] - rows[k].dot(plane));
-    const double cut = std::max(3.0 * median_of(off), 1e-6);
-    Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
-    Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
-    for (std::size_t k = 0; k < rows.size(); ++k) {
-      if (off[k] > cut) continue;
-      normal += rows[k] * rows[k].transpose();
-      rhs += values[k] * rows[k];
+// The plane through a point's neighbours' heights; buffers kept between points.
+class NeighbourPlane {
+ public:
+  // The height at point `at`'s footpoint of the plane through the neighbours' heights over that
+  // footpoint's tangent plane, fitted so that stray neighbours do not tilt it: from the level
+  // plane at their median height (a third of them may be stray), least squares on the
+  // neighbours within three median distances of the last plane.
+  double height_at(const std::vector<Sample>& samples, std::size_t at,
+                   std::span<const std::uint32_t> neighbours) {
+    const Sample& centre = samples[at];
+    const Vec3 a = centre.normal.unitOrthogonal();
+    const Vec3 b = centre.normal.cross(a);
+    rows_.clear();
+    values_.clear();
+    for (std::uint32_t j : neighbours) {
+      if (j == at) continue;
+      const Vec3 offset = samples[j].point - centre.point;
+      rows_.emplace_back(1.0, offset.dot(a), offset.dot(b));
+      values_.push_back(samples[j].height_mm);
     }
-    const Eigen::LDLT<Eigen::Matrix3d> solve(normal);
-    // Neighbours in a line (a single scan row) fix no plane: keep the last one.
-    if (solve.info() != Eigen::Success || !(solve.rcond() > 1e-9)) break;
-    plane = solve.solve(rhs);
+    scratch_ = values_;
+    Eigen::Vector3d plane(median_in_place(scratch_), 0.0, 0.0);
+    off_.resize(rows_.size());
+    for (int round = 0; round < 3; ++round) {
+      for (std::size_t k = 0; k < rows_.size(); ++k) off_[k] = std::abs(values_[k] - rows_[k].dot(plane));
+      scratch_ = off_;
+      const double cut = std::max(3.0 * median_in_place(scratch_), 1e-6);
+      Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+      for (std::size_t k = 0; k < rows_.size(); ++k) {
+        if (off_[k] > cut) continue;
+        normal += rows_[k] * rows_[k].transpose();
+        rhs += values_[k] * rows_[k];
+      }
+      const Eigen::LDLT<Eigen::Matrix3d> solve(normal);
+      // Neighbours in a line (a single scan row) fix no plane: keep the last one.
+      if (solve.info() != Eigen::Success || !(solve.rcond() > 1e-9)) break;
+      plane = solve.solve(rhs);
+    }
+    return plane(0);
   }
-  return plane(0);
+
+ private:
+  std::vector<Eigen::Vector3d> rows_;  // (1, x, y) over the tangent plane, mm
+  std::vector<double> values_, off_, scratch_;
+};
+
+// The footpoints' indices in row order of a grid over their two widest axes, about 16 a
+// cell (a million scattered points in scan order took 14 times as long as a hundred
+// thousand: every query and its neighbours missed the cache).
+std::vector<std::uint32_t> grid_order(std::span<const Footpoint> footpoints) {
+  Vec3 low = Vec3::Constant(std::numeric_limits<double>::infinity());
+  Vec3 high = -low;
+  for (const Footpoint& f : footpoints) low = low.cwiseMin(f.point), high = high.cwiseMax(f.point);
+  const Vec3 extent = (high - low).cwiseMax(1e-9);
+  int wide = 0, next = 1;
+  for (int axis = 0; axis < 3; ++axis) {
+    if (extent[axis] > extent[wide]) wide = axis;
+  }
+  for (int axis = 0; axis < 3; ++axis) {
+    if (axis != wide && (next == wide || extent[axis] > extent[next])) next = axis;
+  }
+  const double cell_mm =
+      std::sqrt(extent[wide] * extent[next] * 16.0 / static_cast<double>(footpoints.size()));
+  const auto across = static_cast<std::uint64_t>(extent[wide] / cell_mm) + 1;
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(footpoints.size());
+  for (std::size_t i = 0; i < footpoints.size(); ++i) {
+    const Vec3 from = footpoints[i].point - low;
+    const auto column = static_cast<std::uint64_t>(from[wide] / cell_mm);
+    const auto row = static_cast<std::uint64_t>(from[next] / cell_mm);
+    keyed[i] = {row * across + column, static_cast<std::uint32_t>(i)};
+  }
+  std::sort(keyed.begin(), keyed.end());
+  std::vector<std::uint32_t> order(keyed.size());
+  for (std::size_t k = 0; k < keyed.size(); ++k) order[k] = keyed[k].second;
+  return order;
 }
 
 }  // namespace
@@ -156,23 +208,31 @@ std::vector<char> local_outliers(std::span<const Footpoint> footpoints,
   std::vector<char> flagged(footpoints.size(), 0);
   const auto wanted = static_cast<std::size_t>(std::max(options.neighbours, 3)) + 1;
   if (footpoints.size() < wanted) return flagged;
-  const FootpointCloud cloud{footpoints};
-  FootpointTree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
-  tree.buildIndex();
-  std::vector<double> difference(footpoints.size());
-  std::vector<std::uint32_t> index(wanted);
-  std::vector<double> squared_mm2(wanted);
-  for (std::size_t i = 0; i < footpoints.size(); ++i) {
-    const std::size_t found =
-        tree.knnSearch(footpoints[i].point.data(), wanted, index.data(), squared_mm2.data());
-    index.resize(found);
-    difference[i] = heights_mm[i] - neighbours_plane_at(footpoints, heights_mm, i, index);
-    index.resize(wanted);
+  // In grid order, compact: neighbouring queries touch neighbouring memory.
+  const std::vector<std::uint32_t> order = grid_order(footpoints);
+  std::vector<Sample> samples(order.size());
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    const Footpoint& f = footpoints[order[k]];
+    samples[k] = {f.point, f.normal, heights_mm[order[k]]};
   }
-  std::vector<double> magnitude(difference.size());
-  for (std::size_t i = 0; i < difference.size(); ++i) magnitude[i] = std::abs(difference[i]);
-  const double gate_mm = std::max(options.sigmas * 1.4826 * median_of(magnitude), options.min_gate_mm);
-  for (std::size_t i = 0; i < difference.size(); ++i) flagged[i] = magnitude[i] > gate_mm ? 1 : 0;
+  const SampleCloud cloud{samples};
+  SampleTree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  tree.buildIndex();
+  std::vector<double> magnitude(samples.size());  // in grid order
+  parallel_for_chunks(samples.size(), options.threads, [&](std::size_t begin, std::size_t end) {
+    NeighbourPlane plane;
+    std::vector<std::uint32_t> index(wanted);
+    std::vector<double> squared_mm2(wanted);
+    for (std::size_t k = begin; k < end; ++k) {
+      const std::size_t found =
+          tree.knnSearch(samples[k].point.data(), wanted, index.data(), squared_mm2.data());
+      const std::span<const std::uint32_t> neighbours(index.data(), found);
+      magnitude[k] = std::abs(samples[k].height_mm - plane.height_at(samples, k, neighbours));
+    }
+  });
+  std::vector<double> scratch = magnitude;
+  const double gate_mm = std::max(options.sigmas * 1.4826 * median_in_place(scratch), options.min_gate_mm);
+  for (std::size_t k = 0; k < magnitude.size(); ++k) flagged[order[k]] = magnitude[k] > gate_mm ? 1 : 0;
   return flagged;
 }
 

@@ -1450,21 +1450,77 @@ std::vector<double> minimax_points(const Aligner& aligner, const RegistrationOpt
   const std::vector<Footpoint>& footpoints = aligner.footpoints();
   std::vector<double> counted(footpoints.size(), 1.0);
   if (options.robust == RobustLoss::None) return counted;
-  const std::vector<char> stray = local_outliers(footpoints, aligner.heights());
+  LocalOutlierOptions judged;
+  judged.threads = options.threads;
+  const std::vector<char> stray = local_outliers(footpoints, aligner.heights(), judged);
   for (std::size_t i = 0; i < counted.size(); ++i) {
     if (stray[i]) counted[i] = 0.0;
   }
   return counted;
 }
 
+// A large scan's minimax fit works on the points that can reach its largest deviation: at
+// first those within this share of it at the least-squares pose, checked on every point at the
+// pose found and widened (the share halved) while a point outside the set ends above it.
+constexpr double kMinimaxActiveShare = 0.5;
+constexpr int kMinimaxWidenings = 4;
+
+// The minimax fit of a large scan from the least-squares pose t, where the aligner's footpoints
+// are: each round fits the points of `counted` within the share of the largest deviation on
+// their own, from t, and returns once no counted point lies above the set's largest deviation
+// there (the full scan's minimax then). Each round ends no higher than t on its set, which
+// holds t's largest point, so the pose returned is never above t's largest deviation; if no
+// round passes the check, t.
+Eigen::Isometry3d refine_minimax_active(const FootpointSolver& design, std::span<const Vec3> scan,
+                                        Aligner& aligner, const Eigen::Isometry3d& t,
+                                        const std::vector<double>& counted,
+                                        const RegistrationOptions& options, int& iterations) {
+  const std::vector<Footpoint> at_t = aligner.footpoints();
+  double top_mm = 0;
+  for (std::size_t i = 0; i < at_t.size(); ++i) {
+    if (counted[i] > 0) top_mm = std::max(top_mm, at_t[i].distance_mm);
+  }
+  double share = kMinimaxActiveShare;
+  for (int round = 0; round <= kMinimaxWidenings; ++round, share *= 0.5) {
+    std::vector<Vec3> active;
+    std::vector<Vec2> hints;
+    for (std::size_t i = 0; i < at_t.size(); ++i) {
+      if (counted[i] > 0 && at_t[i].distance_mm >= share * top_mm) {
+        active.push_back(scan[i]);
+        hints.emplace_back(at_t[i].u, at_t[i].v);
+      }
+    }
+    Aligner on_active(design, active, options);
+    on_active.set_hints(std::move(hints));
+    on_active.project(t);
+    const Eigen::Isometry3d fit =
+        on_active.refine_minimax(t, std::vector<double>(active.size(), 1.0), iterations);
+    double active_max_mm = 0;
+    for (const Footpoint& f : on_active.footpoints()) active_max_mm = std::max(active_max_mm, f.distance_mm);
+    aligner.project(fit);
+    double max_mm = 0;
+    for (std::size_t i = 0; i < counted.size(); ++i) {
+      if (counted[i] > 0) max_mm = std::max(max_mm, aligner.footpoints()[i].distance_mm);
+    }
+    if (max_mm <= active_max_mm) return fit;
+  }
+  aligner.project(t);
+  return t;
+}
+
 // The chosen method's refinement of the aligner's scan from t, its iterations and convergence
 // into the result; leaves the aligner's footpoints at the pose returned.
-Eigen::Isometry3d refine_by_method(Aligner& aligner, Eigen::Isometry3d t,
+Eigen::Isometry3d refine_by_method(const FootpointSolver& design, std::span<const Vec3> scan,
+                                   Aligner& aligner, Eigen::Isometry3d t,
                                    const RegistrationOptions& options, RegistrationResult& result) {
   t = refine_least_squares(aligner, t, options, result);
   if (options.method != RegistrationMethod::Minimax) return t;
   aligner.project(t);
-  return aligner.refine_minimax(t, minimax_points(aligner, options), result.iterations);
+  const std::vector<double> counted = minimax_points(aligner, options);
+  if (scan.size() > kCoarseToFineAbove) {
+    return refine_minimax_active(design, scan, aligner, t, counted, options, result.iterations);
+  }
+  return aligner.refine_minimax(t, counted, result.iterations);
 }
 
 // The result's account of the fit at the final pose t, where the aligner's footpoints are (they
@@ -1781,7 +1837,7 @@ Result<RegistrationResult> register_scan(const FootpointSolver& design,
   Aligner aligner(design, scan, options);
   if (!hints.empty()) aligner.set_hints(std::move(hints));
   if (corrector) aligner.set_hint_corrector(&*corrector);
-  t = refine_by_method(aligner, t, options, result);
+  t = refine_by_method(design, scan, aligner, t, options, result);
   describe_fit(design.surface(), aligner, t, result);
   return result;
 }

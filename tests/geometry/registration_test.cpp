@@ -269,6 +269,26 @@ TEST(Registration, MinimaxUnderRobustWeightingNeverExceedsLeastSquaresOnThePlate
   }
 }
 
+// A large scan's minimax fit works on its largest deviations and is checked on every point:
+// on 40,000 points of the formed plate it still never ends above least squares, and lowers
+// the largest deviation as the small scan's does.
+TEST(Registration, MinimaxOnALargeScanLowersTheLargestDeviation) {
+  const FootpointSolver solver(sample_plate());
+  test::Rng rng(59);
+  const auto scan = scan_of(formed_plate(), random_placement(rng), 40000, 0.5, 11);
+  RegistrationOptions least_squares;
+  RegistrationOptions minimax;
+  minimax.method = RegistrationMethod::Minimax;
+  const auto a = register_scan(solver, scan, least_squares);
+  const auto b = register_scan(solver, scan, minimax);
+  ASSERT_TRUE(a && b);
+  EXPECT_LT(b->stats.max_mm, 0.95 * a->stats.max_mm);
+  // The reported largest deviation is that of the returned pose over every point.
+  double max_mm = 0;
+  for (const Vec3& p : scan) max_mm = std::max(max_mm, solver.project(b->design_from_scan * p).distance_mm);
+  EXPECT_NEAR(b->stats.max_mm, max_mm, 1e-9);
+}
+
 TEST(Registration, PaperIcpConvergesToThePlacement) {
   const BSplineSurface s = sample_plate();
   const FootpointSolver solver(s);

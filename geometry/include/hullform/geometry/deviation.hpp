@@ -62,6 +62,7 @@ struct LocalOutlierOptions {
   /// neighbourhood (about 1 mm on a plate 50-100 mm off its design) would pass for a stray
   /// return, and a return within 2 mm of its neighbours cannot move a 10 mm acceptance.
   double min_gate_mm = 2.0;
+  int threads = 0;  ///< 0 = all hardware threads
 };
 
 /// Scanner outliers by local consistency. `heights_mm[i]` is point i's height off the surface
