@@ -116,8 +116,18 @@ TEST_P(ShippedScenario, ReachesToleranceWithinFiveHeatingsWithFallingRms) {
   const auto& rows = j["iterations"];
   ASSERT_LE(rows.size(), 6u) << "at most five heating jobs before the accepting scan";
   const auto& last = rows[rows.size() - 1];
-  EXPECT_LE(last["max_mm"].get<double>(), 10.0);
-  EXPECT_LE(last["rms_mm"].get<double>(), 3.0);
+  EXPECT_TRUE(last["within_tolerance"].get<bool>());
+  // At the least-squares placement, or one that trades some of its RMS for the largest deviation.
+  EXPECT_LE(last["accepted_max_mm"].get<double>(), 10.0) << last.dump();
+  EXPECT_LE(last["accepted_rms_mm"].get<double>(), 3.0) << last.dump();
+  if (last["accepted_at"] == "least squares") {
+    EXPECT_EQ(last["accepted_max_mm"], last["max_mm"]);
+  } else {
+    EXPECT_GT(last["max_mm"].get<double>(), 10.0) << "the minimax placement is tried only when least squares is out";
+  }
+  for (std::size_t k = 0; k + 1 < rows.size(); ++k) {
+    EXPECT_FALSE(rows[k]["within_tolerance"].get<bool>()) << "scan " << k << " was within: no job after it";
+  }
   for (std::size_t k = 2; k < rows.size(); ++k) {
     EXPECT_LE(rows[k]["rms_mm"].get<double>(), rows[k - 1]["rms_mm"].get<double>() + 0.1) << "scan " << k;
   }

@@ -1,10 +1,12 @@
-#include <cstdio>
 #include "form_loop.hpp"
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <numbers>
+#include <optional>
+#include <string>
 
 #include <nlohmann/json.hpp>
 
@@ -47,6 +49,111 @@ std::vector<Vec3> every_kth(const std::vector<Vec3>& points, std::size_t at_most
   const std::size_t stride = std::max<std::size_t>(1, points.size() / at_most);
   std::vector<Vec3> out;
   for (std::size_t i = 0; i < points.size(); i += stride) out.push_back(points[i]);
+  return out;
+}
+
+// How far past the largest deviation allowed the least-squares placement may leave a plate
+// for the minimax placement to be tried: that placement lowers the largest deviation by a
+// few tenths of it (0.2-4 mm on plates 2-9 mm off), not by a third.
+constexpr double kMinimaxReach = 1.5;
+
+// A placement's acceptance figures over the plate's points (scanner outliers left out).
+struct ShapeFigures {
+  double max_mm = 0;
+  double rms_mm = 0;
+  std::size_t points = 0;
+};
+
+// The shape's deviation at the footpoints of points placed in the design frame: a corner
+// overhanging the design's outline (the best fit slides the plate by a few mm) is outline,
+// which heating does not change; counted as deviation it held a hull plate at 14 mm with 5 mm
+// of shape error there.
+ShapeFigures shape_figures(const std::vector<geometry::Footpoint>& footpoints,
+                           const std::vector<Vec3>& in_design, const std::vector<char>& outlier) {
+  ShapeFigures figures;
+  double sum_squares = 0;
+  for (std::size_t i = 0; i < in_design.size(); ++i) {
+    if (outlier[i]) continue;
+    const double deviation = geometry::shape_deviation_mm(footpoints[i], in_design[i]);
+    figures.max_mm = std::max(figures.max_mm, deviation);
+    sum_squares += deviation * deviation;
+    ++figures.points;
+  }
+  if (figures.points > 0) figures.rms_mm = std::sqrt(sum_squares / static_cast<double>(figures.points));
+  return figures;
+}
+
+bool within(const ShapeFigures& figures, const Scenario& s) {
+  return figures.max_mm <= s.tolerance_max_mm && figures.rms_mm <= s.tolerance_rms_mm;
+}
+
+// The figures of the scan's points at a placement in the design.
+ShapeFigures figures_at(const FootpointSolver& design, const std::vector<Vec3>& points,
+                        const Eigen::Isometry3d& design_from_scan, const std::vector<char>& outlier,
+                        int threads) {
+  std::vector<Vec3> in_design;
+  in_design.reserve(points.size());
+  for (const Vec3& p : points) in_design.push_back(design_from_scan * p);
+  return shape_figures(design.project_all(in_design, threads), in_design, outlier);
+}
+
+// The placement `share` of the way from `from` to `to` (a rotation about one axis and a
+// translation, each by that share).
+Eigen::Isometry3d between(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, double share) {
+  const Eigen::Isometry3d step = to * from.inverse();
+  const Eigen::AngleAxisd rotation(step.linear());
+  Eigen::Isometry3d partial = Eigen::Isometry3d::Identity();
+  partial.linear() = Eigen::AngleAxisd(share * rotation.angle(), rotation.axis()).toRotationMatrix();
+  partial.translation() = share * step.translation();
+  return partial * from;
+}
+
+struct Acceptance {
+  ShapeFigures minimax;
+  std::optional<ShapeFigures> accepted;
+  std::string at;
+};
+
+// Whether a placement puts the plate within both tolerances, when least squares (smallest RMS)
+// misses the largest deviation: the minimax placement (smallest largest deviation) and, if its
+// RMS is over, placements between the two. Both figures are convex in a small rigid motion
+// (a largest and an RMS of distances nearly affine in it), so on the way from least squares
+// (share 0) to minimax (share 1) each lies below the chord between its ends: the chords say
+// where both can hold, and the exact figures there decide.
+Result<Acceptance> accept_by_placement(const FootpointSolver& design, const std::vector<Vec3>& points,
+                                       const geometry::RegistrationResult& least_squares,
+                                       const ShapeFigures& at_least_squares,
+                                       const std::vector<char>& outlier, const Scenario& s,
+                                       int threads) {
+  geometry::RegistrationOptions options;
+  options.method = geometry::RegistrationMethod::Minimax;
+  options.design_from_scan_hint = least_squares.design_from_scan;
+  options.threads = threads;
+  const auto placed = geometry::register_scan(design, points, options);
+  if (!placed) return tl::unexpected(placed.error());
+  Acceptance out;
+  out.minimax = figures_at(design, points, placed->design_from_scan, outlier, threads);
+  if (within(out.minimax, s)) {
+    out.accepted = out.minimax;
+    out.at = "minimax";
+    return out;
+  }
+  const ShapeFigures& a = at_least_squares;
+  const ShapeFigures& b = out.minimax;
+  if (!(b.max_mm < a.max_mm && b.rms_mm > a.rms_mm)) return out;
+  const double first = (a.max_mm - s.tolerance_max_mm) / (a.max_mm - b.max_mm);
+  const double last = (s.tolerance_rms_mm - a.rms_mm) / (b.rms_mm - a.rms_mm);
+  for (double share : {0.5 * (first + last), first, last}) {
+    if (!(share > 0.0 && share < 1.0)) continue;
+    const ShapeFigures there = figures_at(
+        design, points, between(least_squares.design_from_scan, placed->design_from_scan, share),
+        outlier, threads);
+    if (within(there, s)) {
+      out.accepted = there;
+      out.at = "between";
+      return out;
+    }
+  }
   return out;
 }
 
@@ -183,21 +290,32 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
     const FootpointSolver measured_solver(fitted->surface);
     const std::vector<geometry::Footpoint> on_rd = measured_solver.project_all(in_design, options.threads);
     const double outlier_mm = std::max(3.0, kOutlierSigmas * std::max(s.noise_mm, 1e-3));
-    double sum_squares = 0;
-    std::size_t kept = 0;
-    for (std::size_t i = 0; i < points.size(); ++i) {
-      if (on_rd[i].distance_mm > outlier_mm) continue;
-      // The shape's deviation: a corner overhanging the design's outline (the best fit slides
-      // the plate by a few mm) is outline, which heating does not change; counted as
-      // deviation it held a hull plate at 14 mm with 5 mm of shape error there.
-      const double deviation = geometry::shape_deviation_mm(registered->footpoints[i], in_design[i]);
-      row.max_mm = std::max(row.max_mm, deviation);
-      sum_squares += deviation * deviation;
-      ++kept;
+    std::vector<char> outlier(points.size(), 0);
+    for (std::size_t i = 0; i < points.size(); ++i) outlier[i] = on_rd[i].distance_mm > outlier_mm ? 1 : 0;
+    const ShapeFigures best_fit = shape_figures(registered->footpoints, in_design, outlier);
+    row.outliers = static_cast<double>(points.size() - best_fit.points);
+    row.max_mm = best_fit.max_mm;
+    row.rms_mm = best_fit.rms_mm;
+    std::optional<ShapeFigures> accepted;
+    if (within(best_fit, s)) {
+      accepted = best_fit;
+      row.accepted_at = "least squares";
+    } else if (best_fit.rms_mm <= s.tolerance_rms_mm &&
+               best_fit.max_mm <= kMinimaxReach * s.tolerance_max_mm) {
+      // A plate that can be placed within tolerance is done, not heated again.
+      const auto placed = accept_by_placement(design_solver, points, *registered, best_fit, outlier, s,
+                                              options.threads);
+      if (!placed) return make_error(placed.error().code, "compare " + std::to_string(k) + " (minimax): " + placed.error().message);
+      row.minimax_max_mm = placed->minimax.max_mm;
+      row.minimax_rms_mm = placed->minimax.rms_mm;
+      accepted = placed->accepted;
+      row.accepted_at = placed->at;
     }
-    row.outliers = static_cast<double>(points.size() - kept);
-    row.rms_mm = kept > 0 ? std::sqrt(sum_squares / static_cast<double>(kept)) : 0.0;
-    row.within_tolerance = row.max_mm <= s.tolerance_max_mm && row.rms_mm <= s.tolerance_rms_mm;
+    row.within_tolerance = accepted.has_value();
+    if (accepted) {
+      row.accepted_max_mm = accepted->max_mm;
+      row.accepted_rms_mm = accepted->rms_mm;
+    }
 
     if (!options.report_dir.empty()) {
       io::CompareReportInput report;
@@ -216,6 +334,13 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
     if (row.within_tolerance || k == iterations) {
       row.compute_s = seconds_since(start);
       if (row.within_tolerance) row.note = "within tolerance";
+      if (row.within_tolerance && row.accepted_at != "least squares") {
+        char placed[160];
+        std::snprintf(placed, sizeof placed, "within tolerance at %s placement: max %.2f mm, RMS %.2f mm",
+                      row.accepted_at == "minimax" ? "the minimax" : "a least-squares/minimax",
+                      row.accepted_max_mm, row.accepted_rms_mm);
+        row.note = placed;
+      }
       result.rows.push_back(row);
       if (options.on_row) options.on_row(row);
       result.within_tolerance = row.within_tolerance;
@@ -285,6 +410,12 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
       std::snprintf(asked, sizeof asked, "plate shows %.2f of free bending, job asks %.2f; ",
                     planned->summary.response_share, planned->summary.asked_share);
       row.note += asked;
+    }
+    if (!std::isnan(row.minimax_max_mm)) {
+      char placed[96];
+      std::snprintf(placed, sizeof placed, "minimax placement: max %.2f mm, RMS %.2f mm; ",
+                    row.minimax_max_mm, row.minimax_rms_mm);
+      row.note = placed + row.note;
     }
     if (!planned) return make_error(planned.error().code, "plan " + std::to_string(k) + ": " + planned.error().message);
     row.compute_s = seconds_since(start);

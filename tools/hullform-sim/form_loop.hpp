@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -22,7 +23,17 @@ struct IterationRow {
   double rms_mm = 0;
   double scan_points = 0;
   double outliers = 0;     ///< points rejected as scanner outliers (off the fitted plate)
+  /// The same at the minimax placement (the smallest largest deviation), tried when the
+  /// least-squares placement leaves the plate just outside tolerance; NaN when not tried.
+  double minimax_max_mm = std::numeric_limits<double>::quiet_NaN();
+  double minimax_rms_mm = std::numeric_limits<double>::quiet_NaN();
+  /// Some placement puts the plate within both tolerances: the least-squares one, the minimax
+  /// one, or one between them.
   bool within_tolerance = false;
+  /// The figures at that placement; NaN when not within.
+  double accepted_max_mm = std::numeric_limits<double>::quiet_NaN();
+  double accepted_rms_mm = std::numeric_limits<double>::quiet_NaN();
+  std::string accepted_at;  ///< "least squares", "minimax" or "between"; empty when not within
   int passes = 0;          ///< of the job planned from this scan (0 when done)
   double heating_min = 0;  ///< at the planned speeds
   bool turn_over = false;  ///< the job asks for a turn-over after its passes

@@ -79,7 +79,12 @@ int main(int argc, char** argv) {
   out["scenario"] = scenario->name;
   out["iterations"] = nlohmann::ordered_json::array();
   for (const auto& r : result->rows) {
+    // The minimax placement's figures are null where it was not tried (NaN dumps as null).
     out["iterations"].push_back({{"iteration", r.iteration}, {"max_mm", r.max_mm}, {"rms_mm", r.rms_mm},
+                                 {"minimax_max_mm", r.minimax_max_mm}, {"minimax_rms_mm", r.minimax_rms_mm},
+                                 {"within_tolerance", r.within_tolerance},
+                                 {"accepted_max_mm", r.accepted_max_mm}, {"accepted_rms_mm", r.accepted_rms_mm},
+                                 {"accepted_at", r.accepted_at},
                                  {"passes", r.passes}, {"heating_min", r.heating_min},
                                  {"turn_over", r.turn_over}, {"compute_s", r.compute_s},
                                  {"compare_s", r.compare_s}, {"fit_s", r.fit_s}, {"map_s", r.map_s},
