@@ -53,8 +53,9 @@ std::vector<Vec3> every_kth(const std::vector<Vec3>& points, std::size_t at_most
 }
 
 // How far past the largest deviation allowed the least-squares placement may leave a plate
-// for the minimax placement to be tried: that placement lowers the largest deviation by a
-// few tenths of it (0.2-4 mm on plates 2-9 mm off), not by a third.
+// for the minimax placement to be tried. A bound on the cost (0.5-1 s on a loop's scan, spent
+// on a plate that will be heated anyway), not a property of plates: the largest cut in the 25
+// runs of the shipped scenarios at five seeds was 13.7 to 7.0 mm, and it put that plate within.
 constexpr double kMinimaxReach = 1.5;
 
 // A placement's acceptance figures over the plate's points (scanner outliers left out).
