@@ -7,9 +7,8 @@
 #include <utility>
 
 #include <Eigen/Dense>
-#include <nanoflann.hpp>
-
 #include "hullform/core/expects.hpp"
+#include "point_index.hpp"
 
 namespace hullform::geometry {
 
@@ -88,30 +87,12 @@ double shape_deviation_mm(const Footpoint& footpoint, const Vec3& point) {
 
 namespace {
 
-// What local_outliers needs of a point: where its footpoint lies, the normal there and its
-// height along it.
+// What local_outliers needs of a point besides its position: the normal at its footpoint and
+// its height along it.
 struct Sample {
-  Vec3 point;
   Vec3 normal;
   double height_mm;
 };
-
-// nanoflann adaptor over the samples' positions (indexes the vector in place).
-struct SampleCloud {
-  const std::vector<Sample>& samples;
-  [[nodiscard]] std::size_t kdtree_get_point_count() const { return samples.size(); }
-  [[nodiscard]] double kdtree_get_pt(std::size_t index, std::size_t dim) const {
-    return samples[index].point[static_cast<Eigen::Index>(dim)];
-  }
-  template <class Box>
-  bool kdtree_get_bbox(Box& /*box*/) const {
-    return false;
-  }
-};
-
-using SampleTree =
-    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, SampleCloud>,
-                                        SampleCloud, 3, std::uint32_t>;
 
 // The median of values (reordered in place).
 double median_in_place(std::vector<double>& values) {
@@ -128,8 +109,8 @@ class NeighbourPlane {
   // footpoint's tangent plane, fitted so that stray neighbours do not tilt it: from the level
   // plane at their median height (a third of them may be stray), least squares on the
   // neighbours within three median distances of the last plane.
-  double height_at(const std::vector<Sample>& samples, std::size_t at,
-                   std::span<const std::uint32_t> neighbours) {
+  double height_at(const std::vector<Vec3>& points, const std::vector<Sample>& samples,
+                   std::size_t at, std::span<const std::uint32_t> neighbours) {
     const Sample& centre = samples[at];
     const Vec3 a = centre.normal.unitOrthogonal();
     const Vec3 b = centre.normal.cross(a);
@@ -137,7 +118,7 @@ class NeighbourPlane {
     values_.clear();
     for (std::uint32_t j : neighbours) {
       if (j == at) continue;
-      const Vec3 offset = samples[j].point - centre.point;
+      const Vec3 offset = points[j] - points[at];
       rows_.emplace_back(1.0, offset.dot(a), offset.dot(b));
       values_.push_back(samples[j].height_mm);
     }
@@ -210,13 +191,15 @@ std::vector<char> local_outliers(std::span<const Footpoint> footpoints,
   if (footpoints.size() < wanted) return flagged;
   // In grid order, compact: neighbouring queries touch neighbouring memory.
   const std::vector<std::uint32_t> order = grid_order(footpoints);
+  PointCloud cloud;
+  cloud.points.resize(order.size());
   std::vector<Sample> samples(order.size());
   for (std::size_t k = 0; k < order.size(); ++k) {
     const Footpoint& f = footpoints[order[k]];
-    samples[k] = {f.point, f.normal, heights_mm[order[k]]};
+    cloud.points[k] = f.point;
+    samples[k] = {f.normal, heights_mm[order[k]]};
   }
-  const SampleCloud cloud{samples};
-  SampleTree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  PointTree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
   tree.buildIndex();
   std::vector<double> magnitude(samples.size());  // in grid order
   parallel_for_chunks(samples.size(), options.threads, [&](std::size_t begin, std::size_t end) {
@@ -225,9 +208,9 @@ std::vector<char> local_outliers(std::span<const Footpoint> footpoints,
     std::vector<double> squared_mm2(wanted);
     for (std::size_t k = begin; k < end; ++k) {
       const std::size_t found =
-          tree.knnSearch(samples[k].point.data(), wanted, index.data(), squared_mm2.data());
+          tree.knnSearch(cloud.points[k].data(), wanted, index.data(), squared_mm2.data());
       const std::span<const std::uint32_t> neighbours(index.data(), found);
-      magnitude[k] = std::abs(samples[k].height_mm - plane.height_at(samples, k, neighbours));
+      magnitude[k] = std::abs(samples[k].height_mm - plane.height_at(cloud.points, samples, k, neighbours));
     }
   });
   std::vector<double> scratch = magnitude;

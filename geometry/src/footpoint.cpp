@@ -6,30 +6,12 @@
 #include <cmath>
 #include <thread>
 
-#include <nanoflann.hpp>
-
 #include "bezier_patches.hpp"
 #include "hullform/core/expects.hpp"
+#include "point_index.hpp"
 
 namespace hullform::geometry {
 namespace {
-
-// nanoflann adaptor over the seed samples (indexes the vector in place).
-struct SampleCloud {
-  std::vector<Vec3> points;
-  [[nodiscard]] std::size_t kdtree_get_point_count() const { return points.size(); }
-  [[nodiscard]] double kdtree_get_pt(std::size_t index, std::size_t dim) const {
-    return points[index][static_cast<Eigen::Index>(dim)];
-  }
-  template <class Box>
-  bool kdtree_get_bbox(Box& /*box*/) const {
-    return false;
-  }
-};
-
-using SampleTree =
-    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, SampleCloud>,
-                                        SampleCloud, 3, std::uint32_t>;
 
 // Parameters of seed samples along one direction: every span split into `per_span` steps.
 std::vector<double> seed_parameters(const std::vector<double>& breakpoints, int per_span,
@@ -110,7 +92,7 @@ struct FootpointSolver::Impl {
     const double diagonal_mm = std::max(1.0, box.size().norm());
     step_tolerance_mm = 1e-13 * diagonal_mm;
     find_collapsed_edges(1e-12 * diagonal_mm);
-    tree = std::make_unique<SampleTree>(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+    tree = std::make_unique<PointTree>(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
   }
 
   // Seed samples on the parameter grid seed_u x seed_v, with their derivatives; returns
@@ -242,10 +224,10 @@ struct FootpointSolver::Impl {
   FootpointOptions options;
   detail::BezierPatches patches;  // fast evaluation of `surface`
   ParamDomain domain;
-  SampleCloud cloud;
+  PointCloud cloud;
   std::vector<Vec2> seeds_uv;
   std::vector<SurfaceDerivatives> seeds;  // derivatives at each seed: the first step is free
-  std::unique_ptr<SampleTree> tree;
+  std::unique_ptr<PointTree> tree;
   double step_tolerance_mm = 1e-10;
   std::vector<double> seed_u;  // seed parameters along u and v
   std::vector<double> seed_v;

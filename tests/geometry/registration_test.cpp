@@ -228,6 +228,14 @@ TEST(Registration, MinimaxNeverExceedsTheLeastSquaresMaximum) {
   EXPECT_LT(b->stats.max_mm, 0.95 * a->stats.max_mm);
 }
 
+// The scan registered under the default options by least squares and by the minimax fit.
+std::pair<Result<RegistrationResult>, Result<RegistrationResult>> least_squares_and_minimax(
+    const FootpointSolver& solver, const std::vector<Vec3>& scan) {
+  RegistrationOptions minimax;
+  minimax.method = RegistrationMethod::Minimax;
+  return {register_scan(solver, scan, {}), register_scan(solver, scan, minimax)};
+}
+
 // Under the default robust weighting, on plates a few mm off their design (where acceptance is
 // decided) and with 5 % gross outliers in every other scan: the minimax fit answers for every
 // point of the plate, so its largest deviation over them is never above least squares', and
@@ -245,11 +253,7 @@ TEST(Registration, MinimaxUnderRobustWeightingNeverExceedsLeastSquaresOnThePlate
     auto scan = scan_of(formed, placement, 1433, 0.5, 200 + trial);
     std::vector<char> outlier(scan.size(), 0);
     if (trial % 2 == 1) outlier = add_outliers(scan, placement, 0.05, rng);
-    RegistrationOptions least_squares;
-    RegistrationOptions minimax;
-    minimax.method = RegistrationMethod::Minimax;
-    const auto a = register_scan(solver, scan, least_squares);
-    const auto b = register_scan(solver, scan, minimax);
+    const auto [a, b] = least_squares_and_minimax(solver, scan);
     ASSERT_TRUE(a && b);
     // Over the plate's own points, computed here, not taken from the results.
     const auto plate_max_mm = [&](const Eigen::Isometry3d& design_from_scan) {
@@ -276,11 +280,7 @@ TEST(Registration, MinimaxOnALargeScanLowersTheLargestDeviation) {
   const FootpointSolver solver(sample_plate());
   test::Rng rng(59);
   const auto scan = scan_of(formed_plate(), random_placement(rng), 40000, 0.5, 11);
-  RegistrationOptions least_squares;
-  RegistrationOptions minimax;
-  minimax.method = RegistrationMethod::Minimax;
-  const auto a = register_scan(solver, scan, least_squares);
-  const auto b = register_scan(solver, scan, minimax);
+  const auto [a, b] = least_squares_and_minimax(solver, scan);
   ASSERT_TRUE(a && b);
   EXPECT_LT(b->stats.max_mm, 0.95 * a->stats.max_mm);
   // The reported largest deviation is that of the returned pose over every point.
