@@ -166,13 +166,16 @@ std::vector<std::uint32_t> grid_order(std::span<const Footpoint> footpoints) {
   }
   const double cell_mm =
       std::sqrt(extent[wide] * extent[next] * 16.0 / static_cast<double>(footpoints.size()));
-  const auto across = static_cast<std::uint64_t>(extent[wide] / cell_mm) + 1;
+  // A cell count along an axis; a point off the grid (not finite) goes to cell 0.
+  const auto cells = [cell_mm](double along_mm) -> std::uint64_t {
+    const double cell = along_mm / cell_mm;
+    return cell >= 0.0 && cell < 1e9 ? static_cast<std::uint64_t>(cell) : 0;
+  };
+  const std::uint64_t across = cells(extent[wide]) + 1;
   std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(footpoints.size());
   for (std::size_t i = 0; i < footpoints.size(); ++i) {
     const Vec3 from = footpoints[i].point - low;
-    const auto column = static_cast<std::uint64_t>(from[wide] / cell_mm);
-    const auto row = static_cast<std::uint64_t>(from[next] / cell_mm);
-    keyed[i] = {row * across + column, static_cast<std::uint32_t>(i)};
+    keyed[i] = {cells(from[next]) * across + cells(from[wide]), static_cast<std::uint32_t>(i)};
   }
   std::sort(keyed.begin(), keyed.end());
   std::vector<std::uint32_t> order(keyed.size());
