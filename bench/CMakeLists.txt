@@ -14,9 +14,8 @@ endif()
 
 add_executable(bench_footpoints footpoints.cpp)
 set_target_properties(bench_footpoints PROPERTIES OUTPUT_NAME footpoints)
-target_include_directories(bench_footpoints SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
 target_link_libraries(bench_footpoints PRIVATE
-  hullform::geometry hullform::io hullform_sisl Threads::Threads
+  hullform::geometry hullform::io_private hullform_sisl Threads::Threads
   TKernel TKMath TKG3d TKGeomBase TKGeomAlgo TKShHealing)
 target_compile_definitions(bench_footpoints PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
 hf_project_options(bench_footpoints)
@@ -64,8 +63,7 @@ endif()
 
 add_executable(bench_mapping mapping.cpp)
 set_target_properties(bench_mapping PROPERTIES OUTPUT_NAME mapping)
-target_include_directories(bench_mapping SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
-target_link_libraries(bench_mapping PRIVATE hullform::geometry hullform::io Threads::Threads
+target_link_libraries(bench_mapping PRIVATE hullform::geometry hullform::io_private Threads::Threads
   TKernel TKMath TKG3d TKGeomBase TKGeomAlgo)
 target_compile_definitions(bench_mapping PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
 hf_project_options(bench_mapping)

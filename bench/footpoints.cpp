@@ -33,8 +33,8 @@
 
 #include "hullform/geometry/bspline_surface.hpp"
 #include "hullform/geometry/footpoint.hpp"
-#include "hullform/io/occt_surface.hpp"
 #include "hullform/io/surface_file.hpp"
+#include "occt_surface.hpp"  // private to hullform_io: the bench compares with OpenCASCADE
 
 namespace {
 
@@ -540,7 +540,7 @@ int main(int argc, char** argv) {
   const double t_sisl = seconds_since(t0);
   const double sisl_error = sisl_conversion_error(peers.sisl, surface);
   t0 = std::chrono::steady_clock::now();
-  const opencascade::handle<Geom_BSplineSurface> occt = hullform::io::to_occt(surface);
+  const opencascade::handle<Geom_BSplineSurface> occt = hullform::io::detail::to_occt(surface);
   peers.shape_analysis.emplace(occt);
   const double t_sas = seconds_since(t0);
   t0 = std::chrono::steady_clock::now();

@@ -60,8 +60,8 @@
 #include "hullform/geometry/footpoint.hpp"
 #include "hullform/geometry/sampling.hpp"
 #include "hullform/geometry/surface_fit.hpp"
-#include "hullform/io/occt_surface.hpp"
 #include "hullform/io/surface_file.hpp"
+#include "occt_surface.hpp"  // private to hullform_io: the bench compares with OpenCASCADE
 
 namespace {
 
@@ -313,7 +313,7 @@ std::optional<double> occt_row(const BSplineSurface& plate, const Scan& scan, Ta
     table.add(row);
     return std::nullopt;
   }
-  const BSplineSurface fitted = hullform::io::from_occt(*surface);
+  const BSplineSurface fitted = hullform::io::detail::from_occt(*surface);
   const Deviation e = against_truth(fitted, plate);
   row.layout = std::to_string(fitted.count_u()) + "x" + std::to_string(fitted.count_v()) + " p" +
                std::to_string(fitted.degree_u());

@@ -9,6 +9,7 @@ hf_add_library(NAME io
     src/file_util.cpp
     src/job_file.cpp
     src/mapping_file.cpp
+    src/occt_session.cpp
     src/occt_surface.cpp
     src/point_file.cpp
     src/point_ply.cpp
@@ -16,10 +17,21 @@ hf_add_library(NAME io
     src/process_model_file.cpp
     src/surface_cad.cpp
     src/surface_file.cpp
+    src/surface_iges.cpp
+    src/surface_step.cpp
+    src/surface_wire.cpp
     src/surface_yaml.cpp
     src/yaml_documents.cpp
-  PUBLIC_DEPS hullform::core hullform::geometry hullform::forming nlohmann_json::nlohmann_json TKernel TKMath TKG3d
-  PRIVATE_DEPS yaml-cpp TKXSBase TKIGES TKSTEP TKSTEPBase TKGeomBase TKBRep)
-# occt_surface.hpp includes OpenCASCADE headers, so users need them too (as system headers:
-# OpenCASCADE's own code does not pass our warning flags).
-target_include_directories(hullform_io SYSTEM PUBLIC ${OpenCASCADE_INCLUDE_DIR})
+  PUBLIC_DEPS hullform::core hullform::geometry hullform::forming nlohmann_json::nlohmann_json
+  PRIVATE_DEPS yaml-cpp TKernel TKMath TKG3d TKXSBase TKIGES TKSTEP TKSTEPBase TKGeomBase TKBRep)
+# OpenCASCADE stays behind the library: no public header includes it. Its headers are system
+# headers here (its own code does not pass our warning flags).
+target_include_directories(hullform_io SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
+
+# For the white-box tests and the bench programs that compare with OpenCASCADE: the private
+# headers (occt_surface.hpp, child_process.hpp) and OpenCASCADE's own.
+add_library(hullform_io_private INTERFACE)
+add_library(hullform::io_private ALIAS hullform_io_private)
+target_include_directories(hullform_io_private INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_include_directories(hullform_io_private SYSTEM INTERFACE ${OpenCASCADE_INCLUDE_DIR})
+target_link_libraries(hullform_io_private INTERFACE hullform::io TKernel TKMath TKG3d)

@@ -1,8 +1,6 @@
-#include "hullform/io/occt_surface.hpp"
+#include "occt_surface.hpp"
 
 #include <Standard_Failure.hxx>
-#include <TColStd_Array1OfInteger.hxx>
-#include <TColStd_Array1OfReal.hxx>
 #include <TColStd_Array2OfReal.hxx>
 #include <TColgp_Array2OfPnt.hxx>
 #include <gp_Pnt.hxx>
@@ -10,9 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "occt_knots.hpp"
-
-namespace hullform::io {
+namespace hullform::io::detail {
 namespace {
 
 bool is_clamped(const TColStd_Array1OfInteger& mults, int degree) {
@@ -28,10 +24,8 @@ std::vector<double> flat_knots(const TColStd_Array1OfReal& sequence) {
 
 }  // namespace
 
-namespace detail {
-
-// Flat knot vector -> distinct knots and multiplicities (1-based OCCT arrays). Knots are
-// grouped by exact equality: a clamped hullform knot vector repeats its knots bit for bit.
+// Knots are grouped by exact equality: a clamped hullform knot vector repeats its knots bit
+// for bit.
 void split_knots(const std::vector<double>& flat, TColStd_Array1OfReal& knots,
                  TColStd_Array1OfInteger& mults) {
   std::vector<double> distinct;
@@ -53,8 +47,6 @@ void split_knots(const std::vector<double>& flat, TColStd_Array1OfReal& knots,
   }
 }
 
-}  // namespace detail
-
 opencascade::handle<Geom_BSplineSurface> to_occt(const geometry::BSplineSurface& surface) {
   const int n_u = surface.count_u();
   const int n_v = surface.count_v();
@@ -69,8 +61,8 @@ opencascade::handle<Geom_BSplineSurface> to_occt(const geometry::BSplineSurface&
   TColStd_Array1OfReal knots_v(1, 1);
   TColStd_Array1OfInteger mults_u(1, 1);
   TColStd_Array1OfInteger mults_v(1, 1);
-  detail::split_knots(surface.knots_u(), knots_u, mults_u);
-  detail::split_knots(surface.knots_v(), knots_v, mults_v);
+  split_knots(surface.knots_u(), knots_u, mults_u);
+  split_knots(surface.knots_v(), knots_v, mults_v);
   if (!surface.is_rational()) {
     return new Geom_BSplineSurface(poles, knots_u, knots_v, mults_u, mults_v, surface.degree_u(),
                                    surface.degree_v());
@@ -123,4 +115,4 @@ geometry::BSplineSurface from_occt(const Geom_BSplineSurface& surface, double sc
                                   std::move(weights));
 }
 
-}  // namespace hullform::io
+}  // namespace hullform::io::detail

@@ -1,14 +1,13 @@
 # io tests: surface files (YAML, IGES, STEP), OpenCASCADE conversion, point files.
 hf_add_test(NAME io_surface_yaml SRCS surface_yaml_test.cpp DEPS hullform::io)
+# White-box tests of private pieces of hullform_io (hullform::io_private: io/src and
+# OpenCASCADE's headers): the OpenCASCADE conversion, and the forked child the surface tests
+# also use to run OpenCASCADE's IGES and STEP writers out of process.
 hf_add_test(NAME io_surface_cad SRCS surface_cad_test.cpp
-  DEPS hullform::io TKXSBase TKSTEP TKSTEPBase TKIGES TKBRep TKTopAlgo TKGeomBase)
-hf_add_test(NAME io_occt_surface SRCS occt_surface_test.cpp DEPS hullform::io TKGeomBase)
+  DEPS hullform::io_private TKXSBase TKSTEP TKSTEPBase TKIGES TKBRep TKTopAlgo TKGeomBase)
+hf_add_test(NAME io_occt_surface SRCS occt_surface_test.cpp DEPS hullform::io_private TKGeomBase)
+hf_add_test(NAME io_child_process SRCS child_process_test.cpp DEPS hullform::io_private)
 hf_add_test(NAME io_points SRCS point_text_test.cpp point_ply_test.cpp DEPS hullform::io)
-# White-box test of a private piece of hullform_io (the surface tests use it to run
-# OpenCASCADE's STEP writer out of process too).
-hf_add_test(NAME io_child_process SRCS child_process_test.cpp DEPS hullform::io)
-target_include_directories(test_io_child_process PRIVATE ${PROJECT_SOURCE_DIR}/io/src)
-target_include_directories(test_io_surface_cad PRIVATE ${PROJECT_SOURCE_DIR}/io/src)
 # The compare report (SVG maps, CSV, JSON, HTML).
 hf_add_test(NAME io_compare_report SRCS compare_report_test.cpp DEPS hullform::io)
 # The mapping CSV between `hullform map` and `hullform plan`.

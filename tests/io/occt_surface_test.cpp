@@ -1,7 +1,7 @@
 // hullform <-> OpenCASCADE B-spline conversion: exact both ways, periodic and unclamped
 // OpenCASCADE surfaces become clamped hullform surfaces of the same shape.
 
-#include "hullform/io/occt_surface.hpp"
+#include "occt_surface.hpp"
 
 #include <gtest/gtest.h>
 
@@ -13,7 +13,7 @@
 
 #include "io_test_support.hpp"
 
-namespace hullform::io {
+namespace hullform::io::detail {
 namespace {
 
 using test::same_definition;
@@ -120,4 +120,4 @@ TEST(OcctSurface, PeriodicSurfaceBecomesNonPeriodicWithTheSameShape) {
 }
 
 }  // namespace
-}  // namespace hullform::io
+}  // namespace hullform::io::detail

@@ -23,9 +23,9 @@
 #include <vector>
 
 #include "child_process.hpp"
-#include "hullform/io/occt_surface.hpp"
 #include "hullform/io/surface_file.hpp"
 #include "io_test_support.hpp"
+#include "occt_surface.hpp"
 
 namespace hullform::io {
 namespace {
@@ -272,7 +272,7 @@ void write_iges(const std::filesystem::path& file, const geometry::BSplineSurfac
         Message::DefaultMessenger()->ChangePrinters().Clear();
         IGESControl_Controller::Init();
         IGESControl_Writer writer(unit, 0);
-        if (!writer.AddGeom(to_occt(surface))) return "add";
+        if (!writer.AddGeom(detail::to_occt(surface))) return "add";
         writer.ComputeModel();
         if (!writer.Write(file.c_str())) return "write";
         return "ok";
@@ -320,7 +320,7 @@ void write_step(const std::filesystem::path& file,
         TopoDS_Compound compound;
         builder.MakeCompound(compound);
         for (const geometry::BSplineSurface& s : surfaces) {
-          builder.Add(compound, BRepBuilderAPI_MakeFace(to_occt(s), 1e-7).Face());
+          builder.Add(compound, BRepBuilderAPI_MakeFace(detail::to_occt(s), 1e-7).Face());
         }
         STEPControl_Writer writer;
         if (writer.Transfer(compound, STEPControl_AsIs) != IFSelect_RetDone) return "transfer";

@@ -1,16 +1,21 @@
 #pragma once
 /// \file
-/// Conversion between hullform's BSplineSurface and OpenCASCADE's Geom_BSplineSurface.
+/// Private: conversion between hullform's BSplineSurface and OpenCASCADE's Geom_BSplineSurface.
 /// OpenCASCADE stores 1-based pole arrays and distinct knots with multiplicities; hullform
 /// stores a row-major net (u-index major) and flat clamped knot vectors. Both conversions are
 /// exact: no pole, weight or knot changes value (except the explicit unit scale of from_occt).
+/// OpenCASCADE types stay behind hullform_io: only its sources, its white-box tests and the
+/// bench programs that compare with OpenCASCADE include this header.
 
 #include <Geom_BSplineSurface.hxx>
 #include <Standard_Handle.hxx>
+#include <TColStd_Array1OfInteger.hxx>
+#include <TColStd_Array1OfReal.hxx>
+#include <vector>
 
 #include "hullform/geometry/bspline_surface.hpp"
 
-namespace hullform::io {
+namespace hullform::io::detail {
 
 /// The same surface as an OpenCASCADE B-spline (non-periodic, same knots, poles and weights;
 /// rational when `surface.is_rational()`). Coordinates are copied as they are (mm).
@@ -29,4 +34,9 @@ namespace hullform::io {
 [[nodiscard]] geometry::BSplineSurface from_occt(const Geom_BSplineSurface& surface,
                                                  double scale_to_mm = 1.0);
 
-}  // namespace hullform::io
+/// Flat knot vector -> distinct knots and multiplicities (1-based OCCT arrays). Knots are
+/// grouped by exact equality: a clamped hullform knot vector repeats its knots bit for bit.
+void split_knots(const std::vector<double>& flat, TColStd_Array1OfReal& knots,
+                 TColStd_Array1OfInteger& mults);
+
+}  // namespace hullform::io::detail
