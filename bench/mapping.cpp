@@ -313,7 +313,14 @@ std::optional<double> occt_row(const BSplineSurface& plate, const Scan& scan, Ta
     table.add(row);
     return std::nullopt;
   }
-  const BSplineSurface fitted = hullform::io::detail::from_occt(*surface);
+  const auto converted = hullform::io::detail::from_occt(*surface);
+  if (!converted) {
+    row.note = "FAILED: " + converted.error().message;
+    row.measured = false;
+    table.add(row);
+    return std::nullopt;
+  }
+  const BSplineSurface& fitted = *converted;
   const Deviation e = against_truth(fitted, plate);
   row.layout = std::to_string(fitted.count_u()) + "x" + std::to_string(fitted.count_v()) + " p" +
                std::to_string(fitted.degree_u());

@@ -234,6 +234,15 @@ std::string lower_extension(const std::filesystem::path& file) {
   return ext;
 }
 
+std::string one_of(std::span<const std::string_view> names) {
+  std::string out;
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    if (i > 0) out += i + 1 == names.size() ? " or " : ", ";
+    out += names[i];
+  }
+  return out;
+}
+
 std::string quoted_excerpt(std::string_view token) {
   constexpr std::size_t kMax = 40;
   std::string out = "'";

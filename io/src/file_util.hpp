@@ -5,6 +5,7 @@
 
 #include <cstddef>
 #include <filesystem>
+#include <span>
 #include <string>
 #include <string_view>
 
@@ -79,6 +80,9 @@ class AtomicWriter {
 /// A token for an error message: quoted, at most ~40 characters, control and non-ASCII bytes
 /// as \xNN, so a binary file never puts raw bytes on the user's terminal.
 [[nodiscard]] std::string quoted_excerpt(std::string_view token);
+
+/// The names as a list for a message: "a", "a or b", "a, b or c".
+[[nodiscard]] std::string one_of(std::span<const std::string_view> names);
 
 /// Shortest text that reads back as exactly `value` (std::to_chars).
 void append_double(std::string& out, double value);

@@ -4,7 +4,6 @@
 #include <TColStd_Array2OfReal.hxx>
 #include <TColgp_Array2OfPnt.hxx>
 #include <gp_Pnt.hxx>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -75,7 +74,8 @@ opencascade::handle<Geom_BSplineSurface> to_occt(const geometry::BSplineSurface&
                                  surface.degree_u(), surface.degree_v());
 }
 
-geometry::BSplineSurface from_occt(const Geom_BSplineSurface& surface, double scale_to_mm) {
+Result<geometry::BSplineSurface> from_occt(const Geom_BSplineSurface& surface,
+                                           double scale_to_mm) {
   opencascade::handle<Geom_BSplineSurface> s =
       opencascade::handle<Geom_BSplineSurface>::DownCast(surface.Copy());
   try {
@@ -88,8 +88,9 @@ geometry::BSplineSurface from_occt(const Geom_BSplineSurface& surface, double sc
       s->Segment(u1, u2, v1, v2);
     }
   } catch (const Standard_Failure& e) {
-    throw std::logic_error(std::string("from_occt: cannot clamp the surface: ") +
-                           e.GetMessageString());
+    return make_error(ErrorCode::InvalidInput, std::string("invalid surface: OpenCASCADE cannot "
+                                                           "clamp it: ") +
+                                                   e.GetMessageString());
   }
 
   const int n_u = s->NbUPoles();
@@ -110,8 +111,16 @@ geometry::BSplineSurface from_occt(const Geom_BSplineSurface& surface, double sc
       if (rational) weights.push_back(s->Weight(i, j));
     }
   }
-  return geometry::BSplineSurface(s->UDegree(), s->VDegree(), flat_knots(s->UKnotSequence()),
-                                  flat_knots(s->VKnotSequence()), n_u, n_v, std::move(points),
+  std::vector<double> knots_u = flat_knots(s->UKnotSequence());
+  std::vector<double> knots_v = flat_knots(s->VKnotSequence());
+  // OpenCASCADE clamps a domain shorter than its parametric resolution to a single pole, and
+  // scaling can overflow a pole: both are the file's data, not a programmer's error.
+  if (auto problem = geometry::BSplineSurface::check_definition(
+          s->UDegree(), s->VDegree(), knots_u, knots_v, n_u, n_v, points, weights)) {
+    return make_error(ErrorCode::InvalidInput, "invalid surface: " + *problem);
+  }
+  return geometry::BSplineSurface(s->UDegree(), s->VDegree(), std::move(knots_u),
+                                  std::move(knots_v), n_u, n_v, std::move(points),
                                   std::move(weights));
 }
 

@@ -13,6 +13,7 @@
 #include <TColStd_Array1OfReal.hxx>
 #include <vector>
 
+#include "hullform/core/result.hpp"
 #include "hullform/geometry/bspline_surface.hpp"
 
 namespace hullform::io::detail {
@@ -29,10 +30,11 @@ namespace hullform::io::detail {
 /// Periodic directions are made non-periodic first, and a direction whose end knots are not
 /// clamped is restricted to its parametric bounds (OpenCASCADE's Segment), which gives clamped
 /// knots without changing the shape. Weights are kept only when the surface is rational.
-/// Throws std::logic_error if the result still is not a valid definition (not expected for any
-/// surface OpenCASCADE accepts).
-[[nodiscard]] geometry::BSplineSurface from_occt(const Geom_BSplineSurface& surface,
-                                                 double scale_to_mm = 1.0);
+/// Errors: InvalidInput when OpenCASCADE cannot make the surface clamped and non-periodic, or
+/// when what it makes is not a valid hullform definition (e.g. a non-finite pole after
+/// scaling); the message says which.
+[[nodiscard]] Result<geometry::BSplineSurface> from_occt(const Geom_BSplineSurface& surface,
+                                                         double scale_to_mm = 1.0);
 
 /// Flat knot vector -> distinct knots and multiplicities (1-based OCCT arrays). Knots are
 /// grouped by exact equality: a clamped hullform knot vector repeats its knots bit for bit.

@@ -3,6 +3,7 @@
 /// Private: the per-format surface readers behind read_surface() / count_surfaces().
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -22,8 +23,12 @@ struct YamlSurface {
 [[nodiscard]] Result<YamlSurface> parse_surface_yaml_with_unit(std::string_view text,
                                                                std::string_view source_name);
 
-/// Length unit name ("mm", "cm", "m", "in", "ft") to millimetres, or 0 when unknown.
-[[nodiscard]] double unit_to_mm(std::string_view unit);
+/// A native YAML file's length unit ("mm", "cm", "m", "in", "ft") in millimetres; nullopt for
+/// any other name.
+[[nodiscard]] std::optional<double> unit_to_mm(std::string_view unit);
+
+/// Every name unit_to_mm() accepts, as a list for messages: "mm, cm, m, in or ft".
+[[nodiscard]] std::string yaml_unit_names();
 
 /// IGES: B-spline surface entity (type 128) number `surface_index` in directory order.
 [[nodiscard]] Result<LoadedSurface> read_iges(const std::filesystem::path& file, int surface_index);

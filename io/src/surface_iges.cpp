@@ -12,8 +12,8 @@
 #include <TColStd_Array2OfReal.hxx>
 #include <TColgp_Array2OfPnt.hxx>
 #include <TCollection_HAsciiString.hxx>
+#include <array>
 #include <charconv>
-#include <exception>
 #include <memory>
 #include <optional>
 #include <string>
@@ -77,12 +77,12 @@ Result<geometry::BSplineSurface> build_surface(int p, int q, std::vector<double>
     opencascade::handle<Geom_BSplineSurface> occt =
         weights.empty() ? new Geom_BSplineSurface(poles, ku, kv, mu, mv, p, q)
                         : new Geom_BSplineSurface(poles, w, ku, kv, mu, mv, p, q);
-    return from_occt(*occt, 1.0);
+    auto surface = from_occt(*occt, 1.0);
+    if (!surface) return make_error(surface.error().code, where + ": " + surface.error().message);
+    return surface;
   } catch (const Standard_Failure& e) {
     return make_error(ErrorCode::InvalidInput,
                       where + ": invalid surface: " + e.GetMessageString());
-  } catch (const std::exception& e) {
-    return make_error(ErrorCode::InvalidInput, where + ": invalid surface: " + e.what());
   }
 }
 
@@ -91,46 +91,57 @@ struct IgesUnit {
   double mm = 0;
 };
 
+// The global section's length units: unit flag (3 = "given by the unit name"), the name
+// hullform reports, another spelling of the name a file may use, and the size in mm.
+struct IgesUnitDefinition {
+  int flag;
+  std::string_view name;
+  std::string_view other_name;
+  double mm;
+};
+
+constexpr std::array<IgesUnitDefinition, 10> kIgesUnits{{{1, "in", "inch", 25.4},
+                                                         {2, "mm", "", 1.0},
+                                                         {4, "ft", "", 304.8},
+                                                         {5, "mi", "", 1609344.0},
+                                                         {6, "m", "", 1000.0},
+                                                         {7, "km", "", 1000000.0},
+                                                         {8, "mil", "", 0.0254},
+                                                         {9, "um", "micron", 0.001},
+                                                         {10, "cm", "", 10.0},
+                                                         {11, "uin", "", 0.0000254}}};
+
 std::optional<IgesUnit> iges_unit_from_flag(int flag) {
-  switch (flag) {
-    case 1:
-      return IgesUnit{"in", 25.4};
-    case 2:
-      return IgesUnit{"mm", 1.0};
-    case 4:
-      return IgesUnit{"ft", 304.8};
-    case 5:
-      return IgesUnit{"mi", 1609344.0};
-    case 6:
-      return IgesUnit{"m", 1000.0};
-    case 7:
-      return IgesUnit{"km", 1000000.0};
-    case 8:
-      return IgesUnit{"mil", 0.0254};
-    case 9:
-      return IgesUnit{"um", 0.001};
-    case 10:
-      return IgesUnit{"cm", 10.0};
-    case 11:
-      return IgesUnit{"uin", 0.0000254};
-    default:
-      return std::nullopt;
+  for (const IgesUnitDefinition& unit : kIgesUnits) {
+    if (unit.flag == flag) return IgesUnit{std::string(unit.name), unit.mm};
   }
+  return std::nullopt;
 }
 
+// Unit names are matched without case (files write them in upper case).
 std::optional<IgesUnit> iges_unit_from_name(const std::string& raw) {
   const std::string name = upper(raw);
-  if (name == "IN" || name == "INCH") return iges_unit_from_flag(1);
-  if (name == "MM") return iges_unit_from_flag(2);
-  if (name == "FT") return iges_unit_from_flag(4);
-  if (name == "MI") return iges_unit_from_flag(5);
-  if (name == "M") return iges_unit_from_flag(6);
-  if (name == "KM") return iges_unit_from_flag(7);
-  if (name == "MIL") return iges_unit_from_flag(8);
-  if (name == "UM" || name == "MICRON") return iges_unit_from_flag(9);
-  if (name == "CM") return iges_unit_from_flag(10);
-  if (name == "UIN") return iges_unit_from_flag(11);
+  for (const IgesUnitDefinition& unit : kIgesUnits) {
+    if (name == upper(std::string(unit.name)) ||
+        (!unit.other_name.empty() && name == upper(std::string(unit.other_name)))) {
+      return IgesUnit{std::string(unit.name), unit.mm};
+    }
+  }
   return std::nullopt;
+}
+
+// What the reader accepts, for the message about a unit it does not know.
+std::string accepted_iges_units() {
+  std::vector<std::string> flags, names;
+  for (const IgesUnitDefinition& unit : kIgesUnits) {
+    flags.push_back(std::to_string(unit.flag));
+    names.push_back(upper(std::string(unit.name)));
+    if (!unit.other_name.empty()) names.push_back(upper(std::string(unit.other_name)));
+  }
+  const auto list = [](const std::vector<std::string>& items) {
+    return one_of(std::vector<std::string_view>(items.begin(), items.end()));
+  };
+  return "unit flag " + list(flags) + "; or unit flag 3 with unit name " + list(names);
 }
 
 // Checks the fixed-format structure of an IGES file (80-column records, sections S G D P T in
@@ -293,10 +304,11 @@ Result<IgesUnit> iges_unit(const IGESData_IGESModel& model, const std::filesyste
   const std::string unit_name = name.IsNull() ? std::string() : std::string(name->ToCString());
   if (flag == 3 || !iges_unit_from_flag(flag)) {
     if (auto unit = iges_unit_from_name(unit_name)) return *unit;
-    return make_error(ErrorCode::Unsupported, file.string() + ": IGES global section: unit flag " +
-                                                  std::to_string(flag) + " with unit name '" +
-                                                  unit_name +
-                                                  "' is not a length unit hullform knows");
+    return make_error(ErrorCode::Unsupported,
+                      file.string() + ": IGES global section: unit flag " + std::to_string(flag) +
+                          " with unit name " + quoted_excerpt(unit_name) +
+                          " is not a length unit hullform knows (expected " +
+                          accepted_iges_units() + ")");
   }
   return *iges_unit_from_flag(flag);
 }

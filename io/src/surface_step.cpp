@@ -269,12 +269,11 @@ Result<LoadedSurface> convert_step(StepFile& step, int index, const std::filesys
                           ": OpenCASCADE could not build the surface (bad degrees, knots, "
                           "weights or control points)");
   }
-  geometry::BSplineSurface surface = from_occt(*occt, unit->mm);
-  for (const geometry::Vec3& point : surface.control_points()) {
-    if (!point.allFinite()) return make_error(ErrorCode::InvalidInput, where + ": non-finite pole");
-  }
+  // from_occt refuses what is not a valid surface in mm (a non-finite pole after scaling too).
+  auto surface = from_occt(*occt, unit->mm);
+  if (!surface) return make_error(surface.error().code, where + ": " + surface.error().message);
   const int available = static_cast<int>(step.surfaces.size());
-  LoadedSurface out{std::move(surface), index, available, "step", unit->name, unit->mm, ""};
+  LoadedSurface out{std::move(*surface), index, available, "step", unit->name, unit->mm, ""};
   out.description = "surface " + std::to_string(index) + " of " + std::to_string(available) +
                     " (STEP " + label + " " + type + "), " +
                     (assumed ? "file declares no length unit, taken as mm"

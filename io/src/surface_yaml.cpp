@@ -107,15 +107,16 @@ class YamlSurfaceParser {
           ErrorCode::Unsupported);
     }
     const YAML::Node& units = *slots[1];
-    if (!units.IsScalar()) return fail(units, "expected a length unit (mm, cm, m or in)");
+    if (!units.IsScalar()) return fail(units, "expected a length unit (" + yaml_unit_names() + ")");
     const std::string unit = units.Scalar();
-    const double scale_to_mm = unit_to_mm(unit);
-    if (scale_to_mm == 0.0) {
-      return fail(
-          units,
-          "unit " + quoted_excerpt(units.Scalar()) + " is not supported (expected mm, cm, m or in)",
-          ErrorCode::Unsupported);
+    const std::optional<double> unit_mm = unit_to_mm(unit);
+    if (!unit_mm) {
+      return fail(units,
+                  "unit " + quoted_excerpt(units.Scalar()) + " is not supported (expected " +
+                      yaml_unit_names() + ")",
+                  ErrorCode::Unsupported);
     }
+    const double scale_to_mm = *unit_mm;
 
     // degree
     const YAML::Node& degree = *slots[2];
@@ -302,13 +303,30 @@ class YamlSurfaceParser {
 
 }  // namespace
 
-double unit_to_mm(std::string_view unit) {
-  if (unit == "mm") return 1.0;
-  if (unit == "cm") return 10.0;
-  if (unit == "m") return 1000.0;
-  if (unit == "in") return 25.4;
-  if (unit == "ft") return 304.8;
-  return 0.0;
+namespace {
+
+struct NamedUnit {
+  std::string_view name;
+  double mm;
+};
+
+// The units a native file may declare, in the order messages list them.
+constexpr std::array<NamedUnit, 5> kYamlUnits{
+    {{"mm", 1.0}, {"cm", 10.0}, {"m", 1000.0}, {"in", 25.4}, {"ft", 304.8}}};
+
+}  // namespace
+
+std::optional<double> unit_to_mm(std::string_view unit) {
+  for (const NamedUnit& known : kYamlUnits) {
+    if (known.name == unit) return known.mm;
+  }
+  return std::nullopt;
+}
+
+std::string yaml_unit_names() {
+  std::array<std::string_view, kYamlUnits.size()> names;
+  for (std::size_t i = 0; i < kYamlUnits.size(); ++i) names[i] = kYamlUnits[i].name;
+  return one_of(names);
 }
 
 Result<YamlSurface> parse_surface_yaml_with_unit(std::string_view text,

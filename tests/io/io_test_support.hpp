@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -67,6 +68,28 @@ inline void write_file(const std::filesystem::path& file, std::string_view bytes
 inline std::string read_file(const std::filesystem::path& file) {
   std::ifstream in(file, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+/// The names between `opening` and the next ')' or ';' of a message, split at ", " and " or ":
+/// the units an error message says the reader accepts.
+inline std::vector<std::string> listed_names(const std::string& message,
+                                             std::string_view opening) {
+  const std::size_t open = message.find(opening);
+  if (open == std::string::npos) return {};
+  const std::size_t first = open + opening.size();
+  const std::size_t close = message.find_first_of(");", first);
+  if (close == std::string::npos) return {};
+  std::string list = message.substr(first, close - first);
+  for (std::size_t at = list.find(" or "); at != std::string::npos; at = list.find(" or ")) {
+    list.replace(at, 4, ", ");
+  }
+  std::vector<std::string> names;
+  for (std::size_t start = 0; start <= list.size();) {
+    const std::size_t end = std::min(list.find(", ", start), list.size());
+    names.push_back(list.substr(start, end - start));
+    start = end + 2;
+  }
+  return names;
 }
 
 /// A doubly curved bicubic x biquadratic patch, 5 x 4 net, about 400 x 240 mm, with one

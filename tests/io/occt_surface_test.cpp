@@ -1,5 +1,6 @@
 // hullform <-> OpenCASCADE B-spline conversion: exact both ways, periodic and unclamped
-// OpenCASCADE surfaces become clamped hullform surfaces of the same shape.
+// OpenCASCADE surfaces become clamped hullform surfaces of the same shape, and a surface that
+// cannot become a valid one in millimetres is an InvalidInput error.
 
 #include "occt_surface.hpp"
 
@@ -16,6 +17,7 @@
 namespace hullform::io::detail {
 namespace {
 
+using test::error_of;
 using test::same_definition;
 using test::sample_surface;
 
@@ -49,14 +51,18 @@ TEST(OcctSurface, RoundTripsExactly) {
     EXPECT_EQ(occt->NbUPoles(), 5);
     EXPECT_EQ(occt->NbVPoles(), 4);
     EXPECT_EQ(occt->IsURational() || occt->IsVRational(), rational);
-    EXPECT_TRUE(same_definition(original, from_occt(*occt)));
+    const auto back = from_occt(*occt);
+    ASSERT_TRUE(back) << error_of(back);
+    EXPECT_TRUE(same_definition(original, *back));
     EXPECT_LT(max_evaluation_gap(*occt, original), 1e-9);
   }
 }
 
 TEST(OcctSurface, ScalesToMillimetres) {
   const geometry::BSplineSurface original = sample_surface();
-  const geometry::BSplineSurface scaled = from_occt(*to_occt(original), 1000.0);
+  const auto converted = from_occt(*to_occt(original), 1000.0);
+  ASSERT_TRUE(converted) << error_of(converted);
+  const geometry::BSplineSurface& scaled = *converted;
   for (int i = 0; i < original.count_u(); ++i) {
     for (int j = 0; j < original.count_v(); ++j) {
       EXPECT_EQ(scaled.control_point(i, j), original.control_point(i, j) * 1000.0);
@@ -86,7 +92,9 @@ TEST(OcctSurface, UnclampedKnotsBecomeClampedWithTheSameShape) {
   }
   const opencascade::handle<Geom_BSplineSurface> occt =
       new Geom_BSplineSurface(poles, ku, kv, mu, mv, p, q);
-  const geometry::BSplineSurface ours = from_occt(*occt);
+  const auto converted = from_occt(*occt);
+  ASSERT_TRUE(converted) << error_of(converted);
+  const geometry::BSplineSurface& ours = *converted;
   EXPECT_EQ(ours.knots_u().front(), ours.knots_u()[3]);
   EXPECT_EQ(ours.knots_u().back(), ours.knots_u()[ours.knots_u().size() - 4]);
   EXPECT_LT(max_evaluation_gap(*occt, ours), 1e-9);
@@ -115,8 +123,52 @@ TEST(OcctSurface, PeriodicSurfaceBecomesNonPeriodicWithTheSameShape) {
   const opencascade::handle<Geom_BSplineSurface> occt =
       new Geom_BSplineSurface(poles, ku, kv, mu, mv, p, q, Standard_True, Standard_False);
   ASSERT_TRUE(occt->IsUPeriodic());
-  const geometry::BSplineSurface ours = from_occt(*occt);
-  EXPECT_LT(max_evaluation_gap(*occt, ours), 1e-9);
+  const auto converted = from_occt(*occt);
+  ASSERT_TRUE(converted) << error_of(converted);
+  EXPECT_LT(max_evaluation_gap(*occt, *converted), 1e-9);
+}
+
+// A patch, quadratic in u with unclamped knots (multiplicity 1 at the ends) and the
+// parametric domain [2, 2 + du] between them, linear in v; 3 x 3 poles on a grid of
+// `spacing_mm`.
+opencascade::handle<Geom_BSplineSurface> unclamped_patch(double du, double spacing_mm = 1.0) {
+  TColgp_Array2OfPnt poles(1, 3, 1, 3);
+  for (int i = 1; i <= 3; ++i) {
+    for (int j = 1; j <= 3; ++j) poles.SetValue(i, j, gp_Pnt(spacing_mm * i, spacing_mm * j, 0));
+  }
+  TColStd_Array1OfReal ku(1, 6), kv(1, 3);
+  TColStd_Array1OfInteger mu(1, 6), mv(1, 3);
+  const double knots_u[] = {0, 1, 2, 2 + du, 3, 4};
+  for (int k = 1; k <= 6; ++k) {
+    ku.SetValue(k, knots_u[k - 1]);
+    mu.SetValue(k, 1);
+  }
+  for (int k = 1; k <= 3; ++k) kv.SetValue(k, 0.5 * (k - 1));
+  mv.SetValue(1, 2);
+  mv.SetValue(2, 1);
+  mv.SetValue(3, 2);
+  return new Geom_BSplineSurface(poles, ku, kv, mu, mv, 2, 1);
+}
+
+TEST(OcctSurface, DomainBelowOpenCascadesResolutionIsInvalidInput) {
+  // OpenCASCADE accepts the knots (they are distinct), but clamping the 1e-10 wide domain
+  // leaves too few poles in u: the file's data cannot be a surface.
+  const auto wide = from_occt(*unclamped_patch(1e-6));
+  ASSERT_TRUE(wide) << error_of(wide);
+  const auto converted = from_occt(*unclamped_patch(1e-10));
+  ASSERT_FALSE(converted);
+  EXPECT_EQ(converted.error().code, ErrorCode::InvalidInput);
+  EXPECT_NE(converted.error().message.find("invalid surface"), std::string::npos)
+      << converted.error().message;
+}
+
+TEST(OcctSurface, PoleThatOverflowsInMillimetresIsInvalidInput) {
+  // 1e300 in a unit of 1e21 mm (an exametre, which STEP allows) is not a finite millimetre.
+  const auto converted = from_occt(*unclamped_patch(0.5, 1e300), 1e21);
+  ASSERT_FALSE(converted);
+  EXPECT_EQ(converted.error().code, ErrorCode::InvalidInput);
+  EXPECT_NE(converted.error().message.find("not finite"), std::string::npos)
+      << converted.error().message;
 }
 
 }  // namespace

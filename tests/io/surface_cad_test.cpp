@@ -263,6 +263,59 @@ TEST(SurfaceIges, DamagedAndForeignFilesGiveSpecificErrors) {
   EXPECT_EQ(good->surface.count_u(), 8);
 }
 
+// ship_5415.igs with the unit of its global section (flag 6, name "M") replaced.
+std::string with_iges_unit(std::string whole, int flag, const std::string& name) {
+  const std::string unit = ",6,1HM,";
+  const std::size_t at = whole.find(unit);
+  EXPECT_NE(at, std::string::npos);
+  if (at == std::string::npos) return whole;
+  const std::size_t line = whole.rfind('\n', at) + 1;
+  std::string data = whole.substr(line, 72);
+  data.replace(at - line, unit.size(),
+               "," + std::to_string(flag) + "," + std::to_string(name.size()) + "H" + name + ",");
+  while (!data.empty() && data.back() == ' ') data.pop_back();
+  EXPECT_LE(data.size(), 72u) << data;
+  data.resize(72, ' ');
+  return whole.replace(line, 72, data);
+}
+
+TEST(SurfaceIges, UnknownUnitMessageNamesTheUnitsThatLoad) {
+  TempDir dir;
+  const std::string whole = test::read_file(kShared / "ship_5415.igs");
+  test::write_file(dir / "furlong.igs", with_iges_unit(whole, 3, "FURLONG"));
+  auto refused = read_surface(dir / "furlong.igs");
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().code, ErrorCode::Unsupported);
+  const std::string& message = refused.error().message;
+  EXPECT_NE(message.find("furlong.igs: IGES global section: unit flag 3 with unit name 'FURLONG' "
+                         "is not a length unit hullform knows (expected unit flag 1, 2, 4, 5, 6, "
+                         "7, 8, 9, 10 or 11; or unit flag 3 with unit name IN, INCH, MM, FT, MI, "
+                         "M, KM, MIL, UM, MICRON, CM or UIN)"),
+            std::string::npos)
+      << message;
+  const std::vector<std::string> flags = test::listed_names(message, "(expected unit flag ");
+  ASSERT_EQ(flags.size(), 10u);
+  for (const std::string& flag : flags) {
+    test::write_file(dir / "flag.igs", with_iges_unit(whole, std::stoi(flag), "M"));
+    auto loaded = read_surface(dir / "flag.igs");
+    EXPECT_TRUE(loaded) << "flag " << flag << ": " << error_of(loaded);
+    if (loaded && flag == "1") {
+      EXPECT_EQ(loaded->scale_to_mm, 25.4);
+    }
+  }
+  const std::vector<std::string> all_names =
+      test::listed_names(message, "or unit flag 3 with unit name ");
+  ASSERT_EQ(all_names.size(), 12u);
+  for (const std::string& name : all_names) {
+    test::write_file(dir / "name.igs", with_iges_unit(whole, 3, name));
+    auto loaded = read_surface(dir / "name.igs");
+    EXPECT_TRUE(loaded) << "unit name " << name << ": " << error_of(loaded);
+    if (loaded && name == "MICRON") {
+      EXPECT_EQ(loaded->scale_to_mm, 0.001);
+    }
+  }
+}
+
 // A rational surface written by OpenCASCADE's IGES writer (entity 128) in `unit`; like the
 // STEP writer below, it runs in a child process.
 void write_iges(const std::filesystem::path& file, const geometry::BSplineSurface& surface,

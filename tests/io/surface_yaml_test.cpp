@@ -5,6 +5,7 @@
 
 #include <random>
 #include <string>
+#include <vector>
 
 #include "hullform/io/surface_file.hpp"
 #include "io_test_support.hpp"
@@ -13,6 +14,7 @@ namespace hullform::io {
 namespace {
 
 using test::error_of;
+using test::listed_names;
 using test::same_definition;
 using test::sample_surface;
 using test::TempDir;
@@ -102,7 +104,8 @@ TEST(SurfaceYaml, ConvertsDeclaredUnitsToMillimetres) {
     const char* unit;
     double factor;
   };
-  for (const Case c : {Case{"m", 1000.0}, Case{"cm", 10.0}, Case{"in", 25.4}, Case{"mm", 1.0}}) {
+  for (const Case c : {Case{"m", 1000.0}, Case{"cm", 10.0}, Case{"in", 25.4}, Case{"ft", 304.8},
+                       Case{"mm", 1.0}}) {
     TempDir dir;
     const auto file = dir / "plate.yml";
     test::write_file(file, valid_yaml(c.unit));
@@ -116,6 +119,25 @@ TEST(SurfaceYaml, ConvertsDeclaredUnitsToMillimetres) {
       EXPECT_NE(loaded->description.find("converted to mm"), std::string::npos);
     }
   }
+}
+
+TEST(SurfaceYaml, UnknownUnitMessageNamesTheUnitsThatLoad) {
+  auto refused = parse_surface_yaml(valid_yaml("furlong"), "bad.yaml");
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().code, ErrorCode::Unsupported);
+  EXPECT_EQ(refused.error().message,
+            "bad.yaml:2:8: unit 'furlong' is not supported (expected mm, cm, m, in or ft)");
+  const std::vector<std::string> names = listed_names(refused.error().message, "(expected ");
+  ASSERT_EQ(names.size(), 5u);
+  for (const std::string& name : names) {
+    auto loaded = parse_surface_yaml(valid_yaml(name), "plate.yaml");
+    EXPECT_TRUE(loaded) << name << ": " << error_of(loaded);
+  }
+  // A unit that is not a scalar names the same list.
+  auto not_scalar = parse_surface_yaml(valid_yaml("[mm]"), "bad.yaml");
+  ASSERT_FALSE(not_scalar);
+  EXPECT_EQ(listed_names(not_scalar.error().message, "expected a length unit ("), names)
+      << not_scalar.error().message;
 }
 
 TEST(SurfaceYaml, IndexOutOfRangeIsNotFound) {

@@ -7,7 +7,7 @@
 /// Native YAML (hullform surface v1):
 /// \code
 /// kind: bspline-surface      # hullform surface v1
-/// units: mm                  # mm, cm, m or in (converted to mm when read)
+/// units: mm                  # mm, cm, m, in or ft (converted to mm when read)
 /// degree: [3, 3]             # [p (u), q (v)]
 /// knots_u: [0, 0, 0, 0, 0.5, 1, 1, 1, 1]
 /// knots_v: [0, 0, 0, 0, 0.5, 1, 1, 1, 1]
