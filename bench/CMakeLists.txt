@@ -1,24 +1,33 @@
 # Benchmarks against the peers a user would reach for: SINTEF's SISL (Debian's libsisl-dev,
-# static C library) and OpenCASCADE. Built when HULLFORM_BENCH=ON; run them with scripts/bench.
+# static C library), OpenCASCADE, PCL and Open3D. Built when HULLFORM_BENCH=ON; run them with
+# scripts/bench. A bench whose peer library is missing is skipped (or runs without that peer),
+# with a message saying which package brings it.
+set(_hf_benches bench_registration bench_mapping)
 
-find_library(SISL_LIBRARY NAMES libsisl.a sisl PATHS /usr/lib REQUIRED)
-find_path(SISL_INCLUDE_DIR sisl.h REQUIRED)
-find_library(MATH_LIBRARY m)
+# bench/footpoints compares with SISL's closest-point search: built only when SISL is found.
+find_library(SISL_LIBRARY NAMES libsisl.a sisl PATHS /usr/lib)
+find_path(SISL_INCLUDE_DIR sisl.h)
+if(SISL_LIBRARY AND SISL_INCLUDE_DIR)
+  find_library(MATH_LIBRARY m)
+  add_library(hullform_sisl INTERFACE)
+  target_include_directories(hullform_sisl SYSTEM INTERFACE ${SISL_INCLUDE_DIR})
+  target_link_libraries(hullform_sisl INTERFACE ${SISL_LIBRARY})
+  if(MATH_LIBRARY)
+    target_link_libraries(hullform_sisl INTERFACE ${MATH_LIBRARY})
+  endif()
 
-add_library(hullform_sisl INTERFACE)
-target_include_directories(hullform_sisl SYSTEM INTERFACE ${SISL_INCLUDE_DIR})
-target_link_libraries(hullform_sisl INTERFACE ${SISL_LIBRARY})
-if(MATH_LIBRARY)
-  target_link_libraries(hullform_sisl INTERFACE ${MATH_LIBRARY})
+  add_executable(bench_footpoints footpoints.cpp)
+  set_target_properties(bench_footpoints PROPERTIES OUTPUT_NAME footpoints)
+  target_link_libraries(bench_footpoints PRIVATE
+    hullform::geometry hullform::io_private hullform_sisl Threads::Threads
+    TKernel TKMath TKG3d TKGeomBase TKGeomAlgo TKShHealing)
+  target_compile_definitions(bench_footpoints PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
+  hf_project_options(bench_footpoints)
+  list(APPEND _hf_benches bench_footpoints)
+  message(STATUS "bench/footpoints: SISL found (${SISL_LIBRARY})")
+else()
+  message(STATUS "bench/footpoints: SISL not found, skipped (scripts/setup installs libsisl-dev)")
 endif()
-
-add_executable(bench_footpoints footpoints.cpp)
-set_target_properties(bench_footpoints PROPERTIES OUTPUT_NAME footpoints)
-target_link_libraries(bench_footpoints PRIVATE
-  hullform::geometry hullform::io_private hullform_sisl Threads::Threads
-  TKernel TKMath TKG3d TKGeomBase TKGeomAlgo TKShHealing)
-target_compile_definitions(bench_footpoints PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
-hf_project_options(bench_footpoints)
 
 # bench/registration's peers. PCL (libpcl-dev, ~500 packages) and Open3D (python3-open3d) are
 # not in scripts/setup: scripts/bench installs them. Without PCL the bench still builds and says
@@ -68,5 +77,5 @@ target_link_libraries(bench_mapping PRIVATE hullform::geometry hullform::io_priv
 target_compile_definitions(bench_mapping PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
 hf_project_options(bench_mapping)
 
-# Every bench program, for `cmake --build ... --target bench` and scripts/bench.
-add_custom_target(bench DEPENDS bench_footpoints bench_registration bench_mapping)
+# Every bench program built, for `cmake --build ... --target bench` and scripts/bench.
+add_custom_target(bench DEPENDS ${_hf_benches})

@@ -1,4 +1,4 @@
+# The command-line tools parse their arguments with CLI11 (Debian's libcli11-dev).
+find_package(CLI11 2.1 CONFIG REQUIRED)
 add_subdirectory(hullform)
-if(TARGET hullform_forming AND TARGET hullform_plant)
-  add_subdirectory(hullform-sim)
-endif()
+add_subdirectory(hullform-sim)

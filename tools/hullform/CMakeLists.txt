@@ -1,7 +1,4 @@
-find_package(CLI11 CONFIG QUIET)
 add_executable(hullform main.cpp commands.cpp mapping_commands.cpp plan_command.cpp output.cpp)
-target_link_libraries(hullform PRIVATE hullform::geometry hullform::forming hullform::io nlohmann_json::nlohmann_json)
-if(TARGET CLI11::CLI11)
-  target_link_libraries(hullform PRIVATE CLI11::CLI11)
-endif()
+target_link_libraries(hullform PRIVATE hullform::geometry hullform::forming hullform::io
+  nlohmann_json::nlohmann_json CLI11::CLI11)
 hf_project_options(hullform)
