@@ -1,5 +1,5 @@
 /// \file
-/// bench/mapping: the mapping data for the next heating (issue 4) on the sample plate, timed,
+/// bench/mapping: the mapping data for the next heating on the sample plate, timed,
 /// with the error against the true plate wherever there is one. Sections, one function each:
 ///   fit       the measured surface RD from 1433 and 1,000,000 points (organised profiles and
 ///             scattered, sigma 0.5 mm) into the plate's own 6 x 6 layout and into a 30 x 30
@@ -23,7 +23,7 @@
 /// of RD's grid on the plate and the plate's grid on RD (100 x 100 each); "edge" is what is
 /// left along the surface, i.e. how far RD's outline is from the plate's. Times are best of
 /// --runs (default 3) on all cores (accuracy: the median of single runs); the machine's load
-/// shows in them. Targets (issue 4): fit of 10^6 points <= 1 s, development <= 0.5 s, 10,000
+/// shows in them. Targets: fit of 10^6 points <= 1 s, development <= 0.5 s, 10,000
 /// correspondences <= 10 ms; from 1433 scattered points true max <= 0.7 mm and RMS <= 0.1 mm,
 /// from 10^6 true max <= 0.02 mm.
 ///
@@ -379,7 +379,7 @@ void fit_section(const Settings& settings, const BSplineSurface& plate, Table& t
 
 // === Section: develop
 
-constexpr int kDevelopNodes = 50;  // the issue's 50 x 50 node grid
+constexpr int kDevelopNodes = 50;  // the 50 x 50 node grid the development target is set on
 constexpr double kDevelopTargetMs = 500;
 
 // RA developed into RB at rows x cols nodes: best-of-runs time and the strain of development.

@@ -1,3 +1,3 @@
 # Simulators of the cell. plant/ is the physical plate model the closed loop is tested
-# against; the Modbus device simulators join here later.
+# against.
 add_subdirectory(plant)

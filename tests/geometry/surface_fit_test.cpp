@@ -171,7 +171,7 @@ TEST(SurfaceFit, NoisyResidualRmsIsTheNoiseWithinTenPercent) {
 // === Against the true plate
 
 TEST(SurfaceFit, ScatteredScansOf1433PointsMatchTheTruePlate) {
-  // The case: 1433 scattered points, sigma 0.5 mm, the sample plate's own 6 x 6 layout,
+  // The target case: 1433 scattered points, sigma 0.5 mm, the sample plate's own 6 x 6 layout,
   // no design to project on (best-fit plane). Targets: max <= 0.7 mm and RMS <= 0.1 mm between
   // RD and the true plate, along the normal (a sparse scan's outline is uncertain by its
   // spacing, ~25 mm here: RD's edges are not the plate's). The noise makes each scan's error a

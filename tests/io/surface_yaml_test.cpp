@@ -19,7 +19,7 @@ using test::same_definition;
 using test::sample_surface;
 using test::TempDir;
 
-// A small valid file: bilinear 2 x 3 net with the layout.
+// A small valid file: bilinear 2 x 3 net in the documented layout (surface_file.hpp).
 std::string valid_yaml(std::string_view units = "mm") {
   return "kind: bspline-surface      # hullform surface v1\n"
          "units: " +

@@ -1,6 +1,7 @@
 // End-to-end tests of `hullform-sim form`: scenario errors name file:line:col and the key, one
 // short loop runs the whole chain (plant, scan, compare, map, plan, heat) on the sample plate, and
-// every shipped scenario reaches tolerance the way issue 5 asks.
+// every shipped scenario reaches tolerance within five heatings, its RMS falling from the
+// second scan on.
 
 #include <gtest/gtest.h>
 

@@ -1,5 +1,5 @@
 // hullform-sim: the cell without hardware. `form` runs the paper's whole loop offline against
-// the plate plant (later: the Modbus device simulators as further subcommands).
+// the plate plant.
 
 #include <cstdio>
 #include <optional>
