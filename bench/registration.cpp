@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "hullform/core/units.hpp"
 #include "hullform/geometry/registration.hpp"
 #include "hullform/geometry/sampling.hpp"
 #include "hullform/io/surface_file.hpp"
@@ -34,8 +35,9 @@ using hullform::bench::PeerTarget;
 using hullform::geometry::BSplineSurface;
 using hullform::geometry::Vec3;
 using Clock = std::chrono::steady_clock;
+using hullform::deg_to_rad;
+using hullform::rad_to_deg;
 
-constexpr double kRad = std::numbers::pi / 180.0;
 constexpr std::size_t kTargetCount = 250'000;
 constexpr double kPerturbationDeg = 10.0;
 constexpr double kPerturbationMm = 110.0;
@@ -48,8 +50,8 @@ double ms_since(Clock::time_point start) {
 // A placement somewhere on the 12 x 4 m bed, turned over, yawed and tilted.
 Eigen::Isometry3d bed_placement() {
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.linear() = (Eigen::AngleAxisd(7 * kRad, Vec3(0.6, 0.8, 0)) *
-                Eigen::AngleAxisd(-128 * kRad, Vec3::UnitZ()) *
+  t.linear() = (Eigen::AngleAxisd(deg_to_rad(7), Vec3(0.6, 0.8, 0)) *
+                Eigen::AngleAxisd(deg_to_rad(-128), Vec3::UnitZ()) *
                 Eigen::AngleAxisd(std::numbers::pi, Vec3::UnitX()))
                    .toRotationMatrix();
   t.translation() = Vec3(6200, 1800, 350);
@@ -70,7 +72,7 @@ double corner_error_mm(const BSplineSurface& s, const Eigen::Isometry3d& design_
 
 double rotation_error_deg(const Eigen::Isometry3d& design_from_scan,
                           const Eigen::Isometry3d& scan_from_design) {
-  return Eigen::AngleAxisd((design_from_scan * scan_from_design).linear()).angle() / kRad;
+  return rad_to_deg(Eigen::AngleAxisd((design_from_scan * scan_from_design).linear()).angle());
 }
 
 // The design sampled densely with its analytic normals: what the peers register to.
@@ -112,7 +114,7 @@ Eigen::Isometry3d perturbed(const Eigen::Isometry3d& design_from_scan, const Vec
   const Vec3 axis = random_direction(rng);
   const Vec3 shift = kPerturbationMm * random_direction(rng);
   const Eigen::Isometry3d error = Eigen::Translation3d(shift + centroid) *
-                                  Eigen::AngleAxisd(kPerturbationDeg * kRad, axis) *
+                                  Eigen::AngleAxisd(deg_to_rad(kPerturbationDeg), axis) *
                                   Eigen::Translation3d(-centroid);
   return error * design_from_scan;
 }
@@ -237,8 +239,8 @@ void run_size(const BSplineSurface& plate, const DesignSampling& design, std::si
 Eigen::Isometry3d sweep_placement(int k) {
   if (k == 0) return bed_placement();
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.linear() = (Eigen::AngleAxisd((3.0 + 2.0 * k) * kRad, Vec3(0.8, -0.6, 0)) *
-                Eigen::AngleAxisd((37.0 + 71.0 * k) * kRad, Vec3::UnitZ()) *
+  t.linear() = (Eigen::AngleAxisd(deg_to_rad(3.0 + 2.0 * k), Vec3(0.8, -0.6, 0)) *
+                Eigen::AngleAxisd(deg_to_rad(37.0 + 71.0 * k), Vec3::UnitZ()) *
                 Eigen::AngleAxisd(k % 2 == 0 ? std::numbers::pi : 0.0, Vec3::UnitX()))
                    .toRotationMatrix();
   t.translation() = Vec3(2000.0 + 1500.0 * k, 900.0 + 400.0 * k, 300.0);

@@ -3,7 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <numbers>
+
+#include "hullform/core/units.hpp"
 
 namespace hullform::forming {
 namespace {
@@ -144,7 +145,7 @@ void simplify(const std::vector<LineSample>& s, std::size_t first, std::size_t l
     }
     piece = std::move(merged);
   }
-  const double max_turn = o.max_turn_deg * std::numbers::pi / 180.0;
+  const double max_turn = deg_to_rad(o.max_turn_deg);
   for (std::size_t v = 1; v + 1 < piece.vertices.size(); ++v) {
     if (turn_rad(piece.vertices[v - 1], piece.vertices[v], piece.vertices[v + 1]) <= max_turn) {
       continue;
@@ -307,7 +308,7 @@ std::vector<Candidate> build_candidates(const Streamline& line, const FieldSampl
       pass.capped = pass.capped || run.choice.capped;
     }
     const double mean_speed = length / time;
-    pass.predicted_angle_deg = model.angle_rad(mean_speed) * 180.0 / std::numbers::pi;
+    pass.predicted_angle_deg = rad_to_deg(model.angle_rad(mean_speed));
     pass.predicted_shrink_mm = model.shrink_mm(mean_speed);
     c.heating_s = time;
     double served = 0.0;

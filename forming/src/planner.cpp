@@ -5,9 +5,9 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
-#include <numbers>
 #include <string>
 
+#include "hullform/core/units.hpp"
 #include "hullform/forming/calibration.hpp"
 
 #include "candidates.hpp"
@@ -269,7 +269,7 @@ std::vector<Candidate> plan_shrink(Plan& plan, const std::vector<Eigen::Matrix3d
 bool same_track(const Candidate& a, const Candidate& b, double distance_mm) {
   const auto& pa = a.pass.path_plate_mm;
   const auto& pb = b.pass.path_plate_mm;
-  const double cos_limit = std::cos(kSameTrackAngleDeg * std::numbers::pi / 180.0);
+  const double cos_limit = std::cos(deg_to_rad(kSameTrackAngleDeg));
   int on = 0;
   int total = 0;
   for (std::size_t k = 0; k + 1 < pa.size(); ++k) {
@@ -545,7 +545,7 @@ Result<PlanResult> plan_once(StrainField analysed, const PlanOptions& options,
   summary.max_spacing_mm = plan.params.lines.max_spacing_mm;
   summary.edge_margin_mm = plan.params.lines.edge_margin_mm;
   summary.min_curvature_per_m = 1000.0 * plan.k_min;
-  summary.reference_angle_deg = plan.theta_ref * 180.0 / std::numbers::pi;
+  summary.reference_angle_deg = rad_to_deg(plan.theta_ref);
   summary.speeds = speeds;
   summary.asked_share = asked_share;
   return result;

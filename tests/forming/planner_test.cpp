@@ -10,6 +10,7 @@
 #include <numbers>
 
 #include "grids.hpp"
+#include "hullform/core/units.hpp"
 #include "hullform/forming/planner.hpp"
 
 namespace hullform::forming {
@@ -75,7 +76,7 @@ void expect_runnable(const HeatingJob& job, const PlanOptions& o) {
     for (std::size_t k = 1; k + 1 < p.path_plate_mm.size(); ++k) {
       const Vec3 u = (p.path_plate_mm[k] - p.path_plate_mm[k - 1]).normalized();
       const Vec3 v = (p.path_plate_mm[k + 1] - p.path_plate_mm[k]).normalized();
-      EXPECT_LE(std::acos(std::clamp(u.dot(v), -1.0, 1.0)) * 180.0 / std::numbers::pi, 15.0 + 1e-9);
+      EXPECT_LE(rad_to_deg(std::acos(std::clamp(u.dot(v), -1.0, 1.0))), 15.0 + 1e-9);
     }
     EXPECT_GT(p.spacing_mm, 0.0);
     EXPECT_EQ(p.power_kw, o.limits.max_power_kw);
@@ -118,7 +119,7 @@ TEST(Planner, CylinderFromFlatGivesParallelLinesAcrossTheBendAtTheRightSpacingAn
     const HeatingPass& p = *lines[k];
     SCOPED_TRACE(testing::Message() << "line at x = " << p.path_plate_mm.front().x());
     EXPECT_EQ(p.kind, PassKind::bending);
-    EXPECT_GT(std::abs(direction(p).y()), std::cos(0.2 * std::numbers::pi / 180.0));
+    EXPECT_GT(std::abs(direction(p).y()), std::cos(deg_to_rad(0.2)));
     EXPECT_LT(chord_deviation(p), 0.01);
     EXPECT_NEAR(p.length_mm(), kLength - 2 * kMargin, 0.5);
     const double x = p.path_plate_mm.front().x();
@@ -220,7 +221,7 @@ TEST(Planner, LinesFollowTheAxis) {
   expect_runnable(r.job, o);
   ASSERT_FALSE(r.job.passes.empty());
   for (const HeatingPass& p : r.job.passes) {
-    EXPECT_GT(std::abs(direction(p).x()), std::cos(0.2 * std::numbers::pi / 180.0));
+    EXPECT_GT(std::abs(direction(p).x()), std::cos(deg_to_rad(0.2)));
     EXPECT_NEAR(p.length_mm(), kWidth - 2 * kMargin, 0.5);
   }
 }

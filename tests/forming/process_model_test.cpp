@@ -4,14 +4,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <numbers>
 
+#include "hullform/core/units.hpp"
 #include "hullform/forming/process_model.hpp"
 
 namespace hullform::forming {
 namespace {
-
-constexpr double kDeg = 180.0 / std::numbers::pi;
 
 struct TableRow {
   double thickness_mm;
@@ -36,7 +34,7 @@ TEST(ProcessModel, ReproducesTheResearchNoteTable) {
     EXPECT_DOUBLE_EQ(heat_input_j_per_mm(c, 90.0, row.speed_mm_s), 54000.0 / row.speed_mm_s);
     EXPECT_NEAR(heated_depth_mm(c, row.speed_mm_s), row.depth_mm, 0.5);
     EXPECT_NEAR(pass_shrink_mm(c, row.thickness_mm, 90.0, row.speed_mm_s), row.shrink_mm, 0.005);
-    EXPECT_NEAR(pass_angle_rad(c, row.thickness_mm, 90.0, row.speed_mm_s) * kDeg, row.angle_deg,
+    EXPECT_NEAR(rad_to_deg(pass_angle_rad(c, row.thickness_mm, 90.0, row.speed_mm_s)), row.angle_deg,
                 0.005);
   }
 }

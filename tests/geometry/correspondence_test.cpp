@@ -5,8 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <numbers>
 
+#include "hullform/core/units.hpp"
 #include "hullform/geometry/correspondence.hpp"
 #include "hullform/geometry/registration.hpp"
 #include "hullform/geometry/sampling.hpp"
@@ -267,7 +267,7 @@ double largest_corner_error_mm(const BSplineSurface& s, const Eigen::Isometry3d&
 
 Eigen::Isometry3d nudge(const Eigen::Isometry3d& t, double mm, double deg) {
   Eigen::Isometry3d m = Eigen::Isometry3d::Identity();
-  m.linear() = Eigen::AngleAxisd(deg * std::numbers::pi / 180, Vec3(0.3, -0.5, 0.8).normalized())
+  m.linear() = Eigen::AngleAxisd(deg_to_rad(deg), Vec3(0.3, -0.5, 0.8).normalized())
                    .toRotationMatrix();
   m.translation() = Vec3(0.6, 0.3, -0.74).normalized() * mm;
   return m * t;

@@ -10,6 +10,7 @@
 
 #include <Eigen/Geometry>
 
+#include "hullform/core/units.hpp"
 #include "hullform/geometry/bspline_surface.hpp"
 #include "hullform/geometry/sampling.hpp"
 #include "shapes.hpp"
@@ -18,10 +19,9 @@ namespace hullform::geometry::test {
 
 // Anywhere on the bed: yaw 0-360 deg, tilt up to 15 deg, either side up.
 inline Eigen::Isometry3d random_placement(Rng& rng) {
-  constexpr double kRadPerDeg = std::numbers::pi / 180.0;
-  const double yaw = rng.uniform(0, 360) * kRadPerDeg;
-  const double tilt = rng.uniform(0, 15) * kRadPerDeg;
-  const double tilt_axis = rng.uniform(0, 360) * kRadPerDeg;
+  const double yaw = deg_to_rad(rng.uniform(0, 360));
+  const double tilt = deg_to_rad(rng.uniform(0, 15));
+  const double tilt_axis = deg_to_rad(rng.uniform(0, 360));
   const bool upside_down = rng.uniform(0, 1) < 0.5;
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
   t.linear() = (Eigen::AngleAxisd(tilt, Vec3(std::cos(tilt_axis), std::sin(tilt_axis), 0)) *

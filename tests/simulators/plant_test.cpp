@@ -4,6 +4,7 @@
 // ring, saddle from a centre band, mesh convergence), then the scanner, turn-over, the
 // bottom face, scatter/drift, and bad input. Figures are printed so a reader sees how close.
 
+#include "hullform/core/units.hpp"
 #include "hullform/plant/plant.hpp"
 
 #include <gtest/gtest.h>
@@ -21,7 +22,6 @@ namespace {
 using forming::PlateSide;
 using geometry::BSplineSurface;
 constexpr double kPi = std::numbers::pi;
-constexpr double kDeg = 180.0 / kPi;
 
 // === Shapes and jobs
 
@@ -238,7 +238,7 @@ TEST(DiscreteShell, UniformRestCurvatureGivesTheExactCylinder) {
   for (double direction_deg : {0.0, 90.0, 45.0, 30.0}) {
     DiscreteShell shell(mesh_surface(flat_plate(400, 300), 20).mesh,
                         ShellMaterial{20.0, 206000.0, 0.3});
-    const Vec3 d(std::cos(direction_deg / kDeg), std::sin(direction_deg / kDeg), 0);
+    const Vec3 d(std::cos(deg_to_rad(direction_deg)), std::sin(deg_to_rad(direction_deg)), 0);
     for (std::size_t t = 0; t < shell.triangle_count(); ++t) {
       shell.add_inherent_deformation(t, Eigen::Matrix3d::Zero(), d * d.transpose() / kRadius);
     }
@@ -306,7 +306,7 @@ TEST(ProcessModel, ReproducesTheTableOfSection22) {
     EXPECT_NEAR(d.heat_input_j_mm / (r.h * r.h) / r.q_over_h2, 1.0, 0.02);  // 2 digits
     EXPECT_NEAR(d.heated_depth_mm, r.d, 0.5);
     EXPECT_NEAR(d.transverse_shrink_mm, r.shrink, 0.0051);
-    EXPECT_NEAR(d.angle_rad * kDeg, r.angle_deg, 0.0051);
+    EXPECT_NEAR(rad_to_deg(d.angle_rad), r.angle_deg, 0.0051);
     EXPECT_DOUBLE_EQ(d.band_width_mm, 50.0);  // 2d < w_c at every speed of the table
     // The defaults (2.7e-3) are 1.7 % below the table.
     const InherentDeformation nominal = inherent_deformation(ProcessConstants{}, r.h, r.v, 90.0);
@@ -341,7 +341,7 @@ TEST(PlantAcceptance, OnePassGivesTheFoldAngleAndWidthLossOfItsConstants) {
   std::printf(
       "[ figures  ] one pass (h 20, v 10, 90 kW): fold %.4f deg vs theta %.4f (%+.2f %%); "
       "width loss mean %.4f mm, mid-length %.4f, vs delta_T %.4f (%+.2f %%)\n",
-      fold * kDeg, expected.angle_rad * kDeg, 100 * (fold / expected.angle_rad - 1), mean_loss,
+      rad_to_deg(fold), rad_to_deg(expected.angle_rad), 100 * (fold / expected.angle_rad - 1), mean_loss,
       mid_loss, expected.transverse_shrink_mm,
       100 * (mean_loss / expected.transverse_shrink_mm - 1));
   EXPECT_NEAR(fold / expected.angle_rad, 1.0, 0.02);
@@ -466,7 +466,7 @@ TEST(PlantPhysics, EdgeEffectWeakensThePassNearItsEnds) {
   std::printf(
       "[ figures  ] edge ramp 75 mm: fold at the ends %.4f deg (steady %.4f), mid-length %.4f "
       "(steady %.4f)\n",
-      end_ramped * kDeg, end_steady * kDeg, mid_ramped * kDeg, mid_steady * kDeg);
+      rad_to_deg(end_ramped), rad_to_deg(end_steady), rad_to_deg(mid_ramped), rad_to_deg(mid_steady));
   // The stiff halves spread the weaker ends along the line, so the whole fold drops a little
   // and the ends drop most.
   EXPECT_LT(end_ramped / end_steady, mid_ramped / mid_steady);
@@ -588,7 +588,7 @@ TEST(PlantPhysics, ACurvedStartingPlateIsStressFreeAndBendsFurther) {
   heat_or_fail(plant, job_of({straight_pass(Vec3(x_mid, -20, 500), Vec3(x_mid, 420, 500), 10.0)}));
   const double theta = inherent_deformation(options.constants, 20.0, 10.0, 90.0).angle_rad;
   std::printf("[ figures  ] rolled plate R 800: rim angle %.3f -> %.3f deg, change %.4f theta\n",
-              before * kDeg, rim_angle() * kDeg, (rim_angle() - before) / theta);
+              rad_to_deg(before), rad_to_deg(rim_angle()), (rim_angle() - before) / theta);
   EXPECT_NEAR((rim_angle() - before) / theta, 1.0, 0.03);
 }
 
@@ -622,7 +622,7 @@ TEST(PlantTruthModel, GainsScaleTheResponse) {
   loss /= plant.columns();
   EXPECT_NEAR(fold_angle(plant, 300, 120, 280) / nominal.angle_rad, 1.25, 0.025);
   EXPECT_NEAR(loss / nominal.transverse_shrink_mm, 0.8, 0.04);
-  EXPECT_NEAR(report->passes[0].angle_deg, 1.25 * nominal.angle_rad * kDeg, 1e-9);
+  EXPECT_NEAR(report->passes[0].angle_deg, rad_to_deg(1.25 * nominal.angle_rad), 1e-9);
   EXPECT_NEAR(report->passes[0].transverse_shrink_mm, 0.8 * nominal.transverse_shrink_mm, 1e-12);
 }
 

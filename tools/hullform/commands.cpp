@@ -10,11 +10,11 @@
 #include <limits>
 #include <memory>
 #include <chrono>
-#include <numbers>
 #include <span>
 
 #include <nlohmann/json.hpp>
 
+#include "hullform/core/units.hpp"
 #include "hullform/geometry/deviation.hpp"
 #include "hullform/geometry/footpoint.hpp"
 #include "hullform/geometry/registration.hpp"
@@ -255,13 +255,12 @@ int run_sample(const SampleCommandOptions& options) {
   }
   auto loaded = load_surface("sample", options.surface_file, options.surface_index);
   if (!loaded) return report_error("sample", loaded.error());
-  constexpr double kRadPerDeg = std::numbers::pi / 180.0;
   // scan = Rz * Ry * Rx * design + t: rotations about the design frame's fixed axes, X first.
   Eigen::Isometry3d scan_from_design = Eigen::Isometry3d::Identity();
   scan_from_design.linear() =
-      (Eigen::AngleAxisd(options.rotate_deg[2] * kRadPerDeg, Vec3::UnitZ()) *
-       Eigen::AngleAxisd(options.rotate_deg[1] * kRadPerDeg, Vec3::UnitY()) *
-       Eigen::AngleAxisd(options.rotate_deg[0] * kRadPerDeg, Vec3::UnitX()))
+      (Eigen::AngleAxisd(deg_to_rad(options.rotate_deg[2]), Vec3::UnitZ()) *
+       Eigen::AngleAxisd(deg_to_rad(options.rotate_deg[1]), Vec3::UnitY()) *
+       Eigen::AngleAxisd(deg_to_rad(options.rotate_deg[0]), Vec3::UnitX()))
           .toRotationMatrix();
   scan_from_design.translation() =
       Vec3(options.translate_mm[0], options.translate_mm[1], options.translate_mm[2]);

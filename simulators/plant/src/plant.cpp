@@ -10,6 +10,7 @@
 #include <sstream>
 #include <string>
 
+#include "hullform/core/units.hpp"
 #include "vertical_rays.hpp"
 
 namespace hullform::plant {
@@ -373,7 +374,7 @@ PassResponse Plant::apply_pass(const forming::HeatingPass& pass,
   if (pass.heating_time_s() > 0) {
     const double mean_speed = pass.length_mm() / pass.heating_time_s();
     const InherentDeformation mean = inherent_deformation(constants, h, mean_speed, pass.power_kw);
-    out.angle_deg = mean.angle_rad * 180.0 / std::numbers::pi;
+    out.angle_deg = rad_to_deg(mean.angle_rad);
     out.transverse_shrink_mm = mean.transverse_shrink_mm;
   }
   if (pass.power_kw <= 0) return out;
