@@ -17,9 +17,8 @@ hf_add_library(NAME io
     src/surface_cad.cpp
     src/surface_file.cpp
     src/surface_yaml.cpp
-    src/yaml_documents.cpp
   PUBLIC_DEPS hullform::core hullform::geometry hullform::forming nlohmann_json::nlohmann_json TKernel TKMath TKG3d
-  PRIVATE_DEPS yaml-cpp TKXSBase TKIGES TKSTEP TKSTEPBase TKGeomBase TKBRep)
+  PRIVATE_DEPS hullform::config yaml-cpp TKXSBase TKIGES TKSTEP TKSTEPBase TKGeomBase TKBRep)
 # occt_surface.hpp includes OpenCASCADE headers, so users need them too (as system headers:
 # OpenCASCADE's own code does not pass our warning flags).
 target_include_directories(hullform_io SYSTEM PUBLIC ${OpenCASCADE_INCLUDE_DIR})

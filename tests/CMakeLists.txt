@@ -1,4 +1,5 @@
 include(GoogleTest)
+add_subdirectory(config)
 add_subdirectory(geometry)
 foreach(area forming simulators)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)

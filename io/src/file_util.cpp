@@ -1,5 +1,7 @@
 #include "file_util.hpp"
 
+#include "hullform/config/text.hpp"
+
 #include <fcntl.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
@@ -234,24 +236,7 @@ std::string lower_extension(const std::filesystem::path& file) {
   return ext;
 }
 
-std::string quoted_excerpt(std::string_view token) {
-  constexpr std::size_t kMax = 40;
-  std::string out = "'";
-  const std::size_t n = token.size() < kMax ? token.size() : kMax;
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto c = static_cast<unsigned char>(token[i]);
-    if (c >= 0x20 && c < 0x7f && c != '\'') {
-      out.push_back(static_cast<char>(c));
-    } else {
-      char hex[8];
-      std::snprintf(hex, sizeof hex, "\\x%02x", c);
-      out += hex;
-    }
-  }
-  if (token.size() > kMax) out += "...";
-  out += "'";
-  return out;
-}
+std::string quoted_excerpt(std::string_view token) { return config::quoted_excerpt(token); }
 
 void append_double(std::string& out, double value) {
   char buf[32];
@@ -261,23 +246,7 @@ void append_double(std::string& out, double value) {
 }
 
 bool parse_double(std::string_view text, double& value) {
-  if (!text.empty() && text.front() == '+') {
-    text.remove_prefix(1);
-    if (!text.empty() && (text.front() == '-' || text.front() == '+')) return false;
-  }
-  if (text.empty()) return false;
-  const char* first = text.data();
-  const char* last = first + text.size();
-  const auto [end, ec] = std::from_chars(first, last, value, std::chars_format::general);
-  if (ec == std::errc::result_out_of_range) {
-    // Overflow or underflow: std::from_chars leaves value unchanged. Report huge values as
-    // infinite (callers reject them); treat tiny values as zero-ish via strtod semantics.
-    if (end != last) return false;
-    std::string copy(text);
-    value = std::strtod(copy.c_str(), nullptr);
-    return true;
-  }
-  return ec == std::errc() && end == last;
+  return config::parse_double(text, value);
 }
 
 }  // namespace hullform::io::detail

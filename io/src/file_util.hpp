@@ -76,15 +76,16 @@ class AtomicWriter {
 /// The file's extension in lower case, with its dot (".yaml"), or "" when it has none.
 [[nodiscard]] std::string lower_extension(const std::filesystem::path& file);
 
-/// A token for an error message: quoted, at most ~40 characters, control and non-ASCII bytes
-/// as \xNN, so a binary file never puts raw bytes on the user's terminal.
+/// A token for an error message (config::quoted_excerpt): quoted, at most ~40 characters,
+/// control and non-ASCII bytes as \xNN.
 [[nodiscard]] std::string quoted_excerpt(std::string_view token);
 
 /// Shortest text that reads back as exactly `value` (std::to_chars).
 void append_double(std::string& out, double value);
 
-/// Parses the whole of `text` as a finite or non-finite double (std::from_chars, general
-/// format, an optional leading '+'). False when `text` is not entirely a number.
+/// Parses the whole of `text` as a finite or non-finite double (config::parse_double:
+/// std::from_chars, general format, an optional leading '+'). False when `text` is not
+/// entirely a number.
 [[nodiscard]] bool parse_double(std::string_view text, double& value);
 
 }  // namespace hullform::io::detail

@@ -1,19 +1,14 @@
 // Native YAML surface files (hullform surface v1).
 
-#include <yaml-cpp/eventhandler.h>
-#include <yaml-cpp/parser.h>
-#include <yaml-cpp/yaml.h>
-
 #include <array>
-#include <charconv>
 #include <cmath>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "file_util.hpp"
-#include "yaml_documents.hpp"
+#include "hullform/config/text.hpp"
+#include "hullform/config/yaml.hpp"
 #include "hullform/io/surface_file.hpp"
 #include "surface_formats.hpp"
 
@@ -24,51 +19,20 @@ namespace {
 constexpr std::array<std::string_view, 7> kKeys = {"kind",    "units",          "degree", "knots_u",
                                                    "knots_v", "control_points", "weights"};
 
-const char* node_kind(const YAML::Node& node) {
-  switch (node.Type()) {
-    case YAML::NodeType::Null:
-      return "nothing (null)";
-    case YAML::NodeType::Scalar:
-      return "a scalar";
-    case YAML::NodeType::Sequence:
-      return "a list";
-    case YAML::NodeType::Map:
-      return "a mapping";
-    case YAML::NodeType::Undefined:
-      return "nothing";
-  }
-  return "something else";
-}
-
-// Finds the start of a second document (at most two are parsed, whatever follows).
-// YAML 1.2's spellings of infinity and not-a-number.
-bool is_yaml_non_finite(std::string_view text) {
-  if (!text.empty() && (text.front() == '+' || text.front() == '-')) text.remove_prefix(1);
-  return text == ".inf" || text == ".Inf" || text == ".INF" || text == ".nan" || text == ".NaN" ||
-         text == ".NAN";
-}
-
+using config::node_kind;
 
 class YamlSurfaceParser {
  public:
-  explicit YamlSurfaceParser(std::string_view source) : source_(source) {}
+  explicit YamlSurfaceParser(std::string_view source) : reader_(std::string(source)) {}
 
   Result<YamlSurface> parse(std::string_view text) {
-    // YAML::Load, not LoadAll: yaml-cpp 0.7's LoadAll loops forever (allocating) on some
-    // malformed streams, e.g. a lone ",".
-    const std::string owned(text);
-    const YAML::Node root = YAML::Load(owned);
+    auto doc = config::parse_yaml(text, reader_.source());
+    if (!doc) return tl::unexpected(doc.error());
+    const YAML::Node& root = doc->root;
     if (!root.IsDefined() || root.IsNull()) {
-      return make_error(ErrorCode::InvalidInput, std::string(source_) +
+      return make_error(ErrorCode::InvalidInput, reader_.source() +
                                                      ":1:1: expected a mapping with 'kind: "
                                                      "bspline-surface', found an empty document");
-    }
-    if (const auto second = detail::second_document(owned)) {
-      return make_error(ErrorCode::InvalidInput, std::string(source_) + ":" +
-                                                     std::to_string(second->line + 1) + ":" +
-                                                     std::to_string(second->column + 1) +
-                                                     ": expected one YAML document, found a "
-                                                     "second one");
     }
     if (!root.IsMap()) {
       return fail(root, std::string("expected a mapping (kind, units, degree, knots_u, "
@@ -76,23 +40,11 @@ class YamlSurfaceParser {
                             node_kind(root));
     }
 
+    auto fields =
+        reader_.fields(root, std::vector<std::string_view>(kKeys.begin(), kKeys.end()), "the surface");
+    if (!fields) return tl::unexpected(fields.error());
     std::array<std::optional<YAML::Node>, kKeys.size()> slots;
-    for (auto it = root.begin(); it != root.end(); ++it) {
-      const YAML::Node key = it->first;  // a copy: it-> yields a temporary pair
-      if (!key.IsScalar()) {
-        return fail(key, "expected a key name, found " + std::string(node_kind(key)));
-      }
-      const std::string name = key.Scalar();
-      std::size_t k = 0;
-      while (k < kKeys.size() && kKeys[k] != name) ++k;
-      if (k == kKeys.size()) {
-        return fail(key, "unknown key " + quoted_excerpt(name) +
-                             " (expected kind, units, degree, knots_u, knots_v, "
-                             "control_points, weights)");
-      }
-      if (slots[k]) return fail(key, "duplicate key '" + name + "'");
-      slots[k] = it->second;
-    }
+    for (std::size_t k = 0; k < kKeys.size(); ++k) slots[k] = fields->get(kKeys[k]);
     for (std::size_t k = 0; k + 1 < kKeys.size(); ++k) {  // all but weights are required
       if (!slots[k]) return fail(root, "missing key '" + std::string(kKeys[k]) + "'");
     }
@@ -221,31 +173,21 @@ class YamlSurfaceParser {
   }
 
  private:
-  std::string at(const YAML::Node& node) const {
-    const YAML::Mark mark = node.Mark();
-    if (mark.is_null()) return std::string(source_) + ": ";
-    return std::string(source_) + ":" + std::to_string(mark.line + 1) + ":" +
-           std::to_string(mark.column + 1) + ": ";
-  }
-
   tl::unexpected<Error> fail(const YAML::Node& node, const std::string& what,
                              ErrorCode code = ErrorCode::InvalidInput) const {
-    return make_error(code, at(node) + what);
+    return reader_.fail(node, what, code);
   }
 
   Result<void> number(const YAML::Node& node, const char* what, double& value) const {
     if (!node.IsScalar()) {
       return fail(node, std::string("expected ") + what + " (a number), found " + node_kind(node));
     }
-    const std::string& text = node.Scalar();
-    if (is_yaml_non_finite(text)) {
-      return fail(node, std::string("expected ") + what + " (a finite number), found " +
-                            quoted_excerpt(text));
-    }
-    if (!parse_double(text, value)) {
+    const std::optional<double> parsed = config::parse_yaml_number(node.Scalar());
+    if (!parsed) {
       return fail(node, std::string("expected ") + what + " (a number), found " +
                             quoted_excerpt(node.Scalar()));
     }
+    value = *parsed;
     if (!std::isfinite(value)) {
       return fail(node, std::string("expected ") + what + " (a finite number), found " +
                             quoted_excerpt(node.Scalar()));
@@ -257,14 +199,13 @@ class YamlSurfaceParser {
     if (!node.IsScalar())
       return fail(node, std::string("expected an integer degree, found ") + node_kind(node));
     const std::string& s = node.Scalar();
-    const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), value);
-    if (ec != std::errc() || end != s.data() + s.size()) {
-      return fail(node, "expected an integer degree, found " + quoted_excerpt(s));
-    }
-    if (value < 1 || value > geometry::kMaxDegree) {
+    const std::optional<long long> parsed = config::parse_integer(s);
+    if (!parsed) return fail(node, "expected an integer degree, found " + quoted_excerpt(s));
+    if (*parsed < 1 || *parsed > geometry::kMaxDegree) {
       return fail(node, "expected a degree from 1 to " + std::to_string(geometry::kMaxDegree) +
                             ", found " + s);
     }
+    value = static_cast<int>(*parsed);
     return {};
   }
 
@@ -297,7 +238,7 @@ class YamlSurfaceParser {
                           std::to_string(degree) + " + 1), found " + std::to_string(found));
   }
 
-  std::string_view source_;
+  config::Reader reader_;
 };
 
 }  // namespace
@@ -315,13 +256,7 @@ Result<YamlSurface> parse_surface_yaml_with_unit(std::string_view text,
                                                  std::string_view source_name) {
   try {
     return YamlSurfaceParser(source_name).parse(text);
-  } catch (const YAML::Exception& e) {
-    std::string where = std::string(source_name) + ":";
-    if (!e.mark.is_null()) {
-      where += std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) + ":";
-    }
-    return make_error(ErrorCode::InvalidInput, where + " expected valid YAML: " + e.msg);
-  } catch (const std::exception& e) {
+  } catch (const std::exception& e) {  // allocation failure for a hostile control net
     return make_error(ErrorCode::InvalidInput,
                       std::string(source_name) + ": cannot read the surface: " + e.what());
   }

@@ -75,6 +75,22 @@ TEST_F(SimCli, ScenarioErrorsNameTheFileLineAndKey) {
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("'design'"), std::string::npos) << r.err;
 
+  // A wrong type is an error with its place, not an exception that ends the program.
+  const std::string list_name = write("f.yaml", "design: " + plate_ + "\nname: [a]\n");
+  r = run("form " + list_name);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("f.yaml:2:7: name: expected a string, found a list"), std::string::npos) << r.err;
+
+  const std::string two_documents = write("g.yaml", "design: " + plate_ + "\n---\nseed: 2\n");
+  r = run("form " + two_documents);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("g.yaml:2:1: expected one YAML document"), std::string::npos) << r.err;
+
+  const std::string map_key = write("h.yaml", "design: " + plate_ + "\n{a: 1}: 2\n");
+  r = run("form " + map_key);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("h.yaml:2:1: expected a key name, found a mapping"), std::string::npos) << r.err;
+
   const std::string missing_design = write("e.yaml", "design: nowhere.yaml\n");
   r = run("form " + missing_design);
   EXPECT_EQ(r.status, 1);

@@ -3,7 +3,7 @@
 find_package(CLI11 CONFIG QUIET)
 add_executable(hullform-sim main.cpp scenario.cpp form_loop.cpp)
 target_link_libraries(hullform-sim PRIVATE hullform::geometry hullform::forming hullform::plant
-  hullform::io yaml-cpp nlohmann_json::nlohmann_json)
+  hullform::io hullform::config nlohmann_json::nlohmann_json)
 if(TARGET CLI11::CLI11)
   target_link_libraries(hullform-sim PRIVATE CLI11::CLI11)
 endif()

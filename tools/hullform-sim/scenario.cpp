@@ -1,159 +1,180 @@
 #include "scenario.hpp"
 
 #include <cmath>
-#include <fstream>
-#include <functional>
-#include <map>
-#include <set>
-#include <sstream>
+#include <string_view>
+#include <vector>
 
-#include <yaml-cpp/yaml.h>
+#include "hullform/config/yaml.hpp"
 
 namespace hullform::sim {
 namespace {
 
-std::string where(const std::filesystem::path& file, const YAML::Node& node) {
-  const YAML::Mark mark = node.Mark();
-  std::ostringstream out;
-  out << file.string() << ":" << mark.line + 1 << ":" << mark.column + 1;
-  return out.str();
-}
+using Keys = std::vector<std::string_view>;
 
-tl::unexpected<Error> bad(const std::filesystem::path& file, const YAML::Node& node,
-                          const std::string& message) {
-  return make_error(ErrorCode::InvalidConfig, where(file, node) + ": " + message);
-}
+// Reads the keys of one section into the scenario: absent keys keep their defaults, present
+// ones must have the right type and lie in range.
+class SectionReader {
+ public:
+  SectionReader(const config::Reader& reader, const config::Fields& fields)
+      : reader_(reader), fields_(fields) {}
 
-// A number within [lo, hi] at `key`.
-Result<void> read_number(const std::filesystem::path& file, const YAML::Node& map,
-                         const std::string& key, double& target, double lo, double hi) {
-  const YAML::Node node = map[key];
-  if (!node) return {};
-  double value = 0;
-  if (!node.IsScalar() || !YAML::convert<double>::decode(node, value) || !std::isfinite(value)) {
-    return bad(file, node, key + ": expected a number, found " + (node.IsScalar() ? "'" + node.Scalar() + "'" : std::string("a structure")));
+  Result<void> number(std::string_view key, double& target, double lo, double hi) const {
+    const auto node = fields_.get(key);
+    if (!node) return {};
+    auto value = reader_.number(*node, key, lo, hi);
+    if (!value) return tl::unexpected(value.error());
+    target = *value;
+    return {};
   }
-  if (value < lo || value > hi) {
-    std::ostringstream message;
-    message << key << ": " << value << " is outside [" << lo << ", " << hi << "]";
-    return bad(file, node, message.str());
-  }
-  target = value;
-  return {};
-}
 
-Result<void> read_int(const std::filesystem::path& file, const YAML::Node& map,
-                      const std::string& key, int& target, int lo, int hi) {
-  double value = target;
-  if (auto r = read_number(file, map, key, value, lo, hi); !r) return r;
-  if (value != std::floor(value)) return bad(file, map[key], key + ": expected a whole number");
-  target = static_cast<int>(value);
-  return {};
-}
-
-Result<void> only_keys(const std::filesystem::path& file, const YAML::Node& map,
-                       const std::set<std::string>& allowed, const std::string& section) {
-  if (!map.IsMap()) return bad(file, map, section + ": expected a mapping of keys");
-  for (const auto& entry : map) {
-    const std::string key = entry.first.as<std::string>();
-    if (!allowed.contains(key)) {
-      std::string list;
-      for (const auto& k : allowed) list += (list.empty() ? "" : ", ") + k;
-      return bad(file, entry.first, "unknown key '" + key + "' in " + section + " (known: " + list + ")");
+  Result<void> whole(std::string_view key, int& target, int lo, int hi) const {
+    double value = target;
+    if (auto r = number(key, value, lo, hi); !r) return r;
+    if (value != std::floor(value)) {
+      return reader_.fail(*fields_.get(key), std::string(key) + ": expected a whole number");
     }
+    target = static_cast<int>(value);
+    return {};
+  }
+
+ private:
+  const config::Reader& reader_;
+  const config::Fields& fields_;
+};
+
+// The fields of an optional sub-mapping `key` of the scenario, or nullopt when it is absent.
+Result<std::optional<config::Fields>> section(const config::Reader& reader,
+                                              const config::Fields& root, std::string_view key,
+                                              const Keys& known) {
+  const auto node = root.get(key);
+  if (!node) return std::optional<config::Fields>();
+  auto fields = reader.fields(*node, known, key);
+  if (!fields) return tl::unexpected(fields.error());
+  return std::optional<config::Fields>(std::move(*fields));
+}
+
+Result<void> read_all(const std::vector<Result<void>>& reads) {
+  for (const auto& r : reads) {
+    if (!r) return r;
   }
   return {};
 }
 
 }  // namespace
 
-Result<Scenario> load_scenario(const std::filesystem::path& file) {
-  std::ifstream in(file);
-  if (!in) return make_error(ErrorCode::NotFound, file.string() + ": cannot open the scenario");
-  YAML::Node root;
-  try {
-    root = YAML::Load(in);
-  } catch (const YAML::ParserException& e) {
-    std::ostringstream message;
-    message << file.string() << ":" << e.mark.line + 1 << ":" << e.mark.column + 1 << ": " << e.msg;
-    return make_error(ErrorCode::InvalidConfig, message.str());
-  }
+Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::path& file) {
+  auto doc = config::parse_yaml(text, file.string(), ErrorCode::InvalidConfig);
+  if (!doc) return tl::unexpected(doc.error());
+  const config::Reader reader(doc->source, ErrorCode::InvalidConfig);
+  const YAML::Node& root = doc->root;
   Scenario s;
   s.file = file;
   s.name = file.stem().string();
-  if (!root || !root.IsMap()) {
-    return make_error(ErrorCode::InvalidConfig, file.string() + ":1:1: a scenario is a mapping with at least 'design'");
+  if (!root.IsMap()) {
+    return make_error(ErrorCode::InvalidConfig,
+                      file.string() + ":1:1: a scenario is a mapping with at least 'design'");
   }
-  if (auto r = only_keys(file, root, {"name", "design", "surface", "thickness_mm", "plant", "scanner", "placement",
-                                      "max_iterations", "tolerance", "nodes", "fit_ctrl", "seed"}, "the scenario");
+  auto fields = reader.fields(root,
+                              {"name", "design", "surface", "thickness_mm", "plant", "scanner",
+                               "placement", "max_iterations", "tolerance", "nodes", "fit_ctrl",
+                               "seed"},
+                              "the scenario");
+  if (!fields) return tl::unexpected(fields.error());
+  if (const auto name = fields->get("name")) {
+    auto text_value = reader.text(*name, "name");
+    if (!text_value) return tl::unexpected(text_value.error());
+    s.name = *text_value;
+  }
+  const auto design = fields->get("design");
+  if (!design || !design->IsScalar()) {
+    return reader.fail(design ? *design : root, "'design' (a surface file) is required");
+  }
+  s.design_file = design->Scalar();
+  if (s.design_file.is_relative()) s.design_file = file.parent_path() / s.design_file;
+
+  const SectionReader top(reader, *fields);
+  if (auto r = read_all({top.whole("surface", s.surface_index, 0, 100000),
+                         top.number("thickness_mm", s.thickness_mm, 4.0, 80.0),
+                         top.whole("max_iterations", s.max_iterations, 0, 100),
+                         top.whole("fit_ctrl", s.fit_ctrl, 4, 60)});
       !r) {
     return tl::unexpected(r.error());
   }
-  if (root["name"]) s.name = root["name"].as<std::string>();
-  if (!root["design"] || !root["design"].IsScalar()) {
-    return make_error(ErrorCode::InvalidConfig, where(file, root) + ": 'design' (a surface file) is required");
-  }
-  s.design_file = root["design"].as<std::string>();
-  if (s.design_file.is_relative()) s.design_file = file.parent_path() / s.design_file;
-  std::vector<std::function<Result<void>()>> reads = {
-      [&] { return read_int(file, root, "surface", s.surface_index, 0, 100000); },
-      [&] { return read_number(file, root, "thickness_mm", s.thickness_mm, 4.0, 80.0); },
-      [&] { return read_int(file, root, "max_iterations", s.max_iterations, 0, 100); },
-      [&] { return read_int(file, root, "fit_ctrl", s.fit_ctrl, 4, 60); },
-  };
-  for (auto& read : reads) {
-    if (auto r = read(); !r) return tl::unexpected(r.error());
-  }
-  if (root["seed"]) {
+  if (fields->has("seed")) {
     double seed = 0;
-    if (auto r = read_number(file, root, "seed", seed, 0, 9e15); !r) return tl::unexpected(r.error());
+    if (auto r = top.number("seed", seed, 0, 9e15); !r) return tl::unexpected(r.error());
     s.seed = static_cast<std::uint64_t>(seed);
   }
-  if (const YAML::Node plant = root["plant"]) {
-    if (auto r = only_keys(file, plant, {"angle_gain", "shrink_gain", "scatter", "drift_per_pass", "mesh_edge_mm"}, "plant"); !r) return tl::unexpected(r.error());
-    for (auto r : {read_number(file, plant, "angle_gain", s.angle_gain, 0.1, 10.0),
-                   read_number(file, plant, "shrink_gain", s.shrink_gain, 0.1, 10.0),
-                   read_number(file, plant, "scatter", s.scatter, 0.0, 1.0),
-                   read_number(file, plant, "drift_per_pass", s.drift_per_pass, -0.1, 0.1),
-                   read_number(file, plant, "mesh_edge_mm", s.mesh_edge_mm, 5.0, 200.0)}) {
-      if (!r) return tl::unexpected(r.error());
+
+  auto plant = section(reader, *fields, "plant",
+                       {"angle_gain", "shrink_gain", "scatter", "drift_per_pass", "mesh_edge_mm"});
+  if (!plant) return tl::unexpected(plant.error());
+  if (*plant) {
+    const SectionReader in(reader, **plant);
+    if (auto r = read_all({in.number("angle_gain", s.angle_gain, 0.1, 10.0),
+                           in.number("shrink_gain", s.shrink_gain, 0.1, 10.0),
+                           in.number("scatter", s.scatter, 0.0, 1.0),
+                           in.number("drift_per_pass", s.drift_per_pass, -0.1, 0.1),
+                           in.number("mesh_edge_mm", s.mesh_edge_mm, 5.0, 200.0)});
+        !r) {
+      return tl::unexpected(r.error());
     }
   }
-  if (const YAML::Node scanner = root["scanner"]) {
-    if (auto r = only_keys(file, scanner, {"noise_mm", "spacing_mm", "dropout_fraction", "outlier_fraction"}, "scanner"); !r) return tl::unexpected(r.error());
-    for (auto r : {read_number(file, scanner, "noise_mm", s.noise_mm, 0.0, 20.0),
-                   read_number(file, scanner, "spacing_mm", s.spacing_mm, 1.0, 200.0),
-                   read_number(file, scanner, "dropout_fraction", s.dropout_fraction, 0.0, 0.5),
-                   read_number(file, scanner, "outlier_fraction", s.outlier_fraction, 0.0, 0.1)}) {
-      if (!r) return tl::unexpected(r.error());
+  auto scanner = section(reader, *fields, "scanner",
+                         {"noise_mm", "spacing_mm", "dropout_fraction", "outlier_fraction"});
+  if (!scanner) return tl::unexpected(scanner.error());
+  if (*scanner) {
+    const SectionReader in(reader, **scanner);
+    if (auto r = read_all({in.number("noise_mm", s.noise_mm, 0.0, 20.0),
+                           in.number("spacing_mm", s.spacing_mm, 1.0, 200.0),
+                           in.number("dropout_fraction", s.dropout_fraction, 0.0, 0.5),
+                           in.number("outlier_fraction", s.outlier_fraction, 0.0, 0.1)});
+        !r) {
+      return tl::unexpected(r.error());
     }
   }
-  if (const YAML::Node placement = root["placement"]) {
-    if (auto r = only_keys(file, placement, {"x_mm", "y_mm", "yaw_deg"}, "placement"); !r) return tl::unexpected(r.error());
-    for (auto r : {read_number(file, placement, "x_mm", s.placement_x_mm, -6000, 6000),
-                   read_number(file, placement, "y_mm", s.placement_y_mm, -2500, 2500),
-                   read_number(file, placement, "yaw_deg", s.placement_yaw_deg, -360, 360)}) {
-      if (!r) return tl::unexpected(r.error());
+  auto placement = section(reader, *fields, "placement", {"x_mm", "y_mm", "yaw_deg"});
+  if (!placement) return tl::unexpected(placement.error());
+  if (*placement) {
+    const SectionReader in(reader, **placement);
+    if (auto r = read_all({in.number("x_mm", s.placement_x_mm, -6000, 6000),
+                           in.number("y_mm", s.placement_y_mm, -2500, 2500),
+                           in.number("yaw_deg", s.placement_yaw_deg, -360, 360)});
+        !r) {
+      return tl::unexpected(r.error());
     }
   }
-  if (const YAML::Node tolerance = root["tolerance"]) {
-    if (auto r = only_keys(file, tolerance, {"max_mm", "rms_mm"}, "tolerance"); !r) return tl::unexpected(r.error());
-    for (auto r : {read_number(file, tolerance, "max_mm", s.tolerance_max_mm, 0.1, 1000),
-                   read_number(file, tolerance, "rms_mm", s.tolerance_rms_mm, 0.01, 1000)}) {
-      if (!r) return tl::unexpected(r.error());
+  auto tolerance = section(reader, *fields, "tolerance", {"max_mm", "rms_mm"});
+  if (!tolerance) return tl::unexpected(tolerance.error());
+  if (*tolerance) {
+    const SectionReader in(reader, **tolerance);
+    if (auto r = read_all({in.number("max_mm", s.tolerance_max_mm, 0.1, 1000),
+                           in.number("rms_mm", s.tolerance_rms_mm, 0.01, 1000)});
+        !r) {
+      return tl::unexpected(r.error());
     }
   }
-  if (const YAML::Node nodes = root["nodes"]) {
-    if (!nodes.IsSequence() || nodes.size() != 2) return bad(file, nodes, "nodes: expected [rows, cols]");
-    double rows = 0, cols = 0;
-    if (!YAML::convert<double>::decode(nodes[0], rows) || !YAML::convert<double>::decode(nodes[1], cols) ||
-        rows < 4 || cols < 4 || rows > 200 || cols > 200) {
-      return bad(file, nodes, "nodes: expected two counts in [4, 200]");
+  if (const auto nodes = fields->get("nodes")) {
+    if (!nodes->IsSequence() || nodes->size() != 2) {
+      return reader.fail(*nodes, "nodes: expected [rows, cols], found " + config::found(*nodes));
     }
-    s.nodes_rows = static_cast<int>(rows);
-    s.nodes_cols = static_cast<int>(cols);
+    auto rows = reader.integer((*nodes)[0], "nodes: rows", 4, 200);
+    if (!rows) return tl::unexpected(rows.error());
+    auto cols = reader.integer((*nodes)[1], "nodes: cols", 4, 200);
+    if (!cols) return tl::unexpected(cols.error());
+    s.nodes_rows = static_cast<int>(*rows);
+    s.nodes_cols = static_cast<int>(*cols);
   }
   return s;
+}
+
+Result<Scenario> load_scenario(const std::filesystem::path& file) {
+  auto text = config::read_text_file(file);
+  if (!text) {
+    return make_error(text.error().code, file.string() + ": cannot open the scenario (" +
+                                             text.error().message + ")");
+  }
+  return parse_scenario(*text, file);
 }
 
 }  // namespace hullform::sim

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <string_view>
 
 #include "hullform/core/result.hpp"
 
@@ -45,8 +46,14 @@ struct Scenario {
   std::uint64_t seed = 1;
 };
 
-/// Reads a scenario; errors name FILE:LINE:COL and the key (unknown keys are errors too, so a
-/// misspelt setting never silently takes its default).
+/// Reads a scenario; errors (InvalidConfig) name FILE:LINE:COL and the key: a wrong type, a
+/// value out of range, an unknown key (so a misspelt setting never silently takes its default),
+/// a second YAML document. NotFound / IoError when the file cannot be read.
 [[nodiscard]] Result<Scenario> load_scenario(const std::filesystem::path& file);
+
+/// load_scenario() on text in memory; `file` names it in errors and anchors a relative
+/// `design` path (it is not read).
+[[nodiscard]] Result<Scenario> parse_scenario(std::string_view text,
+                                              const std::filesystem::path& file);
 
 }  // namespace hullform::sim
