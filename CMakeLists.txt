@@ -36,9 +36,10 @@ set(HULLFORM_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
 set(HULLFORM_HULL_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data/hulls)
 
 add_subdirectory(core)
-# config/ (typed YAML reading, register maps) comes before io/ and tools/, which read YAML
-# through it.
+# config/ (typed YAML reading, register maps) and drivers/ (the register-map codec) come
+# before io/ and tools/, which read YAML and maps through them.
 add_subdirectory(config)
+add_subdirectory(drivers)
 add_subdirectory(geometry)
 # forming/ (planner) and simulators/ (plant) are being built up; each joins when its
 # CMakeLists.txt exists.

@@ -1,5 +1,6 @@
 include(GoogleTest)
 add_subdirectory(config)
+add_subdirectory(drivers)
 add_subdirectory(geometry)
 foreach(area forming simulators)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
