@@ -6,3 +6,6 @@ if(TARGET hullform-sim)
   target_compile_definitions(test_tools_sim_cli PRIVATE HULLFORM_SIM="$<TARGET_FILE:hullform-sim>")
   add_dependencies(test_tools_sim_cli hullform-sim)
 endif()
+# The README's register tables are what `hullform registers --markdown` makes of the map files.
+add_test(NAME tools_registers_readme COMMAND ${PROJECT_SOURCE_DIR}/scripts/registers-readme --check)
+set_tests_properties(tools_registers_readme PROPERTIES ENVIRONMENT "HULLFORM=$<TARGET_FILE:hullform>")

@@ -521,3 +521,40 @@ TEST_F(Cli, DevelopOfTheMidSurfaceIsAnRbThatMapAccepts) {
   EXPECT_EQ(map.status, 0) << map.err;
   EXPECT_EQ(run_cli("develop " + plate_ + " --thickness-mm -1 --out " + path("x.yaml")).status, 2);
 }
+
+namespace {
+
+// `hullform registers`: the JSON has every entry of the map at its address; a broken map is
+// exit 1 naming the file, the line and both entries.
+TEST_F(Cli, RegistersPrintsTheMapAndRefusesAnInvalidOne) {
+  const std::string map = std::string(HULLFORM_DATA_DIR) + "/../config/registers/plc.yaml";
+  const CliRun json = run_cli("registers " + map + " --json");
+  ASSERT_EQ(json.status, 0) << json.err;
+  const auto j = nlohmann::json::parse(json.out);
+  EXPECT_EQ(j["device"], "cell-plc");
+  bool found_plate = false;
+  for (const auto& reg : j["registers"]) {
+    if (reg["name"] == "plate_id") {
+      found_plate = true;
+      EXPECT_EQ(reg["table"], "holding");
+      EXPECT_EQ(reg["type"], "ascii");
+      EXPECT_EQ(reg["size"], 16);
+    }
+  }
+  EXPECT_TRUE(found_plate);
+  const CliRun plain = run_cli("registers " + map);
+  ASSERT_EQ(plain.status, 0) << plain.err;
+  EXPECT_NE(plain.out.find("plc_heartbeat"), std::string::npos);
+
+  std::ofstream(path("bad.yaml"))
+      << "device: d\nword_order: big\nregisters:\n"
+         "  - {name: a, table: holding, address: 4, type: u32, access: rw}\n"
+         "  - {name: b, table: holding, address: 5, type: u16, access: rw}\n";
+  const CliRun bad = run_cli("registers " + path("bad.yaml"));
+  EXPECT_EQ(bad.status, 1);
+  EXPECT_NE(bad.err.find("bad.yaml:5: register 'b' (holding 5) overlaps 'a' (holding 4..5) at "),
+            std::string::npos)
+      << bad.err;
+}
+
+}  // namespace

@@ -1,6 +1,8 @@
 find_package(CLI11 CONFIG QUIET)
-add_executable(hullform main.cpp commands.cpp mapping_commands.cpp plan_command.cpp output.cpp)
-target_link_libraries(hullform PRIVATE hullform::geometry hullform::forming hullform::io nlohmann_json::nlohmann_json)
+add_executable(hullform main.cpp commands.cpp mapping_commands.cpp plan_command.cpp output.cpp
+  registers_command.cpp)
+target_link_libraries(hullform PRIVATE hullform::geometry hullform::forming hullform::io hullform::register_map
+  nlohmann_json::nlohmann_json)
 if(TARGET CLI11::CLI11)
   target_link_libraries(hullform PRIVATE CLI11::CLI11)
 endif()

@@ -134,4 +134,11 @@ struct PlanCommandOptions {
 };
 int run_plan(const PlanCommandOptions& options);
 
+struct RegistersOptions {
+  std::string map_file;
+  bool markdown = false;  ///< the README's table
+  bool json = false;
+};
+int run_registers(const RegistersOptions& options);
+
 }  // namespace hullform::tools

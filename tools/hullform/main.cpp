@@ -151,6 +151,12 @@ int main(int argc, char** argv) {
   plan_cmd->add_option("--plate-id", plan.plate_id, "plate id written into the job (default: the design file's name)");
   plan_cmd->add_option("--out", plan.out_file, "heating job JSON to write")->required();
 
+  RegistersOptions registers;
+  auto* registers_cmd = app.add_subcommand("registers", "Print a register map (config/registers/*.yaml) as a table");
+  registers_cmd->add_option("MAP", registers.map_file, "register map YAML")->required();
+  auto* markdown_flag = registers_cmd->add_flag("--markdown", registers.markdown, "a Markdown table (the README's)");
+  registers_cmd->add_flag("--json", registers.json, "one JSON object: device, word_order, registers")->excludes(markdown_flag);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -166,5 +172,6 @@ int main(int argc, char** argv) {
   if (*fit_cmd) return run_fit(fit);
   if (*map_cmd) return run_map(map);
   if (*plan_cmd) return run_plan(plan);
+  if (*registers_cmd) return run_registers(registers);
   return kExitUsage;
 }
