@@ -213,11 +213,12 @@ std::vector<Label> labels(const Register& reg) {
     const auto eq = item.find(" = ");
     if (eq == std::string_view::npos) continue;
     const std::string_view number = trim(item.substr(0, eq));
+    // A code is a register value: at most five digits (a longer number is prose, not a code).
     int value = 0;
-    bool ok = !number.empty();
+    bool ok = !number.empty() && number.size() <= 5;
     for (const char c : number) {
       if (c < '0' || c > '9') ok = false;
-      value = value * 10 + (c - '0');
+      if (ok) value = value * 10 + (c - '0');
     }
     if (ok) out.push_back({value, std::string(trim(item.substr(eq + 3)))});
   }

@@ -239,5 +239,14 @@ TEST(RegisterMap, TheHeadPassBufferHoldsAHundredVertices) {
   EXPECT_EQ(label_text(*map->find("state"), 42), "code 42");
 }
 
+TEST(RegisterMap, ALongNumberInADescriptionIsNoCode) {
+  Register reg;
+  reg.description = "Codes: 99999999999999999999 = huge; 7 = seven; 123456 = six digits";
+  const std::vector<Label> found = labels(reg);
+  ASSERT_EQ(found.size(), 1u);
+  EXPECT_EQ(found[0].value, 7);
+  EXPECT_EQ(found[0].text, "seven");
+}
+
 }  // namespace
 }  // namespace hullform::drivers
