@@ -6,6 +6,3 @@ hf_add_library(NAME config
     src/text.cpp
     src/yaml.cpp
   PUBLIC_DEPS hullform::core yaml-cpp)
-
-# Where tests and tools find the shipped register maps.
-set(HULLFORM_REGISTERS_DIR ${CMAKE_CURRENT_SOURCE_DIR}/registers CACHE INTERNAL "")

@@ -84,7 +84,9 @@ std::size_t edit_distance(std::string_view a, std::string_view b) {
   // the commonest typing slip.
   const std::size_t n = a.size(), m = b.size();
   std::vector<std::size_t> d((n + 1) * (m + 1));
-  const auto at = [m, &d](std::size_t i, std::size_t j) -> std::size_t& { return d[i * (m + 1) + j]; };
+  const auto at = [m, &d](std::size_t i, std::size_t j) -> std::size_t& {
+    return d[i * (m + 1) + j];
+  };
   for (std::size_t i = 0; i <= n; ++i) at(i, 0) = i;
   for (std::size_t j = 0; j <= m; ++j) at(0, j) = j;
   for (std::size_t i = 1; i <= n; ++i) {

@@ -185,9 +185,10 @@ Result<Fields> Reader::fields(const YAML::Node& map, const std::vector<std::stri
         if (!list.empty()) list += ", ";
         list += k;
       }
-      std::string message = "unknown key " + quoted_excerpt(name) + " in " +
-                            std::string(section) + " (known: " + list;
-      if (const auto guess = closest_word(name, known)) message += "; did you mean '" + *guess + "'?";
+      std::string message = "unknown key " + quoted_excerpt(name) + " in " + std::string(section) +
+                            " (known: " + list;
+      if (const auto guess = closest_word(name, known))
+        message += "; did you mean '" + *guess + "'?";
       return fail(key, message + ")");
     }
     out.entries_.push_back({name, key, it->second});

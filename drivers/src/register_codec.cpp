@@ -16,18 +16,30 @@ tl::unexpected<Error> bad(const Register& reg, const std::string& what) {
   return make_error(ErrorCode::InvalidInput, "register '" + reg.name + "': " + what);
 }
 
-bool is_number(ValueType type) {
-  return type != ValueType::boolean && type != ValueType::ascii;
-}
+bool is_number(ValueType type) { return type != ValueType::boolean && type != ValueType::ascii; }
 
 // Raw range of an integer type.
 void integer_range(ValueType type, double& lo, double& hi) {
   switch (type) {
-    case ValueType::u16: lo = 0; hi = 65535; return;
-    case ValueType::i16: lo = -32768; hi = 32767; return;
-    case ValueType::u32: lo = 0; hi = 4294967295.0; return;
-    case ValueType::i32: lo = -2147483648.0; hi = 2147483647.0; return;
-    default: lo = hi = 0; return;
+    case ValueType::u16:
+      lo = 0;
+      hi = 65535;
+      return;
+    case ValueType::i16:
+      lo = -32768;
+      hi = 32767;
+      return;
+    case ValueType::u32:
+      lo = 0;
+      hi = 4294967295.0;
+      return;
+    case ValueType::i32:
+      lo = -2147483648.0;
+      hi = 2147483647.0;
+      return;
+    default:
+      lo = hi = 0;
+      return;
   }
 }
 
@@ -62,7 +74,8 @@ Result<std::span<const std::uint16_t>> slice(const Register& reg,
 
 Result<std::vector<std::uint16_t>> encode_numbers(const RegisterMap& map, const Register& reg,
                                                   std::span<const double> values) {
-  if (!is_number(reg.type)) return bad(reg, std::string("a ") + to_string(reg.type) + " is not a number");
+  if (!is_number(reg.type))
+    return bad(reg, std::string("a ") + to_string(reg.type) + " is not a number");
   if (values.size() != static_cast<std::size_t>(reg.count)) {
     return bad(reg, "expected " + std::to_string(reg.count) + " value(s), found " +
                         std::to_string(values.size()));
@@ -70,7 +83,8 @@ Result<std::vector<std::uint16_t>> encode_numbers(const RegisterMap& map, const 
   std::vector<std::uint16_t> out(static_cast<std::size_t>(reg.size()));
   for (std::size_t i = 0; i < values.size(); ++i) {
     const double raw = values[i] / reg.scale;
-    if (!std::isfinite(raw)) return bad(reg, "value " + std::to_string(values[i]) + " is not finite");
+    if (!std::isfinite(raw))
+      return bad(reg, "value " + std::to_string(values[i]) + " is not finite");
     std::uint16_t* slot = out.data() + i * static_cast<std::size_t>(reg.element_size());
     if (reg.type == ValueType::f32) {
       if (std::abs(raw) > std::numeric_limits<float>::max()) {
@@ -84,19 +98,24 @@ Result<std::vector<std::uint16_t>> encode_numbers(const RegisterMap& map, const 
     const double rounded = std::nearbyint(raw);
     if (rounded < lo || rounded > hi) {
       return bad(reg, "value " + std::to_string(values[i]) + " is outside the " +
-                          to_string(reg.type) + " range [" + std::to_string(lo * reg.scale) +
-                          ", " + std::to_string(hi * reg.scale) + "]");
+                          to_string(reg.type) + " range [" + std::to_string(lo * reg.scale) + ", " +
+                          std::to_string(hi * reg.scale) + "]");
     }
     switch (reg.type) {
-      case ValueType::u16: slot[0] = static_cast<std::uint16_t>(rounded); break;
+      case ValueType::u16:
+        slot[0] = static_cast<std::uint16_t>(rounded);
+        break;
       case ValueType::i16:
         slot[0] = static_cast<std::uint16_t>(static_cast<std::int16_t>(rounded));
         break;
-      case ValueType::u32: put32(static_cast<std::uint32_t>(rounded), map.word_order, slot); break;
+      case ValueType::u32:
+        put32(static_cast<std::uint32_t>(rounded), map.word_order, slot);
+        break;
       case ValueType::i32:
         put32(static_cast<std::uint32_t>(static_cast<std::int32_t>(rounded)), map.word_order, slot);
         break;
-      default: break;
+      default:
+        break;
     }
   }
   return out;
@@ -105,7 +124,8 @@ Result<std::vector<std::uint16_t>> encode_numbers(const RegisterMap& map, const 
 Result<std::vector<double>> decode_numbers(const RegisterMap& map, const Register& reg,
                                            std::span<const std::uint16_t> words,
                                            std::uint16_t block_address) {
-  if (!is_number(reg.type)) return bad(reg, std::string("a ") + to_string(reg.type) + " is not a number");
+  if (!is_number(reg.type))
+    return bad(reg, std::string("a ") + to_string(reg.type) + " is not a number");
   auto mine = slice(reg, words, block_address);
   if (!mine) return tl::unexpected(mine.error());
   std::vector<double> out(static_cast<std::size_t>(reg.count));
@@ -113,12 +133,23 @@ Result<std::vector<double>> decode_numbers(const RegisterMap& map, const Registe
     const std::uint16_t* slot = mine->data() + i * static_cast<std::size_t>(reg.element_size());
     double raw = 0;
     switch (reg.type) {
-      case ValueType::u16: raw = slot[0]; break;
-      case ValueType::i16: raw = static_cast<std::int16_t>(slot[0]); break;
-      case ValueType::u32: raw = get32(slot, map.word_order); break;
-      case ValueType::i32: raw = static_cast<std::int32_t>(get32(slot, map.word_order)); break;
-      case ValueType::f32: raw = std::bit_cast<float>(get32(slot, map.word_order)); break;
-      default: break;
+      case ValueType::u16:
+        raw = slot[0];
+        break;
+      case ValueType::i16:
+        raw = static_cast<std::int16_t>(slot[0]);
+        break;
+      case ValueType::u32:
+        raw = get32(slot, map.word_order);
+        break;
+      case ValueType::i32:
+        raw = static_cast<std::int32_t>(get32(slot, map.word_order));
+        break;
+      case ValueType::f32:
+        raw = std::bit_cast<float>(get32(slot, map.word_order));
+        break;
+      default:
+        break;
     }
     out[i] = raw * reg.scale;
   }
@@ -126,7 +157,8 @@ Result<std::vector<double>> decode_numbers(const RegisterMap& map, const Registe
 }
 
 Result<std::vector<std::uint16_t>> encode_text(const Register& reg, std::string_view text) {
-  if (reg.type != ValueType::ascii) return bad(reg, std::string("a ") + to_string(reg.type) + " is not text");
+  if (reg.type != ValueType::ascii)
+    return bad(reg, std::string("a ") + to_string(reg.type) + " is not text");
   if (text.size() > static_cast<std::size_t>(2 * reg.count)) {
     return bad(reg, "text of " + std::to_string(text.size()) + " characters is longer than " +
                         std::to_string(2 * reg.count));
@@ -134,7 +166,8 @@ Result<std::vector<std::uint16_t>> encode_text(const Register& reg, std::string_
   std::vector<std::uint16_t> out(static_cast<std::size_t>(reg.count), 0);
   for (std::size_t i = 0; i < text.size(); ++i) {
     const auto c = static_cast<unsigned char>(text[i]);
-    if (c < 0x20 || c > 0x7e) return bad(reg, "character " + std::to_string(i) + " is not printable ASCII");
+    if (c < 0x20 || c > 0x7e)
+      return bad(reg, "character " + std::to_string(i) + " is not printable ASCII");
     out[i / 2] = static_cast<std::uint16_t>(out[i / 2] | (i % 2 == 0 ? c << 8 : c));
   }
   return out;
@@ -142,7 +175,8 @@ Result<std::vector<std::uint16_t>> encode_text(const Register& reg, std::string_
 
 Result<std::string> decode_text(const Register& reg, std::span<const std::uint16_t> words,
                                 std::uint16_t block_address) {
-  if (reg.type != ValueType::ascii) return bad(reg, std::string("a ") + to_string(reg.type) + " is not text");
+  if (reg.type != ValueType::ascii)
+    return bad(reg, std::string("a ") + to_string(reg.type) + " is not text");
   auto mine = slice(reg, words, block_address);
   if (!mine) return tl::unexpected(mine.error());
   std::string out;
@@ -157,7 +191,8 @@ Result<std::string> decode_text(const Register& reg, std::span<const std::uint16
 }
 
 Result<std::vector<std::uint8_t>> encode_bits(const Register& reg, std::span<const bool> values) {
-  if (reg.type != ValueType::boolean) return bad(reg, std::string("a ") + to_string(reg.type) + " is not a bit");
+  if (reg.type != ValueType::boolean)
+    return bad(reg, std::string("a ") + to_string(reg.type) + " is not a bit");
   if (values.size() != static_cast<std::size_t>(reg.count)) {
     return bad(reg, "expected " + std::to_string(reg.count) + " bit(s), found " +
                         std::to_string(values.size()));
@@ -169,14 +204,16 @@ Result<std::vector<std::uint8_t>> encode_bits(const Register& reg, std::span<con
 
 Result<std::vector<bool>> decode_bits(const Register& reg, std::span<const std::uint8_t> bits,
                                       std::uint16_t block_address) {
-  if (reg.type != ValueType::boolean) return bad(reg, std::string("a ") + to_string(reg.type) + " is not a bit");
+  if (reg.type != ValueType::boolean)
+    return bad(reg, std::string("a ") + to_string(reg.type) + " is not a bit");
   const long offset = long{reg.address} - long{block_address};
   if (offset < 0 || offset + reg.count > static_cast<long>(bits.size())) {
     return bad(reg, "the block of " + std::to_string(bits.size()) + " bits from address " +
                         std::to_string(block_address) + " does not cover it");
   }
   std::vector<bool> out(static_cast<std::size_t>(reg.count));
-  for (std::size_t i = 0; i < out.size(); ++i) out[i] = bits[static_cast<std::size_t>(offset) + i] != 0;
+  for (std::size_t i = 0; i < out.size(); ++i)
+    out[i] = bits[static_cast<std::size_t>(offset) + i] != 0;
   return out;
 }
 
@@ -195,7 +232,8 @@ std::string_view label_list(const std::string& description, bool* bits) {
   const auto codes = description.rfind("Codes:");
   const auto bit_list = description.rfind("Bits:");
   if (codes == std::string::npos && bit_list == std::string::npos) return {};
-  const bool use_bits = bit_list != std::string::npos && (codes == std::string::npos || bit_list > codes);
+  const bool use_bits =
+      bit_list != std::string::npos && (codes == std::string::npos || bit_list > codes);
   if (bits) *bits = use_bits;
   const std::size_t start = use_bits ? bit_list + 5 : codes + 6;
   return std::string_view(description).substr(start);
@@ -259,9 +297,9 @@ Result<std::vector<Block>> split_transfer(Table table, Transfer direction, int a
                       std::string("the ") + to_string(table) + " table cannot be written");
   }
   if (count < 1 || address < 0 || address + count - 1 > 65535) {
-    return make_error(ErrorCode::InvalidInput,
-                      "transfer of " + std::to_string(count) + " from address " +
-                          std::to_string(address) + " is outside 0..65535");
+    return make_error(ErrorCode::InvalidInput, "transfer of " + std::to_string(count) +
+                                                   " from address " + std::to_string(address) +
+                                                   " is outside 0..65535");
   }
   const bool bits = is_bit_table(table);
   const int limit = direction == Transfer::read ? (bits ? kMaxReadBits : kMaxReadRegisters)

@@ -1,11 +1,12 @@
 // Loading and validating register maps.
 
+#include "hullform/drivers/register_map.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <string>
 
 #include "hullform/config/yaml.hpp"
-#include "hullform/drivers/register_map.hpp"
 
 namespace hullform::drivers {
 namespace {
@@ -25,7 +26,8 @@ std::string place(const RegisterMap& map, const Register& reg) {
 
 // "'name' (holding 10..11)"
 std::string describe(const Register& reg) {
-  std::string out = "'" + reg.name + "' (" + to_string(reg.table) + " " + std::to_string(reg.address);
+  std::string out =
+      "'" + reg.name + "' (" + to_string(reg.table) + " " + std::to_string(reg.address);
   if (reg.size() > 1) out += ".." + std::to_string(reg.last_address());
   return out + ")";
 }
@@ -33,10 +35,9 @@ std::string describe(const Register& reg) {
 Result<Register> read_register(const config::Reader& reader, const YAML::Node& node,
                                std::size_t index) {
   const std::string section = "registers[" + std::to_string(index) + "]";
-  auto fields = reader.fields(node,
-                              {"name", "table", "address", "type", "count", "scale", "unit",
-                               "access", "description"},
-                              section);
+  auto fields = reader.fields(
+      node, {"name", "table", "address", "type", "count", "scale", "unit", "access", "description"},
+      section);
   if (!fields) return tl::unexpected(fields.error());
   for (const char* key : {"name", "table", "address", "type", "access"}) {
     if (!fields->has(key)) return reader.fail(node, section + ": missing key '" + key + "'");
@@ -52,13 +53,15 @@ Result<Register> read_register(const config::Reader& reader, const YAML::Node& n
   reg.name = *name;
   auto table = reader.choice(*fields->get("table"), "table", kTables);
   if (!table) return tl::unexpected(table.error());
-  reg.table = static_cast<Table>(std::find(kTables.begin(), kTables.end(), *table) - kTables.begin());
+  reg.table =
+      static_cast<Table>(std::find(kTables.begin(), kTables.end(), *table) - kTables.begin());
   auto address = reader.integer(*fields->get("address"), "address", 0, 65535);
   if (!address) return tl::unexpected(address.error());
   reg.address = static_cast<std::uint16_t>(*address);
   auto type = reader.choice(*fields->get("type"), "type", kTypes);
   if (!type) return tl::unexpected(type.error());
-  reg.type = static_cast<ValueType>(std::find(kTypes.begin(), kTypes.end(), *type) - kTypes.begin());
+  reg.type =
+      static_cast<ValueType>(std::find(kTypes.begin(), kTypes.end(), *type) - kTypes.begin());
   if (const auto count = fields->get("count")) {
     auto value = reader.integer(*count, "count", 1, 65536);
     if (!value) return tl::unexpected(value.error());
@@ -95,23 +98,34 @@ Result<Register> read_register(const config::Reader& reader, const YAML::Node& n
 
 const char* to_string(Table table) {
   switch (table) {
-    case Table::holding: return "holding";
-    case Table::input: return "input";
-    case Table::coil: return "coil";
-    case Table::discrete: return "discrete";
+    case Table::holding:
+      return "holding";
+    case Table::input:
+      return "input";
+    case Table::coil:
+      return "coil";
+    case Table::discrete:
+      return "discrete";
   }
   return "?";
 }
 
 const char* to_string(ValueType type) {
   switch (type) {
-    case ValueType::u16: return "u16";
-    case ValueType::i16: return "i16";
-    case ValueType::u32: return "u32";
-    case ValueType::i32: return "i32";
-    case ValueType::f32: return "f32";
-    case ValueType::boolean: return "bool";
-    case ValueType::ascii: return "ascii";
+    case ValueType::u16:
+      return "u16";
+    case ValueType::i16:
+      return "i16";
+    case ValueType::u32:
+      return "u32";
+    case ValueType::i32:
+      return "i32";
+    case ValueType::f32:
+      return "f32";
+    case ValueType::boolean:
+      return "bool";
+    case ValueType::ascii:
+      return "ascii";
   }
   return "?";
 }
@@ -155,8 +169,8 @@ Result<void> validate_register_map(const RegisterMap& map) {
       }
     }
     if (reg.count < 1) {
-      return make_error(ErrorCode::InvalidConfig, place(map, reg) + ": register " +
-                                                      describe(reg) + " has count < 1");
+      return make_error(ErrorCode::InvalidConfig,
+                        place(map, reg) + ": register " + describe(reg) + " has count < 1");
     }
     if ((reg.type == ValueType::boolean) != is_bit_table(reg.table)) {
       return make_error(ErrorCode::InvalidConfig,
@@ -167,17 +181,17 @@ Result<void> validate_register_map(const RegisterMap& map) {
     }
     if (reg.access == Access::read_write &&
         (reg.table == Table::input || reg.table == Table::discrete)) {
-      return make_error(ErrorCode::InvalidConfig,
-                        place(map, reg) + ": register '" + reg.name + "' is rw, but the " +
-                            to_string(reg.table) + " table cannot be written over Modbus");
+      return make_error(ErrorCode::InvalidConfig, place(map, reg) + ": register '" + reg.name +
+                                                      "' is rw, but the " + to_string(reg.table) +
+                                                      " table cannot be written over Modbus");
     }
     if (reg.last_address() > 65535) {
-      return make_error(ErrorCode::InvalidConfig, place(map, reg) + ": register " +
-                                                      describe(reg) + " ends beyond address 65535");
+      return make_error(ErrorCode::InvalidConfig, place(map, reg) + ": register " + describe(reg) +
+                                                      " ends beyond address 65535");
     }
     if (!std::isfinite(reg.scale) || reg.scale == 0.0) {
-      return make_error(ErrorCode::InvalidConfig,
-                        place(map, reg) + ": register '" + reg.name + "' has scale 0 or not finite");
+      return make_error(ErrorCode::InvalidConfig, place(map, reg) + ": register '" + reg.name +
+                                                      "' has scale 0 or not finite");
     }
   }
   // Overlaps, per table, in address order.
@@ -192,10 +206,9 @@ Result<void> validate_register_map(const RegisterMap& map) {
     if (a.table == b.table && b.address <= a.last_address()) {
       const Register& later = a.line > b.line ? a : b;
       const Register& earlier = a.line > b.line ? b : a;
-      return make_error(ErrorCode::InvalidConfig, place(map, later) + ": register " +
-                                                      describe(later) + " overlaps " +
-                                                      describe(earlier) + " at " +
-                                                      place(map, earlier));
+      return make_error(ErrorCode::InvalidConfig,
+                        place(map, later) + ": register " + describe(later) + " overlaps " +
+                            describe(earlier) + " at " + place(map, earlier));
     }
   }
   return {};

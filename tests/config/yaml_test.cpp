@@ -4,12 +4,12 @@
 #include "hullform/config/yaml.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 #include <random>
 #include <string>
-#include <unistd.h>
 
 namespace hullform::config {
 namespace {
@@ -116,14 +116,14 @@ TEST(ConfigYaml, AnEmptyFileIsANullDocument) {
 }
 
 TEST(ConfigYaml, ReadsFilesAndNamesTheMissingOnes) {
-  const auto dir = std::filesystem::temp_directory_path() /
-                   ("hullform_config_" + std::to_string(::getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("hullform_config_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   std::ofstream(dir / "a.yaml") << "name: a\n---\n";
   auto second = read_yaml(dir / "a.yaml");
   ASSERT_FALSE(second);
-  EXPECT_EQ(second.error().message, (dir / "a.yaml").string() +
-                                        ":2:1: expected one YAML document, found a second one");
+  EXPECT_EQ(second.error().message,
+            (dir / "a.yaml").string() + ":2:1: expected one YAML document, found a second one");
   std::ofstream(dir / "b.yaml") << "name: b\n";
   auto good = read_yaml(dir / "b.yaml");
   ASSERT_TRUE(good) << good.error().message;

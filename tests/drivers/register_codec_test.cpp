@@ -73,7 +73,8 @@ TEST(RegisterCodec, ThirtyTwoBitIntegersInBothWordOrders) {
 
 TEST(RegisterCodec, SixteenBitIntegersAndTheirRanges) {
   EXPECT_EQ(encode(WordOrder::big, entry(ValueType::u16), {65535}), (Words{0xFFFF}));
-  EXPECT_EQ(encode(WordOrder::big, entry(ValueType::i16, 2), {-1, -32768}), (Words{0xFFFF, 0x8000}));
+  EXPECT_EQ(encode(WordOrder::big, entry(ValueType::i16, 2), {-1, -32768}),
+            (Words{0xFFFF, 0x8000}));
   EXPECT_EQ(decode(WordOrder::big, entry(ValueType::i16), {0x8000}), (std::vector<double>{-32768}));
   EXPECT_EQ(decode(WordOrder::big, entry(ValueType::u16), {0x8000}), (std::vector<double>{32768}));
   const RegisterMap map = map_of(WordOrder::big);

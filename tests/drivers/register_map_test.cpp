@@ -111,9 +111,10 @@ INSTANTIATE_TEST_SUITE_P(
         Mistake{"UnknownKey",
                 map_with("  - {name: m, table: input, adress: 1, type: u16, access: r}\n"),
                 "m.yaml:5:29: unknown key 'adress' in registers[1] (known: name, table, address"},
-        Mistake{"CountZero",
-                map_with("  - {name: m, table: input, address: 1, type: u16, count: 0, access: r}\n"),
-                "m.yaml:5:59: count: 0 is outside [1, 65536]"},
+        Mistake{
+            "CountZero",
+            map_with("  - {name: m, table: input, address: 1, type: u16, count: 0, access: r}\n"),
+            "m.yaml:5:59: count: 0 is outside [1, 65536]"},
         Mistake{"ScaleOnText",
                 map_with("  - {name: m, table: input, address: 1, type: ascii, count: 2, "
                          "scale: 2, access: r}\n"),
@@ -130,7 +131,9 @@ INSTANTIATE_TEST_SUITE_P(
         Mistake{"TwoDocuments", map_with("---\ndevice: other\n"),
                 "m.yaml:5:1: expected one YAML document, found a second one"},
         Mistake{"NotAMapping", "- 1\n", "m.yaml:1:1: the register map: expected a mapping"}),
-    [](const ::testing::TestParamInfo<Mistake>& param_info) { return std::string(param_info.param.name); });
+    [](const ::testing::TestParamInfo<Mistake>& param_info) {
+      return std::string(param_info.param.name);
+    });
 
 TEST(RegisterMap, TheSameAddressInAnotherTableIsNoOverlap) {
   auto map = parse_register_map(
@@ -152,9 +155,9 @@ class ShippedMap : public ::testing::TestWithParam<const char*> {};
 TEST_P(ShippedMap, LoadsAndEveryEnumerationIsReadable) {
   auto map = load_register_map(kDir + "/" + GetParam() + ".yaml");
   ASSERT_TRUE(map) << map.error().message;
-  for (const char* name : {"command", "command_seq", "command_ack_seq", "command_result",
-                           "command_reason", "state", "alarm_word", "device_name", "map_version",
-                           "host_heartbeat"}) {
+  for (const char* name :
+       {"command", "command_seq", "command_ack_seq", "command_result", "command_reason", "state",
+        "alarm_word", "device_name", "map_version", "host_heartbeat"}) {
     SCOPED_TRACE(name);
     ASSERT_NE(map->find(name), nullptr);
   }
@@ -191,9 +194,13 @@ TEST(RegisterMap, ThePlcMapCarriesWhatTheDaemonServes) {
   EXPECT_EQ(map->find("plc_heartbeat")->access, Access::read_write);
   EXPECT_EQ(map->find("host_heartbeat")->access, Access::read);
   const Register& command = *map->find("command");
-  for (const auto& [code, text] : std::vector<std::pair<int, const char*>>{
-           {1, "Reset"}, {2, "Start"}, {3, "Stop"}, {4, "Hold"}, {5, "Unhold"}, {8, "Abort"},
-           {9, "Clear"}}) {
+  for (const auto& [code, text] : std::vector<std::pair<int, const char*>>{{1, "Reset"},
+                                                                           {2, "Start"},
+                                                                           {3, "Stop"},
+                                                                           {4, "Hold"},
+                                                                           {5, "Unhold"},
+                                                                           {8, "Abort"},
+                                                                           {9, "Clear"}}) {
     EXPECT_EQ(label_text(command, code), text);
   }
   const Register& state = *map->find("state");
@@ -228,10 +235,10 @@ TEST(RegisterMap, TheHeadPassBufferHoldsAHundredVertices) {
   ASSERT_TRUE(map) << map.error().message;
   EXPECT_EQ(map->find("pass_path_mm")->count, 300);
   EXPECT_EQ(map->find("pass_speed_mm_s")->count, 99);
-  for (const char* name : {"job_id", "job_pass_count", "job_crc32", "stored_job_id",
-                           "stored_pass_count", "stored_job_crc32", "run_job_id", "run_pass_index",
-                           "run_fraction", "last_done_pass", "heater_on", "estop_ok",
-                           "heater_permission", "watchdog_timeout_ms"}) {
+  for (const char* name :
+       {"job_id", "job_pass_count", "job_crc32", "stored_job_id", "stored_pass_count",
+        "stored_job_crc32", "run_job_id", "run_pass_index", "run_fraction", "last_done_pass",
+        "heater_on", "estop_ok", "heater_permission", "watchdog_timeout_ms"}) {
     EXPECT_NE(map->find(name), nullptr) << name;
   }
   EXPECT_EQ(label_text(*map->find("alarm_word"), 0b11), "e-stop, host heartbeat lost");

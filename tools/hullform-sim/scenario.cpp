@@ -74,11 +74,11 @@ Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::pa
     return make_error(ErrorCode::InvalidConfig,
                       file.string() + ":1:1: a scenario is a mapping with at least 'design'");
   }
-  auto fields = reader.fields(root,
-                              {"name", "design", "surface", "thickness_mm", "plant", "scanner",
-                               "placement", "max_iterations", "tolerance", "nodes", "fit_ctrl",
-                               "seed"},
-                              "the scenario");
+  auto fields =
+      reader.fields(root,
+                    {"name", "design", "surface", "thickness_mm", "plant", "scanner", "placement",
+                     "max_iterations", "tolerance", "nodes", "fit_ctrl", "seed"},
+                    "the scenario");
   if (!fields) return tl::unexpected(fields.error());
   if (const auto name = fields->get("name")) {
     auto text_value = reader.text(*name, "name");
@@ -171,8 +171,8 @@ Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::pa
 Result<Scenario> load_scenario(const std::filesystem::path& file) {
   auto text = config::read_text_file(file);
   if (!text) {
-    return make_error(text.error().code, file.string() + ": cannot open the scenario (" +
-                                             text.error().message + ")");
+    return make_error(text.error().code,
+                      file.string() + ": cannot open the scenario (" + text.error().message + ")");
   }
   return parse_scenario(*text, file);
 }

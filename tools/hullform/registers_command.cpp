@@ -2,11 +2,10 @@
 // for tests and foreign tools).
 
 #include <cstdio>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "commands.hpp"
 #include "hullform/drivers/register_map.hpp"
@@ -32,15 +31,19 @@ std::string scale_text(double scale) {
 std::string markdown_cell(const std::string& text) {
   std::string out;
   for (const char c : text) {
-    if (c == '|') out += "\\|";
-    else if (c == '\n') out += ' ';
-    else out.push_back(c);
+    if (c == '|')
+      out += "\\|";
+    else if (c == '\n')
+      out += ' ';
+    else
+      out.push_back(c);
   }
   return out;
 }
 
 std::string markdown(const drivers::RegisterMap& map) {
-  std::string out = "`" + map.device + "`, 32-bit word order " + drivers::to_string(map.word_order) +
+  std::string out = "`" + map.device + "`, 32-bit word order " +
+                    drivers::to_string(map.word_order) +
                     (map.word_order == drivers::WordOrder::big ? " (ABCD)" : " (CDAB)") + ":\n\n";
   out += "| name | table | address | type | count | scale | unit | access | description |\n";
   out += "|---|---|---|---|---|---|---|---|---|\n";
@@ -74,8 +77,8 @@ std::string json(const drivers::RegisterMap& map) {
 }
 
 std::string plain(const drivers::RegisterMap& map) {
-  const std::vector<std::string> header = {"name", "table", "address", "type", "count",
-                                           "scale", "unit", "access", "description"};
+  const std::vector<std::string> header = {"name",  "table", "address", "type",       "count",
+                                           "scale", "unit",  "access",  "description"};
   std::vector<std::vector<std::string>> rows = {header};
   for (const Register& reg : map.registers) {
     rows.push_back({reg.name, drivers::to_string(reg.table), addresses(reg, ".."),
@@ -86,8 +89,8 @@ std::string plain(const drivers::RegisterMap& map) {
   for (const auto& row : rows) {
     for (std::size_t c = 0; c + 1 < row.size(); ++c) width[c] = std::max(width[c], row[c].size());
   }
-  std::string out = map.device + " (" + map.source + "), word order " +
-                    drivers::to_string(map.word_order) + "\n";
+  std::string out =
+      map.device + " (" + map.source + "), word order " + drivers::to_string(map.word_order) + "\n";
   for (const auto& row : rows) {
     for (std::size_t c = 0; c < row.size(); ++c) {
       out += row[c];
@@ -106,7 +109,9 @@ int run_registers(const RegistersOptions& options) {
     std::fprintf(stderr, "hullform registers: error: %s\n", map.error().message.c_str());
     return kExitBadInput;
   }
-  const std::string text = options.json ? json(*map) : options.markdown ? markdown(*map) : plain(*map);
+  const std::string text = options.json       ? json(*map)
+                           : options.markdown ? markdown(*map)
+                                              : plain(*map);
   std::fwrite(text.data(), 1, text.size(), stdout);
   return kExitOk;
 }

@@ -14,9 +14,12 @@
 /// auto fields = reader.fields(doc->root, kKnownKeys, "the scenario");
 /// if (!fields) return tl::unexpected(fields.error());
 /// if (auto name = fields->get("name")) {
-///   auto text = reader.text(*name, "name");  // "s.yaml:2:7: name: expected a string, found a list"
+///   auto text = reader.text(*name, "name");  // "s.yaml:2:7: name: expected a string, found a
+///   list"
 /// }
 /// \endcode
+
+#include <yaml-cpp/yaml.h>
 
 #include <cstdint>
 #include <filesystem>
@@ -24,8 +27,6 @@
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <yaml-cpp/yaml.h>
 
 #include "hullform/core/result.hpp"
 

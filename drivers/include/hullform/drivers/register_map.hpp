@@ -59,8 +59,8 @@ struct Register {
   Table table = Table::holding;
   std::uint16_t address = 0;
   ValueType type = ValueType::u16;
-  int count = 1;        ///< array elements; for ascii, registers (two characters each)
-  double scale = 1.0;   ///< engineering value = raw x scale (numbers only)
+  int count = 1;       ///< array elements; for ascii, registers (two characters each)
+  double scale = 1.0;  ///< engineering value = raw x scale (numbers only)
   std::string unit;
   Access access = Access::read;
   std::string description;
