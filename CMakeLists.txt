@@ -35,6 +35,10 @@ set(HULLFORM_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
 set(HULLFORM_HULL_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data/hulls)
 
 add_subdirectory(core)
+# config/ (typed YAML reading, register maps) and drivers/ (the register-map codec) come
+# before io/ and tools/, which read YAML and maps through them.
+add_subdirectory(config)
+add_subdirectory(drivers)
 add_subdirectory(geometry)
 add_subdirectory(forming)
 add_subdirectory(io)

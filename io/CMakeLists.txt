@@ -21,9 +21,8 @@ hf_add_library(NAME io
     src/surface_step.cpp
     src/surface_wire.cpp
     src/surface_yaml.cpp
-    src/yaml_documents.cpp
   PUBLIC_DEPS hullform::core hullform::geometry hullform::forming nlohmann_json::nlohmann_json
-  PRIVATE_DEPS yaml-cpp TKernel TKMath TKG3d TKXSBase TKIGES TKSTEP TKSTEPBase TKGeomBase TKBRep)
+  PRIVATE_DEPS hullform::config yaml-cpp TKernel TKMath TKG3d TKXSBase TKIGES TKSTEP TKSTEPBase TKGeomBase TKBRep)
 # OpenCASCADE stays behind the library: no public header includes it. Its headers are system
 # headers here (its own code does not pass our warning flags).
 target_include_directories(hullform_io SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})

@@ -1,4 +1,6 @@
 include(GoogleTest)
+add_subdirectory(config)
+add_subdirectory(drivers)
 add_subdirectory(geometry)
 add_subdirectory(forming)
 add_subdirectory(simulators)

@@ -2,5 +2,5 @@
 # geometry) with the plant from simulators/; the plant library itself never sees the planner.
 add_executable(hullform-sim main.cpp scenario.cpp form_loop.cpp)
 target_link_libraries(hullform-sim PRIVATE hullform::geometry hullform::forming hullform::plant
-  hullform::io yaml-cpp nlohmann_json::nlohmann_json CLI11::CLI11)
+  hullform::io hullform::config nlohmann_json::nlohmann_json CLI11::CLI11)
 hf_project_options(hullform-sim)
