@@ -1,5 +1,7 @@
 # hullform_forming: strain analysis on the mapping grid, the process model (heat input ->
 # angle and shrinkage), the heating-line planner and its calibration. Depends on geometry only.
+# The job it emits is its own target (job/), which the plant links instead of the planner.
+add_subdirectory(job)
 hf_add_library(NAME forming
   SRCS
     src/calibration.cpp
@@ -9,4 +11,4 @@ hf_add_library(NAME forming
     src/response.cpp
     src/strain.cpp
     src/streamlines.cpp
-  PUBLIC_DEPS hullform::core hullform::geometry)
+  PUBLIC_DEPS hullform::core hullform::geometry hullform::job)

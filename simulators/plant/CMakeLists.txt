@@ -1,7 +1,7 @@
 # The plate plant: a discrete elastic shell heated by the plant's own (hidden) process
-# constants, scanned like a gantry scanner. It reads the job's plain types from
-# forming/include but never links the planner (DESIGN.md §2: the plant does not know the
-# controller's model).
+# constants, scanned like a gantry scanner. It links the job's plain types (hullform::job) and
+# not the planner, so a planner header does not even resolve here (DESIGN.md §2: the plant
+# does not know the controller's model).
 hf_add_library(NAME plant
   SRCS
     src/process.cpp
@@ -10,6 +10,4 @@ hf_add_library(NAME plant
     src/vertical_rays.cpp
     src/plant.cpp
     src/scan.cpp
-  PUBLIC_DEPS hullform::geometry hullform::core Eigen3::Eigen)
-target_include_directories(hullform_plant PUBLIC
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/forming/include>)
+  PUBLIC_DEPS hullform::geometry hullform::core hullform::job Eigen3::Eigen)

@@ -1,7 +1,8 @@
 #pragma once
 /// \file
 /// The heating job: what the planner emits and the heating head (or the plant simulator) runs.
-/// Plain types only, so simulators/ may use them without linking the planner (DESIGN.md §2).
+/// Plain types only, in a target of their own (hullform::job): simulators/ link it and not the
+/// planner, so no planner header resolves there (DESIGN.md §2).
 /// Millimetres, seconds, kilowatts.
 
 #include <string>
