@@ -176,7 +176,7 @@ NodeBand node_band(const HeatingJob& job, const Band& band, const NodeStrain& no
                    const ProcessConstants& c, double speed_mm_s, const CalibrationOptions& options) {
   const HeatingPass& pass = job.passes[band.pass];
   const double h = job.thickness_mm;
-  const double sign = pass.side == PlateSide::top ? 1.0 : -1.0;
+  const double sign = pass.side == PlateSide::Top ? 1.0 : -1.0;
   const double angle = sign * pass_angle_rad(c, h, pass.power_kw, speed_mm_s);
   const double shrink = pass_shrink_mm(c, h, pass.power_kw, speed_mm_s);
   const double heated_mm = std::max(c.coil_length_mm, 2.0 * heated_depth_mm(c, speed_mm_s));

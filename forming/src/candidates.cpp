@@ -171,7 +171,7 @@ struct Run {
 // Bending passes: the speed for the angle. Shrink passes: the speed for the shrinkage, but
 // no slower than the speed whose angle the face can take across the pass.
 SpeedChoice speed_for(const ProcessModel& model, PassKind kind, double amount, double limit) {
-  if (kind == PassKind::bending) return model.speed_for_angle(amount);
+  if (kind == PassKind::Bending) return model.speed_for_angle(amount);
   SpeedChoice shrink = model.speed_for_shrink(amount);
   if (std::isfinite(limit)) {
     const SpeedChoice bend = model.speed_for_angle(limit);
@@ -292,7 +292,7 @@ std::vector<Candidate> build_candidates(const Streamline& line, const FieldSampl
     c.vertex_uv = piece.vertex_uv;
     HeatingPass& pass = c.pass;
     pass.kind = kind;
-    pass.side = face > 0 ? PlateSide::top : PlateSide::bottom;
+    pass.side = face > 0 ? PlateSide::Top : PlateSide::Bottom;
     pass.path_plate_mm.assign(piece.vertices.begin(), piece.vertices.end());
     pass.power_kw = model.power_kw();
     pass.speed_mm_s.assign(piece.vertices.size() - 1, 0.0);

@@ -122,7 +122,7 @@ FamilyNeed tensor_need(const FieldSampler& sampler, const std::vector<Eigen::Mat
 std::vector<Candidate> plan_family(Plan& plan, const FamilySpec& spec, PassKind kind, int face,
                                    int priority) {
   LineParams params = plan.params;
-  if (kind == PassKind::bending) params.lines.min_length_mm = params.lines.min_bending_length_mm;
+  if (kind == PassKind::Bending) params.lines.min_length_mm = params.lines.min_bending_length_mm;
   TraceOptions trace;
   trace.step_mm = params.lines.step_mm;
   trace.edge_margin_mm = params.lines.edge_margin_mm;
@@ -141,7 +141,7 @@ std::vector<Candidate> plan_family(Plan& plan, const FamilySpec& spec, PassKind 
 
 FamilySpec family_spec(const Plan& plan, PassKind kind) {
   FamilySpec spec;
-  const bool bending = kind == PassKind::bending;
+  const bool bending = kind == PassKind::Bending;
   spec.threshold = bending ? plan.k_min : plan.params.lines.min_shrink_strain;
   spec.reference = bending ? plan.theta_ref : plan.shrink_ref_mm;
   spec.min_spacing_mm = plan.params.lines.min_spacing_mm;
@@ -155,11 +155,11 @@ std::vector<Candidate> plan_bending(Plan& plan, const std::vector<Eigen::Matrix3
   const FieldSampler& sampler = plan.sampler;
   for (const int face : {1, -1}) {
     for (const bool secondary : {false, true}) {
-      FamilySpec spec = family_spec(plan, PassKind::bending);
+      FamilySpec spec = family_spec(plan, PassKind::Bending);
       spec.sample = [&sampler, &need, face, secondary](const GridPoint& uv, const LocalFrame& f) {
         return tensor_need(sampler, need, uv, f, face, secondary);
       };
-      for (Candidate& c : plan_family(plan, spec, PassKind::bending, face, secondary ? 2 : 1)) {
+      for (Candidate& c : plan_family(plan, spec, PassKind::Bending, face, secondary ? 2 : 1)) {
         out.push_back(std::move(c));
       }
     }
@@ -249,7 +249,7 @@ std::vector<Candidate> plan_shrink(Plan& plan, const std::vector<Eigen::Matrix3d
   const double k_min = plan.k_min;
   for (const int face : {1, -1}) {
     for (const bool secondary : {false, true}) {
-      FamilySpec spec = family_spec(plan, PassKind::shrink);
+      FamilySpec spec = family_spec(plan, PassKind::Shrink);
       spec.sample = [&sampler, &need, &curvature_need, face, secondary, k_min](
                         const GridPoint& uv, const LocalFrame& f) {
         FamilyNeed n = tensor_need(sampler, need, uv, f, 1.0, secondary);
@@ -258,7 +258,7 @@ std::vector<Candidate> plan_shrink(Plan& plan, const std::vector<Eigen::Matrix3d
         if (n.bending_limit < k_min) n.need = 0.0;
         return n;
       };
-      for (Candidate& c : plan_family(plan, spec, PassKind::shrink, face, 0)) {
+      for (Candidate& c : plan_family(plan, spec, PassKind::Shrink, face, 0)) {
         out.push_back(std::move(c));
       }
     }
@@ -335,7 +335,7 @@ std::vector<const Candidate*> execution_order(const std::vector<const Candidate*
                                               int& close_successions) {
   std::vector<const Candidate*> out;
   const Candidate* previous = nullptr;
-  for (const PassKind kind : {PassKind::bending, PassKind::shrink}) {
+  for (const PassKind kind : {PassKind::Bending, PassKind::Shrink}) {
     std::vector<const Candidate*> group;
     for (const Candidate* c : passes) {
       if (c->pass.kind == kind) group.push_back(c);
@@ -393,13 +393,13 @@ HeatingPass finish_pass(const Candidate& c, const Eigen::Isometry3d& cell_from_p
   HeatingPass pass = c.pass;
   if (!on_this_face) {
     // The other face's pass, drawn where it will run: on the bottom face.
-    pass.side = PlateSide::bottom;
+    pass.side = PlateSide::Bottom;
     for (std::size_t k = 0; k < pass.path_plate_mm.size(); ++k) {
       const auto f = sampler.frame(c.vertex_uv[k]);
       if (f) pass.path_plate_mm[k] -= thickness_mm * f->normal;
     }
   } else {
-    pass.side = PlateSide::top;
+    pass.side = PlateSide::Top;
   }
   pass.path_cell_mm.clear();
   for (const Vec3& p : pass.path_plate_mm) pass.path_cell_mm.push_back(cell_from_plate * p);
@@ -507,7 +507,7 @@ Result<PlanResult> plan_once(StrainField analysed, const PlanOptions& options,
                                              std::to_string(std::lround(pass.length_mm())) +
                                              " mm): " + ok.error().message);
     }
-    (pass.kind == PassKind::bending ? summary.bending_passes : summary.shrink_passes)++;
+    (pass.kind == PassKind::Bending ? summary.bending_passes : summary.shrink_passes)++;
     if (pass.capped) ++summary.capped_passes;
     job.passes.push_back(std::move(pass));
   }

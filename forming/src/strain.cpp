@@ -128,7 +128,7 @@ std::vector<Vec3> smooth_points(const std::vector<Vec3>& points, const std::vect
 // First derivative along one index direction at (i, j): central when both neighbours are
 // usable, else second-order one-sided, else first-order one-sided.
 // Which difference a first derivative came from: their truncation errors differ.
-enum class Stencil { central, one_sided, first_order };
+enum class Stencil { Central, OneSided, FirstOrder };
 
 template <typename Field>
 std::optional<Vec3> first_difference(const Field& value, const std::vector<char>& ok, int rows,
@@ -144,18 +144,18 @@ std::optional<Vec3> first_difference(const Field& value, const std::vector<char>
     if (stencil != nullptr) *stencil = s;
   };
   if (usable(-1) && usable(1)) {
-    used(Stencil::central);
+    used(Stencil::Central);
     return (at(1) - at(-1)) / 2.0;
   }
   if (usable(1) && usable(2)) {
-    used(Stencil::one_sided);
+    used(Stencil::OneSided);
     return (-3.0 * at(0) + 4.0 * at(1) - at(2)) / 2.0;
   }
   if (usable(-1) && usable(-2)) {
-    used(Stencil::one_sided);
+    used(Stencil::OneSided);
     return (3.0 * at(0) - 4.0 * at(-1) + at(-2)) / 2.0;
   }
-  used(Stencil::first_order);
+  used(Stencil::FirstOrder);
   if (usable(1)) return at(1) - at(0);
   if (usable(-1)) return at(0) - at(-1);
   return std::nullopt;
@@ -169,9 +169,9 @@ Vec3 corrected_tangent(const Vec3& tangent, const Vec3& second, const Vec3& norm
                        Stencil stencil) {
   const double k = second.dot(normal) / tangent.norm();
   switch (stencil) {
-    case Stencil::central: return tangent / (1.0 - k * k / 6.0);
-    case Stencil::one_sided: return tangent / (1.0 + k * k / 3.0);
-    case Stencil::first_order: return tangent;
+    case Stencil::Central: return tangent / (1.0 - k * k / 6.0);
+    case Stencil::OneSided: return tangent / (1.0 + k * k / 3.0);
+    case Stencil::FirstOrder: return tangent;
   }
   return tangent;
 }
@@ -205,8 +205,8 @@ std::vector<std::optional<Derivatives>> differentiate(const std::vector<Vec3>& p
   std::vector<Vec3> dv(n, Vec3::Zero());
   std::vector<char> has_du(n, 0);
   std::vector<char> has_dv(n, 0);
-  std::vector<Stencil> du_stencil(n, Stencil::central);
-  std::vector<Stencil> dv_stencil(n, Stencil::central);
+  std::vector<Stencil> du_stencil(n, Stencil::Central);
+  std::vector<Stencil> dv_stencil(n, Stencil::Central);
   for (int i = 0; i < rows; ++i) {
     for (int j = 0; j < cols; ++j) {
       const std::size_t k = index(i, j, cols);

@@ -168,17 +168,17 @@ Result<HeatingPass> read_pass(const Reader& r, const Json& j, std::size_t positi
 
   HF_TRY_ASSIGN(value, r.member(j, field, "kind", true));
   if (*value == "bending") {
-    pass.kind = forming::PassKind::bending;
+    pass.kind = forming::PassKind::Bending;
   } else if (*value == "shrink") {
-    pass.kind = forming::PassKind::shrink;
+    pass.kind = forming::PassKind::Shrink;
   } else {
     return r.fail(field + ".kind", "expected \"bending\" or \"shrink\", found " + value->dump());
   }
   HF_TRY_ASSIGN(value, r.member(j, field, "side", true));
   if (*value == "top") {
-    pass.side = forming::PlateSide::top;
+    pass.side = forming::PlateSide::Top;
   } else if (*value == "bottom") {
-    pass.side = forming::PlateSide::bottom;
+    pass.side = forming::PlateSide::Bottom;
   } else {
     return r.fail(field + ".side", "expected \"top\" or \"bottom\", found " + value->dump());
   }

@@ -58,11 +58,11 @@ void expect_runnable(const HeatingJob& job, const PlanOptions& o) {
   EXPECT_TRUE(check_job(job, o.limits));
   for (const HeatingPass& p : job.passes) {
     SCOPED_TRACE(testing::Message() << "pass " << p.index);
-    EXPECT_EQ(p.side, PlateSide::top);
+    EXPECT_EQ(p.side, PlateSide::Top);
     ASSERT_GE(p.path_plate_mm.size(), 2u);
     ASSERT_EQ(p.speed_mm_s.size() + 1, p.path_plate_mm.size());
     EXPECT_GE(p.length_mm(),
-              (p.kind == PassKind::bending ? o.lines.min_bending_length_mm : o.lines.min_length_mm) - 1e-6);
+              (p.kind == PassKind::Bending ? o.lines.min_bending_length_mm : o.lines.min_length_mm) - 1e-6);
     int runs = 1;
     for (std::size_t k = 1; k < p.speed_mm_s.size(); ++k) runs += p.speed_mm_s[k] != p.speed_mm_s[k - 1];
     EXPECT_LE(runs, 5);
@@ -117,7 +117,7 @@ TEST(Planner, CylinderFromFlatGivesParallelLinesAcrossTheBendAtTheRightSpacingAn
   for (std::size_t k = 0; k < lines.size(); ++k) {
     const HeatingPass& p = *lines[k];
     SCOPED_TRACE(testing::Message() << "line at x = " << p.path_plate_mm.front().x());
-    EXPECT_EQ(p.kind, PassKind::bending);
+    EXPECT_EQ(p.kind, PassKind::Bending);
     EXPECT_GT(std::abs(direction(p).y()), std::cos(0.2 * std::numbers::pi / 180.0));
     EXPECT_LT(chord_deviation(p), 0.01);
     EXPECT_NEAR(p.length_mm(), kLength - 2 * kMargin, 0.5);
@@ -237,7 +237,7 @@ TEST(Planner, BendingTowardTheBottomFaceAsksForTheTurnOverFirst) {
   EXPECT_EQ(r.job.prediction.other_face_passes, 7);
   EXPECT_GT(r.job.prediction.other_face_heating_s, 0.0);
   for (const HeatingPass& p : r.deferred_passes) {
-    EXPECT_EQ(p.side, PlateSide::bottom);
+    EXPECT_EQ(p.side, PlateSide::Bottom);
     for (const Vec3& v : p.path_plate_mm) EXPECT_NEAR(v.z(), -kThickness, 1e-9);  // on the bottom face
   }
   // Turned over (the cell's up is the plate's −z), the same plate gets the seven passes.
@@ -263,7 +263,7 @@ TEST(Planner, SaddleNeedsBothFaces) {
     EXPECT_FALSE(r.summary.deferred);  // equal work on both faces: the up face goes first
     ASSERT_FALSE(r.job.passes.empty());
     int bottom = 0;
-    for (const HeatingPass& p : r.deferred_passes) bottom += p.side == PlateSide::bottom;
+    for (const HeatingPass& p : r.deferred_passes) bottom += p.side == PlateSide::Bottom;
     EXPECT_GT(bottom, 0);
     if (membrane) continue;
     // Concave up across x: top lines run along y; concave down across y: bottom lines along x.
@@ -365,7 +365,7 @@ TEST(Planner, PillowGetsShrinkLinesFromTheEdge) {
   ASSERT_GT(r.summary.bending_passes, 0);
   bool shrink_seen = false;
   for (const HeatingPass& p : r.job.passes) {
-    if (p.kind == PassKind::bending) {
+    if (p.kind == PassKind::Bending) {
       EXPECT_FALSE(shrink_seen) << "bending passes go before shrink passes";
       continue;
     }

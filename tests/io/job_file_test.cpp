@@ -29,8 +29,8 @@ HeatingJob sample_job() {
   for (int k = 0; k < 2; ++k) {
     HeatingPass p;
     p.index = k;
-    p.kind = k == 0 ? forming::PassKind::bending : forming::PassKind::shrink;
-    p.side = forming::PlateSide::top;
+    p.kind = k == 0 ? forming::PassKind::Bending : forming::PassKind::Shrink;
+    p.side = forming::PlateSide::Top;
     p.path_plate_mm = {{-1.0 / 7.0, -356.0, 0.1}, {0.0, 0.0, 1e-12}, {3.0, 356.0 + k, -0.2}};
     for (const auto& v : p.path_plate_mm) p.path_cell_mm.push_back(job.cell_from_plate * v);
     p.speed_mm_s = {10.4, 6.3 + k};

@@ -50,7 +50,7 @@ BSplineSurface rolled_plate(double radius_mm, double length_mm) {
 }
 
 forming::HeatingPass straight_pass(const Vec3& from, const Vec3& to, double speed_mm_s,
-                                   PlateSide side = PlateSide::top, double power_kw = 90.0) {
+                                   PlateSide side = PlateSide::Top, double power_kw = 90.0) {
   forming::HeatingPass pass;
   pass.side = side;
   pass.path_cell_mm = {from, to};
@@ -416,7 +416,7 @@ TEST(PlantAcceptance, ACentreBandOfShrinkPassesGivesASaddle) {
   std::vector<forming::HeatingPass> passes;
   for (double y : {250.0, 180.0, 320.0}) {
     forming::HeatingPass pass = straight_pass(Vec3(-20, y, 20), Vec3(720, y, 20), 5.0);
-    pass.kind = forming::PassKind::shrink;
+    pass.kind = forming::PassKind::Shrink;
     passes.push_back(pass);
   }
   heat_or_fail(plant, job_of(passes));
@@ -496,7 +496,7 @@ TEST(PlantPhysics, ABottomPassBendsTheOtherWay) {
   Plant plant = make_plant(flat_plate(600, 400), options);
   heat_or_fail(
       plant,
-      job_of({straight_pass(Vec3(300, -20, 20), Vec3(300, 420, 20), 10.0, PlateSide::bottom)}));
+      job_of({straight_pass(Vec3(300, -20, 20), Vec3(300, 420, 20), 10.0, PlateSide::Bottom)}));
   const double theta = inherent_deformation(options.constants, 20.0, 10.0, 90.0).angle_rad;
   EXPECT_NEAR(fold_angle(plant, 300, 120, 280) / theta, -1.0, 0.02);
 }
@@ -851,13 +851,13 @@ TEST(PlantSpeed, TenPassesOnTheSamplePlate) {
         "[ figures  ] sample plate 949 x 799 x 29, %zu vertices, 10 passes, %s: %.2f s CPU, "
         "%d Newton iterations, %d factorisations\n",
         plant.vertices_cell().size(),
-        schedule == SolveSchedule::after_each_pass ? "after each pass" : "once per job", *cpu_s,
+        schedule == SolveSchedule::AfterEachPass ? "after each pass" : "once per job", *cpu_s,
         report ? report->newton_iterations : -1, report ? report->factorizations : -1);
     return plant;
   };
   double each_s = 0, once_s = 0;
-  const Plant each = run(SolveSchedule::after_each_pass, 20.0, &each_s);
-  const Plant once = run(SolveSchedule::once_per_job, 20.0, &once_s);
+  const Plant each = run(SolveSchedule::AfterEachPass, 20.0, &each_s);
+  const Plant once = run(SolveSchedule::OncePerJob, 20.0, &once_s);
   // Solving between passes moves where later passes land by a fraction of a millimetre; the
   // shapes agree to a small part of the plate's rise.
   double rise = 0, apart = 0;

@@ -323,7 +323,7 @@ Result<HeatReport> Plant::heat(const forming::HeatingJob& job) {
   bool at_final_tolerance = true;
   for (std::size_t i = 0; i < job.passes.size(); ++i) {
     PassResponse response = apply_pass(job.passes[i], heated_share);
-    if (options_.schedule == SolveSchedule::after_each_pass && response.triangles_heated > 0) {
+    if (options_.schedule == SolveSchedule::AfterEachPass && response.triangles_heated > 0) {
       const bool last = i + 1 == job.passes.size();
       ShellSolveOptions solver = options_.solver;
       if (!last) {
@@ -341,9 +341,9 @@ Result<HeatReport> Plant::heat(const forming::HeatingJob& job) {
     }
     report.passes.push_back(response);
   }
-  if (options_.schedule == SolveSchedule::once_per_job || !at_final_tolerance) {
+  if (options_.schedule == SolveSchedule::OncePerJob || !at_final_tolerance) {
     ShellSolveOptions solver = options_.solver;
-    solver.reference_residual_n = load_scale_n;  // 0 for once_per_job: its own start
+    solver.reference_residual_n = load_scale_n;  // 0 for OncePerJob: its own start
     report.job_solve = shell_.solve(solver);
     report.newton_iterations += report.job_solve.iterations;
     report.factorizations += report.job_solve.factorizations;
@@ -451,7 +451,7 @@ PassResponse Plant::apply_pass(const forming::HeatingPass& pass,
   }
 
   // Heated face relative to the mesh's own normal side.
-  const double heated_side = mesh_side_up() * (pass.side == forming::PlateSide::top ? 1.0 : -1.0);
+  const double heated_side = mesh_side_up() * (pass.side == forming::PlateSide::Top ? 1.0 : -1.0);
   const double youngs_modulus = options_.youngs_modulus_mpa;
   std::vector<double> share_now(shell_.triangle_count(), 0.0);
   for (std::size_t t = 0; t < shell_.triangle_count(); ++t) {

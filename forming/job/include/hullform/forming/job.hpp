@@ -13,25 +13,25 @@
 namespace hullform::forming {
 
 /// Which face of the plate a pass heats, as the plate lies on the bed when the job is made.
-/// The head heats from above, so a job's passes are all `top`; when the other face needs work
+/// The head heats from above, so a job's passes are all `Top`; when the other face needs work
 /// the job says `turn_over_after` and those passes are planned after the rescan.
-enum class PlateSide { top, bottom };
+enum class PlateSide { Top, Bottom };
 
 /// Why a pass is there.
 enum class PassKind {
-  bending,  ///< a line across the direction that must bend (angular distortion)
-  shrink,   ///< a membrane-correction line (in-plane shrinkage)
+  Bending,  ///< a line across the direction that must bend (angular distortion)
+  Shrink,   ///< a membrane-correction line (in-plane shrinkage)
 };
 
-inline const char* to_string(PlateSide side) { return side == PlateSide::top ? "top" : "bottom"; }
+inline const char* to_string(PlateSide side) { return side == PlateSide::Top ? "top" : "bottom"; }
 inline const char* to_string(PassKind kind) {
-  return kind == PassKind::bending ? "bending" : "shrink";
+  return kind == PassKind::Bending ? "bending" : "shrink";
 }
 
 struct HeatingPass {
   int index = 0;  ///< order of execution, 0-based
-  PassKind kind = PassKind::bending;
-  PlateSide side = PlateSide::top;
+  PassKind kind = PassKind::Bending;
+  PlateSide side = PlateSide::Top;
   /// The path on the plate's top face, in the plate (reference) frame and in the cell frame;
   /// the same vertices. At least two.
   std::vector<Eigen::Vector3d> path_plate_mm;

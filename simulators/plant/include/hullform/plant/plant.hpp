@@ -6,7 +6,8 @@
 /// (process.hpp, scattered per pass, optionally drifting), and the plate then takes its
 /// elastic equilibrium; a scan returns points on its top face as a gantry scanner sees them.
 ///
-/// It knows nothing of the planner: it reads only the plain job types (forming/job.hpp).
+/// It knows nothing of the planner: it links only the plain job types (hullform::job,
+/// forming/job.hpp).
 /// Frames: `cell` (bed: X along the gantry, Z up) and `plate` (the frame of the initial
 /// surface). Millimetres, seconds, kilowatts, degrees at the boundary.
 ///
@@ -59,7 +60,7 @@ struct SurfaceMesh {
                                        double target_edge_mm);
 
 /// When the plant solves for equilibrium during a job.
-enum class SolveSchedule { after_each_pass, once_per_job };
+enum class SolveSchedule { AfterEachPass, OncePerJob };
 
 struct PlantOptions {
   double thickness_mm = 29.0;
@@ -74,10 +75,10 @@ struct PlantOptions {
   double edge_start_factor = 0.5;  ///< effect at the very end of a path, relative to mid-path
   double overlap_angle_factor = 0.7;
   double longitudinal_curvature_ratio = 0.1;  ///< kappa*_par / kappa*_perp
-  SolveSchedule schedule = SolveSchedule::after_each_pass;
-  /// The equilibrium a job ends in (and every solve of once_per_job).
+  SolveSchedule schedule = SolveSchedule::AfterEachPass;
+  /// The equilibrium a job ends in (and every solve of OncePerJob).
   ShellSolveOptions solver;
-  /// The solves between passes (after_each_pass) only place the next pass on the plate as
+  /// The solves between passes (AfterEachPass) only place the next pass on the plate as
   /// it is: 1e-4 of a pass's load leaves positions within a micrometre or so, at a third of
   /// the cost. The job's last pass is solved to `solver`'s tolerance.
   double intermediate_relative_tolerance = 1e-4;
@@ -96,12 +97,12 @@ struct PassResponse {
   double angle_deg = 0.0;
   double transverse_shrink_mm = 0.0;
   std::size_t triangles_heated = 0;
-  ShellSolveReport solve;  ///< the solve after this pass (after_each_pass)
+  ShellSolveReport solve;  ///< the solve after this pass (AfterEachPass)
 };
 
 struct HeatReport {
   std::vector<PassResponse> passes;
-  /// The solve at the end of the job: once_per_job, or after_each_pass when the last pass
+  /// The solve at the end of the job: OncePerJob, or AfterEachPass when the last pass
   /// missed the plate (the passes before it were solved to the intermediate tolerance).
   ShellSolveReport job_solve;
   int newton_iterations = 0;  ///< over the whole job
