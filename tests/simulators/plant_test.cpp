@@ -85,7 +85,7 @@ PlantOptions test_options(double thickness_mm, double edge_mm) {
   PlantOptions o;
   o.thickness_mm = thickness_mm;
   o.target_edge_mm = edge_mm;
-  o.edge_ramp_mm = 0.0;  // tests of the constants look at mid-path; the ramp has its own test
+  o.end_ramp_mm = 0.0;  // tests of the constants look at mid-path; the ramp has its own test
   return o;
 }
 
@@ -454,7 +454,7 @@ TEST(PlantAcceptance, ResultsConvergeAsTheMeshIsRefined) {
 TEST(PlantPhysics, EdgeEffectWeakensThePassNearItsEnds) {
   PlantOptions options = test_options(20.0, 20.0);
   Plant steady = make_plant(flat_plate(600, 500), options);
-  options.edge_ramp_mm = 75.0;
+  options.end_ramp_mm = 75.0;
   Plant ramped = make_plant(flat_plate(600, 500), options);
   const auto job = job_of({straight_pass(Vec3(300, -20, 20), Vec3(300, 520, 20), 10.0)});
   heat_or_fail(steady, job);

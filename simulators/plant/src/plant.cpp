@@ -45,8 +45,8 @@ std::optional<std::string> check_options(const PlantOptions& o) {
   positive(o.truth.shrink_gain, "truth.shrink_gain");
   within(o.truth.scatter, 0.0, 1.0, "truth.scatter");
   within(o.truth.drift_per_pass, -0.5, 0.5, "truth.drift_per_pass");
-  within(o.edge_ramp_mm, 0.0, 1e4, "edge_ramp_mm");
-  within(o.edge_start_factor, 0.0, 1.0, "edge_start_factor");
+  within(o.end_ramp_mm, 0.0, 1e4, "end_ramp_mm");
+  within(o.end_start_factor, 0.0, 1.0, "end_start_factor");
   within(o.overlap_angle_factor, 0.0, 1.0, "overlap_angle_factor");
   within(o.longitudinal_curvature_ratio, -1.0, 1.0, "longitudinal_curvature_ratio");
   positive(o.solver.relative_tolerance, "solver.relative_tolerance");
@@ -500,11 +500,11 @@ PassResponse Plant::apply_pass(const forming::HeatingPass& pass,
     const double along_chord = std::clamp((centroid - seg.a).dot(along), 0.0, chord_length);
     const double s = seg.s_a + (seg.s_b - seg.s_a) * along_chord / chord_length;
     double ramp = 1.0;
-    if (options_.edge_ramp_mm > 0) {
+    if (options_.end_ramp_mm > 0) {
       const double from_end = std::min(s - s_first, s_last - s);
       ramp =
-          options_.edge_start_factor + (1.0 - options_.edge_start_factor) *
-                                           std::clamp(from_end / options_.edge_ramp_mm, 0.0, 1.0);
+          options_.end_start_factor + (1.0 - options_.end_start_factor) *
+                                           std::clamp(from_end / options_.end_ramp_mm, 0.0, 1.0);
     }
     const double overlap =
         1.0 - (1.0 - options_.overlap_angle_factor) * std::min(1.0, heated_share[t]);

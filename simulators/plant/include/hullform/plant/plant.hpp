@@ -22,8 +22,8 @@
 ///    (b (1 + nu r)) toward the heated face and kappa*_par = r kappa*_perp (r = 0.1): the plate
 ///    either side of a long line holds kappa*_par back, which through Poisson's ratio adds
 ///    nu r kappa*_perp across the line, so the line's fold is theta;
-///  - all of it ramps from edge_start_factor at the ends of the path's on-plate part to 1 at
-///    edge_ramp_mm from them; the curvature is multiplied by overlap_angle_factor (blended
+///  - all of it ramps from end_start_factor at the ends of the path's on-plate part to 1 at
+///    end_ramp_mm from them; the curvature is multiplied by overlap_angle_factor (blended
 ///    by area share) where the band covers a band already heated earlier in the same job.
 /// Equilibrium is solved after every pass by default, so later passes land on the plate as it
 /// is by then (between passes to intermediate_relative_tolerance, the last to the full one;
@@ -71,8 +71,8 @@ struct PlantOptions {
   double poisson_ratio = 0.3;
   ProcessConstants constants;  ///< nominal constants; the truth is these times truth's gains
   PlantTruth truth;
-  double edge_ramp_mm = 75.0;      ///< length of the end-of-path ramp; 0 = no edge effect
-  double edge_start_factor = 0.5;  ///< effect at the very end of a path, relative to mid-path
+  double end_ramp_mm = 75.0;     ///< length of the end-of-path ramp; 0 = no edge effect
+  double end_start_factor = 0.5;  ///< effect at the very end of a path, relative to mid-path
   double overlap_angle_factor = 0.7;
   double longitudinal_curvature_ratio = 0.1;  ///< kappa*_par / kappa*_perp
   SolveSchedule schedule = SolveSchedule::AfterEachPass;
