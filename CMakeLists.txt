@@ -43,6 +43,8 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/forming/CMakeLists.txt)
   add_subdirectory(forming)
 endif()
 add_subdirectory(io)
+# cycle/: one iteration of the loop (above geometry and forming, below tools and the daemon).
+add_subdirectory(cycle)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/simulators/CMakeLists.txt)
   add_subdirectory(simulators)
 endif()

@@ -1,0 +1,4 @@
+# The cycle library: the prepared plate and the step on synthetic scans (geometry sampling,
+# no plant), and the step driven with the plate plant as hullform-sim drives it.
+hf_add_test(NAME cycle_step SRCS step_test.cpp DEPS hullform::cycle)
+hf_add_test(NAME cycle_plant_loop SRCS plant_loop_test.cpp DEPS hullform::cycle hullform::plant)

@@ -1,0 +1,87 @@
+// The cycle's step driven the way `hullform-sim form` drives it: the plate plant (flat RB on
+// the bed, a plant answering 20 % more angle than the planner's model) is scanned, stepped,
+// heated and turned as each job asks, with the state each step returns fed into the next.
+// What it shows: the calibration a step makes is the model its job is planned with and the
+// one the next step starts from, and the jobs bring the plate toward its design.
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <vector>
+
+#include "hullform/cycle/plate.hpp"
+#include "hullform/cycle/step.hpp"
+#include "hullform/plant/plant.hpp"
+#include "sample_plate.hpp"
+
+namespace hullform::cycle {
+namespace {
+
+TEST(CycleWithThePlant, TheCalibrationAStepMakesIsPlannedWithAndCarriedIntoTheNext) {
+  PlateOptions plate_options;
+  plate_options.thickness_mm = 29.0;
+  plate_options.node_rows = plate_options.node_cols = 20;
+  auto prepared = prepare_plate(test::sample_plate(), plate_options);
+  ASSERT_TRUE(prepared) << prepared.error().message;
+
+  plant::PlantOptions plant_options;
+  plant_options.thickness_mm = 29.0;
+  plant_options.target_edge_mm = 25.0;
+  plant_options.truth.angle_gain = 1.2;
+  plant_options.truth.seed = 3;
+  Eigen::Isometry3d on_bed = Eigen::Isometry3d::Identity();
+  on_bed.translation() = geometry::Vec3(500.0, 200.0, 0.0);
+  auto made = plant::Plant::create(prepared->development().developed_surface, on_bed, plant_options);
+  ASSERT_TRUE(made) << made.error().message;
+  plant::Plant plate = std::move(*made);
+  plant::ScannerOptions scanner;
+  scanner.spacing_mm = 15.0;
+  scanner.noise_mm = 0.5;
+
+  CycleOptions options;
+  options.scanner_noise_mm = 0.5;
+  options.max_iterations = 4;
+  options.plate_id = "sample";
+  CycleState state;
+  std::vector<double> rms_mm;
+  bool calibrated = false;
+  for (int k = 0; k <= options.max_iterations && !calibrated; ++k) {
+    auto scan = plate.scan(scanner, 100 + static_cast<std::uint64_t>(k));
+    ASSERT_TRUE(scan) << scan.error().message;
+    const auto stepped = step(*prepared, state, scan->points_cell_mm, options);
+    ASSERT_TRUE(stepped) << stepped.error().message;
+    EXPECT_EQ(stepped->iteration, k);
+    EXPECT_EQ(stepped->next.iteration, k + 1);
+    rms_mm.push_back(stepped->comparison.acceptance.least_squares.rms_mm);
+    if (stepped->calibration) {
+      ASSERT_TRUE(*stepped->calibration) << stepped->calibration->error().message;
+      const forming::CalibrationResult& calibration = **stepped->calibration;
+      if (calibration.angle_updated) {
+        calibrated = true;
+        EXPECT_EQ(calibration.constants.calibration_rounds, state.model.calibration_rounds + 1);
+        EXPECT_NE(calibration.constants.angle_coefficient, state.model.angle_coefficient);
+        // Planned with the calibrated constants, and handed on with them.
+        EXPECT_EQ(stepped->model.angle_coefficient, calibration.constants.angle_coefficient);
+        EXPECT_EQ(stepped->next.model.angle_coefficient, calibration.constants.angle_coefficient);
+        EXPECT_EQ(stepped->next.model.calibration_rounds, calibration.constants.calibration_rounds);
+      }
+    } else {
+      EXPECT_EQ(stepped->model.angle_coefficient, state.model.angle_coefficient);
+    }
+    if (!stepped->plan) break;
+    const forming::HeatingJob& job = stepped->plan->job;
+    if (!job.passes.empty()) {
+      const auto heated = plate.heat(job);
+      ASSERT_TRUE(heated) << heated.error().message;
+    }
+    if (job.turn_over_after) plate.turn_over();
+    EXPECT_EQ(stepped->next.flipped, !plate.initial_face_up()) << "the state follows the crane";
+    state = stepped->next;
+  }
+  EXPECT_TRUE(calibrated) << "a job with passes ran and was rescanned within the budget";
+  ASSERT_GE(rms_mm.size(), 2u);
+  EXPECT_LT(rms_mm.back(), 0.8 * rms_mm.front()) << "the jobs bring the plate toward its design";
+}
+
+}  // namespace
+}  // namespace hullform::cycle
