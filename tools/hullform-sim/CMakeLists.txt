@@ -1,8 +1,8 @@
-# hullform-sim: the cell without hardware. The binary composes the controller side (forming,
-# geometry) with the plant from simulators/; the plant library itself never sees the planner.
+# hullform-sim: the cell without hardware. The binary drives the loop's iteration (cycle/) with
+# the plant from simulators/; the plant library itself never sees the planner.
 find_package(CLI11 CONFIG QUIET)
 add_executable(hullform-sim main.cpp scenario.cpp form_loop.cpp)
-target_link_libraries(hullform-sim PRIVATE hullform::geometry hullform::forming hullform::plant
+target_link_libraries(hullform-sim PRIVATE hullform::cycle hullform::plant
   hullform::io yaml-cpp nlohmann_json::nlohmann_json)
 if(TARGET CLI11::CLI11)
   target_link_libraries(hullform-sim PRIVATE CLI11::CLI11)

@@ -1,7 +1,8 @@
 #pragma once
-// The paper's loop offline, in one process: plant -> scan -> compare -> fit, align, map ->
-// calibrate -> plan -> plant heats the job -> ... The controller side (everything after the
-// scan) knows nothing of the plant's constants; it sees only scans.
+// The paper's loop offline, in one process: the plant is scanned, the cycle library's step
+// (hullform/cycle/step.hpp: compare, fit, align, map, calibrate, plan) answers with the next
+// job, the plant heats it, and so on. This file is the driver only: the plant, the rows, the
+// report files. The controller side knows nothing of the plant's constants; it sees only scans.
 
 #include <filesystem>
 #include <functional>
