@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <string>
 #include <utility>
 
 #include "hullform/geometry/correspondence.hpp"
@@ -139,10 +141,45 @@ std::optional<Result<forming::CalibrationResult>> calibrate(const PreparedPlate&
   return forming::calibrate(last.job, last.grid, mapping.grid, state.model, calibration);
 }
 
+// The options come from a cell's configuration: InvalidConfig naming the field.
+Result<void> check_options(const CycleOptions& o) {
+  const auto bad = [](const std::string& what) {
+    return make_error(ErrorCode::InvalidConfig, "cycle options: " + what);
+  };
+  const auto positive = [](double x) { return std::isfinite(x) && x > 0.0; };
+  if (!positive(o.tolerance.max_mm)) return bad("tolerance.max_mm must be a positive length");
+  if (!positive(o.tolerance.rms_mm)) return bad("tolerance.rms_mm must be a positive length");
+  if (o.max_iterations < 0) return bad("max_iterations must be >= 0");
+  if (!(std::isfinite(o.scanner_noise_mm) && o.scanner_noise_mm >= 0.0)) {
+    return bad("scanner_noise_mm must be a length >= 0");
+  }
+  if (o.fit_ctrl < 4) return bad("fit_ctrl must be >= 4 (a cubic net)");
+  if (o.threads < 0) return bad("threads must be >= 0");
+  return {};
+}
+
+Result<void> check_scan(std::span<const Vec3> scan, int iteration) {
+  for (std::size_t i = 0; i < scan.size(); ++i) {
+    if (!scan[i].allFinite()) {
+      return make_error(ErrorCode::InvalidInput, "scan " + std::to_string(iteration) + ": point " +
+                                                     std::to_string(i) + " is not finite");
+    }
+  }
+  return {};
+}
+
 }  // namespace
 
 Result<StepResult> step(const PreparedPlate& plate, const CycleState& state,
                         std::span<const Vec3> scan_cell_mm, const CycleOptions& options) {
+  if (auto checked = check_options(options); !checked) return tl::unexpected(checked.error());
+  if (state.iteration < 0) {
+    return make_error(ErrorCode::InvalidInput, "cycle state: iteration " +
+                                                   std::to_string(state.iteration) + " is negative");
+  }
+  if (auto checked = check_scan(scan_cell_mm, state.iteration); !checked) {
+    return tl::unexpected(checked.error());
+  }
   const auto start = std::chrono::steady_clock::now();
   StepTimes times;
   auto compared = compare(plate, state, scan_cell_mm, options, times, start);

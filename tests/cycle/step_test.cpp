@@ -8,6 +8,8 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
+#include <string>
 #include <vector>
 
 #include "hullform/cycle/acceptance.hpp"
@@ -150,6 +152,21 @@ TEST_F(CycleStep, AScanOfTheFlatPlateGetsAJobAndTheStateToFeedBack) {
   EXPECT_EQ(next.model.calibration_rounds, 0);
 }
 
+TEST_F(CycleStep, TurnedOverTheScannerSeesTheOtherFaceAThicknessAway) {
+  const std::vector<Vec3> scan = scan_of(plate().development().developed_surface, 5);
+  CycleState state;
+  state.flipped = true;
+  const auto result = step(plate(), state, scan, options());
+  ASSERT_TRUE(result) << result.error().message;
+  EXPECT_TRUE(result->comparison.registration.flipped) << "the compare takes the cell's side up";
+  ASSERT_TRUE(result->mapping);
+  EXPECT_DOUBLE_EQ(result->mapping->scanned_offset_mm, kThicknessMm);
+  ASSERT_TRUE(result->plan);
+  ASSERT_TRUE(result->next.last);
+  EXPECT_TRUE(result->next.last->flipped);
+  EXPECT_EQ(result->next.flipped, !result->plan->job.turn_over_after);
+}
+
 TEST_F(CycleStep, TheBudgetsLastScanIsJudgedButNotPlanned) {
   const std::vector<Vec3> scan = scan_of(plate().development().developed_surface, 5);
   CycleState state;
@@ -229,6 +246,28 @@ TEST_F(CycleStep, ErrorsNameTheStepAndTheScan) {
   const auto result = step(plate(), state, three, options());
   ASSERT_FALSE(result);
   EXPECT_EQ(result.error().message.rfind("compare 2: ", 0), 0u) << result.error().message;
+}
+
+TEST_F(CycleStep, OptionsOutOfRangeAndPointsThatAreNotFiniteAreRefused) {
+  std::vector<Vec3> scan = scan_of(plate().design(), 3);
+  CycleOptions o = options();
+  o.tolerance.max_mm = 0.0;
+  auto result = step(plate(), CycleState{}, scan, o);
+  ASSERT_FALSE(result);
+  EXPECT_EQ(result.error().code, ErrorCode::InvalidConfig);
+  EXPECT_NE(result.error().message.find("tolerance.max_mm"), std::string::npos) << result.error().message;
+
+  o = options();
+  o.fit_ctrl = 3;
+  result = step(plate(), CycleState{}, scan, o);
+  ASSERT_FALSE(result);
+  EXPECT_NE(result.error().message.find("fit_ctrl"), std::string::npos) << result.error().message;
+
+  scan[17].y() = std::numeric_limits<double>::quiet_NaN();
+  result = step(plate(), CycleState{}, scan, options());
+  ASSERT_FALSE(result);
+  EXPECT_EQ(result.error().code, ErrorCode::InvalidInput);
+  EXPECT_EQ(result.error().message, "scan 0: point 17 is not finite");
 }
 
 TEST(Acceptance, AcceptedAtSpellsTheLoopsStrings) {

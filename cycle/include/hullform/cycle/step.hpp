@@ -147,7 +147,10 @@ struct StepResult {
 /// pair's line, the process model is calibrated on the last job (both scans analysed with that
 /// job's up face), and the next job is planned for the face that is up.
 ///
-/// Errors name the step and the scan's index ("compare 2: ...", "fit 2: ...", "compare 2
+/// Errors: InvalidConfig naming the option that is out of range (a tolerance that is not a
+/// positive length, a negative budget or noise, fit_ctrl below 4); InvalidInput for a negative
+/// state.iteration or a scan point that is not finite ("scan 2: point 17 is not finite").
+/// Past those, errors name the step and the scan's index ("compare 2: ...", "fit 2: ...", "compare 2
 /// (minimax): ...", "align 2: ...", "map 2: ...", "plan 2: ...") with the geometry's or the
 /// planner's code: fewer points than a registration needs, a scan that is not this plate, a
 /// fit the points do not determine, a plan the machine cannot run. A failed calibration is not
