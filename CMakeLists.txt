@@ -13,7 +13,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(HULLFORM_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(HULLFORM_FUZZ "Build libFuzzer targets (needs clang)" OFF)
-option(HULLFORM_BENCH "Build bench/ programs (peers: SISL, OpenCASCADE)" ON)
+option(HULLFORM_BENCH "Build bench/ programs (one whose peer library is missing is skipped)" ON)
 option(HULLFORM_WERROR "Treat warnings on project code as errors" ON)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
@@ -23,7 +23,6 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(OpenCASCADE REQUIRED)
-find_package(CLI11 QUIET)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(GTest REQUIRED)
 
@@ -37,17 +36,11 @@ set(HULLFORM_HULL_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data/hulls)
 
 add_subdirectory(core)
 add_subdirectory(geometry)
-# forming/ (planner) and simulators/ (plant) are being built up; each joins when its
-# CMakeLists.txt exists.
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/forming/CMakeLists.txt)
-  add_subdirectory(forming)
-endif()
+add_subdirectory(forming)
 add_subdirectory(io)
 # cycle/: one iteration of the loop (above geometry and forming, below tools and the daemon).
 add_subdirectory(cycle)
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/simulators/CMakeLists.txt)
-  add_subdirectory(simulators)
-endif()
+add_subdirectory(simulators)
 add_subdirectory(tools)
 add_subdirectory(tests)
 if(HULLFORM_BENCH)

@@ -1,18 +1,13 @@
-#include "hullform/io/occt_surface.hpp"
+#include "occt_surface.hpp"
 
 #include <Standard_Failure.hxx>
-#include <TColStd_Array1OfInteger.hxx>
-#include <TColStd_Array1OfReal.hxx>
 #include <TColStd_Array2OfReal.hxx>
 #include <TColgp_Array2OfPnt.hxx>
 #include <gp_Pnt.hxx>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
-#include "occt_knots.hpp"
-
-namespace hullform::io {
+namespace hullform::io::detail {
 namespace {
 
 bool is_clamped(const TColStd_Array1OfInteger& mults, int degree) {
@@ -28,10 +23,8 @@ std::vector<double> flat_knots(const TColStd_Array1OfReal& sequence) {
 
 }  // namespace
 
-namespace detail {
-
-// Flat knot vector -> distinct knots and multiplicities (1-based OCCT arrays). Knots are
-// grouped by exact equality: a clamped hullform knot vector repeats its knots bit for bit.
+// Knots are grouped by exact equality: a clamped hullform knot vector repeats its knots bit
+// for bit.
 void split_knots(const std::vector<double>& flat, TColStd_Array1OfReal& knots,
                  TColStd_Array1OfInteger& mults) {
   std::vector<double> distinct;
@@ -53,8 +46,6 @@ void split_knots(const std::vector<double>& flat, TColStd_Array1OfReal& knots,
   }
 }
 
-}  // namespace detail
-
 opencascade::handle<Geom_BSplineSurface> to_occt(const geometry::BSplineSurface& surface) {
   const int n_u = surface.count_u();
   const int n_v = surface.count_v();
@@ -69,8 +60,8 @@ opencascade::handle<Geom_BSplineSurface> to_occt(const geometry::BSplineSurface&
   TColStd_Array1OfReal knots_v(1, 1);
   TColStd_Array1OfInteger mults_u(1, 1);
   TColStd_Array1OfInteger mults_v(1, 1);
-  detail::split_knots(surface.knots_u(), knots_u, mults_u);
-  detail::split_knots(surface.knots_v(), knots_v, mults_v);
+  split_knots(surface.knots_u(), knots_u, mults_u);
+  split_knots(surface.knots_v(), knots_v, mults_v);
   if (!surface.is_rational()) {
     return new Geom_BSplineSurface(poles, knots_u, knots_v, mults_u, mults_v, surface.degree_u(),
                                    surface.degree_v());
@@ -83,7 +74,8 @@ opencascade::handle<Geom_BSplineSurface> to_occt(const geometry::BSplineSurface&
                                  surface.degree_u(), surface.degree_v());
 }
 
-geometry::BSplineSurface from_occt(const Geom_BSplineSurface& surface, double scale_to_mm) {
+Result<geometry::BSplineSurface> from_occt(const Geom_BSplineSurface& surface,
+                                           double scale_to_mm) {
   opencascade::handle<Geom_BSplineSurface> s =
       opencascade::handle<Geom_BSplineSurface>::DownCast(surface.Copy());
   try {
@@ -96,8 +88,9 @@ geometry::BSplineSurface from_occt(const Geom_BSplineSurface& surface, double sc
       s->Segment(u1, u2, v1, v2);
     }
   } catch (const Standard_Failure& e) {
-    throw std::logic_error(std::string("from_occt: cannot clamp the surface: ") +
-                           e.GetMessageString());
+    return make_error(ErrorCode::InvalidInput, std::string("invalid surface: OpenCASCADE cannot "
+                                                           "clamp it: ") +
+                                                   e.GetMessageString());
   }
 
   const int n_u = s->NbUPoles();
@@ -118,9 +111,17 @@ geometry::BSplineSurface from_occt(const Geom_BSplineSurface& surface, double sc
       if (rational) weights.push_back(s->Weight(i, j));
     }
   }
-  return geometry::BSplineSurface(s->UDegree(), s->VDegree(), flat_knots(s->UKnotSequence()),
-                                  flat_knots(s->VKnotSequence()), n_u, n_v, std::move(points),
+  std::vector<double> knots_u = flat_knots(s->UKnotSequence());
+  std::vector<double> knots_v = flat_knots(s->VKnotSequence());
+  // OpenCASCADE clamps a domain shorter than its parametric resolution to a single pole, and
+  // scaling can overflow a pole: both are the file's data, not a programmer's error.
+  if (auto problem = geometry::BSplineSurface::check_definition(
+          s->UDegree(), s->VDegree(), knots_u, knots_v, n_u, n_v, points, weights)) {
+    return make_error(ErrorCode::InvalidInput, "invalid surface: " + *problem);
+  }
+  return geometry::BSplineSurface(s->UDegree(), s->VDegree(), std::move(knots_u),
+                                  std::move(knots_v), n_u, n_v, std::move(points),
                                   std::move(weights));
 }
 
-}  // namespace hullform::io
+}  // namespace hullform::io::detail
