@@ -42,6 +42,8 @@ add_subdirectory(drivers)
 add_subdirectory(geometry)
 add_subdirectory(forming)
 add_subdirectory(io)
+# cycle/: one iteration of the loop (above geometry and forming, below tools and the daemon).
+add_subdirectory(cycle)
 add_subdirectory(simulators)
 add_subdirectory(tools)
 add_subdirectory(tests)

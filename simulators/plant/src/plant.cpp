@@ -46,8 +46,8 @@ std::optional<std::string> check_options(const PlantOptions& o) {
   positive(o.truth.shrink_gain, "truth.shrink_gain");
   within(o.truth.scatter, 0.0, 1.0, "truth.scatter");
   within(o.truth.drift_per_pass, -0.5, 0.5, "truth.drift_per_pass");
-  within(o.edge_ramp_mm, 0.0, 1e4, "edge_ramp_mm");
-  within(o.edge_start_factor, 0.0, 1.0, "edge_start_factor");
+  within(o.end_ramp_mm, 0.0, 1e4, "end_ramp_mm");
+  within(o.end_start_factor, 0.0, 1.0, "end_start_factor");
   within(o.overlap_angle_factor, 0.0, 1.0, "overlap_angle_factor");
   within(o.longitudinal_curvature_ratio, -1.0, 1.0, "longitudinal_curvature_ratio");
   positive(o.solver.relative_tolerance, "solver.relative_tolerance");
@@ -324,7 +324,7 @@ Result<HeatReport> Plant::heat(const forming::HeatingJob& job) {
   bool at_final_tolerance = true;
   for (std::size_t i = 0; i < job.passes.size(); ++i) {
     PassResponse response = apply_pass(job.passes[i], heated_share);
-    if (options_.schedule == SolveSchedule::after_each_pass && response.triangles_heated > 0) {
+    if (options_.schedule == SolveSchedule::AfterEachPass && response.triangles_heated > 0) {
       const bool last = i + 1 == job.passes.size();
       ShellSolveOptions solver = options_.solver;
       if (!last) {
@@ -342,9 +342,9 @@ Result<HeatReport> Plant::heat(const forming::HeatingJob& job) {
     }
     report.passes.push_back(response);
   }
-  if (options_.schedule == SolveSchedule::once_per_job || !at_final_tolerance) {
+  if (options_.schedule == SolveSchedule::OncePerJob || !at_final_tolerance) {
     ShellSolveOptions solver = options_.solver;
-    solver.reference_residual_n = load_scale_n;  // 0 for once_per_job: its own start
+    solver.reference_residual_n = load_scale_n;  // 0 for OncePerJob: its own start
     report.job_solve = shell_.solve(solver);
     report.newton_iterations += report.job_solve.iterations;
     report.factorizations += report.job_solve.factorizations;
@@ -452,7 +452,7 @@ PassResponse Plant::apply_pass(const forming::HeatingPass& pass,
   }
 
   // Heated face relative to the mesh's own normal side.
-  const double heated_side = mesh_side_up() * (pass.side == forming::PlateSide::top ? 1.0 : -1.0);
+  const double heated_side = mesh_side_up() * (pass.side == forming::PlateSide::Top ? 1.0 : -1.0);
   const double youngs_modulus = options_.youngs_modulus_mpa;
   std::vector<double> share_now(shell_.triangle_count(), 0.0);
   for (std::size_t t = 0; t < shell_.triangle_count(); ++t) {
@@ -501,11 +501,11 @@ PassResponse Plant::apply_pass(const forming::HeatingPass& pass,
     const double along_chord = std::clamp((centroid - seg.a).dot(along), 0.0, chord_length);
     const double s = seg.s_a + (seg.s_b - seg.s_a) * along_chord / chord_length;
     double ramp = 1.0;
-    if (options_.edge_ramp_mm > 0) {
+    if (options_.end_ramp_mm > 0) {
       const double from_end = std::min(s - s_first, s_last - s);
       ramp =
-          options_.edge_start_factor + (1.0 - options_.edge_start_factor) *
-                                           std::clamp(from_end / options_.edge_ramp_mm, 0.0, 1.0);
+          options_.end_start_factor + (1.0 - options_.end_start_factor) *
+                                           std::clamp(from_end / options_.end_ramp_mm, 0.0, 1.0);
     }
     const double overlap =
         1.0 - (1.0 - options_.overlap_angle_factor) * std::min(1.0, heated_share[t]);
