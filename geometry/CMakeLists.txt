@@ -12,6 +12,17 @@ hf_add_library(NAME geometry
     src/surface_fit.cpp
     src/correspondence.cpp
     src/registration.cpp
+    src/aligner.cpp
+    src/banded_refinement.cpp
+    src/coarse_to_fine.cpp
+    src/dual_alignment.cpp
+    src/icp_paper.cpp
+    src/minimax_fit.cpp
+    src/planar_hull.cpp
+    src/point_to_plane.cpp
+    src/pose_search.cpp
+    src/pose_uncertainty.cpp
+    src/robust_weights.cpp
     src/sampling.cpp
   PUBLIC_DEPS hullform::core Eigen3::Eigen
   PRIVATE_DEPS Threads::Threads)

@@ -8,6 +8,7 @@
 #include <numbers>
 
 #include "hullform/geometry/correspondence.hpp"
+#include "hullform/geometry/dual_alignment.hpp"
 #include "hullform/geometry/registration.hpp"
 #include "hullform/geometry/sampling.hpp"
 #include "shapes.hpp"

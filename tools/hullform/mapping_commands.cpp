@@ -14,6 +14,7 @@
 #include "commands.hpp"
 #include "hullform/geometry/correspondence.hpp"
 #include "hullform/geometry/development.hpp"
+#include "hullform/geometry/dual_alignment.hpp"
 #include "hullform/geometry/registration.hpp"
 #include "hullform/geometry/surface_fit.hpp"
 #include "hullform/io/mapping_file.hpp"

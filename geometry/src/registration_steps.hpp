@@ -1,0 +1,59 @@
+#pragma once
+// The stages of register_scan besides the aligner's own refinements (private to geometry): the
+// pose search, the coarse-to-fine start of a large scan and the minimax fit's point sets.
+
+#include <cstddef>
+#include <span>
+#include <utility>
+#include <vector>
+
+#include "aligner.hpp"
+
+namespace hullform::geometry::detail {
+
+// === Pose search (pose_search.cpp)
+
+// Every k-th scan point, at most `count` of them: the pose search works on these.
+std::vector<Vec3> subsample(std::span<const Vec3> scan, std::size_t count);
+
+// Turned over: the design's normal at its middle points down (-Z) in the scan's frame.
+bool is_flipped(const BSplineSurface& design, const Eigen::Isometry3d& design_from_scan);
+
+// The pose the search picked and which of the corner candidates it grew from.
+struct PoseSearch {
+  Eigen::Isometry3d design_from_scan = Eigen::Isometry3d::Identity();
+  int candidate = -1;  // index into corner_pose_candidates
+};
+
+// The pose search: the 8 corner candidates, refined in rounds on more and more points, each
+// round keeping those that score near the best. A wrong correspondence is off by the plate's
+// size and drops out after a brief look at a hundred points; a nearly symmetric plate keeps
+// several candidates to the end, where a thousand points tell them apart. The rounds only
+// have to pick the basin: the final refinement on all points does the rest.
+PoseSearch search_pose(const FootpointSolver& design, std::span<const Vec3> scan,
+                       const RegistrationOptions& options);
+
+// === Coarse to fine (coarse_to_fine.cpp)
+
+// Point-to-plane refinement on nested subsets of a large scan, coarse to fine, each level
+// warm-started from the one before (pose and footpoints): the full scan then starts within its
+// own noise of the answer and needs only a step or two. Returns the pose and footpoint hints
+// for every scan point.
+std::pair<Eigen::Isometry3d, std::vector<Vec2>> refine_on_subsets(
+    const FootpointSolver& design, std::span<const Vec3> scan, const RegistrationOptions& options,
+    Eigen::Isometry3d t, const HintCorrector& corrector);
+
+// === Minimax (minimax_fit.cpp)
+
+// The points a minimax fit answers for (1 counted, 0 not), at the aligner's footpoints.
+std::vector<double> minimax_points(const Aligner& aligner, const RegistrationOptions& options);
+
+// The minimax fit of a large scan from the least-squares pose t, where the aligner's footpoints
+// are, on the points that can reach its largest deviation; leaves the aligner's footpoints at
+// the pose returned.
+Refinement refine_minimax_active(const FootpointSolver& design, std::span<const Vec3> scan,
+                                 Aligner& aligner, const Eigen::Isometry3d& t,
+                                 const std::vector<double>& counted,
+                                 const RegistrationOptions& options);
+
+}  // namespace hullform::geometry::detail
