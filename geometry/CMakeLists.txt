@@ -10,6 +10,9 @@ hf_add_library(NAME geometry
     src/deviation.cpp
     src/development.cpp
     src/surface_fit.cpp
+    src/parameterisation.cpp
+    src/parameter_correction.cpp
+    src/smoothed_least_squares.cpp
     src/correspondence.cpp
     src/registration.cpp
     src/aligner.cpp

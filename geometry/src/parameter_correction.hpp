@@ -1,0 +1,64 @@
+#pragma once
+// Parameter correction of the surface fit (private to geometry): fit, move every point's
+// parameters to its footpoint on the fit, refit; large scans corrected on a subset.
+
+#include "smoothed_least_squares.hpp"
+
+namespace hullform::geometry::detail {
+
+// Footpoint precision of the correction steps (see project_parameters()).
+constexpr double kStepToleranceMm = 1e-5;
+
+// Footpoints of all points on `surface`, warm from their current parameters, which they
+// replace; returns the distances. Points with a pin get their footpoint on the edge that holds
+// them. `step_tolerance_mm` as FootpointSolver::project: a correction step needs no last
+// digit (a footpoint off by e along the surface changes the distance by about e^2 / distance);
+// the reported residual takes every point free, at full precision (0).
+std::vector<double> project_parameters(const BSplineSurface& surface,
+                                       std::span<const Vec3> points, Parameters& params,
+                                       int threads, double step_tolerance_mm);
+
+struct Residual {
+  double sum_sq_mm2 = 0;
+  double max_mm = 0;
+};
+
+Residual residual_of(const std::vector<double>& distance_mm);
+
+// What parameter correction needs besides the points.
+struct Correction {
+  const LeastSquares* least_squares = nullptr;
+  double smoothing = 0;
+  double fairing = 0;    // SurfaceFitOptions::fairing
+  double area_mm2 = 0;   // of the plate, for the fairing weight
+  double tolerance = 0;  // SurfaceFitOptions::correction_tolerance
+  int max_fits = 1;
+  bool newton_shortcut = true;  // SurfaceFitOptions::newton_shortcut
+  int threads = 0;
+};
+
+struct Corrected {
+  BSplineSurface surface;
+  Residual residual;
+  double noise_variance_mm2 = 0;  // sigma^2 as the last fit's residuals show it
+  int fits = 0;
+};
+
+// Parameter correction: fit, re-project the points on the fit (warm from their last
+// parameters), refit, until a fit lowers the sum of squared residuals by less than
+// `tolerance` times the noise the fit itself carries (sigma^2 x control points: what is left
+// is well below the fit's own noise) or after max_fits fits. The first fit has no fairing; its
+// residuals give sigma, and every later fit weighs the fairing with the sigma of the fit
+// before. Leaves `params` at the footpoints on the returned surface.
+Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Parameters& params);
+
+// A scan of more than 2 x subset_size points: corrected on a subset and fitted whole
+// (correct_on_subset), worked on as a copy sorted by span (span_positions). Returns the fit
+// and each point's distance to it at its exact footpoint, which `params` become (all free, in
+// input order).
+Result<std::pair<Corrected, std::vector<double>>> fit_large_scan(const Correction& c,
+                                                                 std::span<const Vec3> points,
+                                                                 Parameters& params,
+                                                                 std::size_t subset_size);
+
+}  // namespace hullform::geometry::detail
