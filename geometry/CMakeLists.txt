@@ -9,6 +9,8 @@ hf_add_library(NAME geometry
     src/footpoint.cpp
     src/deviation.cpp
     src/development.cpp
+    src/geodesic_distance.cpp
+    src/mid_surface.cpp
     src/surface_fit.cpp
     src/parameterisation.cpp
     src/parameter_correction.cpp

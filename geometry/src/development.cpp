@@ -12,8 +12,8 @@
 #include <Eigen/QR>
 #include <Eigen/SparseCholesky>
 
-#include "bezier_patches.hpp"
 #include "bspline_basis.hpp"
+#include "geodesic_distance.hpp"
 #include "hullform/geometry/registration.hpp"
 
 namespace hullform::geometry {
@@ -24,153 +24,10 @@ using Vec6 = Eigen::Matrix<double, 6, 1>;
 using Mat32 = Eigen::Matrix<double, 3, 2>;
 using Mat23 = Eigen::Matrix<double, 2, 3>;
 
-constexpr std::array<double, 5> kGauss5Nodes{-0.9061798459386640, -0.5384693101056831, 0.0,
-                                             0.5384693101056831, 0.9061798459386640};
-constexpr std::array<double, 5> kGauss5Weights{0.2369268850561891, 0.4786286704993665,
-                                               0.5688888888888889, 0.4786286704993665,
-                                               0.2369268850561891};
+using detail::ExtendedSurface;
+using detail::geodesic_length;
+
 std::size_t to_size(int k) { return static_cast<std::size_t>(k); }
-
-// === RA, evaluated also a little outside its domain
-
-// Geodesics between boundary nodes can bulge out of the domain (a boundary that curves
-// within the surface); there RA continues as its second-order Taylor expansion at the
-// nearest domain point, which is the analytic continuation to well below the excursion^3.
-class ExtendedSurface {
- public:
-  explicit ExtendedSurface(const BSplineSurface& surface)
-      : patches_(surface),
-        domain_(surface.domain()),
-        breaks_u_(surface.breakpoints_u()),
-        breaks_v_(surface.breakpoints_v()) {}
-
-  [[nodiscard]] SurfaceDerivatives at(double u, double v) const {
-    const double uc = std::clamp(u, domain_.u_min, domain_.u_max);
-    const double vc = std::clamp(v, domain_.v_min, domain_.v_max);
-    SurfaceDerivatives d = patches_.derivatives(uc, vc);
-    if (uc == u && vc == v) return d;
-    const double du = u - uc, dv = v - vc;
-    d.point += d.du * du + d.dv * dv + 0.5 * (d.duu * du * du + 2.0 * d.duv * du * dv + d.dvv * dv * dv);
-    d.du += d.duu * du + d.duv * dv;
-    d.dv += d.duv * du + d.dvv * dv;
-    return d;
-  }
-  [[nodiscard]] const std::vector<double>& breaks_u() const { return breaks_u_; }
-  [[nodiscard]] const std::vector<double>& breaks_v() const { return breaks_v_; }
-
- private:
-  detail::BezierPatches patches_;
-  ParamDomain domain_;
-  std::vector<double> breaks_u_;
-  std::vector<double> breaks_v_;
-};
-
-// === Geodesic distance between nearby points of RA
-
-// Bubble functions t(1-t)(2t-1)^k, k = 0..2, that bend the parameter path and keep its ends.
-struct Bubbles {
-  std::array<double, 3> value;
-  std::array<double, 3> slope;
-};
-Bubbles bubbles(double t) {
-  const double s = 2.0 * t - 1.0, b = t * (1.0 - t), db = 1.0 - 2.0 * t;
-  return {{b, b * s, b * s * s}, {db, db * s + 2.0 * b, db * s * s + 4.0 * b * s}};
-}
-
-struct QuadraturePoint {
-  double t;
-  double weight;
-};
-
-// Gauss points on [0, 1], split where the straight path p -> q crosses a knot line so that
-// every piece lies on one polynomial patch.
-std::vector<QuadraturePoint> path_quadrature(const ExtendedSurface& s, const Vec2& p, const Vec2& q) {
-  std::vector<double> cuts{0.0, 1.0};
-  auto add_crossings = [&](const std::vector<double>& breaks, double a, double b) {
-    if (a == b) return;
-    for (std::size_t k = 1; k + 1 < breaks.size(); ++k) {
-      const double t = (breaks[k] - a) / (b - a);
-      if (t > 1e-9 && t < 1.0 - 1e-9) cuts.push_back(t);
-    }
-  };
-  add_crossings(s.breaks_u(), p.x(), q.x());
-  add_crossings(s.breaks_v(), p.y(), q.y());
-  std::sort(cuts.begin(), cuts.end());
-  std::vector<QuadraturePoint> points;
-  points.reserve(5 * (cuts.size() - 1));
-  for (std::size_t k = 0; k + 1 < cuts.size(); ++k) {
-    const double a = cuts[k], b = cuts[k + 1];
-    if (b - a < 1e-12) continue;
-    for (std::size_t g = 0; g < kGauss5Nodes.size(); ++g)
-      points.push_back({0.5 * (a + b) + 0.5 * (b - a) * kGauss5Nodes[g], 0.5 * (b - a) * kGauss5Weights[g]});
-  }
-  return points;
-}
-
-// Length of the shortest curve on RA from RA(p) to RA(q): the path p + t (q - p) plus three
-// bubbles in parameter space, bent by Gauss-Newton on the path's energy (whose minimisers are
-// the constant-speed geodesics), then measured. The bubbles absorb the geodesic's deviation
-// from the straight parameter line up to fourth order, so for grid edges the length is exact
-// to far below the strain resolution.
-double geodesic_length(const ExtendedSurface& s, const Vec2& p, const Vec2& q) {
-  const Vec2 d = q - p;
-  if (d.squaredNorm() == 0.0) return 0.0;
-  const std::vector<QuadraturePoint> quadrature = path_quadrature(s, p, q);
-  auto tangent_at = [&](const Vec6& c, const QuadraturePoint& g, Bubbles& b, SurfaceDerivatives& e,
-                        Vec2& slope) {
-    b = bubbles(g.t);
-    Vec2 x = p + g.t * d;
-    slope = d;
-    for (int k = 0; k < 3; ++k) {
-      const Vec2 ck = c.segment<2>(2 * k);
-      x += b.value[to_size(k)] * ck;
-      slope += b.slope[to_size(k)] * ck;
-    }
-    e = s.at(x.x(), x.y());
-    return Vec3(e.du * slope.x() + e.dv * slope.y());
-  };
-
-  Vec6 c = Vec6::Zero(), best = Vec6::Zero();
-  double best_energy = std::numeric_limits<double>::infinity();
-  for (int iteration = 0; iteration < 8; ++iteration) {
-    Mat6 normal = Mat6::Zero();
-    Vec6 gradient = Vec6::Zero();
-    double energy = 0.0;
-    for (const QuadraturePoint& g : quadrature) {
-      Bubbles b;
-      SurfaceDerivatives e;
-      Vec2 slope;
-      const Vec3 r = tangent_at(c, g, b, e, slope);
-      energy += g.weight * r.squaredNorm();
-      const Vec3 along_u = e.duu * slope.x() + e.duv * slope.y();  // d(S_x x')/du
-      const Vec3 along_v = e.duv * slope.x() + e.dvv * slope.y();
-      Eigen::Matrix<double, 3, 6> jacobian;
-      for (int k = 0; k < 3; ++k) {
-        const double phi = b.value[to_size(k)], dphi = b.slope[to_size(k)];
-        jacobian.col(2 * k) = e.du * dphi + along_u * phi;
-        jacobian.col(2 * k + 1) = e.dv * dphi + along_v * phi;
-      }
-      normal.noalias() += g.weight * jacobian.transpose() * jacobian;
-      gradient.noalias() += g.weight * jacobian.transpose() * r;
-    }
-    if (!(energy < best_energy)) break;
-    best_energy = energy;
-    best = c;
-    normal.diagonal().array() += 1e-14 * normal.trace() + 1e-300;
-    const Vec6 step = normal.ldlt().solve(-gradient);
-    if (!step.allFinite()) break;
-    c += step;
-    if (step.lpNorm<Eigen::Infinity>() <= 1e-14 * d.lpNorm<Eigen::Infinity>()) break;
-  }
-  double length = 0.0;
-  for (const QuadraturePoint& g : quadrature) {
-    Bubbles b;
-    SurfaceDerivatives e;
-    Vec2 slope;
-    length += g.weight * tangent_at(best, g, b, e, slope).norm();
-  }
-  return length;
-}
 
 // === The node grid and its triangles
 
@@ -968,33 +825,6 @@ Result<Development> develop(const BSplineSurface& design, const DevelopmentOptio
   }
   out.mean_strain = sum / grid.count();
   return out;
-}
-
-Result<BSplineSurface> mid_surface(const BSplineSurface& face, const Vec3& up,
-                                   double thickness_mm, SurfaceFitOptions layout) {
-  if (!(thickness_mm > 0.0) || !std::isfinite(thickness_mm) || !up.allFinite() ||
-      up.norm() < 1e-12) {
-    return make_error(ErrorCode::InvalidInput,
-                      "mid-surface: the thickness must be a positive number of millimetres and "
-                      "the up direction a finite vector");
-  }
-  constexpr int kSamples = 80;
-  const ParamDomain d = face.domain();
-  std::vector<Vec3> points;
-  points.reserve(kSamples * kSamples);
-  for (int i = 0; i < kSamples; ++i)
-    for (int j = 0; j < kSamples; ++j) {
-      const double u = d.u_min + (d.u_max - d.u_min) * i / (kSamples - 1);
-      const double v = d.v_min + (d.v_max - d.v_min) * j / (kSamples - 1);
-      Vec3 n = face.normal(u, v);
-      if (n.dot(up) < 0.0) n = -n;
-      points.push_back(face.point(u, v) - 0.5 * thickness_mm * n);
-    }
-  layout.base_surface = &face;
-  layout.fairing = 0.0;  // exact points: nothing to take out
-  auto fitted = fit_surface(points, layout);
-  if (!fitted) return tl::unexpected(fitted.error());
-  return std::move(fitted->surface);
 }
 
 }  // namespace hullform::geometry
