@@ -28,6 +28,7 @@ hf_add_library(NAME geometry
     src/pose_search.cpp
     src/pose_uncertainty.cpp
     src/robust_weights.cpp
+    src/parallel.cpp
     src/sampling.cpp
   PUBLIC_DEPS hullform::core Eigen3::Eigen
   PRIVATE_DEPS Threads::Threads)

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "hint_corrector.hpp"
+#include "parallel.hpp"
 #include "hullform/core/expects.hpp"
 #include "hullform/geometry/registration.hpp"
 

@@ -1,12 +1,12 @@
 #include "hullform/geometry/correspondence.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <functional>
 #include <sstream>
-#include <thread>
 #include <vector>
+
+#include "parallel.hpp"
 
 namespace hullform::geometry {
 namespace {
@@ -95,18 +95,9 @@ LineCorrespondence descend_to_line(const FootpointSolver& measured, const Vec3& 
 // how they are shared out. Rows are handed out one at a time (rows whose lines miss RD cost
 // more).
 void for_each_row(int rows, int cols, int threads, const std::function<void(int)>& row) {
-  const int hardware = static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
   // Below a thousand nodes a thread costs more than it saves.
-  const int workers = rows * cols < 1024 ? 1 : std::min(rows, threads > 0 ? threads : hardware);
-  std::atomic<int> next{0};
-  const auto work = [&] {
-    for (int i = next++; i < rows; i = next++) row(i);
-  };
-  std::vector<std::thread> pool;
-  pool.reserve(static_cast<std::size_t>(workers - 1));
-  for (int w = 1; w < workers; ++w) pool.emplace_back(work);
-  work();
-  for (std::thread& t : pool) t.join();
+  detail::parallel_for_each(static_cast<std::size_t>(rows), rows * cols < 1024 ? 1 : threads,
+                            [&](std::size_t i) { row(static_cast<int>(i)); });
 }
 
 // Where the next node of a row should start: its neighbour's answer, moved on by the step

@@ -5,7 +5,6 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
-#include <thread>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
@@ -14,6 +13,7 @@
 
 #include "bspline_basis.hpp"
 #include "geodesic_distance.hpp"
+#include "parallel.hpp"
 #include "hullform/geometry/registration.hpp"
 
 namespace hullform::geometry {
@@ -81,17 +81,8 @@ EdgeLengths edge_lengths(const ExtendedSurface& s, const Grid& g, int threads) {
     for (std::size_t k = begin; k < end; ++k)
       lengths[k] = geodesic_length(s, g.params[to_size(edges[k][0])], g.params[to_size(edges[k][1])]);
   };
-  const std::size_t workers =
-      std::clamp<std::size_t>(edges.size() / 2048, 1, static_cast<std::size_t>(std::max(threads, 1)));
-  if (workers <= 1) {
-    run(0, edges.size());
-  } else {
-    std::vector<std::thread> pool;
-    const std::size_t chunk = (edges.size() + workers - 1) / workers;
-    for (std::size_t w = 0; w < workers; ++w)
-      pool.emplace_back(run, std::min(edges.size(), w * chunk), std::min(edges.size(), (w + 1) * chunk));
-    for (std::thread& t : pool) t.join();
-  }
+  // Each edge is its own answer: any split gives the same lengths.
+  detail::parallel_for_chunks(edges.size(), threads, run, 2048);
   EdgeLengths out;
   const auto nu = to_size((g.rows - 1) * g.cols), nv = to_size(g.rows * (g.cols - 1));
   const auto nq = to_size((g.rows - 1) * (g.cols - 1));
@@ -747,8 +738,7 @@ Result<Development> develop(const BSplineSurface& design, const DevelopmentOptio
     if (!grid.points[to_size(n)].allFinite())
       return make_error(ErrorCode::InvalidInput, "development: surface point not finite at " + node_name(grid, n));
   const ExtendedSurface extended(design);
-  const int threads = options.threads > 0 ? options.threads
-                                          : static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
+  const int threads = static_cast<int>(detail::thread_count(options.threads));
   const std::vector<Triangle> triangles = make_triangles(grid, edge_lengths(extended, grid, threads));
   std::vector<bool> covered(to_size(grid.count()), false);
   for (const Triangle& t : triangles)

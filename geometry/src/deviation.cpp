@@ -8,6 +8,7 @@
 
 #include <Eigen/Dense>
 #include "hullform/core/expects.hpp"
+#include "parallel.hpp"
 #include "point_index.hpp"
 
 namespace hullform::geometry {
@@ -205,7 +206,7 @@ std::vector<char> local_outliers(std::span<const Footpoint> footpoints,
   PointTree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
   tree.buildIndex();
   std::vector<double> magnitude(samples.size());  // in grid order
-  parallel_for_chunks(samples.size(), options.threads, [&](std::size_t begin, std::size_t end) {
+  detail::parallel_for_chunks(samples.size(), options.threads, [&](std::size_t begin, std::size_t end) {
     NeighbourPlane plane;
     std::vector<std::uint32_t> index(wanted);
     std::vector<double> squared_mm2(wanted);

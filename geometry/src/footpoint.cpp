@@ -8,6 +8,7 @@
 
 #include "bezier_patches.hpp"
 #include "hullform/core/expects.hpp"
+#include "parallel.hpp"
 #include "point_index.hpp"
 
 namespace hullform::geometry {
@@ -357,7 +358,7 @@ SurfaceDerivatives FootpointSolver::derivatives(double u, double v) const {
 std::vector<Footpoint> FootpointSolver::project_all(std::span<const Vec3> points,
                                                     int threads) const {
   std::vector<Footpoint> out(points.size());
-  parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
+  detail::parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
     for (std::size_t i = begin; i < end; ++i) out[i] = project(points[i]);
   });
   return out;
@@ -369,7 +370,7 @@ std::vector<Footpoint> FootpointSolver::project_all(std::span<const Vec3> points
                                                     double step_tolerance_mm) const {
   HF_EXPECTS(points.size() == uv_hints.size());
   std::vector<Footpoint> out(points.size());
-  parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
+  detail::parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
     for (std::size_t i = begin; i < end; ++i) {
       out[i] = project(points[i], uv_hints[i], step_tolerance_mm);
     }
@@ -381,7 +382,7 @@ void FootpointSolver::project_all_into(std::span<const Vec3> points,
                                        std::span<const Vec2> uv_hints, std::span<Footpoint> out,
                                        int threads, double step_tolerance_mm) const {
   HF_EXPECTS(points.size() == uv_hints.size() && points.size() == out.size());
-  parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
+  detail::parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
     for (std::size_t i = begin; i < end; ++i) {
       out[i] = project(points[i], uv_hints[i], step_tolerance_mm);
     }
@@ -390,30 +391,6 @@ void FootpointSolver::project_all_into(std::span<const Vec3> points,
 
 Footpoint closest_point(const BSplineSurface& surface, const Vec3& p) {
   return FootpointSolver(surface).project(p);
-}
-
-void parallel_for_chunks(std::size_t count, int threads,
-                         const std::function<void(std::size_t, std::size_t)>& fn) {
-  std::size_t workers = threads > 0 ? static_cast<std::size_t>(threads)
-                                    : std::max(1U, std::thread::hardware_concurrency());
-  // Below a few hundred items a thread costs more than it saves.
-  workers = std::min(workers, std::max<std::size_t>(1, count / 512));
-  if (workers <= 1) {
-    if (count > 0) fn(0, count);
-    return;
-  }
-  std::vector<std::thread> pool;
-  pool.reserve(workers - 1);
-  const std::size_t chunk = (count + workers - 1) / workers;
-  for (std::size_t w = 1; w < workers; ++w) {
-    const std::size_t begin = std::min(count, w * chunk);
-    const std::size_t end = std::min(count, begin + chunk);
-    pool.emplace_back([&fn, begin, end] {
-      if (begin < end) fn(begin, end);
-    });
-  }
-  fn(0, std::min(count, chunk));
-  for (std::thread& t : pool) t.join();
 }
 
 }  // namespace hullform::geometry

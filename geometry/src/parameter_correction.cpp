@@ -5,6 +5,7 @@
 #include <optional>
 
 #include "hullform/geometry/footpoint.hpp"
+#include "parallel.hpp"
 
 namespace hullform::geometry::detail {
 namespace {

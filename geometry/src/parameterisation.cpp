@@ -5,9 +5,8 @@
 #include <cmath>
 #include <limits>
 
-#include <Eigen/Eigenvalues>
-
 #include "hullform/geometry/footpoint.hpp"
+#include "parallel.hpp"
 
 namespace hullform::geometry::detail {
 namespace {
@@ -49,100 +48,6 @@ Vec3 point_at_fraction(std::span<const Vec3> points, const ProfileChords& chords
   return (1 - t) * points[chords.nodes[j - 1]] + t * points[chords.nodes[j]];
 }
 
-// === The outline for plane parameters
-
-// Indices of the convex hull of 2D points, counter-clockwise (Andrew's monotone chain), after
-// discarding the points inside the octagon of the extreme points in eight directions
-// (Akl-Toussaint), which leaves only a thin band along the outline of a plate to sort.
-std::vector<std::size_t> convex_hull(const std::vector<Vec2>& q) {
-  const auto cross = [](const Vec2& o, const Vec2& a, const Vec2& b) {
-    return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
-  };
-  std::array<std::size_t, 8> extreme{};
-  const std::array<Vec2, 8> directions = {Vec2(1, 0),  Vec2(1, 1),   Vec2(0, 1),  Vec2(-1, 1),
-                                          Vec2(-1, 0), Vec2(-1, -1), Vec2(0, -1), Vec2(1, -1)};
-  std::array<double, 8> reach{};  // the extremes' dot products
-  for (std::size_t d = 0; d < 8; ++d) reach[d] = q[0].dot(directions[d]);
-  for (std::size_t i = 1; i < q.size(); ++i) {
-    for (std::size_t d = 0; d < 8; ++d) {
-      const double along = q[i].dot(directions[d]);
-      if (along > reach[d]) {
-        reach[d] = along;
-        extreme[d] = i;
-      }
-    }
-  }
-  std::vector<std::size_t> candidates;
-  for (std::size_t i = 0; i < q.size(); ++i) {
-    bool inside = true;
-    for (std::size_t d = 0; d < 8 && inside; ++d) {
-      const Vec2& a = q[extreme[d]];
-      const Vec2& b = q[extreme[(d + 1) % 8]];
-      // Strictly left of every edge a -> b of the (counter-clockwise) octagon; a degenerate
-      // edge (a == b) decides nothing.
-      if (a != b && !(cross(a, b, q[i]) > 0)) inside = false;
-    }
-    if (!inside) candidates.push_back(i);
-  }
-  std::sort(candidates.begin(), candidates.end(), [&](std::size_t a, std::size_t b) {
-    return q[a].x() < q[b].x() || (q[a].x() == q[b].x() && q[a].y() < q[b].y());
-  });
-  if (candidates.size() < 3) return candidates;
-  std::vector<std::size_t> hull(2 * candidates.size() + 1);
-  std::size_t k = 0;
-  for (const std::size_t i : candidates) {
-    while (k >= 2 && cross(q[hull[k - 2]], q[hull[k - 1]], q[i]) <= 0) --k;
-    hull[k++] = i;
-  }
-  for (std::size_t c = candidates.size() - 1, lower = k + 1; c-- > 0;) {
-    const std::size_t i = candidates[c];
-    while (k >= lower && cross(q[hull[k - 2]], q[hull[k - 1]], q[i]) <= 0) --k;
-    hull[k++] = i;
-  }
-  hull.resize(k > 1 ? k - 1 : k);
-  return hull;
-}
-
-double polygon_area(const std::vector<Vec2>& q, const std::vector<std::size_t>& polygon) {
-  double twice = 0;
-  for (std::size_t k = 0; k < polygon.size(); ++k) {
-    const Vec2& a = q[polygon[k]];
-    const Vec2& b = q[polygon[(k + 1) % polygon.size()]];
-    twice += a.x() * b.y() - a.y() * b.x();
-  }
-  return 0.5 * std::abs(twice);
-}
-
-// Positions in `hull` (at least 4 vertices) of the four vertices spanning the largest
-// quadrilateral, in hull order: for each diagonal (i, k) the farthest vertex on either side,
-// found by pointers that only move forward.
-std::array<std::size_t, 4> largest_quadrilateral(const std::vector<Vec2>& q,
-                                                 const std::vector<std::size_t>& hull) {
-  const std::size_t h = hull.size();
-  const auto at = [&](std::size_t i) -> const Vec2& { return q[hull[i % h]]; };
-  const auto area2 = [&](std::size_t a, std::size_t b, std::size_t c) {
-    return std::abs((at(b) - at(a)).x() * (at(c) - at(a)).y() -
-                    (at(b) - at(a)).y() * (at(c) - at(a)).x());
-  };
-  std::array<std::size_t, 4> best{0, 1, 2, 3};
-  double best_area = -1;
-  for (std::size_t i = 0; i < h; ++i) {
-    std::size_t j = i + 1;
-    std::size_t l = i + 3;
-    for (std::size_t k = i + 2; k + 1 < i + h; ++k) {
-      while (j + 1 < k && area2(i, j + 1, k) >= area2(i, j, k)) ++j;
-      l = std::max(l, k + 1);
-      while (l + 1 < i + h && area2(k, l + 1, i) >= area2(k, l, i)) ++l;
-      const double area = area2(i, j, k) + area2(k, l, i);
-      if (area > best_area) {
-        best_area = area;
-        best = {i % h, j % h, k % h, l % h};
-      }
-    }
-  }
-  return best;
-}
-
 // (s, t) of the bilinear map through corners c00, c10, c11, c01 that meets x (Newton from the
 // parallelogram's answer; the map is nearly affine for a plate's outline, so a few steps).
 Vec2 inverse_bilinear(const std::array<Vec2, 4>& c, const Vec2& x) {
@@ -180,30 +85,6 @@ std::vector<Vec2> onto_domain(std::vector<Vec2> st, const ParamDomain& domain) {
 }
 
 }  // namespace
-
-Result<PlaneFrame> best_fit_plane(std::span<const Vec3> points) {
-  PlaneFrame frame;
-  for (const Vec3& p : points) frame.centroid += p;
-  frame.centroid /= static_cast<double>(points.size());
-  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
-  for (const Vec3& p : points) {
-    const Vec3 d = p - frame.centroid;
-    covariance.noalias() += d * d.transpose();
-  }
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(covariance);
-  const Vec3 spread = eigen.eigenvalues().cwiseMax(0.0);  // ascending
-  if (!(spread.z() > 0)) return fit_error("all ", points.size(), " points coincide");
-  if (spread.y() <= 1e-12 * spread.z()) return fit_error("all points lie on one line");
-  frame.axis_u = eigen.eigenvectors().col(2);
-  frame.axis_v = eigen.eigenvectors().col(1);
-  frame.normal = frame.axis_u.cross(frame.axis_v);
-  return frame;
-}
-
-Vec2 in_plane(const PlaneFrame& frame, const Vec3& p) {
-  const Vec3 d = p - frame.centroid;
-  return {d.dot(frame.axis_u), d.dot(frame.axis_v)};
-}
 
 std::optional<std::vector<std::size_t>> profiles_in_plane(std::span<const Vec3> points,
                                                           const PlaneFrame& frame) {
@@ -364,7 +245,7 @@ Parameters plane_parameters(std::span<const Vec3> points, const PlaneFrame& fram
                             const ParamDomain& domain, int threads) {
   std::vector<Vec2> plan(points.size());
   for (std::size_t i = 0; i < points.size(); ++i) plan[i] = in_plane(frame, points[i]);
-  const std::vector<std::size_t> hull = convex_hull(plan);
+  const std::vector<std::size_t> hull = convex_hull_of_outline(plan);
   if (hull.size() < 4) return {onto_domain(std::move(plan), domain), {}};
   const std::array<std::size_t, 4> quad = largest_quadrilateral(plan, hull);
   const std::vector<std::size_t> corners = {hull[quad[0]], hull[quad[1]], hull[quad[2]],

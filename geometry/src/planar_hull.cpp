@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 #include <Eigen/Eigenvalues>
 
@@ -12,17 +13,54 @@ double cross2(const Vec2& o, const Vec2& a, const Vec2& b) {
   return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
 }
 
+Vec3 centroid_of(std::span<const Vec3> points) {
+  Vec3 centroid = Vec3::Zero();
+  for (const Vec3& p : points) centroid += p;
+  return centroid / static_cast<double>(points.size());
+}
+
+// sum (p - c)(p - c)^T over the points.
+Eigen::Matrix3d scatter_about(std::span<const Vec3> points, const Vec3& c) {
+  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+  for (const Vec3& p : points) {
+    const Vec3 d = p - c;
+    scatter.noalias() += d * d.transpose();
+  }
+  return scatter;
+}
+
+// Sorts `order` by its points' x, then y.
+void sort_by_x_then_y(const std::vector<Vec2>& pts, std::vector<std::size_t>& order) {
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return pts[a].x() < pts[b].x() || (pts[a].x() == pts[b].x() && pts[a].y() < pts[b].y());
+  });
+}
+
+// Andrew's monotone chain over the points `sorted` lists (sorted by x, then y): the lower
+// hull, then the upper, each dropping a point that does not turn left.
+std::vector<std::size_t> monotone_chain(const std::vector<Vec2>& pts,
+                                        const std::vector<std::size_t>& sorted) {
+  std::vector<std::size_t> hull(2 * sorted.size());
+  std::size_t k = 0;
+  for (std::size_t i : sorted) {
+    while (k >= 2 && cross2(pts[hull[k - 2]], pts[hull[k - 1]], pts[i]) <= 0) --k;
+    hull[k++] = i;
+  }
+  for (std::size_t n = sorted.size(), t = k + 1; n-- > 1;) {
+    const std::size_t i = sorted[n - 1];
+    while (k >= t && cross2(pts[hull[k - 2]], pts[hull[k - 1]], pts[i]) <= 0) --k;
+    hull[k++] = i;
+  }
+  hull.resize(k > 1 ? k - 1 : k);
+  return hull;
+}
+
 }  // namespace
 
 PrincipalFrame principal_frame(std::span<const Vec3> points) {
   PrincipalFrame frame;
-  for (const Vec3& p : points) frame.centroid += p;
-  frame.centroid /= static_cast<double>(points.size());
-  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
-  for (const Vec3& p : points) {
-    const Vec3 d = p - frame.centroid;
-    covariance += d * d.transpose();
-  }
+  frame.centroid = centroid_of(points);
+  Eigen::Matrix3d covariance = scatter_about(points, frame.centroid);
   covariance /= static_cast<double>(points.size());
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(covariance);
   // Eigen sorts ascending; reverse so the plate's length comes first and its normal last.
@@ -34,30 +72,80 @@ PrincipalFrame principal_frame(std::span<const Vec3> points) {
   return frame;
 }
 
+Result<PlaneFrame> best_fit_plane(std::span<const Vec3> points) {
+  PlaneFrame frame;
+  frame.centroid = centroid_of(points);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(scatter_about(points, frame.centroid));
+  const Vec3 spread = eigen.eigenvalues().cwiseMax(0.0);  // ascending
+  if (!(spread.z() > 0)) {
+    return make_error(ErrorCode::InvalidInput,
+                      "all " + std::to_string(points.size()) + " points coincide");
+  }
+  if (spread.y() <= 1e-12 * spread.z()) {
+    return make_error(ErrorCode::InvalidInput, "all points lie on one line");
+  }
+  frame.axis_u = eigen.eigenvectors().col(2);
+  frame.axis_v = eigen.eigenvectors().col(1);
+  frame.normal = frame.axis_u.cross(frame.axis_v);
+  return frame;
+}
+
+Vec2 in_plane(const PlaneFrame& frame, const Vec3& p) {
+  const Vec3 d = p - frame.centroid;
+  return {d.dot(frame.axis_u), d.dot(frame.axis_v)};
+}
+
 std::vector<std::size_t> convex_hull(const std::vector<Vec2>& pts) {
   std::vector<std::size_t> order(pts.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-    return pts[a].x() < pts[b].x() || (pts[a].x() == pts[b].x() && pts[a].y() < pts[b].y());
-  });
-  std::vector<std::size_t> hull(2 * order.size());
-  std::size_t k = 0;
-  for (std::size_t i : order) {
-    while (k >= 2 && cross2(pts[hull[k - 2]], pts[hull[k - 1]], pts[i]) <= 0) --k;
-    hull[k++] = i;
-  }
-  for (std::size_t n = order.size(), t = k + 1; n-- > 1;) {
-    const std::size_t i = order[n - 1];
-    while (k >= t && cross2(pts[hull[k - 2]], pts[hull[k - 1]], pts[i]) <= 0) --k;
-    hull[k++] = i;
-  }
-  hull.resize(k > 1 ? k - 1 : k);
-  return hull;
+  sort_by_x_then_y(pts, order);
+  return monotone_chain(pts, order);
 }
 
-// The four hull vertices spanning the largest quadrilateral, in counter-clockwise order.
-std::array<std::size_t, 4> largest_quadrilateral(const std::vector<Vec2>& pts,
-                                                 std::vector<std::size_t> hull) {
+std::vector<std::size_t> convex_hull_of_outline(const std::vector<Vec2>& q) {
+  std::array<std::size_t, 8> extreme{};
+  const std::array<Vec2, 8> directions = {Vec2(1, 0),  Vec2(1, 1),   Vec2(0, 1),  Vec2(-1, 1),
+                                          Vec2(-1, 0), Vec2(-1, -1), Vec2(0, -1), Vec2(1, -1)};
+  std::array<double, 8> reach{};  // the extremes' dot products
+  for (std::size_t d = 0; d < 8; ++d) reach[d] = q[0].dot(directions[d]);
+  for (std::size_t i = 1; i < q.size(); ++i) {
+    for (std::size_t d = 0; d < 8; ++d) {
+      const double along = q[i].dot(directions[d]);
+      if (along > reach[d]) {
+        reach[d] = along;
+        extreme[d] = i;
+      }
+    }
+  }
+  std::vector<std::size_t> candidates;
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    bool inside = true;
+    for (std::size_t d = 0; d < 8 && inside; ++d) {
+      const Vec2& a = q[extreme[d]];
+      const Vec2& b = q[extreme[(d + 1) % 8]];
+      // Strictly left of every edge a -> b of the (counter-clockwise) octagon; a degenerate
+      // edge (a == b) decides nothing.
+      if (a != b && !(cross2(a, b, q[i]) > 0)) inside = false;
+    }
+    if (!inside) candidates.push_back(i);
+  }
+  sort_by_x_then_y(q, candidates);
+  if (candidates.size() < 3) return candidates;
+  return monotone_chain(q, candidates);
+}
+
+double polygon_area(const std::vector<Vec2>& q, const std::vector<std::size_t>& polygon) {
+  double twice = 0;
+  for (std::size_t k = 0; k < polygon.size(); ++k) {
+    const Vec2& a = q[polygon[k]];
+    const Vec2& b = q[polygon[(k + 1) % polygon.size()]];
+    twice += a.x() * b.y() - a.y() * b.x();
+  }
+  return 0.5 * std::abs(twice);
+}
+
+std::array<std::size_t, 4> corner_quadrilateral(const std::vector<Vec2>& pts,
+                                                std::vector<std::size_t> hull) {
   // Thin a long hull evenly: the corners of a plate survive, the cost stays O(h^3).
   constexpr std::size_t kMaxHull = 160;
   if (hull.size() > kMaxHull) {
@@ -95,6 +183,33 @@ std::array<std::size_t, 4> largest_quadrilateral(const std::vector<Vec2>& pts,
     }
   }
   // Rotate so the sequence runs counter-clockwise from the smallest hull position.
+  return best;
+}
+
+std::array<std::size_t, 4> largest_quadrilateral(const std::vector<Vec2>& q,
+                                                 const std::vector<std::size_t>& hull) {
+  const std::size_t h = hull.size();
+  const auto at = [&](std::size_t i) -> const Vec2& { return q[hull[i % h]]; };
+  const auto area2 = [&](std::size_t a, std::size_t b, std::size_t c) {
+    return std::abs((at(b) - at(a)).x() * (at(c) - at(a)).y() -
+                    (at(b) - at(a)).y() * (at(c) - at(a)).x());
+  };
+  std::array<std::size_t, 4> best{0, 1, 2, 3};
+  double best_area = -1;
+  for (std::size_t i = 0; i < h; ++i) {
+    std::size_t j = i + 1;
+    std::size_t l = i + 3;
+    for (std::size_t k = i + 2; k + 1 < i + h; ++k) {
+      while (j + 1 < k && area2(i, j + 1, k) >= area2(i, j, k)) ++j;
+      l = std::max(l, k + 1);
+      while (l + 1 < i + h && area2(k, l + 1, i) >= area2(k, l, i)) ++l;
+      const double area = area2(i, j, k) + area2(k, l, i);
+      if (area > best_area) {
+        best_area = area;
+        best = {i % h, j % h, k % h, l % h};
+      }
+    }
+  }
   return best;
 }
 

@@ -109,7 +109,7 @@ std::vector<Eigen::Isometry3d> corner_pose_candidates(const BSplineSurface& desi
     plan[i] = Vec2(d.x(), d.y());
   }
   const std::array<std::size_t, 4> corner =
-      detail::largest_quadrilateral(plan, detail::convex_hull(plan));
+      detail::corner_quadrilateral(plan, detail::convex_hull(plan));
   const ParamDomain dom = design.domain();
   // The design's corners in cyclic order around its boundary.
   const std::array<Vec3, 4> design_corners = {

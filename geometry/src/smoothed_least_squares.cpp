@@ -3,37 +3,16 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
-#include <thread>
 #include <tuple>
 
 #include <Eigen/SparseCholesky>
 
 #include "bspline_basis.hpp"
+#include "parallel.hpp"
 
 namespace hullform::geometry::detail {
 namespace {
 
-// Runs fn(block) for every block in [0, blocks) on up to `threads` threads (0 = all cores).
-// Each block is one unit of work with its own output, so the results are the same for any
-// thread count as long as the caller combines them in block order.
-void for_each_block(std::size_t blocks, int threads, const std::function<void(std::size_t)>& fn) {
-  const std::size_t cores = std::max(1U, std::thread::hardware_concurrency());
-  const std::size_t workers =
-      std::min(blocks, threads > 0 ? static_cast<std::size_t>(threads) : cores);
-  if (workers <= 1) {
-    for (std::size_t b = 0; b < blocks; ++b) fn(b);
-    return;
-  }
-  std::vector<std::thread> pool;
-  pool.reserve(workers - 1);
-  for (std::size_t w = 1; w < workers; ++w) {
-    pool.emplace_back([&fn, w, workers, blocks] {
-      for (std::size_t b = w; b < blocks; b += workers) fn(b);
-    });
-  }
-  for (std::size_t b = 0; b < blocks; b += workers) fn(b);
-  for (std::thread& t : pool) t.join();
-}
 
 // Gauss-Legendre nodes and weights on [-1, 1] (Newton on the Legendre polynomial).
 void gauss_legendre(int n, std::vector<double>& nodes, std::vector<double>& weights) {
@@ -199,7 +178,7 @@ LeastSquares::NormalEquations LeastSquares::accumulate(std::span<const Vec3> poi
   const std::size_t blocks = std::clamp((points.size() + kPointsPerBlock - 1) / kPointsPerBlock,
                                         std::size_t{1}, std::min(kMaxBlocks, by_memory));
   std::vector<CellSums> partial(blocks, CellSums(cells(), false, w));
-  for_each_block(blocks, threads, [&](std::size_t b) {
+  parallel_for_each(blocks, threads, [&](std::size_t b) {
     const std::size_t begin = points.size() * b / blocks;
     const std::size_t end = points.size() * (b + 1) / blocks;
     for (std::size_t i = begin; i < end; ++i) add_point(partial[b], points[i], params[i]);

@@ -145,7 +145,7 @@ Result<SurfaceFitResult> fit_surface(std::span<const Vec3> points,
     return fit_error("max_corrections ", options.max_corrections, " allows no fit");
   }
   const auto frame = best_fit_plane(points);
-  if (!frame) return tl::unexpected(frame.error());
+  if (!frame) return fit_error(frame.error().message);
 
   LeastSquares least_squares(std::move(layout->first), std::move(layout->second));
   const ParamDomain domain = least_squares.domain();

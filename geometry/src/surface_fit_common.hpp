@@ -1,6 +1,6 @@
 #pragma once
-// What the surface fit's parts share (private to geometry): its errors, its parameters and
-// C's best-fit plane.
+// What the surface fit's parts share (private to geometry): its errors and its parameters (C's
+// best-fit plane is planar_hull.hpp's).
 
 #include <cstddef>
 #include <cstdint>
@@ -11,6 +11,7 @@
 
 #include "hullform/core/result.hpp"
 #include "hullform/geometry/types.hpp"
+#include "planar_hull.hpp"
 
 namespace hullform::geometry::detail {
 
@@ -24,21 +25,6 @@ tl::unexpected<Error> fit_error(const Parts&... parts) {
 }
 
 inline std::size_t to_index(int i) { return static_cast<std::size_t>(i); }
-
-// C's best-fit plane: its centroid and principal axes.
-struct PlaneFrame {
-  Vec3 centroid = Vec3::Zero();
-  Vec3 axis_u = Vec3::UnitX();  // largest spread
-  Vec3 axis_v = Vec3::UnitY();
-  Vec3 normal = Vec3::UnitZ();
-};
-
-// The principal axes of the points (nothing downstream depends on the in-plane axes' turn or
-// sign: profiles and the outline are found by rules that are invariant in the plane).
-Result<PlaneFrame> best_fit_plane(std::span<const Vec3> points);
-
-// Coordinates of p in the plane's axes.
-Vec2 in_plane(const PlaneFrame& frame, const Vec3& p);
 
 // Each point's (u, v), and which domain edges it is held on during parameter correction:
 // points that lie on the scan's outline keep the fit's boundary on the outline (left free,

@@ -9,3 +9,6 @@ hf_add_test(NAME geometry_registration_reweight SRCS registration_reweight_test.
 hf_add_test(NAME geometry_development SRCS development_test.cpp DEPS hullform::geometry)
 hf_add_test(NAME geometry_surface_fit SRCS surface_fit_test.cpp DEPS hullform::geometry)
 hf_add_test(NAME geometry_correspondence SRCS correspondence_test.cpp DEPS hullform::geometry)
+# The private parallel loops, from geometry/src.
+hf_add_test(NAME geometry_parallel SRCS parallel_test.cpp DEPS hullform::geometry)
+target_include_directories(test_geometry_parallel PRIVATE ${PROJECT_SOURCE_DIR}/geometry/src)

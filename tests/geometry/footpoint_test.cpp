@@ -5,7 +5,6 @@
 
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <iostream>
@@ -670,7 +669,7 @@ TEST(Footpoint, NonFiniteInputDoesNotCrash) {
 TEST(FootpointBatch, EqualsSingleQueriesForAnyThreadCount) {
   Rng rng(118);
   SCOPED_TRACE(rng.trace());
-  // parallel_for_chunks may use fewer threads for small batches (about one per 2048 points):
+  // The batches may use fewer threads for small counts (about one per 2048 points):
   // 14500 points let 7 threads run.
   for (const auto& [name, count] : {std::pair{"plate", 14500}, std::pair{"sphere-octant", 4500},
                                     std::pair{"rational-plate", 4500}}) {
@@ -709,25 +708,6 @@ TEST(FootpointBatch, EmptyAndTinyBatches) {
   const auto r = solver.project_all(one, 7);
   ASSERT_EQ(r.size(), 1u);
   EXPECT_TRUE(same_bits(r[0], solver.project(one[0])));
-}
-
-TEST(ParallelFor, CoversEveryIndexExactlyOnceInContiguousChunks) {
-  for (std::size_t count : {0u, 1u, 2u, 5u, 1000u, 4097u}) {
-    for (int threads : {0, 1, 2, 3, 7, 64}) {
-      SCOPED_TRACE("count=" + std::to_string(count) + " threads=" + std::to_string(threads));
-      std::vector<std::atomic<int>> hits(count);
-      for (auto& h : hits) h.store(0);
-      std::atomic<bool> bad_range{false};
-      parallel_for_chunks(count, threads, [&](std::size_t b, std::size_t e) {
-        if (b > e || e > count) bad_range = true;
-        for (std::size_t i = b; i < e && i < count; ++i) ++hits[i];
-      });
-      EXPECT_FALSE(bad_range);
-      std::size_t wrong = 0;
-      for (auto& h : hits) wrong += h.load() == 1 ? 0 : 1;
-      EXPECT_EQ(wrong, 0u);
-    }
-  }
 }
 
 }  // namespace

@@ -6,7 +6,6 @@
 /// machine precision.
 
 #include <cstdint>
-#include <functional>
 #include <memory>
 #include <span>
 #include <vector>
@@ -93,10 +92,5 @@ class FootpointSolver {
 
 /// One-off footpoint (builds a solver; use FootpointSolver for many points).
 [[nodiscard]] Footpoint closest_point(const BSplineSurface& surface, const Vec3& p);
-
-/// Runs fn(begin, end) over [0, count) split into contiguous chunks on `threads` threads
-/// (0 = hardware concurrency). Used by the batch APIs of the kernel.
-void parallel_for_chunks(std::size_t count, int threads,
-                         const std::function<void(std::size_t, std::size_t)>& fn);
 
 }  // namespace hullform::geometry
