@@ -4,6 +4,7 @@
 // are missing (smoothing) and everywhere (fairing).
 
 #include <array>
+#include <functional>
 
 #include "hullform/geometry/bspline_surface.hpp"
 #include "surface_fit_common.hpp"
