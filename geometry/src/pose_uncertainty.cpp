@@ -2,20 +2,14 @@
 // from its normal equations and the noise the kept points show.
 
 #include <cmath>
-#include <numbers>
 
 #include <Eigen/Eigenvalues>
 
 #include "aligner.hpp"
+#include "hullform/core/units.hpp"
 #include "robust_weights.hpp"
 
 namespace hullform::geometry::detail {
-namespace {
-
-constexpr double kDegPerRad = 180.0 / std::numbers::pi;
-
-}  // namespace
-
 std::optional<PoseUncertainty> Aligner::pose_uncertainty(const std::vector<double>& w) const {
   Vec3 c = Vec3::Zero();
   double count = 0, sum_squares = 0;
@@ -44,7 +38,7 @@ std::optional<PoseUncertainty> Aligner::pose_uncertainty(const std::vector<doubl
   r.centre = c;
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> rot(covariance.topLeftCorner<3, 3>());
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> trans(covariance.bottomRightCorner<3, 3>());
-  r.sigma_deg = std::sqrt(std::max(0.0, rot.eigenvalues().maxCoeff())) * kDegPerRad;
+  r.sigma_deg = rad_to_deg(std::sqrt(std::max(0.0, rot.eigenvalues().maxCoeff())));
   r.sigma_mm = std::sqrt(std::max(0.0, trans.eigenvalues().maxCoeff()));
   return r;
 }
