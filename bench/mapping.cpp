@@ -464,10 +464,10 @@ void map_row(const Settings& settings, const BSplineSurface& measured, const std
   int inside = 0, margin = 0, none = 0;
   double max_line_mm = 0;
   for (const auto& n : grid->nodes) {
-    inside += n.kind == hullform::geometry::CorrespondenceCase::inside;
-    margin += n.kind == hullform::geometry::CorrespondenceCase::margin;
-    none += n.kind == hullform::geometry::CorrespondenceCase::none;
-    if (n.kind != hullform::geometry::CorrespondenceCase::none)
+    inside += n.kind == hullform::geometry::CorrespondenceCase::Inside;
+    margin += n.kind == hullform::geometry::CorrespondenceCase::Margin;
+    none += n.kind == hullform::geometry::CorrespondenceCase::None;
+    if (n.kind != hullform::geometry::CorrespondenceCase::None)
       max_line_mm = std::max(max_line_mm, n.line_distance_mm);
   }
   char note[256];

@@ -293,7 +293,7 @@ Result<void> check_grid(const MappingGrid& grid) {
   for (int i = 0; i < grid.rows; ++i) {
     for (int j = 0; j < grid.cols; ++j) {
       const geometry::MappingNode& node = grid.at(i, j);
-      if (node.kind == CorrespondenceCase::none) continue;
+      if (node.kind == CorrespondenceCase::None) continue;
       if (!node.design_point.allFinite() || !node.measured_point.allFinite()) {
         return make_error(ErrorCode::InvalidInput,
                           "mapping grid: node (" + std::to_string(i) + ", " + std::to_string(j) +
@@ -344,7 +344,7 @@ Result<StrainField> analyse_strain(const MappingGrid& grid, const Vec3& up_plate
   std::vector<Vec3> current(n, Vec3::Zero());
   std::vector<Vec3> design(n, Vec3::Zero());
   for (std::size_t k = 0; k < n; ++k) {
-    valid[k] = grid.nodes[k].kind != CorrespondenceCase::none;
+    valid[k] = grid.nodes[k].kind != CorrespondenceCase::None;
     current[k] = grid.nodes[k].measured_point;
     design[k] = grid.nodes[k].design_point;
   }

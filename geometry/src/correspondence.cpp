@@ -177,11 +177,11 @@ Result<MappingGrid> map_correspondences(const FootpointSolver& measured, int row
       node.line_distance_mm = c.line_distance_mm;
       const bool on_outline = i == 0 || j == 0 || i == rows - 1 || j == cols - 1;
       if (!c.intersects) {
-        node.kind = CorrespondenceCase::none;
+        node.kind = CorrespondenceCase::None;
       } else if (on_outline && c.boundary_distance_mm > options.margin_band_mm) {
-        node.kind = CorrespondenceCase::margin;
+        node.kind = CorrespondenceCase::Margin;
       } else {
-        node.kind = CorrespondenceCase::inside;
+        node.kind = CorrespondenceCase::Inside;
       }
     }
   });

@@ -89,11 +89,11 @@ Result<std::pair<Direction, Direction>> layout_of(const SurfaceFitOptions& o) {
 
 const char* to_string(Parameterization parameterization) {
   switch (parameterization) {
-    case Parameterization::automatic:
+    case Parameterization::Automatic:
       return "automatic";
-    case Parameterization::chordal:
+    case Parameterization::Chordal:
       return "chordal";
-    case Parameterization::base_surface:
+    case Parameterization::BaseSurface:
       return "base-surface";
   }
   return "automatic";
@@ -152,10 +152,10 @@ Result<SurfaceFitResult> fit_surface(std::span<const Vec3> points,
 
   Parameters params;
   std::optional<std::vector<std::size_t>> profiles;
-  if (options.parameterization != Parameterization::base_surface) {
+  if (options.parameterization != Parameterization::BaseSurface) {
     profiles = profiles_in_plane(points, *frame);
   }
-  if (options.parameterization == Parameterization::chordal && !profiles) {
+  if (options.parameterization == Parameterization::Chordal && !profiles) {
     return fit_error(
         "chordal parameterisation needs the points as profiles (rows of a scan in "
         "order); these are not (use automatic or base-surface)");
@@ -203,7 +203,7 @@ Result<SurfaceFitResult> fit_surface(std::span<const Vec3> points,
                           residual.max_mm,
                           std::sqrt(residual.sum_sq_mm2 / static_cast<double>(points.size())),
                           corrected->fits,
-                          profiles ? Parameterization::chordal : Parameterization::base_surface,
+                          profiles ? Parameterization::Chordal : Parameterization::BaseSurface,
                           profiles ? profiles->size() : 0,
                           std::move(params.uv)};
 }

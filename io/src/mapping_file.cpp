@@ -28,7 +28,7 @@ tl::unexpected<Error> csv_error(std::string_view source, std::size_t line, std::
 }
 
 std::optional<CorrespondenceCase> parse_case(std::string_view text) {
-  for (auto kind : {CorrespondenceCase::inside, CorrespondenceCase::margin, CorrespondenceCase::none}) {
+  for (auto kind : {CorrespondenceCase::Inside, CorrespondenceCase::Margin, CorrespondenceCase::None}) {
     if (text == geometry::to_string(kind)) return kind;
   }
   return std::nullopt;

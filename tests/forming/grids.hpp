@@ -30,7 +30,7 @@ inline geometry::MappingGrid make_grid(int rows, int cols, double width, double 
       node.design_point = design(x, y);
       node.measured_point = current(x, y);
       node.developed_point = Vec3(x, y, 0.0);
-      node.kind = geometry::CorrespondenceCase::inside;
+      node.kind = geometry::CorrespondenceCase::Inside;
     }
   }
   return grid;

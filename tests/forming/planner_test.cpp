@@ -334,7 +334,7 @@ TEST(Planner, ExcludedNodesGetNoHeat) {
   // A corner of nodes with no correspondence (case 3), with nonsense points.
   for (int i = 0; i < 10; ++i) {
     for (int j = 0; j < 9; ++j) {
-      grid.at(i, j).kind = geometry::CorrespondenceCase::none;
+      grid.at(i, j).kind = geometry::CorrespondenceCase::None;
       grid.at(i, j).measured_point += Vec3(37.0, -91.0, 250.0);
     }
   }

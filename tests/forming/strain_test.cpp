@@ -132,7 +132,7 @@ TEST(Strain, ExcludedNodesAreNeverUsed) {
   };
   for (int i = 0; i < kRows; ++i) {
     for (int j = 0; j < kCols; ++j) {
-      if (excluded(i, j)) grid.at(i, j).kind = CorrespondenceCase::none;
+      if (excluded(i, j)) grid.at(i, j).kind = CorrespondenceCase::None;
     }
   }
   const StrainField clean = analyse(grid);
@@ -264,7 +264,7 @@ TEST(Strain, RejectsMalformedGrids) {
   EXPECT_NE(field.error().message.find("25"), std::string::npos) << field.error().message;
 
   grid = make_grid(5, 5, 100, 100, test::flat(), test::flat());
-  for (auto& n : grid.nodes) n.kind = CorrespondenceCase::none;
+  for (auto& n : grid.nodes) n.kind = CorrespondenceCase::None;
   field = analyse_strain(grid, Vec3::UnitZ());
   ASSERT_FALSE(field);
   EXPECT_NE(field.error().message.find("none"), std::string::npos);

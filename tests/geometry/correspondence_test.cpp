@@ -68,7 +68,7 @@ TEST(Correspondence, OnTheDesignItselfEveryNodeMapsToItsDesignPoint) {
     for (int j = 0; j < n.cols; ++j) {
       const MappingNode& node = grid->at(i, j);
       EXPECT_LT((node.measured_point - node.design_point).norm(), 1e-7) << i << ", " << j;
-      EXPECT_EQ(node.kind, CorrespondenceCase::inside) << i << ", " << j;
+      EXPECT_EQ(node.kind, CorrespondenceCase::Inside) << i << ", " << j;
       EXPECT_LT(node.line_distance_mm, 1e-6);
     }
 }
@@ -81,7 +81,7 @@ TEST(Correspondence, OnTheDevelopedPlateEveryNodeMapsToItsDevelopedPoint) {
   ASSERT_TRUE(grid) << grid.error().message;
   for (const MappingNode& node : grid->nodes) {
     EXPECT_LT((node.measured_point - node.developed_point).norm(), 1e-7);
-    EXPECT_NE(node.kind, CorrespondenceCase::none);
+    EXPECT_NE(node.kind, CorrespondenceCase::None);
   }
 }
 
@@ -116,7 +116,7 @@ TEST(Correspondence, LinesBeyondASmallerPlateAreCaseThree) {
       const MappingNode& node = grid->at(i, j);
       const bool outline = i == 0 || j == 0 || i == n.rows - 1 || j == n.cols - 1;
       if (outline) {
-        EXPECT_EQ(node.kind, CorrespondenceCase::none) << i << ", " << j;
+        EXPECT_EQ(node.kind, CorrespondenceCase::None) << i << ", " << j;
         EXPECT_GT(node.line_distance_mm, 1.0) << "RD's nearest point is off the line";
         const LineCorrespondence c =
             nearest_to_line(rd, n.a[static_cast<std::size_t>(i * n.cols + j)],
@@ -124,7 +124,7 @@ TEST(Correspondence, LinesBeyondASmallerPlateAreCaseThree) {
         EXPECT_LT(c.boundary_distance_mm, 1e-9) << "nearest to the line: on RD's edge";
         EXPECT_EQ(c.point, node.measured_point);
       } else {
-        EXPECT_EQ(node.kind, CorrespondenceCase::inside) << i << ", " << j;
+        EXPECT_EQ(node.kind, CorrespondenceCase::Inside) << i << ", " << j;
         EXPECT_LT((node.measured_point - node.design_point).norm(), 1e-7);
       }
     }
@@ -144,7 +144,7 @@ TEST(Correspondence, ALargerPlateShowsItsMarginOnTheOutline) {
   for (int i = 0; i < n.rows; ++i)
     for (int j = 0; j < n.cols; ++j) {
       const bool outline = i == 0 || j == 0 || i == n.rows - 1 || j == n.cols - 1;
-      EXPECT_EQ(grid->at(i, j).kind, outline ? CorrespondenceCase::margin : CorrespondenceCase::inside)
+      EXPECT_EQ(grid->at(i, j).kind, outline ? CorrespondenceCase::Margin : CorrespondenceCase::Inside)
           << i << ", " << j;
       EXPECT_LT((grid->at(i, j).measured_point - grid->at(i, j).design_point).norm(), 1e-7);
     }
@@ -209,7 +209,7 @@ TEST(Correspondence, GridAnswersEachNodeAsNearestToLineDoes) {
       SCOPED_TRACE(k);
       const MappingNode& node = grid->nodes[k];
       const LineCorrespondence c = nearest_to_line(rd, n.a[k], n.b[k], o);
-      ASSERT_EQ(node.kind == CorrespondenceCase::none, !c.intersects);
+      ASSERT_EQ(node.kind == CorrespondenceCase::None, !c.intersects);
       const double u = static_cast<double>(k / static_cast<std::size_t>(n.cols)) / (n.rows - 1);
       const double v = static_cast<double>(k % static_cast<std::size_t>(n.cols)) / (n.cols - 1);
       const bool well_inside = u > 0.1 && u < 0.9 && v > 0.1 && v < 0.9;

@@ -238,7 +238,7 @@ TEST(Development, MidSurfaceOfACylindricalFaceIsTheCylinderHalfAThicknessOut) {
   SurfaceFitOptions layout;
   layout.ctrl_u = 12;
   layout.ctrl_v = 4;
-  layout.parameterization = Parameterization::base_surface;
+  layout.parameterization = Parameterization::BaseSurface;
   auto mid = mid_surface(face, up, h, layout);
   ASSERT_TRUE(mid) << mid.error().message;
   test::Rng rng(5);

@@ -128,7 +128,7 @@ TEST(SurfaceFit, ExactSamplesOfAKnownSplineGiveItBackWithItsOwnParameters) {
   for (const BSplineSurface& known : {sample_plate(), test::shape("wavy-deg4x2").surface}) {
     const std::vector<Vec3> points = scan_of(known, 2500, 0.0, 11);
     SurfaceFitOptions o = SurfaceFitOptions::like(known);
-    o.parameterization = Parameterization::base_surface;
+    o.parameterization = Parameterization::BaseSurface;
     o.base_surface = &known;
     const auto fit = fit_surface(points, o);
     ASSERT_TRUE(fit) << fit.error().message;
@@ -145,7 +145,7 @@ TEST(SurfaceFit, ExactProfilesConvergeOnTheShapeFromChordalParameters) {
   const BSplineSurface plate = sample_plate();
   const auto fit = fit_surface(scan_of(plate, 4000, 0.0, 1, true), SurfaceFitOptions::like(plate));
   ASSERT_TRUE(fit) << fit.error().message;
-  EXPECT_EQ(fit->used, Parameterization::chordal);
+  EXPECT_EQ(fit->used, Parameterization::Chordal);
   const Deviation e = shape_error(fit->surface, plate);
   EXPECT_LT(e.max_mm, 5e-3);
   EXPECT_LT(e.beyond_edge_mm, 5e-3);  // the outline is held: RD ends where the plate does
@@ -191,7 +191,7 @@ TEST(SurfaceFit, ScatteredScansOf1433PointsMatchTheTruePlate) {
     SurfaceFitOptions o = SurfaceFitOptions::like(plate);
     const auto fit = fit_surface(points, o);
     ASSERT_TRUE(fit) << fit.error().message;
-    EXPECT_EQ(fit->used, Parameterization::base_surface);
+    EXPECT_EQ(fit->used, Parameterization::BaseSurface);
     const Deviation e = shape_error(fit->surface, plate);
     max_mm.push_back(e.max_mm);
     rms_mm.push_back(e.rms_mm);
@@ -286,7 +286,7 @@ TEST(SurfaceFit, ChordalForProfilesBaseSurfaceForAShuffledScan) {
   std::vector<Vec3> profiles = scan_of(plate, 1433, 0.5, 4, true);
   const auto organised = fit_surface(profiles, SurfaceFitOptions::like(plate));
   ASSERT_TRUE(organised) << organised.error().message;
-  EXPECT_EQ(organised->used, Parameterization::chordal);
+  EXPECT_EQ(organised->used, Parameterization::Chordal);
   // sample_surface's grid: rows along v at even u steps, as many as it chose.
   const std::size_t cols = static_cast<std::size_t>(
       std::find_if(profiles.begin() + 1, profiles.end(),
@@ -303,13 +303,13 @@ TEST(SurfaceFit, ChordalForProfilesBaseSurfaceForAShuffledScan) {
   EXPECT_FALSE(find_profiles(shuffled));
   const auto unorganised = fit_surface(shuffled, SurfaceFitOptions::like(plate));
   ASSERT_TRUE(unorganised) << unorganised.error().message;
-  EXPECT_EQ(unorganised->used, Parameterization::base_surface);
+  EXPECT_EQ(unorganised->used, Parameterization::BaseSurface);
   EXPECT_EQ(unorganised->profiles, 0U);
   // Both describe the same plate.
   EXPECT_LT(shape_error(unorganised->surface, organised->surface).rms_mm, 0.1);
 
   SurfaceFitOptions chordal = SurfaceFitOptions::like(plate);
-  chordal.parameterization = Parameterization::chordal;
+  chordal.parameterization = Parameterization::Chordal;
   const auto refused = fit_surface(shuffled, chordal);
   ASSERT_FALSE(refused);
   EXPECT_NE(refused.error().message.find("profiles"), std::string::npos);
@@ -336,7 +336,7 @@ TEST(SurfaceFit, ProfilesAreFoundInZigzagOrderAndAcrossDropouts) {
   EXPECT_EQ(zigzag_starts->size(), starts->size());
   const auto fit = fit_surface(zigzag, SurfaceFitOptions::like(plate));
   ASSERT_TRUE(fit) << fit.error().message;
-  EXPECT_EQ(fit->used, Parameterization::chordal);
+  EXPECT_EQ(fit->used, Parameterization::Chordal);
   EXPECT_LT(shape_error(fit->surface, plate).rms_mm, 0.1);
 }
 

@@ -25,7 +25,7 @@ MappingGrid small_grid() {
     n.developed_point = Vec3(k * 99.0, 2.0 / 7.0, 0.0);
     n.measured_point = Vec3(k * 99.5 + 1e-9, 0.3, 33.3333333333333);
     n.line_distance_mm = k * 1e-7;
-    n.kind = k == 5 ? CorrespondenceCase::none : k == 0 ? CorrespondenceCase::margin : CorrespondenceCase::inside;
+    n.kind = k == 5 ? CorrespondenceCase::None : k == 0 ? CorrespondenceCase::Margin : CorrespondenceCase::Inside;
   }
   return g;
 }
@@ -65,7 +65,7 @@ TEST(MappingFile, RowsInAnyOrderMakeTheSameGrid) {
   text += first;
   const auto grid = parse_mapping_csv(text, "moved.csv");
   ASSERT_TRUE(grid) << grid.error().message;
-  EXPECT_EQ(grid->at(0, 0).kind, CorrespondenceCase::margin);
+  EXPECT_EQ(grid->at(0, 0).kind, CorrespondenceCase::Margin);
 }
 
 TEST(MappingFile, NamesTheLineAndColumnOfWhatIsWrong) {

@@ -82,9 +82,9 @@ Eigen::Isometry3d place_above(const BSplineSurface& design, std::span<const Vec3
 }
 
 std::optional<geometry::Parameterization> parse_parameterization(const std::string& text) {
-  if (text == "auto" || text == "automatic") return geometry::Parameterization::automatic;
-  if (text == "chordal") return geometry::Parameterization::chordal;
-  if (text == "base-surface") return geometry::Parameterization::base_surface;
+  if (text == "auto" || text == "automatic") return geometry::Parameterization::Automatic;
+  if (text == "chordal") return geometry::Parameterization::Chordal;
+  if (text == "base-surface") return geometry::Parameterization::BaseSurface;
   return std::nullopt;
 }
 
@@ -105,7 +105,7 @@ Result<BSplineSurface> mid_surface_of(const BSplineSurface& design, double thick
   layout.ctrl_v = std::max(design.count_v(), 12);
   layout.knots_u = geometry::uniform_clamped_knots(layout.degree_u, layout.ctrl_u, d.u_min, d.u_max);
   layout.knots_v = geometry::uniform_clamped_knots(layout.degree_v, layout.ctrl_v, d.v_min, d.v_max);
-  layout.parameterization = geometry::Parameterization::base_surface;
+  layout.parameterization = geometry::Parameterization::BaseSurface;
   layout.threads = o.threads;
   return geometry::mid_surface(design, up, thickness_mm, layout);
 }
@@ -304,10 +304,10 @@ int run_map(const MapOptions& options) {
   int inside = 0, margin = 0, none = 0;
   double max_line_mm = 0;
   for (const auto& n : grid->nodes) {
-    inside += n.kind == geometry::CorrespondenceCase::inside;
-    margin += n.kind == geometry::CorrespondenceCase::margin;
-    none += n.kind == geometry::CorrespondenceCase::none;
-    if (n.kind != geometry::CorrespondenceCase::none) max_line_mm = std::max(max_line_mm, n.line_distance_mm);
+    inside += n.kind == geometry::CorrespondenceCase::Inside;
+    margin += n.kind == geometry::CorrespondenceCase::Margin;
+    none += n.kind == geometry::CorrespondenceCase::None;
+    if (n.kind != geometry::CorrespondenceCase::None) max_line_mm = std::max(max_line_mm, n.line_distance_mm);
   }
   ordered_json out;
   out["nodes"] = {rows, cols};

@@ -104,7 +104,7 @@ struct Development {
 /// middle's length, so this is the surface a plate is cut from the development of). Fitted
 /// with `layout` (net, degrees, knots, parameterisation; the base surface is `face` and there is
 /// no fairing: the points are exact) to 80 x 80 points on a grid uniform in the face's
-/// parameters, in rows along v. With Parameterization::base_surface and knots over the face's
+/// parameters, in rows along v. With Parameterization::BaseSurface and knots over the face's
 /// domain the face's parameterisation carries over (mid(u, v) lies below face(u, v)); automatic
 /// takes the grid's rows as profiles (chordal). Errors: InvalidInput for a thickness that is not
 /// positive or an `up` of no length; the fit's.

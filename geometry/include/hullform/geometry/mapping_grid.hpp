@@ -13,16 +13,16 @@ namespace hullform::geometry {
 
 /// Where the line a_i b_i met the measured surface RD (paper §5.2.2).
 enum class CorrespondenceCase {
-  inside,  ///< cases 1-2: the line meets RD inside its domain
-  margin,  ///< case 1 with RD larger than RA: meets RD in the margin beyond RA's outline
-  none,    ///< case 3: no intersection; d is only RD's point nearest the line (excluded)
+  Inside,  ///< cases 1-2: the line meets RD inside its domain
+  Margin,  ///< case 1 with RD larger than RA: meets RD in the margin beyond RA's outline
+  None,    ///< case 3: no intersection; d is only RD's point nearest the line (excluded)
 };
 
 inline const char* to_string(CorrespondenceCase kind) {
   switch (kind) {
-    case CorrespondenceCase::inside: return "inside";
-    case CorrespondenceCase::margin: return "margin";
-    case CorrespondenceCase::none: return "none";
+    case CorrespondenceCase::Inside: return "inside";
+    case CorrespondenceCase::Margin: return "margin";
+    case CorrespondenceCase::None: return "none";
   }
   return "none";
 }
@@ -32,7 +32,7 @@ struct MappingNode {
   Vec3 developed_point = Vec3::Zero();  ///< b_i on RB
   Vec3 measured_point = Vec3::Zero();   ///< d_i on RD
   double line_distance_mm = 0.0;        ///< distance from d_i to the line a_i b_i
-  CorrespondenceCase kind = CorrespondenceCase::none;
+  CorrespondenceCase kind = CorrespondenceCase::None;
 };
 
 /// rows x cols nodes, row-major; row i runs along the design's u direction index, col j along v.

@@ -22,9 +22,9 @@ namespace hullform::geometry {
 
 /// How the scan points get their first (u, v).
 enum class Parameterization {
-  automatic,     ///< chordal when the points are organised as profiles, else base_surface
-  chordal,       ///< profiles as rows: u across profiles, v along them, by chord length
-  base_surface,  ///< footpoints on SurfaceFitOptions::base_surface, or on C's best-fit plane
+  Automatic,    ///< Chordal when the points are organised as profiles, else BaseSurface
+  Chordal,      ///< profiles as rows: u across profiles, v along them, by chord length
+  BaseSurface,  ///< footpoints on SurfaceFitOptions::base_surface, or on C's best-fit plane
 };
 
 /// "automatic", "chordal", "base-surface" (the command line's spelling).
@@ -41,7 +41,7 @@ struct SurfaceFitOptions {
   int ctrl_v = 0;  ///< control points along v (at least degree_v + 1)
   int degree_u = 3;
   int degree_v = 3;
-  Parameterization parameterization = Parameterization::automatic;
+  Parameterization parameterization = Parameterization::Automatic;
   /// Clamped knot vectors (ctrl + degree + 1 values); unset = uniform on [0, 1].
   std::optional<std::vector<double>> knots_u;
   std::optional<std::vector<double>> knots_v;
@@ -87,7 +87,7 @@ struct SurfaceFitResult {
   double max_mm = 0;   ///< largest distance from a point to `surface` (exact footpoints)
   double rms_mm = 0;   ///< RMS of those distances
   int iterations = 0;  ///< fits made (the first fit plus the parameter corrections)
-  Parameterization used = Parameterization::base_surface;  ///< chordal or base_surface
+  Parameterization used = Parameterization::BaseSurface;  ///< Chordal or BaseSurface
   std::size_t profiles = 0;      ///< profiles found in the scan (0: not organised)
   std::vector<Vec2> parameters;  ///< each point's footpoint (u, v) on `surface`, in input order
 };
