@@ -1,13 +1,16 @@
 #include "hullform/geometry/registration.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <optional>
+#include <string>
 #include <sstream>
 #include <tuple>
 
 #include "aligner.hpp"
 #include "planar_hull.hpp"
 #include "registration_steps.hpp"
+#include "robust_weights.hpp"
 
 // The stages live in the files named for them: the aligner's state (aligner.cpp), the pose
 // search (pose_search.cpp), the coarse-to-fine start (coarse_to_fine.cpp), point-to-plane
@@ -20,6 +23,54 @@ namespace {
 
 using detail::Aligner;
 using detail::Refinement;
+
+// The options' problems as an InvalidInput error naming the option, or nothing. The trimmed
+// fit keeps between a tenth and all of the points: fewer leaves too few to tell a pose by.
+Result<void> check_options(const RegistrationOptions& o) {
+  const auto refuse = [](const char* what, double value, const char* range) {
+    std::ostringstream out;
+    out << "registration option " << what << " is " << value << "; it must be " << range;
+    return make_error(ErrorCode::InvalidInput, out.str());
+  };
+  if (!(o.trim_fraction >= detail::kMinTrimFraction && o.trim_fraction <= 1.0)) {
+    return refuse("trim_fraction", o.trim_fraction, "within [0.1, 1]");
+  }
+  if (!(o.reweight_sigmas >= 0) || !std::isfinite(o.reweight_sigmas)) {
+    return refuse("reweight_sigmas", o.reweight_sigmas, "a finite number >= 0");
+  }
+  if (!(o.robust_scale_mm >= 0) || !std::isfinite(o.robust_scale_mm)) {
+    return refuse("robust_scale_mm", o.robust_scale_mm, "a finite number >= 0");
+  }
+  if (!(o.edge_weight > 0) || !std::isfinite(o.edge_weight)) {
+    return refuse("edge_weight", o.edge_weight, "a finite number > 0");
+  }
+  if (!(o.edge_band_mm >= 0) || !std::isfinite(o.edge_band_mm)) {
+    return refuse("edge_band_mm", o.edge_band_mm, "a finite number >= 0");
+  }
+  if (!(o.paper_tau_mm2 >= 0) || !std::isfinite(o.paper_tau_mm2)) {
+    return refuse("paper_tau_mm2", o.paper_tau_mm2, "a finite number >= 0");
+  }
+  if (!(o.noise_sigma_mm >= 0) || !std::isfinite(o.noise_sigma_mm)) {
+    return refuse("noise_sigma_mm", o.noise_sigma_mm, "a finite number >= 0");
+  }
+  if (o.threads < 0) return refuse("threads", o.threads, ">= 0 (0 = all cores)");
+  if (o.design_from_scan_hint && !o.design_from_scan_hint->matrix().allFinite()) {
+    return make_error(ErrorCode::InvalidInput,
+                      "registration option design_from_scan_hint is not a finite transform");
+  }
+  return {};
+}
+
+// A non-finite point as an InvalidInput error naming it, or nothing.
+Result<void> check_points(std::span<const Vec3> scan) {
+  for (std::size_t i = 0; i < scan.size(); ++i) {
+    if (!scan[i].allFinite()) {
+      return make_error(ErrorCode::InvalidInput,
+                        "scan point " + std::to_string(i) + " is not finite");
+    }
+  }
+  return {};
+}
 
 Result<void> check_is_plate(const BSplineSurface& design, std::span<const Vec3> scan) {
   if (scan.size() < 6) {
@@ -164,6 +215,8 @@ std::optional<RobustLoss> parse_robust_loss(std::string_view text) {
 Result<RegistrationResult> register_scan(const FootpointSolver& design,
                                          std::span<const Vec3> scan,
                                          const RegistrationOptions& options) {
+  if (auto valid = check_options(options); !valid) return tl::unexpected(valid.error());
+  if (auto finite = check_points(scan); !finite) return tl::unexpected(finite.error());
   if (auto plate = check_is_plate(design.surface(), scan); !plate) {
     return tl::unexpected(plate.error());
   }

@@ -11,8 +11,8 @@ std::vector<double> robust_weights(const std::vector<double>& e, const Registrat
   std::vector<double> w(e.size(), 1.0);
   if (o.robust == RobustLoss::None || e.empty()) return w;
   if (o.robust == RobustLoss::Trim) {
-    const double keep = std::clamp(o.trim_fraction, 0.1, 1.0);
-    const auto kept = static_cast<std::size_t>(std::ceil(keep * static_cast<double>(e.size())));
+    const auto kept =
+        static_cast<std::size_t>(std::ceil(o.trim_fraction * static_cast<double>(e.size())));
     if (kept >= e.size()) return w;
     std::vector<double> sorted(e.size());
     for (std::size_t i = 0; i < e.size(); ++i) sorted[i] = std::abs(e[i]);

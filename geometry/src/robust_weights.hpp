@@ -8,7 +8,12 @@
 
 namespace hullform::geometry::detail {
 
-// Weights for residuals e under a robust loss (0 = rejected).
+// The smallest share of the points RobustLoss::Trim keeps (RegistrationOptions::trim_fraction is
+// refused below it): fewer leave too few points to tell a pose by.
+constexpr double kMinTrimFraction = 0.1;
+
+// Weights for residuals e under a robust loss (0 = rejected); o.trim_fraction within
+// [kMinTrimFraction, 1] (register_scan checks it).
 std::vector<double> robust_weights(const std::vector<double>& e, const RegistrationOptions& o);
 
 // Variance of a unit normal variable kept only where |x| <= z, with z the quantile that keeps

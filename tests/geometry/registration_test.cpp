@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <span>
 #include <utility>
@@ -471,6 +472,76 @@ TEST(Registration, RejectsWhatIsNotAPlate) {
   r = register_scan(solver, huge);
   ASSERT_FALSE(r);
   EXPECT_NE(r.error().message.find("not this plate"), std::string::npos) << r.error().message;
+}
+
+TEST(Registration, RefusesANonFinitePointAndNamesIt) {
+  const BSplineSurface s = sample_plate();
+  const FootpointSolver solver(s);
+  auto scan = scan_of(s, Eigen::Isometry3d::Identity(), 200, 0.0, 11);
+  ASSERT_TRUE(register_scan(solver, scan));
+  scan[137].y() = std::numeric_limits<double>::quiet_NaN();
+  auto r = register_scan(solver, scan);
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().code, ErrorCode::InvalidInput);
+  EXPECT_NE(r.error().message.find("point 137"), std::string::npos) << r.error().message;
+  scan[137].y() = 0.0;
+  scan[3].z() = std::numeric_limits<double>::infinity();
+  r = register_scan(solver, scan);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("point 3"), std::string::npos) << r.error().message;
+}
+
+TEST(Registration, RefusesATrimFractionOutsideItsRange) {
+  const BSplineSurface s = sample_plate();
+  const FootpointSolver solver(s);
+  const auto scan = scan_of(s, Eigen::Isometry3d::Identity(), 200, 0.0, 12);
+  for (double fraction : {0.0, 0.05, 1.5, -1.0, std::numeric_limits<double>::quiet_NaN()}) {
+    SCOPED_TRACE(fraction);
+    RegistrationOptions o;
+    o.trim_fraction = fraction;
+    const auto r = register_scan(solver, scan, o);
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().code, ErrorCode::InvalidInput);
+    EXPECT_NE(r.error().message.find("trim_fraction"), std::string::npos) << r.error().message;
+  }
+  // The ends of the range are fractions like any other.
+  for (double fraction : {0.1, 1.0}) {
+    RegistrationOptions o;
+    o.trim_fraction = fraction;
+    EXPECT_TRUE(register_scan(solver, scan, o)) << fraction;
+  }
+}
+
+TEST(Registration, RefusesOptionsThatAreNoNumberOfTheirKind) {
+  const BSplineSurface s = sample_plate();
+  const FootpointSolver solver(s);
+  const auto scan = scan_of(s, Eigen::Isometry3d::Identity(), 200, 0.0, 13);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const std::pair<const char*, void (*)(RegistrationOptions&)> bad[] = {
+      {"reweight_sigmas", [](RegistrationOptions& o) { o.reweight_sigmas = -1; }},
+      {"robust_scale_mm", [](RegistrationOptions& o) { o.robust_scale_mm = -0.5; }},
+      {"edge_weight", [](RegistrationOptions& o) { o.edge_weight = 0; }},
+      {"edge_band_mm", [](RegistrationOptions& o) { o.edge_band_mm = -1; }},
+      {"paper_tau_mm2", [](RegistrationOptions& o) { o.paper_tau_mm2 = -1e-9; }},
+      {"noise_sigma_mm", [](RegistrationOptions& o) { o.noise_sigma_mm = -0.1; }},
+      {"threads", [](RegistrationOptions& o) { o.threads = -2; }},
+  };
+  for (const auto& [name, spoil] : bad) {
+    SCOPED_TRACE(name);
+    RegistrationOptions o;
+    spoil(o);
+    const auto r = register_scan(solver, scan, o);
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().code, ErrorCode::InvalidInput);
+    EXPECT_NE(r.error().message.find(name), std::string::npos) << r.error().message;
+  }
+  RegistrationOptions o;
+  o.design_from_scan_hint = Eigen::Isometry3d::Identity();
+  o.design_from_scan_hint->translation().x() = nan;
+  const auto r = register_scan(solver, scan, o);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("design_from_scan_hint"), std::string::npos)
+      << r.error().message;
 }
 
 TEST(Horn, RecoversAKnownTransformExactly) {

@@ -354,12 +354,12 @@ void print_compare_text(const geometry::RegistrationResult& r, double tolerance_
 int run_compare(const CompareOptions& options) {
   const auto method = geometry::parse_registration_method(options.method);
   const auto robust = geometry::parse_robust_loss(options.robust);
-  if (!method || !robust || !(options.trim_fraction > 0 && options.trim_fraction <= 1) ||
+  if (!method || !robust || !(options.trim_fraction >= 0.1 && options.trim_fraction <= 1) ||
       !(options.reweight_sigmas >= 0) || !(options.tolerance_mm > 0) ||
       !(options.edge_weight > 0)) {
     std::fprintf(stderr,
                  "hullform compare: error: --method is point-to-plane|paper|minimax, --robust "
-                 "none|trim|huber|tukey, 0 < --trim-fraction <= 1, --reweight-sigmas >= 0, "
+                 "none|trim|huber|tukey, 0.1 <= --trim-fraction <= 1, --reweight-sigmas >= 0, "
                  "--tolerance-mm > 0, --edge-weight > 0\n");
     return kExitUsage;
   }

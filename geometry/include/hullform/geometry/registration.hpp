@@ -49,7 +49,7 @@ std::optional<RobustLoss> parse_robust_loss(std::string_view text);
 struct RegistrationOptions {
   RegistrationMethod method = RegistrationMethod::PointToPlane;
   RobustLoss robust = RobustLoss::Trim;
-  double trim_fraction = 0.95;        ///< share of points kept by RobustLoss::Trim
+  double trim_fraction = 0.95;        ///< share of points kept by RobustLoss::Trim, in [0.1, 1]
   /// RobustLoss::Trim's reweighting step (Rousseeuw & Leroy's reweighted least trimmed squares):
   /// once the trimmed fit has settled, the noise is estimated from its kept residuals and every
   /// point whose height off the design is within this many of those sigmas is kept, the rest
@@ -113,9 +113,12 @@ struct RegistrationResult {
     const BSplineSurface& design, std::span<const Vec3> scan);
 
 /// The full compare: pose search (unless a hint is given), refinement by the chosen method,
-/// deviation statistics and pose uncertainty. Errors (InvalidInput): fewer than 6 points, or a
-/// scan that is not a plate (its points lie along a line, or its size is nothing like the
-/// design's).
+/// deviation statistics and pose uncertainty. Errors (InvalidInput): an option outside its range
+/// (named: trim_fraction outside [0.1, 1], a negative or non-finite reweight_sigmas,
+/// robust_scale_mm, edge_band_mm, paper_tau_mm2 or noise_sigma_mm, an edge_weight not > 0,
+/// negative threads, a non-finite hint), a point that is not finite (its index named), fewer
+/// than 6 points, or a scan that is not a plate (its points lie along a line, or its size is
+/// nothing like the design's).
 [[nodiscard]] Result<RegistrationResult> register_scan(const FootpointSolver& design,
                                                std::span<const Vec3> scan,
                                                const RegistrationOptions& options = {});
