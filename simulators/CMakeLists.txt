@@ -1,3 +1,4 @@
 # Simulators of the cell. plant/ is the physical plate model the closed loop is tested
-# against; the Modbus device simulators join here later.
+# against; cell/ serves the gantry and the heating head over Modbus on top of it.
 add_subdirectory(plant)
+add_subdirectory(cell)

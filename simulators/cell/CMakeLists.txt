@@ -1,0 +1,15 @@
+# The simulated cell: the scanner gantry and the heating head as Modbus servers over the
+# plate plant, laid out by the register maps through the drivers' codec (not the link layer).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBMODBUS REQUIRED IMPORTED_TARGET libmodbus)
+find_package(Threads REQUIRED)
+hf_add_library(NAME sim_cell
+  SRCS
+    src/register_bank.cpp
+    src/events.cpp
+    src/device.cpp
+    src/gantry.cpp
+    src/head.cpp
+    src/cell.cpp
+  PUBLIC_DEPS hullform::plant hullform::register_map
+  PRIVATE_DEPS PkgConfig::LIBMODBUS nlohmann_json::nlohmann_json Threads::Threads)

@@ -1,0 +1,72 @@
+#pragma once
+/// \file
+/// The simulated cell: the scanner gantry and the heating head as Modbus devices over the
+/// plate plant, laid out by their register maps (config/registers/gantry.yaml, head.yaml) and
+/// behaving as their firmware would on the wire: commands act once per change of their
+/// sequence number and are echoed, the scan comes back through the paged buffer with point
+/// count and CRC-32, a job is uploaded pass by pass and verified before start is accepted,
+/// the head stops heating on its comms watchdog (wall time), on e-stop and on an alarm, and
+/// latches alarms until a reset.
+///
+/// Time: motion, scanning and heating run in simulated seconds, time_scale of them a wall
+/// second; the watchdogs run in wall time at any scale. Every client connection is served
+/// by its own thread and libmodbus context; one mutex guards the devices' state.
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "hullform/core/result.hpp"
+#include "hullform/drivers/register_map.hpp"
+#include "hullform/plant/plant.hpp"
+
+namespace hullform::sim_cell {
+
+struct CellOptions {
+  drivers::RegisterMap gantry_map;
+  drivers::RegisterMap head_map;
+  double time_scale = 1.0;          ///< simulated seconds per wall second
+  int watchdog_timeout_ms = 1000;   ///< power-on value of both devices' comms watchdogs
+  bool heater_permission = true;    ///< the PLC's hard-wired permission, as wired at start
+  /// Scanner travel along a profile: the sample plate's bed area at 10 mm takes ~10 minutes.
+  double scan_speed_mm_s = 225.0;
+  double rapid_speed_mm_s = 500.0;  ///< gantry travel when a move gives no speed
+  plant::ScannerOptions scanner;    ///< noise, dropouts, outliers (spacings come per scan)
+  std::uint64_t seed = 1;           ///< scan k (from 0) uses seed * 1000 + k, as `form` does
+  std::filesystem::path events_file;  ///< JSON Lines; empty: none
+  std::filesystem::path state_dir;    ///< plate.ply and state.json; empty: none
+};
+
+/// Where a device listens.
+struct Endpoint {
+  std::string host;
+  int port = 0;
+  int unit = 1;
+};
+
+class Cell {
+ public:
+  /// Checks that both maps hold every register the devices use (NotFound naming the map and
+  /// the register) and opens the events file (IoError).
+  [[nodiscard]] static Result<std::unique_ptr<Cell>> create(plant::Plant plant,
+                                                            CellOptions options);
+  ~Cell();
+  Cell(const Cell&) = delete;
+  Cell& operator=(const Cell&) = delete;
+
+  /// Listens on host:port for the gantry and the head (port 0 = a free port) and starts the
+  /// clock. Unavailable when a port cannot be bound. Returns the endpoints as bound.
+  [[nodiscard]] Result<std::pair<Endpoint, Endpoint>> serve_tcp(const std::string& host,
+                                                                int gantry_port, int head_port);
+  /// Stops serving: heater off (a running pass is interrupted and heated as far as it got),
+  /// the state written, every thread joined.
+  void shutdown();
+
+ private:
+  struct Impl;
+  explicit Cell(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace hullform::sim_cell

@@ -1,0 +1,365 @@
+#include "hullform/sim_cell/cell.hpp"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <list>
+#include <mutex>
+#include <thread>
+
+#include "devices.hpp"
+
+namespace hullform::sim_cell {
+namespace {
+
+// The pass as far as the head got: the polyline cut at `fraction` of its length.
+forming::HeatingPass cut_pass(const forming::HeatingPass& pass, double fraction) {
+  if (fraction >= 1.0) return pass;
+  forming::HeatingPass out = pass;
+  out.path_cell_mm.clear();
+  out.speed_mm_s.clear();
+  const double stop_mm = fraction * pass.length_mm();
+  double walked = 0;
+  out.path_cell_mm.push_back(pass.path_cell_mm.front());
+  for (std::size_t k = 0; k + 1 < pass.path_cell_mm.size(); ++k) {
+    const Vec3 a = pass.path_cell_mm[k], b = pass.path_cell_mm[k + 1];
+    const double seg = (b - a).norm();
+    if (walked + seg >= stop_mm) {
+      out.path_cell_mm.push_back(a + (seg > 0 ? (stop_mm - walked) / seg : 0.0) * (b - a));
+      out.speed_mm_s.push_back(pass.speed_mm_s[k]);
+      break;
+    }
+    out.path_cell_mm.push_back(b);
+    out.speed_mm_s.push_back(pass.speed_mm_s[k]);
+    walked += seg;
+  }
+  out.path_plate_mm = out.path_cell_mm;
+  return out;
+}
+
+}  // namespace
+
+struct Cell::Impl {
+  plant::Plant plant;
+  CellOptions options;
+  EventLog events;
+  CellContext context;
+  std::mutex mutex;  // the devices' state
+  std::unique_ptr<Gantry> gantry;
+  std::unique_ptr<Head> head;
+  std::atomic<bool> stopping{false};
+  std::thread ticker;
+  std::vector<std::thread> listeners;
+  std::mutex connections_mutex;
+  std::list<std::thread> connections;
+  std::vector<int> listen_fds;
+  std::string host;
+  int turn_overs = 0;
+  bool shut_down = false;
+
+  Impl(plant::Plant p, CellOptions o) : plant(std::move(p)), options(std::move(o)) {}
+
+  void run_ticker();
+  void plant_work();
+  void write_state();
+  void serve_connection(Device& device, int fd, std::string peer);
+  void accept_loop(Device& device, int listen_fd);
+};
+
+void Cell::Impl::plant_work() {
+  std::optional<ScanRequest> scan;
+  std::vector<HeatRequest> heats;
+  bool job_ended = false;
+  {
+    std::lock_guard lock(mutex);
+    scan = gantry->take_scan_request();
+    heats = head->take_heat_requests();
+    job_ended = head->take_job_ended();
+  }
+  for (const auto& h : heats) {
+    forming::HeatingJob job;
+    job.plate_id = "simulated";
+    job.passes.push_back(cut_pass(h.pass, h.fraction));
+    const auto report = plant.heat(job);
+    if (!report) {
+      std::lock_guard lock(mutex);
+      head->emit("plant_error", {{"job_id", h.job_id}, {"pass", h.pass.index},
+                                 {"message", report.error().message}});
+    }
+  }
+  if (scan) {
+    plant::ScannerOptions o = options.scanner;
+    o.spacing_mm = scan->line_spacing_mm;
+    o.point_spacing_mm = scan->point_spacing_mm;
+    ScanPoints points;
+    const auto result = plant.scan(o, scan->seed);
+    if (result) {
+      int profile = -1;
+      std::size_t row_with_points = static_cast<std::size_t>(-1);
+      for (std::size_t r = 0; r < result->profile_count(); ++r) {
+        bool any = false;
+        for (std::size_t i = result->profile_offsets[r]; i < result->profile_offsets[r + 1]; ++i) {
+          const Vec3& p = result->points_cell_mm[i];
+          if (p.x() < scan->x0_mm || p.x() > scan->x1_mm || p.y() < scan->y0_mm || p.y() > scan->y1_mm)
+            continue;
+          if (!any) {
+            any = true;
+            if (row_with_points != r) ++profile;
+            row_with_points = r;
+          }
+          points.points.push_back(p);
+          points.profile.push_back(profile);
+        }
+      }
+      points.profiles = profile + 1;
+    }
+    std::lock_guard lock(mutex);
+    if (!result) gantry->emit("plant_error", {{"message", result.error().message}});
+    gantry->scan_computed(std::move(points));
+  }
+  if (job_ended) write_state();
+}
+
+void Cell::Impl::run_ticker() {
+  auto last = WallClock::now();
+  while (!stopping.load()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    const auto now = WallClock::now();
+    const double dt_sim = std::chrono::duration<double>(now - last).count() * options.time_scale;
+    last = now;
+    {
+      std::lock_guard lock(mutex);
+      context.sim_s += dt_sim;
+      gantry->tick(dt_sim, now);
+      head->tick(dt_sim, now);
+    }
+    plant_work();
+  }
+}
+
+void Cell::Impl::write_state() {
+  if (options.state_dir.empty()) return;
+  std::error_code ec;
+  std::filesystem::create_directories(options.state_dir, ec);
+  // The face the design describes (the one up at the start), sampled densely enough that a
+  // test can measure against it: every triangle split into n x n, a point at each centroid.
+  const auto& mid = plant.vertices_cell();
+  auto normals = plant.up_normals_cell();
+  const double side = plant.initial_face_up() ? 0.5 : -0.5;
+  std::vector<Vec3> face(mid.size());
+  for (std::size_t i = 0; i < mid.size(); ++i)
+    face[i] = mid[i] + side * plant.options().thickness_mm * normals[i];
+  const auto& tris = plant.triangles();
+  int n = 1;
+  while (static_cast<double>(tris.size()) * n * n + static_cast<double>(face.size()) < 10000) ++n;
+  std::vector<Vec3> points = face;
+  for (const auto& t : tris) {
+    const Vec3 a = face[t[0]], b = face[t[1]], c = face[t[2]];
+    for (int i = 0; i < n; ++i) {
+      for (int j = 0; i + j < n; ++j) {
+        // Upward and downward sub-triangles of the n x n split.
+        const double u = (i + 1.0 / 3.0) / n, v = (j + 1.0 / 3.0) / n;
+        points.push_back(a + u * (b - a) + v * (c - a));
+        if (i + j + 1 < n) {
+          const double u2 = (i + 2.0 / 3.0) / n, v2 = (j + 2.0 / 3.0) / n;
+          points.push_back(a + u2 * (b - a) + v2 * (c - a));
+        }
+      }
+    }
+  }
+  {
+    std::ofstream ply(options.state_dir / "plate.ply.tmp");
+    ply << "ply\nformat ascii 1.0\ncomment the design face, cell frame, mm\nelement vertex "
+        << points.size() << "\nproperty double x\nproperty double y\nproperty double z\nend_header\n";
+    ply.precision(12);
+    for (const auto& p : points) ply << p.x() << ' ' << p.y() << ' ' << p.z() << '\n';
+  }
+  std::filesystem::rename(options.state_dir / "plate.ply.tmp", options.state_dir / "plate.ply", ec);
+  nlohmann::ordered_json state;
+  {
+    std::lock_guard lock(mutex);
+    state["passes_run"] = plant.passes_run();
+    state["passes_done"] = head->passes_done_total();
+    state["heater_on_s"] = head->heater_on_s();
+    state["sim_s"] = context.sim_s;
+  }
+  state["turn_overs"] = turn_overs;
+  const Eigen::Matrix4d m = plant.cell_from_plate().matrix();
+  auto rows = nlohmann::ordered_json::array();
+  for (int r = 0; r < 4; ++r) rows.push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
+  state["cell_from_plate"] = rows;
+  {
+    std::ofstream out(options.state_dir / "state.json.tmp");
+    out << state.dump(2) << '\n';
+  }
+  std::filesystem::rename(options.state_dir / "state.json.tmp", options.state_dir / "state.json", ec);
+}
+
+void Cell::Impl::serve_connection(Device& device, int fd, std::string peer) {
+  modbus_t* ctx = modbus_new_tcp_pi(host.c_str(), "0");
+  if (ctx == nullptr) {
+    ::close(fd);
+    return;
+  }
+  modbus_set_socket(ctx, fd);
+  modbus_set_slave(ctx, 1);
+  {
+    std::lock_guard lock(mutex);
+    device.emit("connected", {{"peer", peer}});
+  }
+  const int header = modbus_get_header_length(ctx);
+  std::vector<std::uint8_t> query(MODBUS_MAX_ADU_LENGTH);
+  std::string why = "closed by the client";
+  while (!stopping.load()) {
+    pollfd p{fd, POLLIN, 0};
+    const int ready = ::poll(&p, 1, 100);
+    if (ready == 0) continue;
+    if (ready < 0) {
+      if (errno == EINTR) continue;
+      why = std::strerror(errno);
+      break;
+    }
+    const int length = modbus_receive(ctx, query.data());
+    if (length == 0) continue;
+    if (length < 0) {
+      if (errno != ECONNRESET && errno != 0) why = modbus_strerror(errno);
+      break;
+    }
+    const std::span<const std::uint8_t> pdu(query.data() + header,
+                                            static_cast<std::size_t>(length - header));
+    std::lock_guard lock(mutex);
+    RequestRange range;
+    auto refused = device.bank().check(pdu, range);
+    if (!refused) refused = device.check_values(range, pdu);
+    if (refused) {
+      modbus_reply_exception(ctx, query.data(), static_cast<unsigned>(*refused));
+      continue;
+    }
+    modbus_reply(ctx, query.data(), length, device.bank().mapping());
+    if (range.write) device.after_write(range, WallClock::now());
+  }
+  {
+    std::lock_guard lock(mutex);
+    device.emit("disconnected", {{"peer", peer}, {"reason", why}});
+  }
+  modbus_close(ctx);
+  modbus_free(ctx);
+}
+
+void Cell::Impl::accept_loop(Device& device, int listen_fd) {
+  while (!stopping.load()) {
+    pollfd p{listen_fd, POLLIN, 0};
+    if (::poll(&p, 1, 100) <= 0) continue;
+    sockaddr_storage address{};
+    socklen_t size = sizeof address;
+    const int fd = ::accept(listen_fd, reinterpret_cast<sockaddr*>(&address), &size);
+    if (fd < 0) continue;
+    char text[INET6_ADDRSTRLEN] = "?";
+    int port = 0;
+    if (address.ss_family == AF_INET) {
+      const auto* in = reinterpret_cast<const sockaddr_in*>(&address);
+      ::inet_ntop(AF_INET, &in->sin_addr, text, sizeof text);
+      port = ntohs(in->sin_port);
+    } else if (address.ss_family == AF_INET6) {
+      const auto* in = reinterpret_cast<const sockaddr_in6*>(&address);
+      ::inet_ntop(AF_INET6, &in->sin6_addr, text, sizeof text);
+      port = ntohs(in->sin6_port);
+    }
+    std::lock_guard lock(connections_mutex);
+    connections.emplace_back([this, &device, fd, peer = std::string(text) + ":" + std::to_string(port)] {
+      serve_connection(device, fd, peer);
+    });
+  }
+}
+
+Cell::Cell(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+
+Cell::~Cell() { shutdown(); }
+
+Result<std::unique_ptr<Cell>> Cell::create(plant::Plant plant, CellOptions options) {
+  auto impl = std::make_unique<Impl>(std::move(plant), std::move(options));
+  if (!impl->options.events_file.empty()) {
+    if (auto r = impl->events.open(impl->options.events_file); !r) return tl::unexpected(r.error());
+  }
+  impl->context.events = &impl->events;
+  impl->context.time_scale = impl->options.time_scale;
+  // The devices read their registers by name: a map without one is refused here.
+  try {
+    impl->gantry = std::make_unique<Gantry>(impl->options.gantry_map, impl->context, impl->options);
+    impl->head = std::make_unique<Head>(impl->options.head_map, impl->context, impl->options);
+  } catch (const std::exception& e) {
+    return make_error(ErrorCode::InvalidConfig, e.what());
+  }
+  return std::unique_ptr<Cell>(new Cell(std::move(impl)));
+}
+
+Result<std::pair<Endpoint, Endpoint>> Cell::serve_tcp(const std::string& host, int gantry_port,
+                                                      int head_port) {
+  Impl& m = *impl_;
+  m.host = host;
+  auto listen_on = [&](int port) -> Result<int> {
+    modbus_t* ctx = modbus_new_tcp_pi(host.c_str(), std::to_string(port).c_str());
+    if (ctx == nullptr)
+      return make_error(ErrorCode::InvalidConfig, "host '" + host + "': " + modbus_strerror(errno));
+    const int fd = modbus_tcp_pi_listen(ctx, 16);
+    const int saved = errno;
+    // The listening socket outlives the context; libmodbus keeps no server state in it.
+    modbus_set_socket(ctx, -1);
+    modbus_free(ctx);
+    if (fd < 0) {
+      return make_error(ErrorCode::Unavailable, "cannot listen on " + host + ":" +
+                                                    std::to_string(port) + " (" +
+                                                    std::strerror(saved) + ")");
+    }
+    return fd;
+  };
+  auto bound_port = [](int fd) {
+    sockaddr_storage a{};
+    socklen_t size = sizeof a;
+    ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &size);
+    return a.ss_family == AF_INET6 ? ntohs(reinterpret_cast<sockaddr_in6*>(&a)->sin6_port)
+                                   : ntohs(reinterpret_cast<sockaddr_in*>(&a)->sin_port);
+  };
+  auto gantry_fd = listen_on(gantry_port);
+  if (!gantry_fd) return tl::unexpected(gantry_fd.error());
+  auto head_fd = listen_on(head_port);
+  if (!head_fd) {
+    ::close(*gantry_fd);
+    return tl::unexpected(head_fd.error());
+  }
+  m.listen_fds = {*gantry_fd, *head_fd};
+  m.ticker = std::thread([&m] { m.run_ticker(); });
+  m.listeners.emplace_back([&m, fd = *gantry_fd] { m.accept_loop(*m.gantry, fd); });
+  m.listeners.emplace_back([&m, fd = *head_fd] { m.accept_loop(*m.head, fd); });
+  return std::pair{Endpoint{host, bound_port(*gantry_fd), 1}, Endpoint{host, bound_port(*head_fd), 1}};
+}
+
+void Cell::shutdown() {
+  Impl& m = *impl_;
+  if (m.shut_down) return;
+  m.shut_down = true;
+  {
+    std::lock_guard lock(m.mutex);
+    m.head->heater_off_for_shutdown();
+  }
+  m.stopping = true;
+  if (m.ticker.joinable()) m.ticker.join();
+  for (auto& t : m.listeners) t.join();
+  {
+    std::lock_guard lock(m.connections_mutex);
+    for (auto& t : m.connections) t.join();
+  }
+  for (int fd : m.listen_fds) ::close(fd);
+  m.plant_work();  // the interrupted pass, as far as it got
+  m.write_state();
+  m.events.emit(m.context.sim_s, "sim", "stopped");
+}
+
+}  // namespace hullform::sim_cell
