@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "form_loop.hpp"
+#include "serve.hpp"
 #include "scenario.hpp"
 
 namespace {
@@ -50,6 +51,17 @@ int main(int argc, char** argv) {
   form->add_option("--report", report_dir, "write per-iteration deviation maps, maps and the table here");
   form->add_flag("--json", json, "print one JSON object instead of the table");
   form->add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  hullform::sim::ServeOptions serve_options;
+  std::uint64_t serve_seed = 0;
+  auto* serve = app.add_subcommand("serve", "Serve the scenario's plant behind the simulated gantry and heating head (Modbus TCP) until SIGTERM/SIGINT");
+  serve->add_option("SCENARIO", serve_options.scenario_file, "scenario YAML (design, plant truth, scanner, placement, cell)")->required();
+  serve->add_option("--host", serve_options.host, "address to listen on (default 127.0.0.1)");
+  serve->add_option("--gantry-port", serve_options.gantry_port, "gantry's TCP port (0: a free one)")->check(CLI::Range(0, 65535));
+  serve->add_option("--head-port", serve_options.head_port, "heating head's TCP port (0: a free one)")->check(CLI::Range(0, 65535));
+  serve->add_option("--time-scale", serve_options.time_scale, "simulated seconds per wall second (default 1)")->check(CLI::Range(0.001, 1e6));
+  serve->add_option("--events", serve_options.events_file, "write the event log here (JSON Lines)");
+  serve->add_option("--state-dir", serve_options.state_dir, "write plate.ply and state.json here after every job and on exit");
+  auto* seed_option = serve->add_option("--seed", serve_seed, "seed (default: the scenario's)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -57,6 +69,10 @@ int main(int argc, char** argv) {
     return status == 0 ? kExitOk : kExitUsage;
   }
 
+  if (serve->parsed()) {
+    if (seed_option->count() > 0) serve_options.seed = serve_seed;
+    return hullform::sim::run_serve(serve_options);
+  }
   const auto scenario = hullform::sim::load_scenario(scenario_file);
   if (!scenario) {
     std::fprintf(stderr, "hullform-sim form: error: %s\n", scenario.error().message.c_str());

@@ -77,7 +77,7 @@ Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::pa
   auto fields = reader.fields(root,
                               {"name", "design", "surface", "thickness_mm", "plant", "scanner",
                                "placement", "max_iterations", "tolerance", "nodes", "fit_ctrl",
-                               "seed"},
+                               "seed", "cell"},
                               "the scenario");
   if (!fields) return tl::unexpected(fields.error());
   if (const auto name = fields->get("name")) {
@@ -152,6 +152,33 @@ Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::pa
                            in.number("rms_mm", s.tolerance_rms_mm, 0.01, 1000)});
         !r) {
       return tl::unexpected(r.error());
+    }
+  }
+  s.gantry_map = std::filesystem::path(HULLFORM_REGISTERS_DIR) / "gantry.yaml";
+  s.head_map = std::filesystem::path(HULLFORM_REGISTERS_DIR) / "head.yaml";
+  auto cell = section(reader, *fields, "cell",
+                      {"gantry_map", "head_map", "watchdog_timeout_ms", "heater_permission",
+                       "scan_speed_mm_s"});
+  if (!cell) return tl::unexpected(cell.error());
+  if (*cell) {
+    const SectionReader in(reader, **cell);
+    if (auto r = read_all({in.whole("watchdog_timeout_ms", s.watchdog_timeout_ms, 100, 10000),
+                           in.number("scan_speed_mm_s", s.scan_speed_mm_s, 1.0, 10000.0)});
+        !r) {
+      return tl::unexpected(r.error());
+    }
+    for (auto [key, target] : {std::pair{"gantry_map", &s.gantry_map}, std::pair{"head_map", &s.head_map}}) {
+      if (const auto node = (*cell)->get(key)) {
+        auto path = reader.text(*node, key);
+        if (!path) return tl::unexpected(path.error());
+        *target = *path;
+        if (target->is_relative()) *target = file.parent_path() / *target;
+      }
+    }
+    if (const auto node = (*cell)->get("heater_permission")) {
+      auto value = reader.boolean(*node, "heater_permission");
+      if (!value) return tl::unexpected(value.error());
+      s.heater_permission = *value;
     }
   }
   if (const auto nodes = fields->get("nodes")) {

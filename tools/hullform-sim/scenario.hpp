@@ -44,6 +44,13 @@ struct Scenario {
   int nodes_cols = 30;
   int fit_ctrl = 10;             ///< RD's control net, fit_ctrl x fit_ctrl cubic
   std::uint64_t seed = 1;
+
+  // `cell` (hullform-sim serve): the simulated devices.
+  std::filesystem::path gantry_map;  ///< `gantry_map`, default the shipped config/registers map
+  std::filesystem::path head_map;
+  int watchdog_timeout_ms = 1000;    ///< the devices' comms watchdog at power-on (wall time)
+  bool heater_permission = true;     ///< the PLC's hard-wired permission to the head
+  double scan_speed_mm_s = 225.0;    ///< along a profile: the sample plate takes ~10 minutes
 };
 
 /// Reads a scenario; errors (InvalidConfig) name FILE:LINE:COL and the key: a wrong type, a

@@ -1,0 +1,113 @@
+#include "serve.hpp"
+
+#include <csignal>
+#include <cstdio>
+#include <numbers>
+
+#include <nlohmann/json.hpp>
+
+#include "hullform/drivers/register_map.hpp"
+#include "hullform/geometry/development.hpp"
+#include "hullform/io/surface_file.hpp"
+#include "hullform/sim_cell/cell.hpp"
+#include "scenario.hpp"
+
+namespace hullform::sim {
+namespace {
+
+using geometry::Vec3;
+
+// The plate as delivered: the design's mid-surface developed flat, on the bed where the
+// scenario puts it, with the plant's truth, as `form` builds it.
+Result<plant::Plant> build_plant(const Scenario& s) {
+  auto loaded = io::read_surface(s.design_file, s.surface_index);
+  if (!loaded) return tl::unexpected(loaded.error());
+  geometry::DevelopmentOptions o;
+  o.rows = s.nodes_rows;
+  o.cols = s.nodes_cols;
+  auto of_face = geometry::develop(loaded->surface, o);
+  if (!of_face) return make_error(of_face.error().code, "developing " + s.design_file.string() + ": " + of_face.error().message);
+  const Vec3 up_design = of_face->reference_from_design.linear().transpose() * Vec3::UnitZ();
+  geometry::SurfaceFitOptions layout;
+  layout.ctrl_u = std::max(loaded->surface.count_u(), 12);
+  layout.ctrl_v = std::max(loaded->surface.count_v(), 12);
+  auto mid = geometry::mid_surface(loaded->surface, up_design, s.thickness_mm, layout);
+  if (!mid) return make_error(mid.error().code, "mid-surface of " + s.design_file.string() + ": " + mid.error().message);
+  auto developed = geometry::develop(*mid, o);
+  if (!developed) return make_error(developed.error().code, "developing the mid-surface of " + s.design_file.string() + ": " + developed.error().message);
+  plant::PlantOptions p;
+  p.thickness_mm = s.thickness_mm;
+  p.target_edge_mm = s.mesh_edge_mm;
+  p.truth.angle_gain = s.angle_gain;
+  p.truth.shrink_gain = s.shrink_gain;
+  p.truth.scatter = s.scatter;
+  p.truth.drift_per_pass = s.drift_per_pass;
+  p.truth.seed = s.seed * 7919 + 17;
+  Eigen::Isometry3d bed = Eigen::Isometry3d::Identity();
+  bed.linear() = Eigen::AngleAxisd(s.placement_yaw_deg * std::numbers::pi / 180.0, Vec3::UnitZ()).toRotationMatrix();
+  bed.translation() = Vec3(s.placement_x_mm, s.placement_y_mm, 0.0);
+  auto made = plant::Plant::create(developed->developed_surface, bed, p);
+  if (!made) return make_error(made.error().code, "building the plant: " + made.error().message);
+  return std::move(*made);
+}
+
+nlohmann::ordered_json endpoint_json(const sim_cell::Endpoint& e) {
+  return {{"host", e.host}, {"port", e.port}, {"unit", e.unit}};
+}
+
+}  // namespace
+
+int run_serve(const ServeOptions& options) {
+  // Signals go to sigwait below, never to a server thread.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  std::signal(SIGPIPE, SIG_IGN);
+
+  auto fail = [](const std::string& message) {
+    std::fprintf(stderr, "hullform-sim serve: error: %s\n", message.c_str());
+    return 1;
+  };
+  auto scenario = load_scenario(options.scenario_file);
+  if (!scenario) return fail(scenario.error().message);
+  if (options.seed) scenario->seed = *options.seed;
+  auto gantry_map = drivers::load_register_map(scenario->gantry_map);
+  if (!gantry_map) return fail(gantry_map.error().message);
+  auto head_map = drivers::load_register_map(scenario->head_map);
+  if (!head_map) return fail(head_map.error().message);
+  auto plant = build_plant(*scenario);
+  if (!plant) return fail(plant.error().message);
+
+  sim_cell::CellOptions cell;
+  cell.gantry_map = std::move(*gantry_map);
+  cell.head_map = std::move(*head_map);
+  cell.time_scale = options.time_scale;
+  cell.watchdog_timeout_ms = scenario->watchdog_timeout_ms;
+  cell.heater_permission = scenario->heater_permission;
+  cell.scan_speed_mm_s = scenario->scan_speed_mm_s;
+  cell.scanner.noise_mm = scenario->noise_mm;
+  cell.scanner.dropout_fraction = scenario->dropout_fraction;
+  cell.scanner.outlier_fraction = scenario->outlier_fraction;
+  cell.seed = scenario->seed;
+  cell.events_file = options.events_file;
+  cell.state_dir = options.state_dir;
+  auto made = sim_cell::Cell::create(std::move(*plant), std::move(cell));
+  if (!made) return fail(made.error().message);
+  auto endpoints = (*made)->serve_tcp(options.host, options.gantry_port, options.head_port);
+  if (!endpoints) return fail(endpoints.error().message);
+  nlohmann::ordered_json line;
+  line["gantry"] = endpoint_json(endpoints->first);
+  line["head"] = endpoint_json(endpoints->second);
+  std::printf("%s\n", line.dump().c_str());
+  std::fflush(stdout);
+
+  int received = 0;
+  sigwait(&signals, &received);
+  std::fprintf(stderr, "hullform-sim serve: signal %d: heater off, writing the state\n", received);
+  (*made)->shutdown();
+  return 0;
+}
+
+}  // namespace hullform::sim
