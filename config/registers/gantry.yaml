@@ -91,14 +91,14 @@ registers:
     type: f32
     unit: mm
     access: rw
-    description: "Argument of command 4 (scan): distance between profiles (profiles run along Y, stepped along X)."
+    description: "Argument of command 4 (scan): distance between profiles (profiles run along X, stepped along Y, as the bed's scanner runs)."
   - name: scan_point_spacing_mm
     table: holding
     address: 26
     type: f32
     unit: mm
     access: rw
-    description: "Argument of command 4 (scan): distance between points along a profile."
+    description: "Argument of command 4 (scan): distance between points along a profile (along X)."
   - name: command
     table: holding
     address: 28
