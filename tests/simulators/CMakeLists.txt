@@ -2,3 +2,14 @@
 # of one pass, cylinder from parallel passes, bowl, saddle, mesh convergence, the §2.2 table,
 # scanner statistics, turn-over.
 hf_add_test(NAME simulators_plant SRCS plant_test.cpp DEPS hullform::plant)
+# The simulated cell on the wire: the real `hullform-sim serve` against libmodbus clients.
+if(TARGET hullform-sim)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(LIBMODBUS REQUIRED IMPORTED_TARGET libmodbus)
+  hf_add_test(NAME simulators_cell_serve SRCS cell_serve_test.cpp
+    DEPS hullform::register_map PkgConfig::LIBMODBUS nlohmann_json::nlohmann_json)
+  target_compile_definitions(test_simulators_cell_serve PRIVATE
+    HULLFORM_SIM="$<TARGET_FILE:hullform-sim>"
+    HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}")
+  add_dependencies(test_simulators_cell_serve hullform-sim)
+endif()

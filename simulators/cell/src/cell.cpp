@@ -335,6 +335,7 @@ Result<std::pair<Endpoint, Endpoint>> Cell::serve_tcp(const std::string& host, i
     return tl::unexpected(head_fd.error());
   }
   m.listen_fds = {*gantry_fd, *head_fd};
+  m.write_state();  // the plate as delivered, before anyone heats it
   m.ticker = std::thread([&m] { m.run_ticker(); });
   m.listeners.emplace_back([&m, fd = *gantry_fd] { m.accept_loop(*m.gantry, fd); });
   m.listeners.emplace_back([&m, fd = *head_fd] { m.accept_loop(*m.head, fd); });

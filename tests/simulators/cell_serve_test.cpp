@@ -1,0 +1,495 @@
+// The simulated cell on the wire: the real `hullform-sim serve` binary as a child process,
+// driven with plain libmodbus client calls over TCP, addresses from the register maps.
+
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <modbus/modbus.h>
+#include <nlohmann/json.hpp>
+
+#include "hullform/drivers/register_map.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using hullform::drivers::RegisterMap;
+using hullform::drivers::Table;
+using Clock = std::chrono::steady_clock;
+
+RegisterMap load_map(const std::string& name) {
+  auto map = hullform::drivers::load_register_map(fs::path(HULLFORM_REGISTERS_DIR) / name);
+  if (!map) throw std::runtime_error(map.error().message);
+  return *map;
+}
+
+double unix_now() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+// A libmodbus client of one device, reading and writing by the map's names.
+class Client {
+ public:
+  Client(const std::string& host, int port, RegisterMap map) : map_(std::move(map)) {
+    ctx_ = modbus_new_tcp_pi(host.c_str(), std::to_string(port).c_str());
+    modbus_set_response_timeout(ctx_, 2, 0);
+    modbus_set_slave(ctx_, 1);
+    if (modbus_connect(ctx_) != 0) throw std::runtime_error("connect failed");
+  }
+  ~Client() {
+    modbus_close(ctx_);
+    modbus_free(ctx_);
+  }
+  modbus_t* ctx() { return ctx_; }
+  const RegisterMap& map() const { return map_; }
+  const hullform::drivers::Register& reg(const char* name) const { return **map_.get(name); }
+
+  std::vector<std::uint16_t> read_words(const char* name) {
+    const auto& r = reg(name);
+    std::vector<std::uint16_t> words(static_cast<std::size_t>(r.size()));
+    for (int done = 0; done < r.size(); done += 125) {
+      const int n = std::min(125, r.size() - done);
+      const int rc = r.table == Table::holding
+                         ? modbus_read_registers(ctx_, r.address + done, n, words.data() + done)
+                         : modbus_read_input_registers(ctx_, r.address + done, n, words.data() + done);
+      if (rc != n) throw std::runtime_error(std::string("read ") + name + ": " + modbus_strerror(errno));
+    }
+    return words;
+  }
+  double number(const char* name) {
+    const auto& r = reg(name);
+    auto w = read_words(name);
+    auto values = hullform::drivers::decode_numbers(map_, r, w, r.address);
+    return values->front();
+  }
+  std::vector<double> numbers(const char* name) {
+    const auto& r = reg(name);
+    auto w = read_words(name);
+    return *hullform::drivers::decode_numbers(map_, r, w, r.address);
+  }
+  bool bit(const char* name) {
+    const auto& r = reg(name);
+    std::uint8_t b = 0;
+    const int rc = r.table == Table::coil ? modbus_read_bits(ctx_, r.address, 1, &b)
+                                          : modbus_read_input_bits(ctx_, r.address, 1, &b);
+    if (rc != 1) throw std::runtime_error(std::string("read ") + name);
+    return b != 0;
+  }
+  std::vector<std::uint16_t> encode(const char* name, std::vector<double> values) {
+    return *hullform::drivers::encode_numbers(map_, reg(name), values);
+  }
+  void write(const char* name, std::vector<double> values) {
+    const auto w = encode(name, values);
+    const auto& r = reg(name);
+    for (std::size_t done = 0; done < w.size(); done += 123) {
+      const int n = static_cast<int>(std::min<std::size_t>(123, w.size() - done));
+      if (modbus_write_registers(ctx_, r.address + static_cast<int>(done), n, w.data() + done) != n)
+        throw std::runtime_error(std::string("write ") + name + ": " + modbus_strerror(errno));
+    }
+  }
+  // A command with its arguments already written: command and command_seq in one write.
+  void command(int code, std::uint16_t seq) {
+    const auto& c = reg("command");
+    const auto& s = reg("command_seq");
+    ASSERT_EQ(s.address, c.address + 1);
+    const std::uint16_t words[2] = {static_cast<std::uint16_t>(code), seq};
+    ASSERT_EQ(modbus_write_registers(ctx_, c.address, 2, words), 2) << modbus_strerror(errno);
+  }
+  // Waits (wall time) until command_ack_seq shows seq and the result is not busy.
+  int wait_result(std::uint16_t seq, double timeout_s = 20) {
+    const auto until = Clock::now() + std::chrono::duration<double>(timeout_s);
+    while (Clock::now() < until) {
+      if (number("command_ack_seq") == seq) {
+        const int result = static_cast<int>(number("command_result"));
+        if (result != 1) return result;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return -1;
+  }
+
+ private:
+  RegisterMap map_;
+  modbus_t* ctx_ = nullptr;
+};
+
+// The server as a child process, its endpoints from its one JSON line.
+class Server {
+ public:
+  Server(const fs::path& dir, const std::string& scenario, double time_scale) : dir_(dir) {
+    fs::create_directories(dir);
+    std::ofstream(dir / "scenario.yaml") << scenario;
+    int out[2];
+    if (pipe(out) != 0) throw std::runtime_error("pipe");
+    pid_ = fork();
+    if (pid_ == 0) {
+      dup2(out[1], 1);
+      const int err = open((dir / "stderr.txt").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      dup2(err, 2);
+      close(out[0]);
+      const std::string scale = std::to_string(time_scale);
+      execl(HULLFORM_SIM, HULLFORM_SIM, "serve", (dir / "scenario.yaml").c_str(), "--events",
+            (dir / "events.jsonl").c_str(), "--state-dir", (dir / "state").c_str(), "--time-scale",
+            scale.c_str(), static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    close(out[1]);
+    std::string line;
+    pollfd p{out[0], POLLIN, 0};
+    const auto until = Clock::now() + std::chrono::seconds(60);
+    char c = 0;
+    while (Clock::now() < until && poll(&p, 1, 1000) >= 0) {
+      if (!(p.revents & (POLLIN | POLLHUP))) continue;
+      if (read(out[0], &c, 1) != 1) break;
+      if (c == '\n') break;
+      line += c;
+    }
+    close(out[0]);
+    if (line.empty()) throw std::runtime_error("no JSON line from hullform-sim serve");
+    endpoints_ = nlohmann::json::parse(line);
+  }
+  ~Server() { stop(); }
+  int port(const char* device) const { return endpoints_[device]["port"].get<int>(); }
+  std::string host(const char* device) const { return endpoints_[device]["host"].get<std::string>(); }
+  // SIGTERM; the exit status and the seconds it took.
+  std::pair<int, double> stop() {
+    if (pid_ <= 0) return {status_, 0};
+    const auto start = Clock::now();
+    kill(pid_, SIGTERM);
+    int status = 0;
+    waitpid(pid_, &status, 0);
+    pid_ = -1;
+    status_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    return {status_, std::chrono::duration<double>(Clock::now() - start).count()};
+  }
+  std::vector<nlohmann::json> events() const {
+    std::vector<nlohmann::json> out;
+    std::ifstream in(dir_ / "events.jsonl");
+    for (std::string line; std::getline(in, line);) out.push_back(nlohmann::json::parse(line));
+    return out;
+  }
+  const fs::path& dir() const { return dir_; }
+
+ private:
+  fs::path dir_;
+  pid_t pid_ = -1;
+  int status_ = 0;
+  nlohmann::json endpoints_;
+};
+
+std::string scenario_text(const std::string& extra = "") {
+  return std::string("name: cell-test\ndesign: ") + HULLFORM_DATA_DIR +
+         "/samples/plate.yaml\nthickness_mm: 29\nplant: {mesh_edge_mm: 40}\n"
+         "scanner: {noise_mm: 0, dropout_fraction: 0, outlier_fraction: 0}\n"
+         "placement: {x_mm: 800, y_mm: -300, yaw_deg: 25}\nseed: 5\n" + extra;
+}
+
+// The plate's extent in the cell frame, from the state the server wrote at start.
+struct Box {
+  double x0 = 1e9, y0 = 1e9, x1 = -1e9, y1 = -1e9, z = 0;
+};
+Box plate_box(const fs::path& ply) {
+  std::ifstream in(ply);
+  std::string line;
+  while (std::getline(in, line) && line != "end_header") {}
+  Box b;
+  double x, y, z;
+  while (in >> x >> y >> z) {
+    b.x0 = std::min(b.x0, x);
+    b.x1 = std::max(b.x1, x);
+    b.y0 = std::min(b.y0, y);
+    b.y1 = std::max(b.y1, y);
+    b.z = z;
+  }
+  return b;
+}
+
+class CellServe : public ::testing::Test {
+ protected:
+  void start(double time_scale, const std::string& extra = "") {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() / ("hullform-cell-" + std::to_string(getpid()) + "-" + info->name());
+    fs::remove_all(dir_);
+    server_ = std::make_unique<Server>(dir_, scenario_text(extra), time_scale);
+    gantry_ = std::make_unique<Client>(server_->host("gantry"), server_->port("gantry"), load_map("gantry.yaml"));
+    head_ = std::make_unique<Client>(server_->host("head"), server_->port("head"), head_map_);
+  }
+  void TearDown() override {
+    gantry_.reset();
+    head_.reset();
+    if (server_) server_->stop();
+    if (!HasFailure()) fs::remove_all(dir_);
+  }
+  void beat() { head_->write("host_heartbeat", {static_cast<double>(++heartbeat_)}); }
+  // A one-pass job along X through the middle of the plate.
+  void upload(std::uint32_t job_id, double length_mm, double speed_mm_s, bool verify = true,
+              std::uint32_t crc_error = 0) {
+    const Box b = plate_box(dir_ / "state" / "plate.ply");
+    const double cx = (b.x0 + b.x1) / 2, cy = (b.y0 + b.y1) / 2;
+    head_->write("job_id", {static_cast<double>(job_id)});
+    head_->write("job_pass_count", {1});
+    head_->command(2, next_seq());
+    ASSERT_EQ(head_->wait_result(seq_), 2);
+    std::vector<double> path = {cx - length_mm / 2, cy, b.z, cx, cy, b.z, cx + length_mm / 2, cy, b.z};
+    std::vector<double> speeds = {speed_mm_s, speed_mm_s};
+    path.resize(300, 0.0);
+    speeds.resize(99, 0.0);
+    head_->write("pass_index", {0});
+    head_->write("pass_point_count", {3});
+    head_->write("pass_side", {0});
+    head_->write("pass_power_kw", {30});
+    head_->write("pass_path_mm", path);
+    head_->write("pass_speed_mm_s", speeds);
+    head_->command(3, next_seq());
+    ASSERT_EQ(head_->wait_result(seq_), 2);
+    // The client's CRC-32 of the record, as the map's header defines it.
+    std::vector<std::uint16_t> record = {0, 3, 0};
+    for (auto w : head_->encode("pass_power_kw", {30})) record.push_back(w);
+    auto pw = head_->encode("pass_path_mm", path);
+    record.insert(record.end(), pw.begin(), pw.begin() + 18);
+    auto sw = head_->encode("pass_speed_mm_s", speeds);
+    record.insert(record.end(), sw.begin(), sw.begin() + 4);
+    job_crc_ = hullform::drivers::crc32_registers(record);
+    ASSERT_EQ(static_cast<std::uint32_t>(head_->number("last_stored_pass_crc32")), job_crc_);
+    ASSERT_EQ(static_cast<std::uint32_t>(head_->number("stored_job_crc32")), job_crc_);
+    if (!verify) return;
+    head_->write("job_crc32", {static_cast<double>(job_crc_ ^ crc_error)});
+    head_->command(4, next_seq());
+    head_->wait_result(seq_);
+  }
+  std::uint16_t next_seq() { return ++seq_; }
+  int count(const char* device, const char* event) const {
+    int n = 0;
+    for (const auto& e : server_->events())
+      if (e["device"] == device && e["event"] == event) ++n;
+    return n;
+  }
+
+  fs::path dir_;
+  RegisterMap head_map_ = load_map("head.yaml");
+  std::unique_ptr<Server> server_;
+  std::unique_ptr<Client> gantry_, head_;
+  std::uint16_t seq_ = 0;
+  std::uint16_t heartbeat_ = 0;
+  std::uint32_t job_crc_ = 0;
+};
+
+TEST_F(CellServe, ScanReturnsThePlantsPointsWithMatchingCountAndCrc) {
+  start(2000);
+  const Box b = plate_box(dir_ / "state" / "plate.ply");
+  std::uint16_t seq = 0;
+  gantry_->command(2, ++seq);  // home
+  ASSERT_EQ(gantry_->wait_result(seq), 2);
+  gantry_->write("scan_x0_mm", {b.x0 - 50});
+  gantry_->write("scan_y0_mm", {b.y0 - 50});
+  gantry_->write("scan_x1_mm", {b.x1 + 50});
+  gantry_->write("scan_y1_mm", {b.y1 + 50});
+  gantry_->write("scan_line_spacing_mm", {20});
+  gantry_->write("scan_point_spacing_mm", {20});
+  gantry_->command(4, ++seq);
+  ASSERT_EQ(gantry_->wait_result(seq), 2);
+  ASSERT_TRUE(gantry_->bit("scan_ready"));
+  const auto count = static_cast<std::size_t>(gantry_->number("scan_point_count"));
+  const int pages = static_cast<int>(gantry_->number("scan_page_count"));
+  const int per_page = static_cast<int>(gantry_->number("scan_points_per_page"));
+  ASSERT_EQ(pages, static_cast<int>((count + per_page - 1) / per_page));
+  // The sample plate is 949 x 799 mm: about its area / 20^2 points.
+  EXPECT_NEAR(static_cast<double>(count), 949.0 * 799.0 / 400.0, 0.05 * 949.0 * 799.0 / 400.0);
+  std::uint32_t crc = 0;
+  std::size_t points = 0;
+  int last_profile = 0;
+  for (int page = 0; page < pages; ++page) {
+    gantry_->write("scan_page", {static_cast<double>(page)});
+    ASSERT_EQ(gantry_->number("scan_page_echo"), page);
+    const int n = static_cast<int>(gantry_->number("scan_page_points"));
+    const auto xyz_words = gantry_->read_words("scan_page_xyz_mm");
+    const auto xyz = gantry_->numbers("scan_page_xyz_mm");
+    const auto profile = gantry_->read_words("scan_page_profile");
+    std::vector<std::uint16_t> record;
+    for (int i = 0; i < n; ++i) {
+      record.insert(record.end(), xyz_words.begin() + 6 * i, xyz_words.begin() + 6 * i + 6);
+      record.push_back(profile[static_cast<std::size_t>(i)]);
+      // Noise-free: on the flat plate's top face, inside the area, profiles in order.
+      EXPECT_NEAR(xyz[static_cast<std::size_t>(3 * i + 2)], b.z, 1e-3);
+      EXPECT_GE(xyz[static_cast<std::size_t>(3 * i)], b.x0 - 50);
+      EXPECT_GE(profile[static_cast<std::size_t>(i)], last_profile);
+      last_profile = profile[static_cast<std::size_t>(i)];
+    }
+    ASSERT_EQ(hullform::drivers::crc32_registers(record),
+              static_cast<std::uint32_t>(gantry_->number("scan_page_crc32")));
+    crc = hullform::drivers::crc32_registers(record, crc);
+    points += static_cast<std::size_t>(n);
+  }
+  EXPECT_EQ(points, count);
+  EXPECT_EQ(crc, static_cast<std::uint32_t>(gantry_->number("scan_crc32")));
+  EXPECT_EQ(last_profile + 1, static_cast<int>(gantry_->number("scan_profile_count")));
+  EXPECT_EQ(CellServe::count("gantry", "scan_done"), 1);
+}
+
+TEST_F(CellServe, JobWithAWrongCrcIsRefused) {
+  start(100);
+  beat();
+  upload(7, 400, 10, true, 0x1);
+  EXPECT_EQ(head_->number("command_result"), 3);
+  EXPECT_EQ(head_->number("command_reason"), 8);
+  EXPECT_FALSE(head_->bit("job_verified"));
+  EXPECT_EQ(count("head", "job_refused"), 1);
+  EXPECT_EQ(count("head", "job_uploaded"), 0);
+}
+
+TEST_F(CellServe, StartWithoutAVerifiedJobIsRefused) {
+  start(100);
+  beat();
+  upload(8, 400, 10, false);
+  head_->write("start_pass", {0});
+  head_->write("start_pass_count", {0});
+  head_->command(5, next_seq());
+  EXPECT_EQ(head_->wait_result(seq_), 3);
+  EXPECT_EQ(head_->number("command_reason"), 7);
+  EXPECT_FALSE(head_->bit("heater_on"));
+  EXPECT_EQ(count("head", "pass_started"), 0);
+}
+
+TEST_F(CellServe, AResentCommandWithTheSameSequenceNumberRunsOnce) {
+  start(200);
+  beat();
+  upload(9, 400, 10);
+  ASSERT_TRUE(head_->bit("job_verified"));
+  head_->write("start_pass", {0});
+  head_->write("start_pass_count", {0});
+  const std::uint16_t start_seq = next_seq();
+  head_->command(5, start_seq);
+  head_->command(5, start_seq);  // as after a reconnect
+  beat();
+  ASSERT_EQ(head_->wait_result(start_seq), 2);
+  head_->command(5, start_seq);  // and once more after the pass is done
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  int started = 0, done = 0, duplicates = 0;
+  for (const auto& e : server_->events()) {
+    if (e["event"] == "pass_started" && e["job_id"] == 9 && e["pass"] == 0) ++started;
+    if (e["event"] == "pass_done" && e["job_id"] == 9 && e["pass"] == 0) ++done;
+    if (e["event"] == "command" && e["seq"] == start_seq && e["outcome"] == "duplicate") ++duplicates;
+  }
+  EXPECT_EQ(started, 1);
+  EXPECT_EQ(done, 1);
+  EXPECT_EQ(duplicates, 2);
+  EXPECT_EQ(head_->number("passes_done"), 1);
+}
+
+TEST_F(CellServe, HeartbeatLossStopsTheHeaterWithinTheWatchdogTimeout) {
+  start(5, "cell: {watchdog_timeout_ms: 300}\n");
+  beat();
+  upload(10, 400, 2);
+  head_->write("start_pass", {0});
+  head_->write("start_pass_count", {0});
+  head_->command(5, next_seq());
+  for (int i = 0; i < 5; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    beat();
+  }
+  ASSERT_TRUE(head_->bit("heater_on"));
+  const double last_beat_s = unix_now();
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  EXPECT_FALSE(head_->bit("heater_on"));
+  double off_s = 0;
+  for (const auto& e : server_->events())
+    if (e["device"] == "head" && e["event"] == "heater_off") off_s = e["wall_s"].get<double>();
+  ASSERT_GT(off_s, 0);
+  EXPECT_LE(off_s - last_beat_s, 0.3 + 0.1);
+  EXPECT_GE(off_s - last_beat_s, 0.25);
+  EXPECT_EQ(count("head", "heartbeat_lost"), 1);
+  EXPECT_EQ(count("head", "pass_interrupted"), 1);
+  EXPECT_EQ(static_cast<int>(head_->number("alarm_word")) & 2, 2);
+  EXPECT_EQ(head_->number("interrupted_pass"), 0);
+  const double fraction = head_->number("interrupted_fraction");
+  EXPECT_GT(fraction, 0);
+  EXPECT_LT(fraction, 1);
+}
+
+TEST_F(CellServe, ARequestOutsideTheMapGetsException02) {
+  start(100);
+  std::uint16_t words[4];
+  // Holding 2..9 of the head lie between entries; input 2000 beyond the last one.
+  EXPECT_EQ(modbus_read_registers(head_->ctx(), 2, 2, words), -1);
+  EXPECT_EQ(errno, EMBXILADD);
+  EXPECT_EQ(modbus_read_input_registers(head_->ctx(), 2000, 1, words), -1);
+  EXPECT_EQ(errno, EMBXILADD);
+  // A block that starts inside the map and runs out of it.
+  const auto& last = head_->reg("pass_speed_mm_s");
+  EXPECT_EQ(modbus_read_registers(head_->ctx(), last.last_address(), 2, words), -1);
+  EXPECT_EQ(errno, EMBXILADD);
+  // The server still answers this client and a second one.
+  EXPECT_EQ(head_->number("map_version"), 1);
+  Client other(server_->host("head"), server_->port("head"), load_map("head.yaml"));
+  EXPECT_EQ(other.number("map_version"), 1);
+}
+
+TEST_F(CellServe, AWriteToAReadOnlyRegisterGetsAnExceptionAndChangesNothing) {
+  // The shipped maps keep every holding register rw; this map adds a read-only one.
+  const fs::path map_file = fs::temp_directory_path() / ("hullform-head-ro-" + std::to_string(getpid()) + ".yaml");
+  {
+    std::ifstream in(fs::path(HULLFORM_REGISTERS_DIR) / "head.yaml");
+    std::stringstream text;
+    text << in.rdbuf()
+         << "  - name: serial_number\n    table: holding\n    address: 50\n    type: u16\n"
+            "    access: r\n    description: \"read-only holding register\"\n";
+    std::ofstream(map_file) << text.str();
+  }
+  auto map = hullform::drivers::load_register_map(map_file);
+  ASSERT_TRUE(map) << map.error().message;
+  head_map_ = *map;
+  start(100, "cell: {head_map: " + map_file.string() + "}\n");
+  const std::uint16_t value = 1234;
+  EXPECT_EQ(modbus_write_register(head_->ctx(), 50, value), -1);
+  EXPECT_EQ(errno, EMBXILADD);
+  EXPECT_EQ(modbus_write_registers(head_->ctx(), 50, 1, &value), -1);
+  EXPECT_EQ(errno, EMBXILADD);
+  EXPECT_EQ(head_->number("serial_number"), 0);
+  // The input table has no write function at all; a value out of range is exception 03.
+  const auto& wd = head_->reg("watchdog_timeout_ms");
+  EXPECT_EQ(modbus_write_register(head_->ctx(), wd.address, 50), -1);
+  EXPECT_EQ(errno, EMBXILVAL);
+  EXPECT_EQ(head_->number("watchdog_timeout_ms"), 1000);
+  fs::remove(map_file);
+}
+
+TEST_F(CellServe, SigtermStopsTheHeaterWritesTheStateAndExitsWithinASecond) {
+  start(5);
+  beat();
+  upload(11, 400, 2);
+  head_->write("start_pass", {0});
+  head_->write("start_pass_count", {0});
+  head_->command(5, next_seq());
+  beat();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  ASSERT_TRUE(head_->bit("heater_on"));
+  gantry_.reset();
+  head_.reset();
+  const auto [status, seconds] = server_->stop();
+  EXPECT_EQ(status, 0);
+  EXPECT_LT(seconds, 1.0);
+  bool shutdown_off = false;
+  for (const auto& e : server_->events())
+    if (e["event"] == "heater_off" && e["reason"] == "shutdown") shutdown_off = true;
+  EXPECT_TRUE(shutdown_off);
+  std::ifstream in(dir_ / "state" / "state.json");
+  const auto state = nlohmann::json::parse(in);
+  EXPECT_EQ(state["passes_run"], 1);  // the interrupted pass, heated as far as it got
+  EXPECT_GT(state["heater_on_s"].get<double>(), 0);
+}
+
+}  // namespace
