@@ -10,6 +10,7 @@ hf_add_library(NAME sim_cell
     src/device.cpp
     src/gantry.cpp
     src/head.cpp
+    src/faults.cpp
     src/cell.cpp
   PUBLIC_DEPS hullform::plant hullform::register_map
-  PRIVATE_DEPS PkgConfig::LIBMODBUS nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE_DEPS hullform::config PkgConfig::LIBMODBUS nlohmann_json::nlohmann_json Threads::Threads)

@@ -61,6 +61,7 @@ int main(int argc, char** argv) {
   serve->add_option("--time-scale", serve_options.time_scale, "simulated seconds per wall second (default 1)")->check(CLI::Range(0.001, 1e6));
   serve->add_option("--events", serve_options.events_file, "write the event log here (JSON Lines)");
   serve->add_option("--state-dir", serve_options.state_dir, "write plate.ply and state.json here after every job and on exit");
+  serve->add_option("--faults", serve_options.faults_file, "fault script YAML: [{at: {sim_s: S} | {event: NAME, ...}, device: D, action: A, ...}]");
   auto* seed_option = serve->add_option("--seed", serve_seed, "seed (default: the scenario's)");
   try {
     app.parse(argc, argv);

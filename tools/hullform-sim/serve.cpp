@@ -77,6 +77,12 @@ int run_serve(const ServeOptions& options) {
   if (!gantry_map) return fail(gantry_map.error().message);
   auto head_map = drivers::load_register_map(scenario->head_map);
   if (!head_map) return fail(head_map.error().message);
+  std::vector<sim_cell::Fault> faults;
+  if (!options.faults_file.empty()) {
+    auto loaded = sim_cell::load_faults(options.faults_file);
+    if (!loaded) return fail(loaded.error().message);
+    faults = std::move(*loaded);
+  }
   auto plant = build_plant(*scenario);
   if (!plant) return fail(plant.error().message);
 
@@ -93,6 +99,7 @@ int run_serve(const ServeOptions& options) {
   cell.seed = scenario->seed;
   cell.events_file = options.events_file;
   cell.state_dir = options.state_dir;
+  cell.faults = std::move(faults);
   auto made = sim_cell::Cell::create(std::move(*plant), std::move(cell));
   if (!made) return fail(made.error().message);
   auto endpoints = (*made)->serve_tcp(options.host, options.gantry_port, options.head_port);

@@ -17,6 +17,7 @@ struct ServeOptions {
   double time_scale = 1.0;
   std::filesystem::path events_file;
   std::filesystem::path state_dir;
+  std::filesystem::path faults_file;  ///< empty: no faults
   std::optional<std::uint64_t> seed;  ///< overrides the scenario's
 };
 

@@ -63,6 +63,19 @@ struct Cell::Impl {
   std::string host;
   int turn_overs = 0;
   bool shut_down = false;
+  // The fault script: matched on events (under faults_mutex), fired by the ticker.
+  std::mutex faults_mutex;
+  std::vector<Fault> faults;
+  std::vector<std::size_t> due;
+  std::optional<Fault> plate_move;
+
+  void match_event(const nlohmann::ordered_json& line);
+  void fire(const Fault& f);
+  Device* device_named(const std::string& name) {
+    if (name == "gantry") return gantry.get();
+    if (name == "head") return head.get();
+    return nullptr;
+  }
 
   Impl(plant::Plant p, CellOptions o) : plant(std::move(p)), options(std::move(o)) {}
 
@@ -73,8 +86,81 @@ struct Cell::Impl {
   void accept_loop(Device& device, int listen_fd);
 };
 
+void Cell::Impl::match_event(const nlohmann::ordered_json& line) {
+  if (line["event"] == "fault") return;
+  std::lock_guard lock(faults_mutex);
+  for (std::size_t i = 0; i < faults.size(); ++i) {
+    Fault& f = faults[i];
+    if (f.fired || f.at_event.empty() || line["event"] != f.at_event) continue;
+    bool all = true;
+    for (const auto& [key, value] : f.match.items()) {
+      if (!line.contains(key) || !(line[key] == value)) all = false;
+    }
+    if (all && ++f.matches == f.occurrence) {
+      f.fired = true;
+      due.push_back(i);
+    }
+  }
+}
+
+// Under the devices' mutex.
+void Cell::Impl::fire(const Fault& f) {
+  nlohmann::ordered_json fields;
+  fields["action"] = to_string(f.action);
+  fields["line"] = f.line;
+  Device* device = device_named(f.device);
+  const auto now = WallClock::now();
+  const auto lasting = [&](double s) {
+    return now + std::chrono::duration_cast<WallClock::duration>(std::chrono::duration<double>(s));
+  };
+  switch (f.action) {
+    case FaultAction::drop_connection: ++device->link.generation; break;
+    case FaultAction::freeze:
+      device->link.frozen_until = lasting(f.for_s);
+      fields["for_s"] = f.for_s;
+      break;
+    case FaultAction::delay_replies:
+      device->link.delay_ms = static_cast<int>(f.ms);
+      device->link.delayed_until = lasting(f.for_s);
+      fields["ms"] = f.ms;
+      fields["for_s"] = f.for_s;
+      break;
+    case FaultAction::exception:
+      device->link.exception_code = f.code;
+      device->link.exception_until = lasting(f.for_s);
+      fields["code"] = f.code;
+      fields["for_s"] = f.for_s;
+      break;
+    case FaultAction::corrupt_transaction_id:
+      device->link.corrupt_left = f.count;
+      fields["count"] = f.count;
+      break;
+    case FaultAction::alarm: fields["code"] = f.code; break;
+    case FaultAction::estop: fields["for_s"] = f.for_s; break;
+    case FaultAction::power_cycle: break;
+    case FaultAction::move_plate:
+      fields["dx_mm"] = f.dx_mm;
+      fields["dy_mm"] = f.dy_mm;
+      fields["yaw_deg"] = f.yaw_deg;
+      break;
+  }
+  events.emit(context.sim_s, f.device.c_str(), "fault", fields);
+  // The device's own reaction follows the fault's event.
+  switch (f.action) {
+    case FaultAction::alarm: device->raise_alarm(f.code); break;
+    case FaultAction::estop: device->estop(f.for_s, now); break;
+    case FaultAction::power_cycle:
+      device->power_cycle();
+      ++device->link.generation;
+      break;
+    case FaultAction::move_plate: plate_move = f; break;
+    default: break;
+  }
+}
+
 void Cell::Impl::plant_work() {
   std::optional<ScanRequest> scan;
+  std::optional<Fault> move;
   std::vector<HeatRequest> heats;
   bool job_ended = false;
   {
@@ -82,7 +168,9 @@ void Cell::Impl::plant_work() {
     scan = gantry->take_scan_request();
     heats = head->take_heat_requests();
     job_ended = head->take_job_ended();
+    move.swap(plate_move);
   }
+  if (move) plant.move_on_bed(move->dx_mm, move->dy_mm, move->yaw_deg);
   for (const auto& h : heats) {
     forming::HeatingJob job;
     job.plate_id = "simulated";
@@ -139,6 +227,18 @@ void Cell::Impl::run_ticker() {
       context.sim_s += dt_sim;
       gantry->tick(dt_sim, now);
       head->tick(dt_sim, now);
+      std::vector<std::size_t> firing;
+      {
+        std::lock_guard faults_lock(faults_mutex);
+        for (std::size_t i = 0; i < faults.size(); ++i) {
+          if (!faults[i].fired && faults[i].at_sim_s && context.sim_s >= *faults[i].at_sim_s) {
+            faults[i].fired = true;
+            due.push_back(i);
+          }
+        }
+        firing.swap(due);
+      }
+      for (std::size_t i : firing) fire(faults[i]);
     }
     plant_work();
   }
@@ -215,11 +315,23 @@ void Cell::Impl::serve_connection(Device& device, int fd, std::string peer) {
     device.emit("connected", {{"peer", peer}});
   }
   const int header = modbus_get_header_length(ctx);
+  int generation = 0;
+  {
+    std::lock_guard lock(mutex);
+    generation = device.link.generation;
+  }
   std::vector<std::uint8_t> query(MODBUS_MAX_ADU_LENGTH);
   std::string why = "closed by the client";
   while (!stopping.load()) {
+    {
+      std::lock_guard lock(mutex);
+      if (device.link.generation != generation) {
+        why = "dropped by a fault";
+        break;
+      }
+    }
     pollfd p{fd, POLLIN, 0};
-    const int ready = ::poll(&p, 1, 100);
+    const int ready = ::poll(&p, 1, 20);
     if (ready == 0) continue;
     if (ready < 0) {
       if (errno == EINTR) continue;
@@ -234,7 +346,24 @@ void Cell::Impl::serve_connection(Device& device, int fd, std::string peer) {
     }
     const std::span<const std::uint8_t> pdu(query.data() + header,
                                             static_cast<std::size_t>(length - header));
+    LinkFaults faults_now;
+    {
+      std::lock_guard lock(mutex);
+      faults_now = device.link;
+    }
+    const auto now = WallClock::now();
+    if (now < faults_now.frozen_until) continue;  // connected, but nothing answers
+    if (now < faults_now.delayed_until)
+      std::this_thread::sleep_for(std::chrono::milliseconds(faults_now.delay_ms));
     std::lock_guard lock(mutex);
+    if (now < device.link.exception_until) {
+      modbus_reply_exception(ctx, query.data(), static_cast<unsigned>(device.link.exception_code));
+      continue;
+    }
+    if (device.link.corrupt_left > 0 && header == 7) {
+      --device.link.corrupt_left;
+      query[0] ^= 0x5A;  // the reply copies the request's transaction id
+    }
     RequestRange range;
     auto refused = device.bank().check(pdu, range);
     if (!refused) refused = device.check_values(range, pdu);
@@ -289,6 +418,8 @@ Result<std::unique_ptr<Cell>> Cell::create(plant::Plant plant, CellOptions optio
     if (auto r = impl->events.open(impl->options.events_file); !r) return tl::unexpected(r.error());
   }
   impl->context.events = &impl->events;
+  impl->faults = impl->options.faults;
+  impl->events.set_listener([m = impl.get()](const nlohmann::ordered_json& line) { m->match_event(line); });
   impl->context.time_scale = impl->options.time_scale;
   // The devices read their registers by name: a map without one is refused here.
   try {

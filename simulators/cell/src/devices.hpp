@@ -38,6 +38,17 @@ struct Watchdog {
   }
 };
 
+/// Faults on a device's link (wall time), set by the fault script.
+struct LinkFaults {
+  WallClock::time_point frozen_until{};
+  WallClock::time_point delayed_until{};
+  int delay_ms = 0;
+  WallClock::time_point exception_until{};
+  int exception_code = 0;
+  int corrupt_left = 0;
+  int generation = 0;  ///< a change drops every open connection
+};
+
 class Device {
  public:
   Device(drivers::RegisterMap map, CellContext& context, const char* name)
@@ -51,6 +62,12 @@ class Device {
                                                 std::span<const std::uint8_t> pdu) const;
   virtual void after_write(const RequestRange& range, WallClock::time_point now) = 0;
   virtual void tick(double dt_sim_s, WallClock::time_point now) = 0;
+  /// Fault injection: latch alarm `code` (its first-out code), open the e-stop chain for
+  /// for_s, power-cycle (registers back to power-on values).
+  virtual void raise_alarm(int code) = 0;
+  virtual void estop(double for_s, WallClock::time_point now) = 0;
+  virtual void power_cycle() = 0;
+  LinkFaults link;
   /// The name of a command code, for the event log.
   [[nodiscard]] virtual const char* command_name(int code) const = 0;
   void emit(const char* event, const nlohmann::ordered_json& fields = nlohmann::ordered_json::object()) {
@@ -72,6 +89,7 @@ class Device {
   CellContext& context_;
   const char* name_;
   Watchdog watchdog_;
+  std::optional<WallClock::time_point> estop_until_;  ///< the e-stop chain is open until then
   std::uint16_t device_heartbeat_ = 0;
   double heartbeat_clock_s_ = 0.0;
 };
@@ -95,13 +113,16 @@ class Gantry final : public Device {
   void after_write(const RequestRange& range, WallClock::time_point now) override;
   void tick(double dt_sim_s, WallClock::time_point now) override;
   [[nodiscard]] const char* command_name(int code) const override;
+  void raise_alarm(int code) override;
+  void estop(double for_s, WallClock::time_point now) override;
+  void power_cycle() override;
   /// The scan waiting for the plant, taken once.
   std::optional<ScanRequest> take_scan_request();
   void scan_computed(ScanPoints points);
 
  private:
   enum State : int { not_homed = 0, idle = 1, homing = 2, moving = 3, scanning = 4, stopping = 5,
-                     alarm = 6, estop = 7 };
+                     alarm = 6, estopped = 7 };
   void act(int command, std::uint16_t seq);
   void finish(int result, int reason);
   void load_page(int page);
@@ -139,6 +160,9 @@ class Head final : public Device {
   void after_write(const RequestRange& range, WallClock::time_point now) override;
   void tick(double dt_sim_s, WallClock::time_point now) override;
   [[nodiscard]] const char* command_name(int code) const override;
+  void raise_alarm(int code) override;
+  void estop(double for_s, WallClock::time_point now) override;
+  void power_cycle() override;
   std::vector<HeatRequest> take_heat_requests();
   /// Heater off now (shutdown): the running pass is interrupted.
   void heater_off_for_shutdown();
@@ -149,7 +173,7 @@ class Head final : public Device {
 
  private:
   enum State : int { idle = 0, loading = 1, ready = 2, heating = 3, stopping = 4, alarm = 5,
-                     estop = 6 };
+                     estopped = 6 };
   struct StoredPass {
     std::vector<std::uint16_t> record;
     std::uint32_t crc = 0;

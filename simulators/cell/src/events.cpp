@@ -38,6 +38,7 @@ void EventLog::emit(double sim_s, const char* device, const char* event,
     std::fputc('\n', file_);
     std::fflush(file_);
   }
+  if (listener_) listener_(line);
 }
 
 }  // namespace hullform::sim_cell

@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <mutex>
 #include <string>
 
@@ -24,12 +25,17 @@ class EventLog {
   [[nodiscard]] Result<void> open(const std::filesystem::path& file);
   /// Writes one event; `fields` (a JSON object) follow the four common ones. Also logs it to
   /// stderr.
+  /// Called with every event after it is written (under the log's lock: keep it short).
+  void set_listener(std::function<void(const nlohmann::ordered_json&)> listener) {
+    listener_ = std::move(listener);
+  }
   void emit(double sim_s, const char* device, const char* event,
             const nlohmann::ordered_json& fields = nlohmann::ordered_json::object());
 
  private:
   std::mutex mutex_;
   std::FILE* file_ = nullptr;
+  std::function<void(const nlohmann::ordered_json&)> listener_;
 };
 
 }  // namespace hullform::sim_cell

@@ -76,11 +76,11 @@ void Gantry::publish_status() {
   if (homed_) status |= 1u << 0;
   if (busy) status |= 1u << 1;
   if (ready) status |= 1u << 2;
-  status |= 1u << 3;  // e-stop chain closed
+  if (!estop_until_) status |= 1u << 3;  // e-stop chain closed
   if (alarm_on) status |= 1u << 4;
   if (fresh) status |= 1u << 5;
   bank_.set_raw("status_word", status);
-  bank_.set_bit("estop_ok", true);
+  bank_.set_bit("estop_ok", !estop_until_);
   bank_.set_bit("homed", homed_);
   bank_.set_bit("busy", busy);
   bank_.set_bit("scan_ready", ready);
@@ -113,7 +113,9 @@ void Gantry::act(int command, std::uint16_t seq) {
   if (command < kReset || command > kPark) return refuse(kUnknown);
   if (command == kReset) {
     const int timeout = static_cast<int>(bank_.raw("watchdog_timeout_ms"));
-    clear_alarms(watchdog_.fresh(WallClock::now(), timeout) ? 0 : (1u << kAlarmHeartbeat));
+    std::uint16_t keep = watchdog_.fresh(WallClock::now(), timeout) ? 0 : (1u << kAlarmHeartbeat);
+    if (estop_until_) keep |= 1u;
+    clear_alarms(keep);
     if (bank_.raw("alarm_word") == 0 && state_ == alarm) state_ = homed_ ? idle : not_homed;
     return accept(kDone);
   }
@@ -121,6 +123,7 @@ void Gantry::act(int command, std::uint16_t seq) {
     if (busy) stop_motion(kStoppedByCommand, "stopped by command");
     return accept(kDone);
   }
+  if (estop_until_) return refuse(4);
   if (bank_.raw("alarm_word") != 0) return refuse(kAlarmLatched);
   if (busy) return refuse(kNotAllowed);
   running_seq_ = seq;
@@ -175,6 +178,33 @@ void Gantry::act(int command, std::uint16_t seq) {
                         {"duration_sim_s", scan_duration_s_}});
 }
 
+void Gantry::raise_alarm(int code) {
+  const bool busy = state_ == homing || state_ == moving || state_ == scanning;
+  const std::string text = drivers::label_text(bank_.entry("alarm_first_out"), code);
+  if (busy) stop_motion(kAlarmLatched, text.c_str());
+  latch_alarm(code - 1, text);
+  if (state_ != estopped) state_ = alarm;
+  publish_status();
+}
+
+void Gantry::estop(double for_s, WallClock::time_point now) {
+  const bool busy = state_ == homing || state_ == moving || state_ == scanning;
+  emit("estop", {{"for_s", for_s}});
+  if (busy) stop_motion(4, "e-stop");
+  latch_alarm(0, "e-stop");
+  state_ = estopped;
+  estop_until_ = now + std::chrono::duration_cast<WallClock::duration>(std::chrono::duration<double>(for_s));
+  publish_status();
+}
+
+void Gantry::power_cycle() {
+  stop_motion(0, "power cycle");
+  x_mm_ = y_mm_ = 0;
+  scans_started_ = 0;
+  estop_until_.reset();
+  power_on();
+}
+
 void Gantry::finish(int result, int reason) {
   if (bank_.raw("command_ack_seq") == running_seq_) {
     bank_.set_raw("command_result", static_cast<std::uint32_t>(result));
@@ -206,6 +236,10 @@ void Gantry::tick(double dt_sim_s, WallClock::time_point now) {
   if (heartbeat_clock_s_ >= 0.1) {
     heartbeat_clock_s_ = 0;
     bank_.set_raw("device_heartbeat", ++device_heartbeat_);
+  }
+  if (estop_until_ && now >= *estop_until_) {
+    estop_until_.reset();
+    state_ = alarm;  // the chain is closed again; the alarm stays latched until a reset
   }
   const int timeout = static_cast<int>(bank_.raw("watchdog_timeout_ms"));
   const bool busy = state_ == homing || state_ == moving || state_ == scanning;

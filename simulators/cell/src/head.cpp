@@ -64,13 +64,13 @@ void Head::publish_status(WallClock::time_point now) {
   if (heater_on_) status |= 1u << 1;
   if (run_pass_ >= 0) status |= 1u << 2;
   if (permission) status |= 1u << 3;
-  status |= 1u << 4;
+  if (!estop_until_) status |= 1u << 4;
   if (alarm_on) status |= 1u << 5;
   if (fresh) status |= 1u << 6;
   bank_.set_raw("state", static_cast<std::uint32_t>(state_));
   bank_.set_raw("status_word", status);
   bank_.set_bit("heater_on", heater_on_);
-  bank_.set_bit("estop_ok", true);
+  bank_.set_bit("estop_ok", !estop_until_);
   bank_.set_bit("job_verified", verified_);
   bank_.set_bit("alarm_active", alarm_on);
   bank_.set_number("heater_power_kw", heater_on_ && run_pass_ >= 0 ? passes_[run_pass_].pass.power_kw : 0.0);
@@ -109,6 +109,7 @@ void Head::act(int command, std::uint16_t seq, WallClock::time_point now) {
     case kReset: {
       std::uint16_t keep = 0;
       if (!watchdog_.fresh(now, timeout)) keep |= 1u << kAlarmHeartbeat;
+      if (estop_until_) keep |= 1u;
       clear_alarms(keep);
       if (bank_.raw("alarm_word") == 0 && state_ == alarm) state_ = verified_ ? ready : (job_id_ ? loading : idle);
       return accept(kDone);
@@ -204,6 +205,7 @@ void Head::act(int command, std::uint16_t seq, WallClock::time_point now) {
     }
     case kStart: {
       if (running) return refuse(kNotAllowed);
+      if (estop_until_) return refuse(4);
       if (bank_.raw("alarm_word") != 0) return refuse(kAlarmLatched);
       if (!verified_) return refuse(kNotVerified);
       if (!bank_.bit("heater_permission")) return refuse(kNoPermission);
@@ -262,6 +264,35 @@ void Head::end_run(int result, int reason) {
   job_ended_ = true;
 }
 
+void Head::raise_alarm(int code) {
+  const std::string text = drivers::label_text(bank_.entry("alarm_first_out"), code);
+  if (run_pass_ >= 0) {
+    interrupt(("alarm: " + text).c_str(), code - 1, kAlarmLatched);
+  } else {
+    latch_alarm(code - 1, text);
+  }
+  if (state_ != estopped) state_ = alarm;
+  publish_status(WallClock::now());
+}
+
+void Head::estop(double for_s, WallClock::time_point now) {
+  emit("estop", {{"for_s", for_s}});
+  if (run_pass_ >= 0) {
+    interrupt("e-stop", 0, 4);
+  } else {
+    latch_alarm(0, "e-stop");
+  }
+  state_ = estopped;
+  estop_until_ = now + std::chrono::duration_cast<WallClock::duration>(std::chrono::duration<double>(for_s));
+  publish_status(now);
+}
+
+void Head::power_cycle() {
+  if (run_pass_ >= 0) interrupt("power cycle", -1, 0);
+  estop_until_.reset();
+  power_on();
+}
+
 void Head::heater_off_for_shutdown() {
   if (run_pass_ >= 0) interrupt("shutdown", -1, kStoppedByCommand);
 }
@@ -283,6 +314,10 @@ void Head::tick(double dt_sim_s, WallClock::time_point now) {
   if (heartbeat_clock_s_ >= 0.1) {
     heartbeat_clock_s_ = 0;
     bank_.set_raw("device_heartbeat", ++device_heartbeat_);
+  }
+  if (estop_until_ && now >= *estop_until_) {
+    estop_until_.reset();
+    state_ = alarm;  // the chain is closed again; the alarm stays latched until a reset
   }
   const int timeout = static_cast<int>(bank_.raw("watchdog_timeout_ms"));
   if (watchdog_.ever_changed && !watchdog_.fresh(now, timeout) && !watchdog_.lost_reported) {

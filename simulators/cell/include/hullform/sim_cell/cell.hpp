@@ -20,6 +20,7 @@
 #include "hullform/core/result.hpp"
 #include "hullform/drivers/register_map.hpp"
 #include "hullform/plant/plant.hpp"
+#include "hullform/sim_cell/faults.hpp"
 
 namespace hullform::sim_cell {
 
@@ -36,6 +37,7 @@ struct CellOptions {
   std::uint64_t seed = 1;           ///< scan k (from 0) uses seed * 1000 + k, as `form` does
   std::filesystem::path events_file;  ///< JSON Lines; empty: none
   std::filesystem::path state_dir;    ///< plate.ply and state.json; empty: none
+  std::vector<Fault> faults;          ///< the fault script, each fired fault an event
 };
 
 /// Where a device listens.

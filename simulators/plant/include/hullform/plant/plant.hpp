@@ -162,6 +162,11 @@ class Plant {
   /// plate resting on its own middle, and its lowest point is at the bed height.
   void turn_over();
 
+  /// Moves the plate on the bed as a crane would, without turning it: by (dx_mm, dy_mm) and
+  /// yaw_deg about the vertical through the middle of its bounding box. Its shape and bed
+  /// height stay; cell_from_plate() follows.
+  void move_on_bed(double dx_mm, double dy_mm, double yaw_deg);
+
   /// Scans the top face. Deterministic for a seed; the same seed gives the same dropouts and
   /// outliers whatever the noise. Errors: spacing <= 0, fractions outside [0, 1], negative
   /// noise, outlier range reversed, or more than 2e7 grid points (InvalidInput).
