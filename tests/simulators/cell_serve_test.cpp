@@ -13,6 +13,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -130,9 +131,12 @@ class Client {
 // The server as a child process, its endpoints from its one JSON line.
 class Server {
  public:
-  Server(const fs::path& dir, const std::string& scenario, double time_scale) : dir_(dir) {
+  Server(const fs::path& dir, const std::string& scenario, double time_scale,
+         const std::string& faults = "")
+      : dir_(dir) {
     fs::create_directories(dir);
     std::ofstream(dir / "scenario.yaml") << scenario;
+    std::ofstream(dir / "faults.yaml") << faults;
     int out[2];
     if (pipe(out) != 0) throw std::runtime_error("pipe");
     pid_ = fork();
@@ -144,7 +148,7 @@ class Server {
       const std::string scale = std::to_string(time_scale);
       execl(HULLFORM_SIM, HULLFORM_SIM, "serve", (dir / "scenario.yaml").c_str(), "--events",
             (dir / "events.jsonl").c_str(), "--state-dir", (dir / "state").c_str(), "--time-scale",
-            scale.c_str(), static_cast<char*>(nullptr));
+            scale.c_str(), "--faults", (dir / "faults.yaml").c_str(), static_cast<char*>(nullptr));
       _exit(127);
     }
     close(out[1]);
@@ -220,11 +224,11 @@ Box plate_box(const fs::path& ply) {
 
 class CellServe : public ::testing::Test {
  protected:
-  void start(double time_scale, const std::string& extra = "") {
+  void start(double time_scale, const std::string& extra = "", const std::string& faults = "") {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
     dir_ = fs::temp_directory_path() / ("hullform-cell-" + std::to_string(getpid()) + "-" + info->name());
     fs::remove_all(dir_);
-    server_ = std::make_unique<Server>(dir_, scenario_text(extra), time_scale);
+    server_ = std::make_unique<Server>(dir_, scenario_text(extra), time_scale, faults);
     gantry_ = std::make_unique<Client>(server_->host("gantry"), server_->port("gantry"), load_map("gantry.yaml"));
     head_ = std::make_unique<Client>(server_->host("head"), server_->port("head"), head_map_);
   }
@@ -272,6 +276,24 @@ class CellServe : public ::testing::Test {
     head_->wait_result(seq_);
   }
   std::uint16_t next_seq() { return ++seq_; }
+  void start_job() {
+    head_->write("start_pass", {0});
+    head_->write("start_pass_count", {0});
+    head_->command(5, next_seq());
+  }
+  // The new value of a read that may fail: -1 and errno on failure.
+  static int read_once(modbus_t* ctx, int address) {
+    std::uint16_t w = 0;
+    return modbus_read_input_registers(ctx, address, 1, &w) == 1 ? w : -1;
+  }
+  bool wait_for(const std::function<bool()>& condition, double timeout_s = 10) {
+    const auto until = Clock::now() + std::chrono::duration<double>(timeout_s);
+    while (Clock::now() < until) {
+      if (condition()) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return false;
+  }
   int count(const char* device, const char* event) const {
     int n = 0;
     for (const auto& e : server_->events())
@@ -490,6 +512,169 @@ TEST_F(CellServe, SigtermStopsTheHeaterWritesTheStateAndExitsWithinASecond) {
   const auto state = nlohmann::json::parse(in);
   EXPECT_EQ(state["passes_run"], 1);  // the interrupted pass, heated as far as it got
   EXPECT_GT(state["heater_on_s"].get<double>(), 0);
+}
+
+// === Faults: one test per action
+
+// A fault on the head, fired when the test's client connects to it.
+std::string on_head_connected(const std::string& action) {
+  return "- at: {event: connected, device: head}\n  device: head\n  action: " + action + "\n";
+}
+
+TEST_F(CellServe, FaultDropConnectionClosesTheDevicesConnections) {
+  start(100, "", on_head_connected("drop_connection"));
+  const int name = head_->reg("map_version").address;
+  ASSERT_TRUE(wait_for([&] { return read_once(head_->ctx(), name) < 0; }, 5));
+  EXPECT_EQ(count("head", "fault"), 1);
+  EXPECT_TRUE(wait_for([&] { return count("head", "disconnected") == 1; }, 5));
+  // Once only: a new connection is served.
+  Client again(server_->host("head"), server_->port("head"), load_map("head.yaml"));
+  EXPECT_EQ(again.number("map_version"), 1);
+}
+
+TEST_F(CellServe, FaultFreezeAcceptsConnectionsButAnswersNothing) {
+  start(100, "", on_head_connected("freeze\n  for_s: 1.5"));
+  ASSERT_TRUE(wait_for([&] { return count("head", "fault") == 1; }, 5));
+  const int address = head_->reg("map_version").address;
+  modbus_set_response_timeout(head_->ctx(), 0, 300000);
+  EXPECT_EQ(read_once(head_->ctx(), address), -1);
+  EXPECT_EQ(errno, ETIMEDOUT);
+  // Connecting still succeeds.
+  modbus_t* other = modbus_new_tcp_pi(server_->host("head").c_str(),
+                                      std::to_string(server_->port("head")).c_str());
+  modbus_set_response_timeout(other, 0, 300000);
+  EXPECT_EQ(modbus_connect(other), 0);
+  EXPECT_EQ(read_once(other, address), -1);
+  modbus_close(other);
+  modbus_free(other);
+  // And the device answers again afterwards.
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  Client again(server_->host("head"), server_->port("head"), load_map("head.yaml"));
+  EXPECT_EQ(again.number("map_version"), 1);
+}
+
+TEST_F(CellServe, FaultDelayRepliesAnswersThatLate) {
+  start(100, "", on_head_connected("delay_replies\n  ms: 400\n  for_s: 10"));
+  ASSERT_TRUE(wait_for([&] { return count("head", "fault") == 1; }, 5));
+  const int address = head_->reg("map_version").address;
+  modbus_set_response_timeout(head_->ctx(), 0, 150000);
+  EXPECT_EQ(read_once(head_->ctx(), address), -1);
+  EXPECT_EQ(errno, ETIMEDOUT);
+  Client patient(server_->host("head"), server_->port("head"), load_map("head.yaml"));
+  const auto t0 = Clock::now();
+  EXPECT_EQ(patient.number("map_version"), 1);
+  EXPECT_GE(std::chrono::duration<double>(Clock::now() - t0).count(), 0.38);
+}
+
+TEST_F(CellServe, FaultExceptionAnswersEveryRequestWithTheCode) {
+  start(100, "", on_head_connected("exception\n  code: 6\n  for_s: 10"));
+  ASSERT_TRUE(wait_for([&] { return count("head", "fault") == 1; }, 5));
+  EXPECT_EQ(read_once(head_->ctx(), head_->reg("map_version").address), -1);
+  EXPECT_EQ(errno, EMBXSBUSY);
+}
+
+TEST_F(CellServe, FaultCorruptTransactionIdGivesBadDataThenRecovers) {
+  start(100, "", on_head_connected("corrupt_transaction_id\n  count: 1"));
+  ASSERT_TRUE(wait_for([&] { return count("head", "fault") == 1; }, 5));
+  const int address = head_->reg("map_version").address;
+  EXPECT_EQ(read_once(head_->ctx(), address), -1);
+  EXPECT_EQ(errno, EMBBADDATA);
+  modbus_flush(head_->ctx());
+  EXPECT_EQ(read_once(head_->ctx(), address), 1);
+}
+
+TEST_F(CellServe, FaultAlarmStopsTheRunningPassAndLatchesUntilReset) {
+  start(20, "", "- at: {event: pass_started, pass: 0}\n  device: head\n  action: alarm\n  code: 3\n");
+  beat();
+  upload(12, 400, 2);
+  start_job();
+  ASSERT_TRUE(wait_for([&] { return count("head", "pass_interrupted") == 1; }, 5));
+  EXPECT_FALSE(head_->bit("heater_on"));
+  EXPECT_EQ(head_->number("alarm_word"), 4);  // bit 2: heater fault
+  EXPECT_EQ(head_->number("alarm_first_out"), 3);
+  EXPECT_TRUE(head_->bit("alarm_active"));
+  EXPECT_EQ(count("head", "alarm"), 1);
+  // Start is refused while latched; a reset clears it.
+  beat();
+  start_job();
+  EXPECT_EQ(head_->wait_result(seq_), 3);
+  EXPECT_EQ(head_->number("command_reason"), 5);
+  beat();
+  head_->command(1, next_seq());
+  EXPECT_EQ(head_->wait_result(seq_), 2);
+  EXPECT_EQ(head_->number("alarm_word"), 0);
+}
+
+TEST_F(CellServe, FaultEstopOpensTheChainAndStopsHeating) {
+  start(20, "", "- at: {event: pass_started, pass: 0}\n  device: head\n  action: estop\n  for_s: 0.6\n");
+  beat();
+  upload(13, 400, 2);
+  start_job();
+  ASSERT_TRUE(wait_for([&] { return count("head", "estop") == 1; }, 5));
+  EXPECT_FALSE(head_->bit("estop_ok"));
+  EXPECT_FALSE(head_->bit("heater_on"));
+  EXPECT_EQ(static_cast<int>(head_->number("alarm_word")) & 1, 1);
+  beat();
+  start_job();
+  EXPECT_EQ(head_->wait_result(seq_), 3);
+  EXPECT_EQ(head_->number("command_reason"), 4);
+  // The chain closes again; the alarm stays until a reset, and a reset does not restart.
+  ASSERT_TRUE(wait_for([&] { return head_->bit("estop_ok"); }, 3));
+  EXPECT_EQ(static_cast<int>(head_->number("alarm_word")) & 1, 1);
+  beat();
+  head_->command(1, next_seq());
+  EXPECT_EQ(head_->wait_result(seq_), 2);
+  EXPECT_EQ(head_->number("alarm_word"), 0);
+  EXPECT_FALSE(head_->bit("heater_on"));
+  EXPECT_EQ(count("head", "pass_started"), 1);
+}
+
+TEST_F(CellServe, FaultPowerCycleBringsBackPowerOnValues) {
+  start(100, "", "- at: {event: job_uploaded}\n  device: head\n  action: power_cycle\n");
+  beat();
+  upload(14, 400, 10);
+  ASSERT_TRUE(wait_for([&] { return count("head", "fault") == 1; }, 5));
+  Client again(server_->host("head"), server_->port("head"), load_map("head.yaml"));
+  EXPECT_FALSE(again.bit("job_verified"));
+  EXPECT_EQ(again.number("stored_job_id"), 0);
+  EXPECT_EQ(again.number("command_ack_seq"), 0);
+  EXPECT_EQ(again.number("watchdog_timeout_ms"), 1000);
+  EXPECT_EQ(again.number("last_stored_pass"), 65535);
+  EXPECT_TRUE(wait_for([&] { return count("head", "disconnected") == 1; }, 5));
+}
+
+TEST_F(CellServe, FaultMovePlateMovesItOnTheBed) {
+  start(100, "", "- at: {sim_s: 1}\n  device: crane\n  action: move_plate\n  dx_mm: 100\n  dy_mm: -40\n");
+  const auto state_at_start = nlohmann::json::parse(std::ifstream(dir_ / "state" / "state.json"));
+  ASSERT_TRUE(wait_for([&] { return count("crane", "fault") == 1; }, 5));
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  gantry_.reset();
+  head_.reset();
+  ASSERT_EQ(server_->stop().first, 0);
+  const auto state = nlohmann::json::parse(std::ifstream(dir_ / "state" / "state.json"));
+  EXPECT_NEAR(state["cell_from_plate"][0][3].get<double>(),
+              state_at_start["cell_from_plate"][0][3].get<double>() + 100, 1e-6);
+  EXPECT_NEAR(state["cell_from_plate"][1][3].get<double>(),
+              state_at_start["cell_from_plate"][1][3].get<double>() - 40, 1e-6);
+  EXPECT_NEAR(state["cell_from_plate"][2][3].get<double>(),
+              state_at_start["cell_from_plate"][2][3].get<double>(), 1e-9);
+}
+
+TEST_F(CellServe, ABadFaultScriptIsRefusedNamingTheLine) {
+  const fs::path dir = fs::temp_directory_path() / ("hullform-cell-badfaults-" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  std::ofstream(dir / "scenario.yaml") << scenario_text();
+  std::ofstream(dir / "faults.yaml") << "- at: {sim_s: 5}\n  device: head\n  action: explode\n";
+  const std::string command = std::string(HULLFORM_SIM) + " serve " + (dir / "scenario.yaml").string() +
+                              " --faults " + (dir / "faults.yaml").string() + " 2>" +
+                              (dir / "err.txt").string();
+  const int status = std::system(command.c_str());
+  EXPECT_EQ(WEXITSTATUS(status), 1);
+  std::stringstream err;
+  err << std::ifstream(dir / "err.txt").rdbuf();
+  EXPECT_NE(err.str().find("faults.yaml:3:"), std::string::npos) << err.str();
+  EXPECT_NE(err.str().find("explode"), std::string::npos) << err.str();
+  fs::remove_all(dir);
 }
 
 }  // namespace
