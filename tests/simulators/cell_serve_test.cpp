@@ -677,4 +677,87 @@ TEST_F(CellServe, ABadFaultScriptIsRefusedNamingTheLine) {
   fs::remove_all(dir);
 }
 
+// === RTU through a socat pty pair
+
+TEST(CellServeRtu, TheHeadAnswersAsAnRtuUnitOverASerialLine) {
+  if (std::system("command -v socat >/dev/null 2>&1") != 0) GTEST_SKIP() << "socat is not installed";
+  const fs::path dir = fs::temp_directory_path() / ("hullform-cell-rtu-" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const pid_t socat = fork();
+  if (socat == 0) {
+    const std::string a = "pty,raw,echo=0,link=" + (dir / "ttyV0").string();
+    const std::string b = "pty,raw,echo=0,link=" + (dir / "ttyV1").string();
+    execlp("socat", "socat", a.c_str(), b.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  for (int i = 0; i < 200 && !(fs::exists(dir / "ttyV0") && fs::exists(dir / "ttyV1")); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_TRUE(fs::exists(dir / "ttyV1"));
+  std::ofstream(dir / "scenario.yaml") << scenario_text();
+  int out[2];
+  ASSERT_EQ(pipe(out), 0);
+  const pid_t server = fork();
+  if (server == 0) {
+    dup2(out[1], 1);
+    const int err = open((dir / "stderr.txt").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(err, 2);
+    execl(HULLFORM_SIM, HULLFORM_SIM, "serve", (dir / "scenario.yaml").c_str(), "--head-serial",
+          (dir / "ttyV0").c_str(), "--baud", "115200", "--parity", "N", "--unit", "7", "--events",
+          (dir / "events.jsonl").c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  close(out[1]);
+  std::string line;
+  char c = 0;
+  while (read(out[0], &c, 1) == 1 && c != '\n') line += c;
+  close(out[0]);
+  ASSERT_FALSE(line.empty());
+  const auto endpoints = nlohmann::json::parse(line);
+  EXPECT_EQ(endpoints["head"]["serial"], (dir / "ttyV0").string());
+  EXPECT_EQ(endpoints["head"]["unit"], 7);
+  EXPECT_TRUE(endpoints["gantry"].contains("port"));
+
+  const RegisterMap map = load_map("head.yaml");
+  modbus_t* ctx = modbus_new_rtu((dir / "ttyV1").c_str(), 115200, 'N', 8, 1);
+  ASSERT_NE(ctx, nullptr);
+  modbus_set_response_timeout(ctx, 1, 0);
+  ASSERT_EQ(modbus_connect(ctx), 0);
+  modbus_set_slave(ctx, 7);
+  const auto& name = **map.get("device_name");
+  std::vector<std::uint16_t> words(static_cast<std::size_t>(name.size()));
+  ASSERT_EQ(modbus_read_input_registers(ctx, name.address, name.size(), words.data()), name.size())
+      << modbus_strerror(errno);
+  EXPECT_EQ(*hullform::drivers::decode_text(name, words, name.address), "heating-head");
+  // Outside the map: exception 02 over RTU too.
+  std::uint16_t w = 0;
+  EXPECT_EQ(modbus_read_registers(ctx, 2, 1, &w), -1);
+  EXPECT_EQ(errno, EMBXILADD);
+  // A write, then the command handshake: a begin-job refused for its arguments (job id 0).
+  const auto& cmd = **map.get("command");
+  const std::uint16_t command[2] = {2, 1};
+  ASSERT_EQ(modbus_write_registers(ctx, cmd.address, 2, command), 2) << modbus_strerror(errno);
+  const auto& ack = **map.get("command_ack_seq");
+  std::uint16_t handshake[3] = {0, 0, 0};
+  ASSERT_EQ(modbus_read_input_registers(ctx, ack.address, 3, handshake), 3);
+  EXPECT_EQ(handshake[0], 1);
+  EXPECT_EQ(handshake[1], 3);  // refused
+  EXPECT_EQ(handshake[2], 3);  // argument out of range
+  // Another unit on the bus gets no answer.
+  modbus_set_slave(ctx, 8);
+  modbus_set_response_timeout(ctx, 0, 200000);
+  EXPECT_EQ(modbus_read_input_registers(ctx, name.address, 1, &w), -1);
+  EXPECT_EQ(errno, ETIMEDOUT);
+  modbus_close(ctx);
+  modbus_free(ctx);
+
+  kill(server, SIGTERM);
+  int status = 0;
+  waitpid(server, &status, 0);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  kill(socat, SIGTERM);
+  waitpid(socat, &status, 0);
+  if (!::testing::Test::HasFailure()) fs::remove_all(dir);
+}
+
 }  // namespace

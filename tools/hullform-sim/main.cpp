@@ -61,6 +61,11 @@ int main(int argc, char** argv) {
   serve->add_option("--time-scale", serve_options.time_scale, "simulated seconds per wall second (default 1)")->check(CLI::Range(0.001, 1e6));
   serve->add_option("--events", serve_options.events_file, "write the event log here (JSON Lines)");
   serve->add_option("--state-dir", serve_options.state_dir, "write plate.ply and state.json here after every job and on exit");
+  serve->add_option("--gantry-serial", serve_options.gantry_serial, "serve the gantry as Modbus RTU on this serial device instead of TCP");
+  serve->add_option("--head-serial", serve_options.head_serial, "serve the heating head as Modbus RTU on this serial device instead of TCP");
+  serve->add_option("--baud", serve_options.baud, "RTU baud rate (default 19200)")->check(CLI::Range(300, 4000000));
+  serve->add_option("--parity", serve_options.parity, "RTU parity: N, E or O (default N)")->check(CLI::IsMember({'N', 'E', 'O'}));
+  serve->add_option("--unit", serve_options.unit, "RTU unit id (default 1)")->check(CLI::Range(1, 247));
   serve->add_option("--faults", serve_options.faults_file, "fault script YAML: [{at: {sim_s: S} | {event: NAME, ...}, device: D, action: A, ...}]");
   auto* seed_option = serve->add_option("--seed", serve_seed, "seed (default: the scenario's)");
   try {

@@ -52,6 +52,7 @@ Result<plant::Plant> build_plant(const Scenario& s) {
 }
 
 nlohmann::ordered_json endpoint_json(const sim_cell::Endpoint& e) {
+  if (!e.serial.empty()) return {{"serial", e.serial}, {"unit", e.unit}};
   return {{"host", e.host}, {"port", e.port}, {"unit", e.unit}};
 }
 
@@ -102,11 +103,18 @@ int run_serve(const ServeOptions& options) {
   cell.faults = std::move(faults);
   auto made = sim_cell::Cell::create(std::move(*plant), std::move(cell));
   if (!made) return fail(made.error().message);
-  auto endpoints = (*made)->serve_tcp(options.host, options.gantry_port, options.head_port);
-  if (!endpoints) return fail(endpoints.error().message);
+  auto serve = [&](sim_cell::CellDevice device, const std::string& serial, int port) {
+    if (serial.empty()) return (*made)->listen_tcp(device, options.host, port);
+    return (*made)->open_serial(device, {serial, options.baud, options.parity, options.unit});
+  };
+  auto gantry = serve(sim_cell::CellDevice::gantry, options.gantry_serial, options.gantry_port);
+  if (!gantry) return fail(gantry.error().message);
+  auto head = serve(sim_cell::CellDevice::head, options.head_serial, options.head_port);
+  if (!head) return fail(head.error().message);
+  (*made)->start();
   nlohmann::ordered_json line;
-  line["gantry"] = endpoint_json(endpoints->first);
-  line["head"] = endpoint_json(endpoints->second);
+  line["gantry"] = endpoint_json(*gantry);
+  line["head"] = endpoint_json(*head);
   std::printf("%s\n", line.dump().c_str());
   std::fflush(stdout);
 

@@ -14,6 +14,11 @@ struct ServeOptions {
   std::string host = "127.0.0.1";
   int gantry_port = 0;
   int head_port = 0;
+  std::string gantry_serial;  ///< RTU instead of TCP for the gantry
+  std::string head_serial;
+  int baud = 19200;
+  char parity = 'N';
+  int unit = 1;
   double time_scale = 1.0;
   std::filesystem::path events_file;
   std::filesystem::path state_dir;

@@ -10,6 +10,7 @@
 #include <cerrno>
 #include <cstring>
 #include <fstream>
+#include <functional>
 #include <list>
 #include <mutex>
 #include <thread>
@@ -83,6 +84,11 @@ struct Cell::Impl {
   void plant_work();
   void write_state();
   void serve_connection(Device& device, int fd, std::string peer);
+  void serve_serial(Device& device, modbus_t* ctx, std::string path);
+  // Answers one request: the fault script's link faults, the map's checks, then libmodbus.
+  void answer(Device& device, modbus_t* ctx, std::uint8_t* query, int length, int header);
+  std::vector<modbus_t*> serial_contexts;
+  std::vector<std::function<void()>> pending;  // servers to start with the clock
   void accept_loop(Device& device, int listen_fd);
 };
 
@@ -302,6 +308,39 @@ void Cell::Impl::write_state() {
   std::filesystem::rename(options.state_dir / "state.json.tmp", options.state_dir / "state.json", ec);
 }
 
+void Cell::Impl::answer(Device& device, modbus_t* ctx, std::uint8_t* query, int length,
+                          int header) {
+  const std::span<const std::uint8_t> pdu(query + header,
+                                          static_cast<std::size_t>(length - header));
+  LinkFaults faults_now;
+  {
+    std::lock_guard lock(mutex);
+    faults_now = device.link;
+  }
+  const auto now = WallClock::now();
+  if (now < faults_now.frozen_until) return;  // connected, but nothing answers
+  if (now < faults_now.delayed_until)
+    std::this_thread::sleep_for(std::chrono::milliseconds(faults_now.delay_ms));
+  std::lock_guard lock(mutex);
+  if (now < device.link.exception_until) {
+    modbus_reply_exception(ctx, query, static_cast<unsigned>(device.link.exception_code));
+    return;
+  }
+  if (device.link.corrupt_left > 0 && header == 7) {
+    --device.link.corrupt_left;
+    query[0] ^= 0x5A;  // the reply copies the request's transaction id
+  }
+  RequestRange range;
+  auto refused = device.bank().check(pdu, range);
+  if (!refused) refused = device.check_values(range, pdu);
+  if (refused) {
+    modbus_reply_exception(ctx, query, static_cast<unsigned>(*refused));
+    return;
+  }
+  modbus_reply(ctx, query, length, device.bank().mapping());
+  if (range.write) device.after_write(range, WallClock::now());
+}
+
 void Cell::Impl::serve_connection(Device& device, int fd, std::string peer) {
   modbus_t* ctx = modbus_new_tcp_pi(host.c_str(), "0");
   if (ctx == nullptr) {
@@ -344,35 +383,7 @@ void Cell::Impl::serve_connection(Device& device, int fd, std::string peer) {
       if (errno != ECONNRESET && errno != 0) why = modbus_strerror(errno);
       break;
     }
-    const std::span<const std::uint8_t> pdu(query.data() + header,
-                                            static_cast<std::size_t>(length - header));
-    LinkFaults faults_now;
-    {
-      std::lock_guard lock(mutex);
-      faults_now = device.link;
-    }
-    const auto now = WallClock::now();
-    if (now < faults_now.frozen_until) continue;  // connected, but nothing answers
-    if (now < faults_now.delayed_until)
-      std::this_thread::sleep_for(std::chrono::milliseconds(faults_now.delay_ms));
-    std::lock_guard lock(mutex);
-    if (now < device.link.exception_until) {
-      modbus_reply_exception(ctx, query.data(), static_cast<unsigned>(device.link.exception_code));
-      continue;
-    }
-    if (device.link.corrupt_left > 0 && header == 7) {
-      --device.link.corrupt_left;
-      query[0] ^= 0x5A;  // the reply copies the request's transaction id
-    }
-    RequestRange range;
-    auto refused = device.bank().check(pdu, range);
-    if (!refused) refused = device.check_values(range, pdu);
-    if (refused) {
-      modbus_reply_exception(ctx, query.data(), static_cast<unsigned>(*refused));
-      continue;
-    }
-    modbus_reply(ctx, query.data(), length, device.bank().mapping());
-    if (range.write) device.after_write(range, WallClock::now());
+    answer(device, ctx, query.data(), length, header);
   }
   {
     std::lock_guard lock(mutex);
@@ -380,6 +391,33 @@ void Cell::Impl::serve_connection(Device& device, int fd, std::string peer) {
   }
   modbus_close(ctx);
   modbus_free(ctx);
+}
+
+void Cell::Impl::serve_serial(Device& device, modbus_t* ctx, std::string path) {
+  const int header = modbus_get_header_length(ctx);
+  const int fd = modbus_get_socket(ctx);
+  std::vector<std::uint8_t> query(MODBUS_MAX_ADU_LENGTH);
+  {
+    std::lock_guard lock(mutex);
+    device.emit("connected", {{"serial", path}});
+  }
+  while (!stopping.load()) {
+    pollfd p{fd, POLLIN, 0};
+    const int ready = ::poll(&p, 1, 20);
+    if (ready <= 0) continue;
+    const int length = modbus_receive(ctx, query.data());
+    if (length == 0) continue;  // for another unit on the bus
+    if (length < 0) {
+      // A broken frame (CRC, length): drop what is left of it and keep listening.
+      modbus_flush(ctx);
+      continue;
+    }
+    answer(device, ctx, query.data(), length, header);
+  }
+  {
+    std::lock_guard lock(mutex);
+    device.emit("disconnected", {{"serial", path}, {"reason", "shutdown"}});
+  }
 }
 
 void Cell::Impl::accept_loop(Device& device, int listen_fd) {
@@ -431,46 +469,63 @@ Result<std::unique_ptr<Cell>> Cell::create(plant::Plant plant, CellOptions optio
   return std::unique_ptr<Cell>(new Cell(std::move(impl)));
 }
 
-Result<std::pair<Endpoint, Endpoint>> Cell::serve_tcp(const std::string& host, int gantry_port,
-                                                      int head_port) {
+Result<Endpoint> Cell::listen_tcp(CellDevice which, const std::string& host, int port) {
   Impl& m = *impl_;
   m.host = host;
-  auto listen_on = [&](int port) -> Result<int> {
-    modbus_t* ctx = modbus_new_tcp_pi(host.c_str(), std::to_string(port).c_str());
-    if (ctx == nullptr)
-      return make_error(ErrorCode::InvalidConfig, "host '" + host + "': " + modbus_strerror(errno));
-    const int fd = modbus_tcp_pi_listen(ctx, 16);
-    const int saved = errno;
-    // The listening socket outlives the context; libmodbus keeps no server state in it.
-    modbus_set_socket(ctx, -1);
-    modbus_free(ctx);
-    if (fd < 0) {
-      return make_error(ErrorCode::Unavailable, "cannot listen on " + host + ":" +
-                                                    std::to_string(port) + " (" +
-                                                    std::strerror(saved) + ")");
-    }
-    return fd;
-  };
-  auto bound_port = [](int fd) {
-    sockaddr_storage a{};
-    socklen_t size = sizeof a;
-    ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &size);
-    return a.ss_family == AF_INET6 ? ntohs(reinterpret_cast<sockaddr_in6*>(&a)->sin6_port)
-                                   : ntohs(reinterpret_cast<sockaddr_in*>(&a)->sin_port);
-  };
-  auto gantry_fd = listen_on(gantry_port);
-  if (!gantry_fd) return tl::unexpected(gantry_fd.error());
-  auto head_fd = listen_on(head_port);
-  if (!head_fd) {
-    ::close(*gantry_fd);
-    return tl::unexpected(head_fd.error());
+  modbus_t* ctx = modbus_new_tcp_pi(host.c_str(), std::to_string(port).c_str());
+  if (ctx == nullptr)
+    return make_error(ErrorCode::InvalidConfig, "host '" + host + "': " + modbus_strerror(errno));
+  const int fd = modbus_tcp_pi_listen(ctx, 16);
+  const int saved = errno;
+  // The listening socket outlives the context; libmodbus keeps no server state in it.
+  modbus_set_socket(ctx, -1);
+  modbus_free(ctx);
+  if (fd < 0) {
+    return make_error(ErrorCode::Unavailable, "cannot listen on " + host + ":" +
+                                                  std::to_string(port) + " (" +
+                                                  std::strerror(saved) + ")");
   }
-  m.listen_fds = {*gantry_fd, *head_fd};
+  sockaddr_storage a{};
+  socklen_t size = sizeof a;
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &size);
+  const int bound = a.ss_family == AF_INET6 ? ntohs(reinterpret_cast<sockaddr_in6*>(&a)->sin6_port)
+                                            : ntohs(reinterpret_cast<sockaddr_in*>(&a)->sin_port);
+  m.listen_fds.push_back(fd);
+  Device* device = which == CellDevice::gantry ? static_cast<Device*>(m.gantry.get())
+                                               : static_cast<Device*>(m.head.get());
+  m.pending.push_back([&m, device, fd] { m.listeners.emplace_back([&m, device, fd] { m.accept_loop(*device, fd); }); });
+  return Endpoint{host, bound, "", 1};
+}
+
+Result<Endpoint> Cell::open_serial(CellDevice which, const SerialLine& line) {
+  Impl& m = *impl_;
+  modbus_t* ctx = modbus_new_rtu(line.path.c_str(), line.baud, line.parity, 8, 1);
+  if (ctx == nullptr) {
+    return make_error(ErrorCode::InvalidConfig, "serial line " + line.path + ": " +
+                                                    modbus_strerror(errno));
+  }
+  modbus_set_slave(ctx, line.unit);
+  if (modbus_connect(ctx) != 0) {
+    const int saved = errno;
+    modbus_free(ctx);
+    return make_error(ErrorCode::Unavailable,
+                      "cannot open serial line " + line.path + " (" + std::strerror(saved) + ")");
+  }
+  m.serial_contexts.push_back(ctx);
+  Device* device = which == CellDevice::gantry ? static_cast<Device*>(m.gantry.get())
+                                               : static_cast<Device*>(m.head.get());
+  m.pending.push_back([&m, device, ctx, path = line.path] {
+    m.listeners.emplace_back([&m, device, ctx, path] { m.serve_serial(*device, ctx, path); });
+  });
+  return Endpoint{"", 0, line.path, line.unit};
+}
+
+void Cell::start() {
+  Impl& m = *impl_;
   m.write_state();  // the plate as delivered, before anyone heats it
   m.ticker = std::thread([&m] { m.run_ticker(); });
-  m.listeners.emplace_back([&m, fd = *gantry_fd] { m.accept_loop(*m.gantry, fd); });
-  m.listeners.emplace_back([&m, fd = *head_fd] { m.accept_loop(*m.head, fd); });
-  return std::pair{Endpoint{host, bound_port(*gantry_fd), 1}, Endpoint{host, bound_port(*head_fd), 1}};
+  for (auto& launch : m.pending) launch();
+  m.pending.clear();
 }
 
 void Cell::shutdown() {
@@ -489,6 +544,10 @@ void Cell::shutdown() {
     for (auto& t : m.connections) t.join();
   }
   for (int fd : m.listen_fds) ::close(fd);
+  for (modbus_t* ctx : m.serial_contexts) {
+    modbus_close(ctx);
+    modbus_free(ctx);
+  }
   m.plant_work();  // the interrupted pass, as far as it got
   m.write_state();
   m.events.emit(m.context.sim_s, "sim", "stopped");

@@ -42,8 +42,19 @@ struct CellOptions {
 
 /// Where a device listens.
 struct Endpoint {
-  std::string host;
+  std::string host;    ///< TCP
   int port = 0;
+  std::string serial;  ///< RTU: the serial device instead of host and port
+  int unit = 1;
+};
+
+enum class CellDevice { gantry, head };
+
+/// An RTU line: 8 data bits, 1 stop bit.
+struct SerialLine {
+  std::string path;
+  int baud = 19200;
+  char parity = 'N';  ///< N, E or O
   int unit = 1;
 };
 
@@ -57,10 +68,14 @@ class Cell {
   Cell(const Cell&) = delete;
   Cell& operator=(const Cell&) = delete;
 
-  /// Listens on host:port for the gantry and the head (port 0 = a free port) and starts the
-  /// clock. Unavailable when a port cannot be bound. Returns the endpoints as bound.
-  [[nodiscard]] Result<std::pair<Endpoint, Endpoint>> serve_tcp(const std::string& host,
-                                                                int gantry_port, int head_port);
+  /// Listens on host:port for one device (port 0 = a free port). Unavailable when the
+  /// port cannot be bound. Returns the endpoint as bound. Call before start().
+  [[nodiscard]] Result<Endpoint> listen_tcp(CellDevice device, const std::string& host, int port);
+  /// Serves one device as RTU unit `line.unit` on a serial line. Unavailable when the device
+  /// cannot be opened. Call before start().
+  [[nodiscard]] Result<Endpoint> open_serial(CellDevice device, const SerialLine& line);
+  /// Starts the clock and the servers; writes the state of the plate as delivered.
+  void start();
   /// Stops serving: heater off (a running pass is interrupted and heated as far as it got),
   /// the state written, every thread joined.
   void shutdown();
