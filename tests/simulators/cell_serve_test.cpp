@@ -1,7 +1,10 @@
 // The simulated cell on the wire: the real `hullform-sim serve` binary as a child process,
 // driven with plain libmodbus client calls over TCP, addresses from the register maps.
 
+#include <arpa/inet.h>
 #include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <poll.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -512,6 +515,39 @@ TEST_F(CellServe, SigtermStopsTheHeaterWritesTheStateAndExitsWithinASecond) {
   const auto state = nlohmann::json::parse(in);
   EXPECT_EQ(state["passes_run"], 1);  // the interrupted pass, heated as far as it got
   EXPECT_GT(state["heater_on_s"].get<double>(), 0);
+}
+
+TEST_F(CellServe, AMalformedRequestIsRefusedAndTheOthersKeepBeingServed) {
+  start(100);
+  auto raw = [&] {
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(server_->port("head")));
+    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+    EXPECT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    return fd;
+  };
+  // Function 0x07 (read exception status), which the devices do not serve: exception 01.
+  const int fd = raw();
+  const std::uint8_t fc07[] = {0x00, 0x01, 0x00, 0x00, 0x00, 0x02, 0x01, 0x07};
+  ASSERT_EQ(write(fd, fc07, sizeof fc07), static_cast<ssize_t>(sizeof fc07));
+  std::uint8_t reply[16] = {};
+  pollfd p{fd, POLLIN, 0};
+  ASSERT_EQ(poll(&p, 1, 2000), 1);
+  ASSERT_EQ(read(fd, reply, sizeof reply), 9);
+  EXPECT_EQ(reply[7], 0x87);
+  EXPECT_EQ(reply[8], 0x01);
+  // Half a frame, then silence: that connection waits alone.
+  const int stalled = raw();
+  const std::uint8_t half[] = {0x00, 0x02, 0x00, 0x00, 0x00, 0x06, 0x01, 0x03};
+  ASSERT_EQ(write(stalled, half, sizeof half), static_cast<ssize_t>(sizeof half));
+  const auto t0 = Clock::now();
+  EXPECT_EQ(head_->number("map_version"), 1);
+  EXPECT_LT(std::chrono::duration<double>(Clock::now() - t0).count(), 0.25);
+  close(stalled);
+  close(fd);
+  EXPECT_EQ(head_->number("map_version"), 1);
 }
 
 // === Faults: one test per action
