@@ -16,7 +16,9 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <atomic>
 #include <functional>
+#include <mutex>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -135,7 +137,7 @@ class Client {
 class Server {
  public:
   Server(const fs::path& dir, const std::string& scenario, double time_scale,
-         const std::string& faults = "")
+         const std::string& faults = "", const std::vector<std::string>& extra = {})
       : dir_(dir) {
     fs::create_directories(dir);
     std::ofstream(dir / "scenario.yaml") << scenario;
@@ -149,9 +151,15 @@ class Server {
       dup2(err, 2);
       close(out[0]);
       const std::string scale = std::to_string(time_scale);
-      execl(HULLFORM_SIM, HULLFORM_SIM, "serve", (dir / "scenario.yaml").c_str(), "--events",
-            (dir / "events.jsonl").c_str(), "--state-dir", (dir / "state").c_str(), "--time-scale",
-            scale.c_str(), "--faults", (dir / "faults.yaml").c_str(), static_cast<char*>(nullptr));
+      std::vector<std::string> args = {HULLFORM_SIM, "serve", (dir / "scenario.yaml").string(),
+                                       "--events", (dir / "events.jsonl").string(), "--state-dir",
+                                       (dir / "state").string(), "--time-scale", scale,
+                                       "--faults", (dir / "faults.yaml").string()};
+      args.insert(args.end(), extra.begin(), extra.end());
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      execv(HULLFORM_SIM, argv.data());
       _exit(127);
     }
     close(out[1]);
@@ -793,6 +801,109 @@ TEST(CellServeRtu, TheHeadAnswersAsAnRtuUnitOverASerialLine) {
   EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
   kill(socat, SIGTERM);
   waitpid(socat, &status, 0);
+  if (!::testing::Test::HasFailure()) fs::remove_all(dir);
+}
+
+// === The PLC and crane peer against a PLC server laid out by plc.yaml, as hullformd serves it
+
+TEST(CellServePlc, ThePlcPeerBeatsGivesPermissionFollowsItsScriptAndTurnsThePlate) {
+  const RegisterMap map = load_map("plc.yaml");
+  auto reg = [&](const char* name) { return *map.get(name); };
+  int sizes[4] = {0, 0, 0, 0};
+  for (const auto& r : map.registers)
+    sizes[static_cast<int>(r.table)] = std::max(sizes[static_cast<int>(r.table)], r.last_address() + 1);
+  modbus_mapping_t* mapping = modbus_mapping_new(sizes[static_cast<int>(Table::coil)],
+                                                 sizes[static_cast<int>(Table::discrete)],
+                                                 sizes[static_cast<int>(Table::holding)],
+                                                 sizes[static_cast<int>(Table::input)]);
+  modbus_t* listener = modbus_new_tcp_pi("127.0.0.1", "0");
+  const int listen_fd = modbus_tcp_pi_listen(listener, 1);
+  ASSERT_GE(listen_fd, 0);
+  sockaddr_in a{};
+  socklen_t size = sizeof a;
+  getsockname(listen_fd, reinterpret_cast<sockaddr*>(&a), &size);
+  const int port = ntohs(a.sin_port);
+  std::mutex lock;
+  std::atomic<bool> stop{false}, beating{true};
+  std::thread plc_server([&] {
+    const int fd = accept(listen_fd, nullptr, nullptr);
+    modbus_t* ctx = modbus_new_tcp_pi("127.0.0.1", "0");
+    modbus_set_socket(ctx, fd);
+    std::vector<std::uint8_t> query(MODBUS_TCP_MAX_ADU_LENGTH);
+    auto last_beat = Clock::now();
+    while (!stop.load()) {
+      if (beating.load() && Clock::now() - last_beat > std::chrono::milliseconds(100)) {
+        std::lock_guard g(lock);
+        ++mapping->tab_input_registers[reg("host_heartbeat")->address];
+        last_beat = Clock::now();
+      }
+      pollfd p{fd, POLLIN, 0};
+      if (poll(&p, 1, 20) <= 0) continue;
+      const int n = modbus_receive(ctx, query.data());
+      if (n < 0) break;
+      std::lock_guard g(lock);
+      if (n > 0) modbus_reply(ctx, query.data(), n, mapping);
+    }
+    modbus_close(ctx);
+    modbus_free(ctx);
+  });
+
+  const fs::path dir = fs::temp_directory_path() / ("hullform-cell-plc-" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  Server server(dir,
+                scenario_text("crane: {turn_over_s: 20, jitter_mm: 0, jitter_deg: 0}\n"
+                              "plc: {script: [{at_s: 5, command: start, plate: P-17}]}\n"),
+                100, "", {"--plc", "127.0.0.1:" + std::to_string(port)});
+  auto holding = [&](const char* name) {
+    std::lock_guard g(lock);
+    return mapping->tab_registers[reg(name)->address];
+  };
+  auto coil = [&](const char* name) {
+    std::lock_guard g(lock);
+    return mapping->tab_bits[reg(name)->address] != 0;
+  };
+  auto wait = [&](const std::function<bool()>& condition, double timeout_s) {
+    const auto until = Clock::now() + std::chrono::duration<double>(timeout_s);
+    while (Clock::now() < until && !condition()) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    return condition();
+  };
+  // Heartbeat, permission, interlocks.
+  EXPECT_TRUE(wait([&] { return holding("plc_heartbeat") > 2; }, 5));
+  EXPECT_TRUE(wait([&] { return coil("heater_permission"); }, 5));
+  EXPECT_TRUE(coil("estop_ok"));
+  EXPECT_TRUE(coil("plate_present"));
+  // The script: Start with the plate id, command and sequence number in one write.
+  EXPECT_TRUE(wait([&] { return holding("command_seq") == 1; }, 5));
+  EXPECT_EQ(holding("command"), 2);
+  {
+    std::lock_guard g(lock);
+    const auto* id = reg("plate_id");
+    EXPECT_EQ(*hullform::drivers::decode_text(*id, std::span(mapping->tab_registers + id->address, static_cast<std::size_t>(id->size())), id->address), "P-17");
+  }
+  // A turn-over request is confirmed once the crane put the plate down.
+  {
+    std::lock_guard g(lock);
+    mapping->tab_input_registers[reg("turn_over_request")->address] = 1;
+  }
+  EXPECT_TRUE(wait([&] { return holding("turn_over_done") == 1; }, 5));
+  // The host goes silent: the PLC drops heater permission.
+  beating = false;
+  EXPECT_TRUE(wait([&] { return !coil("heater_permission"); }, 3));
+  const auto [status, seconds] = server.stop();
+  EXPECT_EQ(status, 0);
+  stop = true;
+  plc_server.join();
+  const auto state = nlohmann::json::parse(std::ifstream(dir / "state" / "state.json"));
+  EXPECT_EQ(state["turn_overs"], 1);
+  int turn_over_events = 0;
+  for (const auto& e : server.events())
+    if (e["device"] == "crane" && e["event"] == "turn_over") ++turn_over_events;
+  EXPECT_EQ(turn_over_events, 1);
+  // Turned about X through its middle: the plate frame's Z now points down.
+  EXPECT_NEAR(state["cell_from_plate"][2][2].get<double>(), -1.0, 1e-6);
+  close(listen_fd);
+  modbus_free(listener);
+  modbus_mapping_free(mapping);
   if (!::testing::Test::HasFailure()) fs::remove_all(dir);
 }
 

@@ -66,6 +66,7 @@ int main(int argc, char** argv) {
   serve->add_option("--baud", serve_options.baud, "RTU baud rate (default 19200)")->check(CLI::Range(300, 4000000));
   serve->add_option("--parity", serve_options.parity, "RTU parity: N, E or O (default N)")->check(CLI::IsMember({'N', 'E', 'O'}));
   serve->add_option("--unit", serve_options.unit, "RTU unit id (default 1)")->check(CLI::Range(1, 247));
+  serve->add_option("--plc", serve_options.plc, "also run the cell PLC and crane as a client of hullformd's PLC server at HOST:PORT");
   serve->add_option("--faults", serve_options.faults_file, "fault script YAML: [{at: {sim_s: S} | {event: NAME, ...}, device: D, action: A, ...}]");
   auto* seed_option = serve->add_option("--seed", serve_seed, "seed (default: the scenario's)");
   try {

@@ -77,7 +77,7 @@ Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::pa
   auto fields = reader.fields(root,
                               {"name", "design", "surface", "thickness_mm", "plant", "scanner",
                                "placement", "max_iterations", "tolerance", "nodes", "fit_ctrl",
-                               "seed", "cell"},
+                               "seed", "cell", "plc", "crane"},
                               "the scenario");
   if (!fields) return tl::unexpected(fields.error());
   if (const auto name = fields->get("name")) {
@@ -156,9 +156,10 @@ Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::pa
   }
   s.gantry_map = std::filesystem::path(HULLFORM_REGISTERS_DIR) / "gantry.yaml";
   s.head_map = std::filesystem::path(HULLFORM_REGISTERS_DIR) / "head.yaml";
+  s.plc_map = std::filesystem::path(HULLFORM_REGISTERS_DIR) / "plc.yaml";
   auto cell = section(reader, *fields, "cell",
-                      {"gantry_map", "head_map", "watchdog_timeout_ms", "heater_permission",
-                       "scan_speed_mm_s"});
+                      {"gantry_map", "head_map", "plc_map", "watchdog_timeout_ms",
+                       "heater_permission", "scan_speed_mm_s"});
   if (!cell) return tl::unexpected(cell.error());
   if (*cell) {
     const SectionReader in(reader, **cell);
@@ -167,7 +168,8 @@ Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::pa
         !r) {
       return tl::unexpected(r.error());
     }
-    for (auto [key, target] : {std::pair{"gantry_map", &s.gantry_map}, std::pair{"head_map", &s.head_map}}) {
+    for (auto [key, target] : {std::pair{"gantry_map", &s.gantry_map}, std::pair{"head_map", &s.head_map},
+                               std::pair{"plc_map", &s.plc_map}}) {
       if (const auto node = (*cell)->get(key)) {
         auto path = reader.text(*node, key);
         if (!path) return tl::unexpected(path.error());
@@ -179,6 +181,56 @@ Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::pa
       auto value = reader.boolean(*node, "heater_permission");
       if (!value) return tl::unexpected(value.error());
       s.heater_permission = *value;
+    }
+  }
+  auto crane = section(reader, *fields, "crane", {"turn_over_s", "jitter_mm", "jitter_deg"});
+  if (!crane) return tl::unexpected(crane.error());
+  if (*crane) {
+    const SectionReader in(reader, **crane);
+    if (auto r = read_all({in.number("turn_over_s", s.crane_turn_over_s, 0.0, 36000.0),
+                           in.number("jitter_mm", s.crane_jitter_mm, 0.0, 1000.0),
+                           in.number("jitter_deg", s.crane_jitter_deg, 0.0, 180.0)});
+        !r) {
+      return tl::unexpected(r.error());
+    }
+  }
+  auto plc = section(reader, *fields, "plc", {"host_heartbeat_timeout_ms", "heater_permission", "script"});
+  if (!plc) return tl::unexpected(plc.error());
+  if (*plc) {
+    const SectionReader in(reader, **plc);
+    if (auto r = in.whole("host_heartbeat_timeout_ms", s.plc_host_heartbeat_timeout_ms, 100, 60000); !r)
+      return tl::unexpected(r.error());
+    if (const auto node = (*plc)->get("heater_permission")) {
+      auto value = reader.boolean(*node, "heater_permission");
+      if (!value) return tl::unexpected(value.error());
+      s.plc_heater_permission = *value;
+    }
+    if (const auto node = (*plc)->get("script")) {
+      auto steps = reader.list(*node, "script");
+      if (!steps) return tl::unexpected(steps.error());
+      const std::vector<std::string_view> names = {"reset", "start", "stop", "hold", "unhold", "abort", "clear"};
+      const int codes[] = {1, 2, 3, 4, 5, 8, 9};
+      for (const auto& item : *steps) {
+        auto step_fields = reader.fields(item, {"at_s", "command", "plate"}, "a PLC script step");
+        if (!step_fields) return tl::unexpected(step_fields.error());
+        Scenario::PlcStep step;
+        const auto at = step_fields->get("at_s");
+        const auto command = step_fields->get("command");
+        if (!at || !command) return reader.fail(item, "a PLC script step needs 'at_s' and 'command'");
+        auto at_value = reader.number(*at, "at_s", 0, 1e9);
+        if (!at_value) return tl::unexpected(at_value.error());
+        auto name = reader.choice(*command, "command", names);
+        if (!name) return tl::unexpected(name.error());
+        step.at_s = *at_value;
+        for (std::size_t i = 0; i < names.size(); ++i)
+          if (names[i] == *name) step.command = codes[i];
+        if (const auto plate = step_fields->get("plate")) {
+          auto plate_text = reader.text(*plate, "plate");
+          if (!plate_text) return tl::unexpected(plate_text.error());
+          step.plate = *plate_text;
+        }
+        s.plc_script.push_back(step);
+      }
     }
   }
   if (const auto nodes = fields->get("nodes")) {

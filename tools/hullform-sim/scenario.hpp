@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "hullform/core/result.hpp"
 
@@ -51,6 +52,20 @@ struct Scenario {
   int watchdog_timeout_ms = 1000;    ///< the devices' comms watchdog at power-on (wall time)
   bool heater_permission = true;     ///< the PLC's hard-wired permission to the head
   double scan_speed_mm_s = 225.0;    ///< along a profile: the sample plate takes ~10 minutes
+  std::filesystem::path plc_map;
+
+  // `plc` and `crane` (hullform-sim serve --plc): the cell PLC peer and its crane.
+  struct PlcStep {
+    double at_s = 0;       ///< simulated seconds
+    int command = 0;       ///< plc.yaml's code
+    std::string plate;     ///< for start
+  };
+  std::vector<PlcStep> plc_script;
+  int plc_host_heartbeat_timeout_ms = 1000;
+  bool plc_heater_permission = true;
+  double crane_turn_over_s = 120.0;
+  double crane_jitter_mm = 20.0;
+  double crane_jitter_deg = 1.0;
 };
 
 /// Reads a scenario; errors (InvalidConfig) name FILE:LINE:COL and the key: a wrong type, a

@@ -2,6 +2,7 @@
 
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <numbers>
 
 #include <nlohmann/json.hpp>
@@ -111,6 +112,27 @@ int run_serve(const ServeOptions& options) {
   if (!gantry) return fail(gantry.error().message);
   auto head = serve(sim_cell::CellDevice::head, options.head_serial, options.head_port);
   if (!head) return fail(head.error().message);
+  if (!options.plc.empty()) {
+    const auto colon = options.plc.rfind(':');
+    int port = 0;
+    if (colon == std::string::npos || colon == 0 ||
+        (port = std::atoi(options.plc.c_str() + colon + 1)) <= 0 || port > 65535) {
+      return fail("--plc " + options.plc + ": expected HOST:PORT");
+    }
+    auto plc_map = drivers::load_register_map(scenario->plc_map);
+    if (!plc_map) return fail(plc_map.error().message);
+    sim_cell::PlcOptions plc;
+    plc.map = std::move(*plc_map);
+    plc.host = options.plc.substr(0, colon);
+    plc.port = port;
+    plc.host_heartbeat_timeout_ms = scenario->plc_host_heartbeat_timeout_ms;
+    plc.heater_permission = scenario->plc_heater_permission;
+    plc.turn_over_s = scenario->crane_turn_over_s;
+    plc.placement_jitter_mm = scenario->crane_jitter_mm;
+    plc.placement_jitter_deg = scenario->crane_jitter_deg;
+    for (const auto& step : scenario->plc_script) plc.script.push_back({step.at_s, step.command, step.plate});
+    if (auto r = (*made)->run_plc(std::move(plc)); !r) return fail(r.error().message);
+  }
   (*made)->start();
   nlohmann::ordered_json line;
   line["gantry"] = endpoint_json(*gantry);

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <functional>
 #include <list>
+#include <random>
 #include <mutex>
 #include <thread>
 
@@ -89,6 +90,15 @@ struct Cell::Impl {
   void answer(Device& device, modbus_t* ctx, std::uint8_t* query, int length, int header);
   std::vector<modbus_t*> serial_contexts;
   std::vector<std::function<void()>> pending;  // servers to start with the clock
+  // The PLC and crane peer.
+  std::optional<PlcOptions> plc;
+  std::uint16_t turn_over_asked = 0;   // the request the crane works on (0 = none)
+  double turn_over_ready_s = 0;        // simulated time it puts the plate down
+  std::uint16_t turn_over_finished = 0;
+  bool turn_over_due = false;          // for plant_work
+  std::mt19937_64 crane_rng{1};
+  void plc_loop();
+  bool plc_session(modbus_t* ctx);
   void accept_loop(Device& device, int listen_fd);
 };
 
@@ -177,6 +187,25 @@ void Cell::Impl::plant_work() {
     move.swap(plate_move);
   }
   if (move) plant.move_on_bed(move->dx_mm, move->dy_mm, move->yaw_deg);
+  bool turn = false;
+  {
+    std::lock_guard lock(mutex);
+    turn = turn_over_due;
+    turn_over_due = false;
+  }
+  if (turn) {
+    plant.turn_over();
+    std::normal_distribution<double> normal(0.0, 1.0);
+    const double dx = plc->placement_jitter_mm * normal(crane_rng);
+    const double dy = plc->placement_jitter_mm * normal(crane_rng);
+    const double yaw = plc->placement_jitter_deg * normal(crane_rng);
+    plant.move_on_bed(dx, dy, yaw);
+    std::lock_guard lock(mutex);
+    ++turn_overs;
+    turn_over_finished = turn_over_asked;
+    events.emit(context.sim_s, "crane", "turn_over",
+                {{"request", turn_over_asked}, {"dx_mm", dx}, {"dy_mm", dy}, {"yaw_deg", yaw}});
+  }
   for (const auto& h : heats) {
     forming::HeatingJob job;
     job.plate_id = "simulated";
@@ -245,6 +274,11 @@ void Cell::Impl::run_ticker() {
         firing.swap(due);
       }
       for (std::size_t i : firing) fire(faults[i]);
+      if (turn_over_asked != turn_over_finished && !turn_over_due && context.sim_s >= turn_over_ready_s &&
+          turn_over_ready_s > 0) {
+        turn_over_due = true;
+        turn_over_ready_s = 0;
+      }
     }
     plant_work();
   }
@@ -444,6 +478,137 @@ void Cell::Impl::accept_loop(Device& device, int listen_fd) {
       serve_connection(device, fd, peer);
     });
   }
+}
+
+// One connection to hullformd's PLC server, until it fails or the cell stops. True when it
+// ended because the cell stops.
+bool Cell::Impl::plc_session(modbus_t* ctx) {
+  const drivers::RegisterMap& map = plc->map;
+  auto reg = [&](const char* name) { return *map.get(name); };
+  const auto* heartbeat = reg("plc_heartbeat");
+  const auto* host_heartbeat = reg("host_heartbeat");
+  const auto* request = reg("turn_over_request");
+  const auto* done = reg("turn_over_done");
+  const auto* permission = reg("heater_permission");
+  const auto* estop_ok = reg("estop_ok");
+  const auto* plate_present = reg("plate_present");
+  const auto* command = reg("command");
+  const auto* command_seq = reg("command_seq");
+  const auto* plate_id = reg("plate_id");
+  std::uint16_t beat = 0, seq = 0, last_host = 0;
+  auto last_host_change = WallClock::now();
+  bool host_fresh = false;
+  std::size_t next_step = 0;
+  while (!stopping.load()) {
+    const std::uint16_t value = ++beat;
+    if (modbus_write_register(ctx, heartbeat->address, value) != 1) return false;
+    std::uint16_t host_beat = 0;
+    if (modbus_read_input_registers(ctx, host_heartbeat->address, 1, &host_beat) != 1) return false;
+    const auto now = WallClock::now();
+    if (host_beat != last_host) {
+      last_host = host_beat;
+      last_host_change = now;
+      if (!host_fresh) {
+        std::lock_guard lock(mutex);
+        events.emit(context.sim_s, "plc", "heartbeat_fresh");
+      }
+      host_fresh = true;
+    } else if (host_fresh && now - last_host_change > std::chrono::milliseconds(plc->host_heartbeat_timeout_ms)) {
+      host_fresh = false;
+      std::lock_guard lock(mutex);
+      events.emit(context.sim_s, "plc", "heartbeat_lost");
+    }
+    // The PLC's hard-wired outputs: permission only while the host is alive.
+    const bool allow = plc->heater_permission && host_fresh;
+    {
+      std::lock_guard lock(mutex);
+      if (head->bank().bit("heater_permission") != allow) {
+        head->bank().set_bit("heater_permission", allow);
+        events.emit(context.sim_s, "plc", allow ? "heater_permission_on" : "heater_permission_off");
+      }
+    }
+    if (modbus_write_bit(ctx, permission->address, allow ? 1 : 0) != 1) return false;
+    if (modbus_write_bit(ctx, estop_ok->address, 1) != 1) return false;
+    if (modbus_write_bit(ctx, plate_present->address, 1) != 1) return false;
+    // The script.
+    double sim_s = 0;
+    {
+      std::lock_guard lock(mutex);
+      sim_s = context.sim_s;
+    }
+    while (next_step < plc->script.size() && plc->script[next_step].at_sim_s <= sim_s) {
+      const PlcStep& step = plc->script[next_step++];
+      if (!step.plate_id.empty()) {
+        auto words = drivers::encode_text(*plate_id, step.plate_id);
+        if (words && modbus_write_registers(ctx, plate_id->address, static_cast<int>(words->size()), words->data()) < 0)
+          return false;
+      }
+      if (++seq == 0) seq = 1;
+      const std::uint16_t words[2] = {static_cast<std::uint16_t>(step.command), seq};
+      if (command_seq->address != command->address + 1 ||
+          modbus_write_registers(ctx, command->address, 2, words) != 2)
+        return false;
+      std::lock_guard lock(mutex);
+      events.emit(context.sim_s, "plc", "command", {{"code", step.command}, {"seq", seq}, {"plate_id", step.plate_id}});
+    }
+    // The crane: a new turn-over request is worked on, then confirmed.
+    std::uint16_t asked = 0, confirmed = 0;
+    if (modbus_read_input_registers(ctx, request->address, 1, &asked) != 1) return false;
+    if (modbus_read_registers(ctx, done->address, 1, &confirmed) != 1) return false;
+    {
+      std::lock_guard lock(mutex);
+      if (asked != 0 && asked != confirmed && asked != turn_over_asked) {
+        turn_over_asked = asked;
+        turn_over_ready_s = context.sim_s + plc->turn_over_s;
+        events.emit(context.sim_s, "crane", "turn_over_started", {{"request", asked}});
+      }
+      confirmed = turn_over_finished;
+    }
+    if (confirmed != 0 && modbus_write_register(ctx, done->address, confirmed) != 1) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return true;
+}
+
+void Cell::Impl::plc_loop() {
+  const std::string port = std::to_string(plc->port);
+  auto backoff = std::chrono::milliseconds(200);
+  while (!stopping.load()) {
+    modbus_t* ctx = modbus_new_tcp_pi(plc->host.c_str(), port.c_str());
+    if (ctx == nullptr) return;
+    modbus_set_response_timeout(ctx, 0, 500000);
+    if (modbus_connect(ctx) == 0) {
+      backoff = std::chrono::milliseconds(200);
+      {
+        std::lock_guard lock(mutex);
+        events.emit(context.sim_s, "plc", "connected", {{"peer", plc->host + ":" + port}});
+      }
+      const bool done = plc_session(ctx);
+      const int saved = errno;
+      std::lock_guard lock(mutex);
+      events.emit(context.sim_s, "plc", "disconnected",
+                  {{"peer", plc->host + ":" + port}, {"reason", done ? "shutdown" : modbus_strerror(saved)}});
+    }
+    modbus_close(ctx);
+    modbus_free(ctx);
+    for (auto waited = std::chrono::milliseconds(0); waited < backoff && !stopping.load();
+         waited += std::chrono::milliseconds(20))
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    backoff = std::min(backoff * 2, std::chrono::milliseconds(2000));
+  }
+}
+
+Result<void> Cell::run_plc(PlcOptions options) {
+  for (const char* name : {"plc_heartbeat", "host_heartbeat", "turn_over_request", "turn_over_done",
+                           "heater_permission", "estop_ok", "plate_present", "command",
+                           "command_seq", "plate_id"}) {
+    if (auto r = options.map.get(name); !r) return tl::unexpected(r.error());
+  }
+  Impl& m = *impl_;
+  m.plc = std::move(options);
+  m.crane_rng.seed(m.options.seed * 104729 + 3);
+  m.pending.push_back([&m] { m.listeners.emplace_back([&m] { m.plc_loop(); }); });
+  return {};
 }
 
 Cell::Cell(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}

@@ -40,6 +40,26 @@ struct CellOptions {
   std::vector<Fault> faults;          ///< the fault script, each fired fault an event
 };
 
+/// One step of the PLC's script: at sim_s, send a PackML command (with the plate id for Start).
+struct PlcStep {
+  double at_sim_s = 0;
+  int command = 0;  ///< plc.yaml's codes: 1 Reset, 2 Start, 3 Stop, 4 Hold, 5 Unhold, 8 Abort, 9 Clear
+  std::string plate_id;
+};
+
+/// The cell PLC and its crane as a Modbus client of hullformd's PLC server.
+struct PlcOptions {
+  drivers::RegisterMap map;
+  std::string host;
+  int port = 0;
+  int host_heartbeat_timeout_ms = 1000;  ///< stale host_heartbeat: heater permission dropped
+  bool heater_permission = true;         ///< what the PLC's own checks allow
+  std::vector<PlcStep> script;
+  double turn_over_s = 120;              ///< simulated crane time for a turn-over
+  double placement_jitter_mm = 20;       ///< the crane puts the plate down this far off (sigma)
+  double placement_jitter_deg = 1;
+};
+
 /// Where a device listens.
 struct Endpoint {
   std::string host;    ///< TCP
@@ -74,6 +94,9 @@ class Cell {
   /// Serves one device as RTU unit `line.unit` on a serial line. Unavailable when the device
   /// cannot be opened. Call before start().
   [[nodiscard]] Result<Endpoint> open_serial(CellDevice device, const SerialLine& line);
+  /// Also runs the PLC and crane peer, reconnecting until hullformd's PLC server answers.
+  /// Call before start(). NotFound when the PLC map lacks a register the peer uses.
+  [[nodiscard]] Result<void> run_plc(PlcOptions plc);
   /// Starts the clock and the servers; writes the state of the plate as delivered.
   void start();
   /// Stops serving: heater off (a running pass is interrupted and heated as far as it got),
