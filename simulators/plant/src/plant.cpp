@@ -315,6 +315,18 @@ void Plant::move_on_bed(double dx_mm, double dy_mm, double yaw_deg) {
 
 // === Heating
 
+namespace {
+
+tl::unexpected<Error> not_converged(const ShellSolveReport& s, const std::string& what) {
+  std::ostringstream out;
+  out << "plant: equilibrium did not converge " << what << " (" << s.iterations
+      << " iterations, residual " << s.final_residual_n << " N of " << s.initial_residual_n
+      << " N)";
+  return make_error(ErrorCode::Internal, out.str());
+}
+
+}  // namespace
+
 Result<HeatReport> Plant::heat(const forming::HeatingJob& job) {
   for (std::size_t i = 0; i < job.passes.size(); ++i) {
     if (auto problem = check_pass(job.passes[i], i)) {
@@ -322,47 +334,64 @@ Result<HeatReport> Plant::heat(const forming::HeatingJob& job) {
     }
   }
   HeatReport report;
-  std::vector<double> heated_share(shell_.triangle_count(), 0.0);
-  auto failed = [&](const ShellSolveReport& s, const std::string& what) {
-    std::ostringstream out;
-    out << "plant: equilibrium did not converge " << what << " (" << s.iterations
-        << " iterations, residual " << s.final_residual_n << " N of " << s.initial_residual_n
-        << " N)";
-    return make_error(ErrorCode::Internal, out.str());
-  };
-  // The job ends in equilibrium to the full tolerance, relative to the largest pass load.
-  double load_scale_n = 0.0;
-  bool at_final_tolerance = true;
+  begin_job();
   for (std::size_t i = 0; i < job.passes.size(); ++i) {
-    PassResponse response = apply_pass(job.passes[i], heated_share);
-    if (options_.schedule == SolveSchedule::after_each_pass && response.triangles_heated > 0) {
-      const bool last = i + 1 == job.passes.size();
-      ShellSolveOptions solver = options_.solver;
-      if (!last) {
-        solver.relative_tolerance =
-            std::max(solver.relative_tolerance, options_.intermediate_relative_tolerance);
-      }
-      response.solve = shell_.solve(solver);
-      report.newton_iterations += response.solve.iterations;
-      report.factorizations += response.solve.factorizations;
-      if (!response.solve.converged)
-        return failed(response.solve, "after pass " + std::to_string(i));
-      load_scale_n = std::max(load_scale_n, response.solve.initial_residual_n);
-      at_final_tolerance = last;
-      settle_on_bed();
-    }
-    report.passes.push_back(response);
+    auto response = heat_pass(job.passes[i], i + 1 == job.passes.size());
+    if (!response) return tl::unexpected(response.error());
+    report.newton_iterations += response->solve.iterations;
+    report.factorizations += response->solve.factorizations;
+    report.passes.push_back(*response);
   }
-  if (options_.schedule == SolveSchedule::once_per_job || !at_final_tolerance) {
+  auto job_solve = end_job();
+  if (!job_solve) return tl::unexpected(job_solve.error());
+  report.job_solve = *job_solve;
+  report.newton_iterations += job_solve->iterations;
+  report.factorizations += job_solve->factorizations;
+  return report;
+}
+
+void Plant::begin_job() {
+  job_open_ = true;
+  job_heated_share_.assign(shell_.triangle_count(), 0.0);
+  // The job ends in equilibrium to the full tolerance, relative to the largest pass load.
+  job_load_scale_n_ = 0.0;
+  job_at_final_tolerance_ = true;
+}
+
+Result<PassResponse> Plant::heat_pass(const forming::HeatingPass& pass, bool last) {
+  if (auto problem = check_pass(pass, static_cast<std::size_t>(std::max(pass.index, 0)))) {
+    return make_error(ErrorCode::InvalidInput, "heating pass: " + *problem);
+  }
+  if (!job_open_) begin_job();
+  PassResponse response = apply_pass(pass, job_heated_share_);
+  if (options_.schedule == SolveSchedule::after_each_pass && response.triangles_heated > 0) {
     ShellSolveOptions solver = options_.solver;
-    solver.reference_residual_n = load_scale_n;  // 0 for once_per_job: its own start
-    report.job_solve = shell_.solve(solver);
-    report.newton_iterations += report.job_solve.iterations;
-    report.factorizations += report.job_solve.factorizations;
-    if (!report.job_solve.converged) return failed(report.job_solve, "at the end of the job");
+    if (!last) {
+      solver.relative_tolerance =
+          std::max(solver.relative_tolerance, options_.intermediate_relative_tolerance);
+    }
+    response.solve = shell_.solve(solver);
+    if (!response.solve.converged)
+      return not_converged(response.solve, "after pass " + std::to_string(pass.index));
+    job_load_scale_n_ = std::max(job_load_scale_n_, response.solve.initial_residual_n);
+    job_at_final_tolerance_ = last;
     settle_on_bed();
   }
-  return report;
+  return response;
+}
+
+Result<ShellSolveReport> Plant::end_job() {
+  ShellSolveReport solve;
+  const bool open = job_open_;
+  job_open_ = false;
+  if (open && (options_.schedule == SolveSchedule::once_per_job || !job_at_final_tolerance_)) {
+    ShellSolveOptions solver = options_.solver;
+    solver.reference_residual_n = job_load_scale_n_;  // 0 for once_per_job: its own start
+    solve = shell_.solve(solver);
+    if (!solve.converged) return not_converged(solve, "at the end of the job");
+    settle_on_bed();
+  }
+  return solve;
 }
 
 PassResponse Plant::apply_pass(const forming::HeatingPass& pass,

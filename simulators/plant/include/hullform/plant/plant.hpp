@@ -155,6 +155,13 @@ class Plant {
   /// pass and field); a solve that does not converge is an Internal error.
   [[nodiscard]] Result<HeatReport> heat(const forming::HeatingJob& job);
 
+  /// The same pass by pass, as a heating head runs a job: heat_pass() for each pass in
+  /// order (`last` for the job's last one), then end_job(). The plate ends exactly as heat()
+  /// leaves it for the same passes (same overlap bookkeeping, same solves). A pass cut short
+  /// is simply a shorter pass. Errors as heat().
+  [[nodiscard]] Result<PassResponse> heat_pass(const forming::HeatingPass& pass, bool last);
+  [[nodiscard]] Result<ShellSolveReport> end_job();
+
   /// Turns the plate over: 180 degrees about the bed's X axis through the plate's middle,
   /// back down onto the bed (the face that was down is up). cell_from_plate() follows.
   /// After every solve and turn-over the plate rests on the bed: its mean plane (area
@@ -206,6 +213,7 @@ class Plant {
   /// Puts the plate back on the bed after it changed shape: its mean plane turned back to
   /// the orientation it had at the start, its lowest point at the bed height.
   void settle_on_bed();
+  void begin_job();
 
   DiscreteShell shell_;
   PlantOptions options_;
@@ -217,6 +225,12 @@ class Plant {
   int columns_ = 0;
   std::vector<geometry::Vec2> uv_;
   int passes_run_ = 0;
+  // The job heat_pass() is in: overlap shares, the largest pass load, whether the last solve
+  // was to the full tolerance.
+  bool job_open_ = false;
+  std::vector<double> job_heated_share_;
+  double job_load_scale_n_ = 0.0;
+  bool job_at_final_tolerance_ = true;
 };
 
 }  // namespace hullform::plant
