@@ -207,14 +207,19 @@ void Cell::Impl::plant_work() {
                 {{"request", turn_over_asked}, {"dx_mm", dx}, {"dy_mm", dy}, {"yaw_deg", yaw}});
   }
   for (const auto& h : heats) {
-    forming::HeatingJob job;
-    job.plate_id = "simulated";
-    job.passes.push_back(cut_pass(h.pass, h.fraction));
-    const auto report = plant.heat(job);
-    if (!report) {
+    Result<void> heated;
+    if (h.fraction > 0) {
+      const auto response = plant.heat_pass(cut_pass(h.pass, h.fraction), h.last);
+      if (!response) heated = tl::unexpected(response.error());
+    }
+    if (h.last) {
+      const auto solve = plant.end_job();
+      if (!solve && heated) heated = tl::unexpected(solve.error());
+    }
+    if (!heated) {
       std::lock_guard lock(mutex);
       head->emit("plant_error", {{"job_id", h.job_id}, {"pass", h.pass.index},
-                                 {"message", report.error().message}});
+                                 {"message", heated.error().message}});
     }
   }
   if (scan) {

@@ -151,6 +151,7 @@ struct HeatRequest {
   forming::HeatingPass pass;
   double fraction = 1.0;
   std::uint32_t job_id = 0;
+  bool last = true;  ///< the last pass of the run: the plant ends its job after it
 };
 
 class Head final : public Device {

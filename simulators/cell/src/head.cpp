@@ -244,7 +244,8 @@ void Head::interrupt(const char* reason, int alarm_bit, int command_reason) {
   emit("heater_off", {{"reason", reason}});
   emit("pass_interrupted", {{"job_id", job_id_}, {"pass", run_pass_}, {"fraction", fraction},
                             {"reason", reason}});
-  if (fraction > 0) heat_requests_.push_back({passes_[run_pass_].pass, fraction, job_id_});
+  // The run ends here: the plant ends its job even when nothing of this pass was heated.
+  heat_requests_.push_back({passes_[run_pass_].pass, fraction, job_id_, true});
   bank_.set_raw("interrupted_pass", static_cast<std::uint32_t>(run_pass_));
   bank_.set_number("interrupted_fraction", fraction);
   run_pass_ = -1;
@@ -368,7 +369,7 @@ void Head::tick(double dt_sim_s, WallClock::time_point now) {
       const int done = run_pass_;
       heater_on_ = false;
       emit("heater_off", {{"reason", "pass done"}});
-      heat_requests_.push_back({pass, 1.0, job_id_});
+      heat_requests_.push_back({pass, 1.0, job_id_, done >= run_last_});
       emit("pass_done", {{"job_id", job_id_}, {"pass", done}});
       ++passes_done_;
       ++passes_done_total_;
