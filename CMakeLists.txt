@@ -33,6 +33,8 @@ set(HULLFORM_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
 # Public hull IGES files (copies of ../shared/data, with their sources and licences in
 # data/hulls/README.md): in the repository so that a clone on its own tests them.
 set(HULLFORM_HULL_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data/hulls)
+# The register maps the simulators serve and the drivers and tests read by default.
+set(HULLFORM_REGISTERS_DIR ${CMAKE_CURRENT_SOURCE_DIR}/config/registers)
 
 add_subdirectory(core)
 # config/ (typed YAML reading, register maps) and drivers/ (the register-map codec) come

@@ -3,4 +3,4 @@
 hf_add_test(NAME drivers_register_map SRCS register_map_test.cpp register_codec_test.cpp
   DEPS hullform::register_map)
 target_compile_definitions(test_drivers_register_map PRIVATE
-  HULLFORM_REGISTERS_DIR="${PROJECT_SOURCE_DIR}/config/registers")
+  HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}")
