@@ -71,4 +71,12 @@ target_compile_definitions(bench_mapping PRIVATE HULLFORM_DATA_DIR="${HULLFORM_D
 hf_project_options(bench_mapping)
 
 # Every bench program, for `cmake --build ... --target bench` and scripts/bench.
-add_custom_target(bench DEPENDS bench_footpoints bench_registration bench_mapping)
+add_custom_target(bench DEPENDS bench_footpoints bench_registration bench_mapping
+                  bench_pose_search)
+
+# bench/pose_search: wrong basins and ambiguous compares over hull strips and sample shapes.
+add_executable(bench_pose_search pose_search.cpp)
+set_target_properties(bench_pose_search PROPERTIES OUTPUT_NAME pose_search)
+target_link_libraries(bench_pose_search PRIVATE hullform::geometry hullform::io)
+target_compile_definitions(bench_pose_search PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
+hf_project_options(bench_pose_search)

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <functional>
+#include <limits>
 #include <optional>
 #include <span>
 #include <vector>
@@ -177,10 +178,7 @@ class Aligner {
   // iterations are the Newton steps taken (converged is not judged).
   [[nodiscard]] Refinement refine_minimax(Eigen::Isometry3d t, const std::vector<double>& inlier);
 
-  // === Scores and uncertainty (pose_search.cpp, pose_uncertainty.cpp)
-
-  // Trimmed RMS of distances: the score of a pose candidate.
-  [[nodiscard]] double trimmed_rms(double keep) const;
+  // === Uncertainty (pose_uncertainty.cpp)
 
   // 1-sigma pose uncertainty from the point-to-plane normal equations over the inliers
   // (weights w > 0); none with fewer than 7 of them.
@@ -190,6 +188,10 @@ class Aligner {
 
   // Damping trials per Levenberg-Marquardt step before giving up on the step.
   void set_max_attempts(int attempts) { max_attempts_ = attempts; }
+  // A step longer than this is never taken for convergence. Far from the answer the residuals
+  // are the misplacement, not the noise, and the uncertainty they imply (and with it the
+  // threshold) is as large: the pose search, which starts there, caps it.
+  void set_converged_cap(double step_mm) { converged_cap_mm_ = step_mm; }
   // Footpoints to this Newton step instead of machine precision: for the pose search and the
   // coarse levels, whose answers are only starting points (0.01 um changes no distance that
   // matters there, and saves a surface evaluation per point and iteration).
@@ -343,6 +345,7 @@ class Aligner {
   Vec3 scan_centroid_ = Vec3::Zero();
   double radius_mm_ = 0;
   int max_attempts_ = 12;
+  double converged_cap_mm_ = std::numeric_limits<double>::infinity();
   double footpoint_tolerance_mm_ = 0.0;
   const HintCorrector* corrector_ = nullptr;
   double gate_mm_ = 0;      // > 0: gated (reweighted) fit, with this half-width

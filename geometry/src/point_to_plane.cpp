@@ -21,7 +21,8 @@ Aligner::StepReport Aligner::lm_step(const Eigen::Isometry3d& t, const std::vect
   StepReport report;
   report.pose = t;
   report.sigma_mm = pose_sigma_scale_mm(ne, w);
-  const double small_mm = std::max(1e-7, kConvergedSigmaFraction * report.sigma_mm);
+  const double small_mm =
+      std::min(std::max(1e-7, kConvergedSigmaFraction * report.sigma_mm), converged_cap_mm_);
   const double before = weighted_squares(w);
   double growth = 2.0;
   for (int attempt = 0; attempt < max_attempts_; ++attempt) {

@@ -1,8 +1,10 @@
 // The pose search (paper §5.1.4): corner correspondences between the scan's outline and the
-// design's, each refined briefly on a few points, the best kept.
+// design's, each settled in its basin on a few points, the basins judged against each other and
+// the choice's margin over the runner-up measured.
 
 #include <algorithm>
 #include <limits>
+#include <numbers>
 #include <tuple>
 
 #include "planar_hull.hpp"
@@ -15,31 +17,145 @@ namespace {
 // The corner candidates need the outline, not every point of it.
 constexpr std::size_t kOutlinePoints = 20000;
 
-// Refines `start` on `points` for up to `iterations` steps of at most `attempts` damping
-// trials each; returns the pose and its trimmed RMS distance (the score of a pose candidate).
-std::pair<Eigen::Isometry3d, double> score_candidate(const FootpointSolver& design,
-                                                     std::span<const Vec3> points,
-                                                     const RegistrationOptions& brief,
-                                                     const Eigen::Isometry3d& start,
-                                                     int iterations, int attempts) {
+// === Pose search: basins and how sure the choice is
+
+// The pose search's stages. Every corner candidate is settled on a small subset (a wrong
+// correspondence and a turned plate look alike after a few steps on a long, gently curved strip;
+// settled, the true pose fits to the noise and the turned one does not), the settled poses are
+// grouped into basins and judged on that subset; when a second basin could compete, the best
+// two are settled again on a larger set and judged there.
+constexpr std::size_t kSettlePoints = 90;
+// A candidate has settled when its step moves the scan by less than this.
+constexpr double kSettledStep_mm = 0.05;
+constexpr int kSettleIterations = 25;
+constexpr std::size_t kJudgePoints = 400;
+constexpr int kJudgeIterations = 30;
+// The search's trimmed fit keeps this share: a scan with up to 20 % stray returns (spatter,
+// clamps, the bed) still settles on the plate.
+constexpr double kSearchTrim = 0.8;
+// Basins are judged by their points' distances in noise sigmas, capped at this many: the noise
+// as the best basin's residuals show it (1.4826 MAD), never below the floor (a noise-free scan's
+// residuals are rounding).
+constexpr double kFitSigmas = 3.0;
+constexpr double kNoiseFloor_mm = 1e-4;
+// A second basin is settled on the larger set too when its misfit (Basin::misfit) is within
+// this of the best one's.
+constexpr double kContenderMisfit = 0.5;
+constexpr std::size_t kMaxContenders = 3;
+
+// A basin as the pose search judges it: a pose settled on a set of points, and those points'
+// distances to the design there.
+struct Basin {
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  int candidate = -1;
+  std::vector<double> distance_mm;  // of the points it was settled on, at `pose`
+  double sigma_mm = 0;              // 1.4826 MAD of those distances
+  // Mean over the points of min(1, (d / (k sigma))^2), sigma the common one (judge_basins): 0
+  // when every point fits exactly, 1 when none is within k sigma.
+  double misfit = 0;
+};
+
+// Settles `basin.pose` on `points`: refined until a step moves the scan by less than
+// kSettledStep_mm (or the noise's share, if smaller), or for `iterations` steps of at most
+// `attempts` damping trials each — a candidate is judged only once it has settled in its basin,
+// never on where a few steps happened to leave it; then the points' distances there and their
+// robust sigma.
+void settle(const FootpointSolver& design, std::span<const Vec3> points,
+            const RegistrationOptions& brief, int iterations, int attempts, Basin& basin) {
   Aligner aligner(design, points, brief);
   aligner.set_max_attempts(attempts);
   aligner.set_footpoint_tolerance(kStartingPointTolerance_mm);
-  const Refinement fit = aligner.refine_plane(start, iterations);
-  return {fit.pose, aligner.trimmed_rms(brief.trim_fraction)};
+  aligner.set_converged_cap(kSettledStep_mm);
+  basin.pose = aligner.refine_plane(basin.pose, iterations).pose;
+  basin.distance_mm.clear();
+  for (const Footpoint& fp : aligner.footpoints()) basin.distance_mm.push_back(fp.distance_mm);
+  std::vector<double> sorted = basin.distance_mm;
+  const auto middle = sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2);
+  std::nth_element(sorted.begin(), middle, sorted.end());
+  basin.sigma_mm = 1.4826 * *middle;
+}
+
+// The design's corners, for telling basins apart.
+std::array<Vec3, 4> design_corners(const BSplineSurface& design) {
+  const ParamDomain d = design.domain();
+  return {design.point(d.u_min, d.v_min), design.point(d.u_max, d.v_min),
+          design.point(d.u_max, d.v_max), design.point(d.u_min, d.v_max)};
+}
+
+// Largest distance a design corner moves between two poses of the scan.
+double corner_gap_mm(const std::array<Vec3, 4>& corners, const Eigen::Isometry3d& a,
+                     const Eigen::Isometry3d& b) {
+  const Eigen::Isometry3d between = a * b.inverse();
+  double gap = 0;
+  for (const Vec3& c : corners) gap = std::max(gap, (between * c - c).norm());
+  return gap;
+}
+
+// Adds `basin` to `basins`, or keeps the better of it and the basin it settled on with another
+// candidate (poses within `same_basin_mm` at the design's corners).
+void add_basin(std::vector<Basin>& basins, Basin basin, const std::array<Vec3, 4>& corners,
+               double same_basin_mm) {
+  const auto same = std::find_if(basins.begin(), basins.end(), [&](const Basin& b) {
+    return corner_gap_mm(corners, b.pose, basin.pose) < same_basin_mm;
+  });
+  if (same == basins.end()) {
+    basins.push_back(std::move(basin));
+  } else if (basin.sigma_mm < same->sigma_mm) {
+    *same = std::move(basin);
+  }
+}
+
+// The half turns of the design frame about the plate's normal and its two parameter directions
+// at the middle, through the corners' centroid: a plate symmetric under one of them fits as well
+// turned so.
+std::array<Eigen::Isometry3d, 3> half_turns(const BSplineSurface& design) {
+  const ParamDomain d = design.domain();
+  const SurfaceDerivatives middle =
+      design.derivatives(0.5 * (d.u_min + d.u_max), 0.5 * (d.v_min + d.v_max));
+  const Vec3 normal = middle.du.cross(middle.dv).normalized();
+  const Vec3 along_u = middle.du.normalized();
+  const std::array<Vec3, 4> corners = design_corners(design);
+  const Vec3 centre = 0.25 * (corners[0] + corners[1] + corners[2] + corners[3]);
+  std::array<Eigen::Isometry3d, 3> turns;
+  const std::array<Vec3, 3> axes = {normal, along_u, normal.cross(along_u)};
+  for (std::size_t k = 0; k < 3; ++k) {
+    turns[k].setIdentity();
+    turns[k].linear() = Eigen::AngleAxisd(std::numbers::pi, axes[k]).toRotationMatrix();
+    turns[k].translation() = centre - turns[k].linear() * centre;
+  }
+  return turns;
+}
+
+// The corner candidate nearest `pose` (at the design's corners).
+int nearest_candidate(const std::vector<Eigen::Isometry3d>& candidates,
+                      const std::array<Vec3, 4>& corners, const Eigen::Isometry3d& pose) {
+  int nearest = -1;
+  double gap = std::numeric_limits<double>::infinity();
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    const double g = corner_gap_mm(corners, candidates[k], pose);
+    if (g < gap) gap = g, nearest = static_cast<int>(k);
+  }
+  return nearest;
+}
+
+// Each basin's misfit against one noise sigma for all (the best basin's): each point adds its
+// squared distance in sigmas, capped at kFitSigmas^2, so a stray return costs every basin the
+// same and buys none of them anything. Sorts the basins best first.
+void judge_basins(std::vector<Basin>& basins) {
+  double sigma = std::numeric_limits<double>::infinity();
+  for (const Basin& b : basins) sigma = std::min(sigma, b.sigma_mm);
+  sigma = std::max(sigma, kNoiseFloor_mm);
+  const double cap = kFitSigmas * kFitSigmas;
+  for (Basin& b : basins) {
+    double sum = 0;
+    for (double d : b.distance_mm) sum += std::min(d * d / (sigma * sigma), cap);
+    b.misfit = sum / (cap * static_cast<double>(b.distance_mm.size()));
+  }
+  std::sort(basins.begin(), basins.end(),
+            [](const Basin& a, const Basin& b) { return a.misfit < b.misfit; });
 }
 
 }  // namespace
-
-double Aligner::trimmed_rms(double keep) const {
-  std::vector<double> d2;
-  for (const Footpoint& fp : footpoints_) d2.push_back(fp.distance_mm * fp.distance_mm);
-  const auto kept = std::max<std::size_t>(1, static_cast<std::size_t>(keep * static_cast<double>(d2.size())));
-  std::nth_element(d2.begin(), d2.begin() + static_cast<std::ptrdiff_t>(kept - 1), d2.end());
-  double sum = 0;
-  for (std::size_t i = 0; i < kept; ++i) sum += d2[i];
-  return std::sqrt(sum / static_cast<double>(kept));
-}
 
 std::vector<Vec3> subsample(std::span<const Vec3> scan, std::size_t count) {
   std::vector<Vec3> out;
@@ -60,41 +176,73 @@ PoseSearch search_pose(const FootpointSolver& design, std::span<const Vec3> scan
       corner_pose_candidates(design.surface(), subsample(scan, kOutlinePoints));
   RegistrationOptions brief = options;
   brief.robust = RobustLoss::Trim;
-  brief.trim_fraction = std::min(options.trim_fraction, 0.9);
+  brief.trim_fraction = std::min(options.trim_fraction, kSearchTrim);
   brief.edge_weight = 1.0;
-  struct Round {
-    std::size_t points;
-    int iterations;
-    int attempts;
-    double keep_within;  // of the best score, for the next round
+  const std::vector<Vec3> settle_points = subsample(scan, kSettlePoints);
+  const std::array<Vec3, 4> corners = design_corners(design.surface());
+  const ParamDomain d = design.surface().domain();
+  const double diagonal_mm =
+      (design.surface().point(d.u_min, d.v_min) - design.surface().point(d.u_max, d.v_max)).norm();
+  // Poses this close are one basin (a candidate that stopped short of the other's answer); two
+  // basins of a plate are apart by a good share of its size.
+  const double same_basin_mm = std::max(10.0, 0.02 * diagonal_mm);
+
+  const auto allowed = [&](const Eigen::Isometry3d& pose) {
+    return !options.flipped || is_flipped(design.surface(), pose) == *options.flipped;
   };
-  constexpr std::array<Round, 3> kRounds = {{{100, 4, 3, 3.0}, {400, 8, 6, 2.0}, {1000, 30, 12, 1.0}}};
-  std::vector<std::size_t> alive;
+  std::vector<Basin> basins;
   for (std::size_t k = 0; k < candidates.size(); ++k) {
-    if (!options.flipped || is_flipped(design.surface(), candidates[k]) == *options.flipped) {
-      alive.push_back(k);
-    }
+    if (!allowed(candidates[k])) continue;
+    Basin basin;
+    basin.candidate = static_cast<int>(k);
+    basin.pose = candidates[k];
+    settle(design, settle_points, brief, kSettleIterations, 6, basin);
+    add_basin(basins, std::move(basin), corners, same_basin_mm);
   }
-  std::vector<Eigen::Isometry3d> poses = candidates;
-  std::vector<double> scores(candidates.size(), std::numeric_limits<double>::infinity());
-  for (const Round& round : kRounds) {
-    const std::vector<Vec3> points = subsample(scan, round.points);
-    double best = std::numeric_limits<double>::infinity();
-    for (std::size_t k : alive) {
-      std::tie(poses[k], scores[k]) =
-          score_candidate(design, points, brief, poses[k], round.iterations, round.attempts);
-      best = std::min(best, scores[k]);
-    }
-    std::vector<std::size_t> next;
-    for (std::size_t k : alive) {
-      if (scores[k] <= round.keep_within * best + 1e-9) next.push_back(k);
-    }
-    alive = std::move(next);
-    if (alive.size() == 1) break;
+  PoseSearch found;
+  if (basins.empty()) return found;
+  judge_basins(basins);
+  // The best basin's twins under the half turns that map a rectangle onto itself, where no
+  // corner candidate settled: on a symmetric plate the runner-up is one of them, and a corner
+  // candidate may have settled elsewhere.
+  const std::size_t before = basins.size();
+  for (const Eigen::Isometry3d& turn : half_turns(design.surface())) {
+    Basin twin;
+    twin.pose = turn * basins[0].pose;
+    if (!allowed(twin.pose)) continue;
+    const bool known = std::any_of(basins.begin(), basins.end(), [&](const Basin& b) {
+      return corner_gap_mm(corners, b.pose, twin.pose) < same_basin_mm;
+    });
+    if (known) continue;
+    twin.candidate = nearest_candidate(candidates, corners, twin.pose);
+    settle(design, settle_points, brief, kSettleIterations, 6, twin);
+    add_basin(basins, std::move(twin), corners, same_basin_mm);
   }
-  const std::size_t chosen = *std::min_element(
-      alive.begin(), alive.end(), [&](std::size_t a, std::size_t b) { return scores[a] < scores[b]; });
-  return {poses[chosen], static_cast<int>(chosen)};
+  if (basins.size() > before) judge_basins(basins);
+  // Contenders: settled again on the larger set, merged where they now meet, and judged there.
+  // The rest keep their margin over the chosen basin as the small set measured it.
+  std::size_t contenders = 1;
+  while (contenders < std::min(basins.size(), kMaxContenders) &&
+         basins[contenders].misfit < basins[0].misfit + kContenderMisfit) {
+    ++contenders;
+  }
+  double rest_margin = basins.size() > contenders ? basins[contenders].misfit - basins[0].misfit
+                                                  : 1.0 - basins[0].misfit;
+  if (contenders > 1) {
+    basins.resize(contenders);
+    const std::vector<Vec3> judge_points = subsample(scan, kJudgePoints);
+    for (Basin& basin : basins) settle(design, judge_points, brief, kJudgeIterations, 12, basin);
+    std::vector<Basin> merged;
+    for (Basin& basin : basins) add_basin(merged, std::move(basin), corners, same_basin_mm);
+    basins = std::move(merged);
+    judge_basins(basins);
+  }
+  const double contender_margin =
+      basins.size() > 1 ? basins[1].misfit - basins[0].misfit : 1.0 - basins[0].misfit;
+  found.margin = std::min(contender_margin, rest_margin);
+  found.design_from_scan = basins[0].pose;
+  found.candidate = basins[0].candidate;
+  return found;
 }
 
 }  // namespace detail

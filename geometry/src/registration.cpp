@@ -229,6 +229,8 @@ Result<RegistrationResult> register_scan(const FootpointSolver& design,
     const detail::PoseSearch search = detail::search_pose(design, scan, options);
     t = search.design_from_scan;
     result.pose_candidate = search.candidate;
+    result.basin_margin = search.margin;
+    result.ambiguous = search.margin && *search.margin < options.ambiguous_margin;
   }
 
   std::vector<Vec2> hints;

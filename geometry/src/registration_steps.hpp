@@ -3,6 +3,7 @@
 // pose search, the coarse-to-fine start of a large scan and the minimax fit's point sets.
 
 #include <cstddef>
+#include <optional>
 #include <span>
 #include <utility>
 #include <vector>
@@ -19,17 +20,19 @@ std::vector<Vec3> subsample(std::span<const Vec3> scan, std::size_t count);
 // Turned over: the design's normal at its middle points down (-Z) in the scan's frame.
 bool is_flipped(const BSplineSurface& design, const Eigen::Isometry3d& design_from_scan);
 
-// The pose the search picked and which of the corner candidates it grew from.
+// The pose the search picked, which of the corner candidates it grew from, and its margin over
+// the best other basin (RegistrationResult::basin_margin).
 struct PoseSearch {
   Eigen::Isometry3d design_from_scan = Eigen::Isometry3d::Identity();
   int candidate = -1;  // index into corner_pose_candidates
+  std::optional<double> margin;
 };
 
-// The pose search: the 8 corner candidates, refined in rounds on more and more points, each
-// round keeping those that score near the best. A wrong correspondence is off by the plate's
-// size and drops out after a brief look at a hundred points; a nearly symmetric plate keeps
-// several candidates to the end, where a thousand points tell them apart. The rounds only
-// have to pick the basin: the final refinement on all points does the rest.
+// The pose search: the corner candidates (paper §5.1.4), each settled on a small subset, grouped
+// into basins (candidates that settle on the same pose are one) and judged by a capped misfit
+// that stray returns cannot buy; when the runner-up could compete, the best few are settled
+// again on a larger set and judged there. The margin is the runner-up's misfit less the chosen
+// one's. The search only has to pick the basin: the final refinement on all points does the rest.
 PoseSearch search_pose(const FootpointSolver& design, std::span<const Vec3> scan,
                        const RegistrationOptions& options);
 

@@ -12,3 +12,4 @@ hf_add_test(NAME geometry_correspondence SRCS correspondence_test.cpp DEPS hullf
 # The private parallel loops, from geometry/src.
 hf_add_test(NAME geometry_parallel SRCS parallel_test.cpp DEPS hullform::geometry)
 target_include_directories(test_geometry_parallel PRIVATE ${PROJECT_SOURCE_DIR}/geometry/src)
+hf_add_test(NAME geometry_pose_basin SRCS pose_basin_test.cpp DEPS hullform::geometry hullform::io)

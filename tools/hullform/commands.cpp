@@ -324,6 +324,8 @@ ordered_json compare_json(const geometry::RegistrationResult& r, double toleranc
   j["pose_sigma_deg"] = r.pose_sigma_deg;
   j["noise_sigma_mm"] = r.noise_sigma_mm;
   j["flipped"] = r.flipped;
+  j["basin_margin"] = r.basin_margin ? ordered_json(*r.basin_margin) : ordered_json(nullptr);
+  j["ambiguous"] = r.ambiguous;
   j["elapsed_ms"] = elapsed_ms;
   return j;
 }
@@ -341,6 +343,11 @@ void print_compare_text(const geometry::RegistrationResult& r, double tolerance_
               s.mean_signed_mm, s.p95_mm);
   std::printf("pose 1-sigma    %.3f mm, %.4f deg (noise %.3f mm)%s\n", r.pose_sigma_mm,
               r.pose_sigma_deg, r.noise_sigma_mm, r.flipped ? "; plate lies upside down" : "");
+  if (r.basin_margin) {
+    std::printf("basin margin    %.3f over the next placement%s\n", *r.basin_margin,
+                r.ambiguous ? ": AMBIGUOUS, another placement fits about as well (give --hint)"
+                            : "");
+  }
   const Eigen::Matrix4d m = r.design_from_scan.matrix();
   std::printf("design_from_scan\n");
   for (int row = 0; row < 4; ++row) {

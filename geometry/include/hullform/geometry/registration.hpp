@@ -72,6 +72,9 @@ struct RegistrationOptions {
   /// tries only the corner correspondences with that side up (RegistrationResult::flipped's
   /// meaning; the scan's Z must be up).
   std::optional<bool> flipped;
+  /// The pose search calls a compare ambiguous when the chosen basin's margin over the best
+  /// other one (RegistrationResult::basin_margin) is below this.
+  double ambiguous_margin = 0.1;
   /// Scanner noise for the pose uncertainty; 0 = estimate from the residuals.
   double noise_sigma_mm = 0.0;
   int threads = 0;  ///< 0 = all cores; results do not depend on it
@@ -101,6 +104,18 @@ struct RegistrationResult {
   Vec3 covariance_centre = Vec3::Zero();
   /// Which of the 8 corner correspondences the pose search took (-1: hint given).
   int pose_candidate = -1;
+  /// How much better the chosen basin fits than the best other basin the pose search found,
+  /// as the mean over the points of min(1, (d / 3 sigma)^2) — each point's distance d to the
+  /// design in units of three noise sigmas, squared and capped at 1 — at the other basin's pose
+  /// less at the chosen one (sigma: the chosen basin's 1.4826 MAD). 0..1: 0 = another placement
+  /// fits as well, about 0.6 for the sample plate; when the search found no other basin, the
+  /// margin over a placement that fits no point. Empty when no search was made (hint given).
+  std::optional<double> basin_margin;
+  /// A second basin fits about as well (basin_margin below RegistrationOptions::
+  /// ambiguous_margin): a nearly symmetric plate, or a scan that cannot tell two placements
+  /// apart. The pose may be the wrong one, turned or flipped: do not heat on it, ask the
+  /// operator (or give the placement as a hint).
+  bool ambiguous = false;
   /// Turned over: the design's normal at its middle points down (-Z) in the scan's frame
   /// (scans from the cell have Z up).
   bool flipped = false;
