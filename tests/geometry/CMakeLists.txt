@@ -13,3 +13,4 @@ hf_add_test(NAME geometry_correspondence SRCS correspondence_test.cpp DEPS hullf
 hf_add_test(NAME geometry_parallel SRCS parallel_test.cpp DEPS hullform::geometry)
 target_include_directories(test_geometry_parallel PRIVATE ${PROJECT_SOURCE_DIR}/geometry/src)
 hf_add_test(NAME geometry_pose_basin SRCS pose_basin_test.cpp DEPS hullform::geometry hullform::io)
+hf_add_test(NAME geometry_fit_exact SRCS fit_exact_test.cpp DEPS hullform::geometry)

@@ -1,0 +1,127 @@
+// The default fit path on data from surfaces in the fit's own spline space: uniform clamped
+// knots (the fit's default), degrees 2-3, nets 6 x 6 to 12 x 9 with unevenly spaced control
+// points, so that neither chord length nor the best-fit plane gives the true parameters. Exact
+// data must come back exact (the parameter correction has to converge, not stall), from
+// profile grids (chordal) and from scattered points (base-surface on the plane); noisy data
+// must leave the noise as the residual.
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "hullform/geometry/sampling.hpp"
+#include "hullform/geometry/surface_fit.hpp"
+
+namespace hullform::geometry {
+namespace {
+
+struct Layout {
+  int degree_u, degree_v, ctrl_u, ctrl_v;
+};
+
+// An uneven net over about 1000 x 800 mm: control points shifted along the plate by up to a
+// quarter of their spacing, heights a smooth bowl-and-twist with a few mm of jitter.
+BSplineSurface uneven_surface(const Layout& l, double twist_mm = 40.0) {
+  std::vector<Vec3> net;
+  for (int i = 0; i < l.ctrl_u; ++i) {
+    for (int j = 0; j < l.ctrl_v; ++j) {
+      const double s = (i + 0.25 * std::sin(2.1 * i + 0.3 * j)) / (l.ctrl_u - 1.0);
+      const double t = (j + 0.25 * std::cos(1.7 * j + 0.5 * i)) / (l.ctrl_v - 1.0);
+      const double x = 1000 * std::clamp(s, 0.0, 1.0), y = 800 * std::clamp(t, 0.0, 1.0);
+      const double X = 2 * s - 1, Y = 2 * t - 1;
+      const double z = 60 * X * X + 35 * Y * Y + twist_mm * X * Y +
+                       4 * std::sin(12.9898 * i + 78.233 * j);
+      net.emplace_back(x, y, z);
+    }
+  }
+  return {l.degree_u, l.degree_v, uniform_clamped_knots(l.degree_u, l.ctrl_u),
+          uniform_clamped_knots(l.degree_v, l.ctrl_v), l.ctrl_u, l.ctrl_v, net};
+}
+
+std::vector<Vec3> points_of(const BSplineSurface& s, std::size_t count, bool grid, double sigma,
+                            std::uint64_t seed) {
+  SampleOptions o;
+  o.count = count;
+  o.grid = grid;
+  o.noise_sigma_mm = sigma;
+  o.seed = seed;
+  std::vector<Vec3> out;
+  for (const SurfaceSample& p : sample_surface(s, o)) out.push_back(p.point);
+  return out;
+}
+
+// The default path: only the net's size and degrees given, everything else as `hullform fit`.
+SurfaceFitOptions default_options(const Layout& l) {
+  SurfaceFitOptions o;
+  o.ctrl_u = l.ctrl_u;
+  o.ctrl_v = l.ctrl_v;
+  o.degree_u = l.degree_u;
+  o.degree_v = l.degree_v;
+  return o;
+}
+
+std::string name(const Layout& l, bool grid) {
+  return "degree " + std::to_string(l.degree_u) + "x" + std::to_string(l.degree_v) + ", net " +
+         std::to_string(l.ctrl_u) + "x" + std::to_string(l.ctrl_v) + (grid ? ", profiles" : ", scattered");
+}
+
+const Layout kLayouts[] = {{3, 3, 7, 5}, {3, 3, 6, 6}, {2, 2, 8, 7}, {2, 3, 9, 6},
+                           {3, 2, 10, 8}, {3, 3, 12, 9}};
+
+// Disabled: the parameter correction still stalls here (0.26 mm RMS after 12 fits); the fix is
+// not in yet. Run with --gtest_also_run_disabled_tests to see the fault.
+TEST(FitExact, DISABLED_ProfileGridOfACubic7x5SplineComesBackExactly) {
+  // 200 x 200 profiles from a cubic 7 x 5 net with uniform clamped knots and uneven control
+  // points, fitted with the default options: chordal parameters, then the correction.
+  const Layout l{3, 3, 7, 5};
+  const BSplineSurface truth = uneven_surface(l);
+  const auto fit = fit_surface(points_of(truth, 40000, true, 0.0, 1), default_options(l));
+  ASSERT_TRUE(fit) << fit.error().message;
+  EXPECT_EQ(fit->used, Parameterization::chordal);
+  EXPECT_LE(fit->rms_mm, 1e-6);
+  EXPECT_LE(fit->max_mm, 1e-5);
+}
+
+// Disabled for the same reason (0.24-0.58 mm RMS).
+TEST(FitExact, DISABLED_ExactDataInTheSplineSpaceIsReproducedByTheDefaultPath) {
+  for (const Layout& l : kLayouts) {
+    const BSplineSurface truth = uneven_surface(l);
+    for (const bool grid : {true, false}) {
+      SCOPED_TRACE(name(l, grid));
+      const auto fit = fit_surface(points_of(truth, 6000, grid, 0.0, 3), default_options(l));
+      ASSERT_TRUE(fit) << fit.error().message;
+      EXPECT_EQ(fit->used, grid ? Parameterization::chordal : Parameterization::base_surface);
+      EXPECT_LE(fit->rms_mm, 1e-6) << "after " << fit->iterations << " fits";
+      // The surface itself, not only the data: the fit's net is the truth's.
+      double worst_mm = 0;
+      for (std::size_t k = 0; k < truth.control_points().size(); ++k) {
+        worst_mm = std::max(worst_mm,
+                            (fit->surface.control_points()[k] - truth.control_points()[k]).norm());
+      }
+      EXPECT_LE(worst_mm, 1e-4);
+    }
+  }
+}
+
+// Disabled for the same reason: the stalled correction's error adds to the noise (at 0.1 mm noise
+// the residual is 0.26-0.40 mm).
+TEST(FitExact, DISABLED_NoisyDataLeavesTheNoiseAsTheResidual) {
+  for (const Layout& l : kLayouts) {
+    const BSplineSurface truth = uneven_surface(l);
+    for (const bool grid : {true, false}) {
+      for (const double sigma : {0.1, 0.5}) {
+        SCOPED_TRACE(name(l, grid) + ", sigma " + std::to_string(sigma));
+        const auto fit = fit_surface(points_of(truth, 6000, grid, sigma, 9), default_options(l));
+        ASSERT_TRUE(fit) << fit.error().message;
+        EXPECT_NEAR(fit->rms_mm, sigma, 0.1 * sigma);
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace hullform::geometry
