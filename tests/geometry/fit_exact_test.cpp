@@ -81,7 +81,7 @@ TEST(FitExact, DISABLED_ProfileGridOfACubic7x5SplineComesBackExactly) {
   const BSplineSurface truth = uneven_surface(l);
   const auto fit = fit_surface(points_of(truth, 40000, true, 0.0, 1), default_options(l));
   ASSERT_TRUE(fit) << fit.error().message;
-  EXPECT_EQ(fit->used, Parameterization::chordal);
+  EXPECT_EQ(fit->used, Parameterization::Chordal);
   EXPECT_LE(fit->rms_mm, 1e-6);
   EXPECT_LE(fit->max_mm, 1e-5);
 }
@@ -94,7 +94,7 @@ TEST(FitExact, DISABLED_ExactDataInTheSplineSpaceIsReproducedByTheDefaultPath) {
       SCOPED_TRACE(name(l, grid));
       const auto fit = fit_surface(points_of(truth, 6000, grid, 0.0, 3), default_options(l));
       ASSERT_TRUE(fit) << fit.error().message;
-      EXPECT_EQ(fit->used, grid ? Parameterization::chordal : Parameterization::base_surface);
+      EXPECT_EQ(fit->used, grid ? Parameterization::Chordal : Parameterization::BaseSurface);
       EXPECT_LE(fit->rms_mm, 1e-6) << "after " << fit->iterations << " fits";
       // The surface itself, not only the data: the fit's net is the truth's.
       double worst_mm = 0;
