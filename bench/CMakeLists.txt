@@ -77,5 +77,13 @@ target_link_libraries(bench_mapping PRIVATE hullform::geometry hullform::io_priv
 target_compile_definitions(bench_mapping PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
 hf_project_options(bench_mapping)
 
+# bench/pose_search: wrong basins and ambiguous compares over hull strips and sample shapes.
+add_executable(bench_pose_search pose_search.cpp)
+set_target_properties(bench_pose_search PROPERTIES OUTPUT_NAME pose_search)
+target_link_libraries(bench_pose_search PRIVATE hullform::geometry hullform::io)
+target_compile_definitions(bench_pose_search PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
+hf_project_options(bench_pose_search)
+list(APPEND _hf_benches bench_pose_search)
+
 # Every bench program built, for `cmake --build ... --target bench` and scripts/bench.
 add_custom_target(bench DEPENDS ${_hf_benches})
