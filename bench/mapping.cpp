@@ -37,6 +37,10 @@
 ///                   seconds (default 300; on 10^6 points it took 17 min on this loaded
 ///                   machine)
 
+#include <GeomAPI_PointsToBSplineSurface.hxx>
+#include <Geom_BSplineSurface.hxx>
+#include <Standard_Failure.hxx>
+#include <TColgp_Array2OfPnt.hxx>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -44,16 +48,11 @@
 #include <cstdlib>
 #include <ctime>
 #include <functional>
+#include <gp_Pnt.hxx>
 #include <limits>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <GeomAPI_PointsToBSplineSurface.hxx>
-#include <Geom_BSplineSurface.hxx>
-#include <Standard_Failure.hxx>
-#include <TColgp_Array2OfPnt.hxx>
-#include <gp_Pnt.hxx>
 
 #include "hullform/geometry/correspondence.hpp"
 #include "hullform/geometry/development.hpp"
@@ -106,7 +105,7 @@ struct Row {
   double true_rms_mm = 0;
   double edge_mm = 0;
   std::string note;
-  bool measured = true;  // false: only the method, data and note are printed
+  bool measured = true;    // false: only the method, data and note are printed
   double cpu_ms = kNoCpu;  // see the file comment; NaN: not measured
 };
 
@@ -116,9 +115,9 @@ class Table {
   Row& last() { return rows_.back(); }
 
   void print() const {
-    std::printf("%-8s %-22s %-9s %9s %-10s %10s %8s %4s %9s %9s %9s %8s  %s\n", "section",
-                "method", "data", "points", "layout", "ms", "cpu ms", "it", "res rms", "true max",
-                "true rms", "edge", "note");
+    std::printf("%-8s %-22s %-9s %9s %-10s %10s %8s %4s %9s %9s %9s %8s  %s\n", "section", "method",
+                "data", "points", "layout", "ms", "cpu ms", "it", "res rms", "true max", "true rms",
+                "edge", "note");
     for (const Row& r : rows_) {
       if (!r.measured) {
         std::printf("%-8s %-22s %-9s %9zu %-10s %10s %8s %4s %9s %9s %9s %8s  %s\n",
@@ -129,9 +128,8 @@ class Table {
       std::printf("%-8s %-22s %-9s %9zu %-10s %10s %8s %4s %9s %9s %9s %8s  %s\n",
                   r.section.c_str(), r.method.c_str(), r.data.c_str(), r.points, r.layout.c_str(),
                   cell(r.ms, 1).c_str(), cell(r.cpu_ms, 1).c_str(), r.iterations.c_str(),
-                  cell(r.residual_rms_mm, 4).c_str(),
-                  cell(r.true_max_mm, 4).c_str(), cell(r.true_rms_mm, 4).c_str(),
-                  cell(r.edge_mm, 3).c_str(), r.note.c_str());
+                  cell(r.residual_rms_mm, 4).c_str(), cell(r.true_max_mm, 4).c_str(),
+                  cell(r.true_rms_mm, 4).c_str(), cell(r.edge_mm, 3).c_str(), r.note.c_str());
     }
   }
 
@@ -216,7 +214,7 @@ Deviation against_truth(const BSplineSurface& fitted, const BSplineSurface& trut
 struct Scan {
   std::vector<Vec3> points;
   std::vector<Vec2> true_uv;  // where on the plate each point was sampled (before the noise)
-  int rows = 0;  // profiles (organised scans), else 0
+  int rows = 0;               // profiles (organised scans), else 0
   int cols = 0;
 };
 
@@ -255,8 +253,12 @@ void fit_row(const Settings& settings, const BSplineSurface& plate, const Scan& 
     auto fit = hullform::geometry::fit_surface(scan.points, options);
     if (fit) result = std::move(*fit);
   });
-  Row row{"fit", "hullform fit_surface", data, scan.points.size(), layout, timing.wall_ms,
-          "", 0, 0, 0, 0, ""};
+  Row row{"fit",  "hullform fit_surface",
+          data,   scan.points.size(),
+          layout, timing.wall_ms,
+          "",     0,
+          0,      0,
+          0,      ""};
   row.cpu_ms = timing.cpu_ms;
   if (!result) {
     row.note = "FAILED: " + hullform::geometry::fit_surface(scan.points, options).error().message;
@@ -399,8 +401,12 @@ std::optional<hullform::geometry::Development> develop_row(const BSplineSurface&
     }
   });
   const std::string layout = std::to_string(nodes) + "x" + std::to_string(nodes) + " nodes";
-  Row row{"develop", "hullform develop", "design", static_cast<std::size_t>(nodes * nodes),
-          layout, ms, "", kNone, kNone, kNone, kNone, ""};
+  Row row{"develop", "hullform develop",
+          "design",  static_cast<std::size_t>(nodes * nodes),
+          layout,    ms,
+          "",        kNone,
+          kNone,     kNone,
+          kNone,     ""};
   if (!developed) {
     row.note = "FAILED: " + failure;
     row.measured = false;
@@ -408,9 +414,8 @@ std::optional<hullform::geometry::Development> develop_row(const BSplineSurface&
     return std::nullopt;
   }
   char note[256];
-  std::snprintf(note, sizeof note,
-                "strain max %.2e mean %.2e, RB fit %.4f mm, %s%s", developed->max_strain,
-                developed->mean_strain, developed->developed_fit_max_mm,
+  std::snprintf(note, sizeof note, "strain max %.2e mean %.2e, RB fit %.4f mm, %s%s",
+                developed->max_strain, developed->mean_strain, developed->developed_fit_max_mm,
                 developed->converged ? "converged" : "NOT converged", purpose.c_str());
   row.iterations = std::to_string(developed->iterations);
   row.note = note;
@@ -422,7 +427,8 @@ void develop_section(const Settings& settings, const BSplineSurface& plate, Tabl
   const auto developed = develop_row(plate, kDevelopNodes, settings.runs, "", table);
   if (developed) {
     Row& row = table.last();
-    row.note += row.ms <= kDevelopTargetMs ? "; target <= 500 ms met" : "; target <= 500 ms NOT met";
+    row.note +=
+        row.ms <= kDevelopTargetMs ? "; target <= 500 ms met" : "; target <= 500 ms NOT met";
   }
   table.add(Row{"develop", "peer: none", "design", kDevelopNodes * kDevelopNodes, "", 0, "", 0, 0,
                 0, 0, "OpenCASCADE has no surface development; no other peer at hand", false});
@@ -460,8 +466,8 @@ void map_row(const Settings& settings, const BSplineSurface& measured, const std
     }
   });
   const std::string layout = std::to_string(kMapNodes) + "x" + std::to_string(kMapNodes);
-  Row row{"map", "map_correspondences", data, a.size(), layout, ms, "", kNone, kNone, kNone,
-          kNone, ""};
+  Row row{"map", "map_correspondences", data, a.size(), layout, ms, "", kNone, kNone, kNone, kNone,
+          ""};
   if (!grid) {
     row.note = "FAILED: " + failure;
     row.measured = false;
@@ -478,18 +484,17 @@ void map_row(const Settings& settings, const BSplineSurface& measured, const std
       max_line_mm = std::max(max_line_mm, n.line_distance_mm);
   }
   char note[256];
-  std::snprintf(note, sizeof note,
-                "inside %d margin %d none %d, line max %.1e mm; RD solver %.2f ms; target <= 10 ms %s",
-                inside, margin, none, max_line_mm, solver_ms,
-                ms <= kMapTargetMs ? "met" : "NOT met");
+  std::snprintf(
+      note, sizeof note,
+      "inside %d margin %d none %d, line max %.1e mm; RD solver %.2f ms; target <= 10 ms %s",
+      inside, margin, none, max_line_mm, solver_ms, ms <= kMapTargetMs ? "met" : "NOT met");
   row.note = note;
   table.add(row);
 }
 
 void map_section(const Settings& settings, const BSplineSurface& plate, Table& table) {
   // The node pairs: RA's nodes placed above RB (§5.1.1) and their developed points.
-  const auto developed =
-      develop_row(plate, kMapNodes, 1, " (the node pairs for map)", table);
+  const auto developed = develop_row(plate, kMapNodes, 1, " (the node pairs for map)", table);
   if (!developed) return;
   std::vector<Vec3> a, b;
   for (const auto& node : developed->nodes) {
@@ -568,7 +573,8 @@ NoiseFloor least_squares_on_true_parameters(const BSplineSurface& layout, const 
         value.push_back(bu[static_cast<std::size_t>(i)] * bv[static_cast<std::size_t>(j)]);
       }
     for (std::size_t r = 0; r < index.size(); ++r) {
-      for (std::size_t c = 0; c < index.size(); ++c) normal(index[r], index[c]) += value[r] * value[c];
+      for (std::size_t c = 0; c < index.size(); ++c)
+        normal(index[r], index[c]) += value[r] * value[c];
       rhs.row(index[r]) += value[r] * scan.points[k].transpose();
     }
   }
@@ -577,8 +583,8 @@ NoiseFloor least_squares_on_true_parameters(const BSplineSurface& layout, const 
   std::vector<Vec3> points;
   for (Eigen::Index i = 0; i < unknowns; ++i) points.emplace_back(net.row(i).transpose());
   double corner_variance = 0;
-  for (const Eigen::Index corner : {Eigen::Index{0}, Eigen::Index{nv - 1}, unknowns - nv,
-                                    unknowns - 1}) {
+  for (const Eigen::Index corner :
+       {Eigen::Index{0}, Eigen::Index{nv - 1}, unknowns - nv, unknowns - 1}) {
     corner_variance =
         std::max(corner_variance, solver.solve(Eigen::VectorXd::Unit(unknowns, corner))(corner));
   }
@@ -643,9 +649,8 @@ void accuracy_section(const Settings& settings, const BSplineSurface& plate, Tab
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
               .count();
       if (!fit) {
-        table.add(Row{"accuracy", "hullform fit_surface", "scattered", count, "", 0, "", 0, 0, 0,
-                      0, "FAILED (seed " + std::to_string(seed) + "): " + fit.error().message,
-                      false});
+        table.add(Row{"accuracy", "hullform fit_surface", "scattered", count, "", 0, "", 0, 0, 0, 0,
+                      "FAILED (seed " + std::to_string(seed) + "): " + fit.error().message, false});
         return;
       }
       fitted.add(ms, fit->rms_mm, against_truth(fit->surface, plate));

@@ -108,8 +108,8 @@ BSplineSurface plate_with(Height z) {
 std::vector<Plate> plates() {
   std::vector<Plate> out;
   const std::string hulls = HULLFORM_DATA_DIR "/hulls/";
-  for (const char* file : {"ship_part4.igs", "wavebem_series_60.iges", "ship_5415.igs",
-                           "wavebem_wigley.iges"}) {
+  for (const char* file :
+       {"ship_part4.igs", "wavebem_series_60.iges", "ship_5415.igs", "wavebem_wigley.iges"}) {
     const int count = std::max(1, hullform::io::count_surfaces(hulls + file).value_or(1));
     for (int k = 0; k < count; ++k) {
       auto loaded = hullform::io::read_surface(hulls + file, k);
@@ -121,8 +121,8 @@ std::vector<Plate> plates() {
     }
   }
   const std::string samples = HULLFORM_DATA_DIR "/samples/";
-  for (const char* file : {"plate.yaml", "saddle.yaml", "pillow.yaml", "twisted.yaml",
-                           "series60-stern.yaml"}) {
+  for (const char* file :
+       {"plate.yaml", "saddle.yaml", "pillow.yaml", "twisted.yaml", "series60-stern.yaml"}) {
     auto loaded = hullform::io::read_surface(samples + file);
     if (loaded) out.push_back({file, loaded->surface});
   }
@@ -259,20 +259,23 @@ int main(int argc, char** argv) {
   Tally by_kind[3];  // nearly developable, doubly curved, (nearly) symmetric sample shapes
   Tally by_outliers[3];
   const double shares[] = {0.0, 0.05, 0.10};
-  std::printf("pose_search: %zu plates x %d placements x 3 outlier shares, %zu points, "
-              "sigma %.1f mm, seed %llu\n",
-              all.size(), placements, points, kNoiseMm, static_cast<unsigned long long>(seed));
+  std::printf(
+      "pose_search: %zu plates x %d placements x 3 outlier shares, %zu points, "
+      "sigma %.1f mm, seed %llu\n",
+      all.size(), placements, points, kNoiseMm, static_cast<unsigned long long>(seed));
   std::uint64_t scan_seed = seed * 1000003;
   for (const Plate& plate : all) {
     if (!only.empty() && plate.name.find(only) == std::string::npos) continue;
     const hullform::geometry::FootpointSolver solver(plate.surface);
     const bool sample_shape = plate.name.find('#') == std::string::npos;
-    const int kind = sample_shape ? 2 : (max_abs_gaussian(plate.surface) < kDevelopableBelow ? 0 : 1);
+    const int kind =
+        sample_shape ? 2 : (max_abs_gaussian(plate.surface) < kDevelopableBelow ? 0 : 1);
     Tally plate_tally;
     for (int p = 0; p < placements; ++p) {
       const Eigen::Isometry3d placement = random_placement(rng);
       for (int o = 0; o < 3; ++o) {
-        const std::vector<Vec3> scan = scan_of(plate.surface, placement, points, shares[o], ++scan_seed);
+        const std::vector<Vec3> scan =
+            scan_of(plate.surface, placement, points, shares[o], ++scan_seed);
         Tally t;
         t.compares = 1;
         const auto start = Clock::now();
@@ -285,21 +288,23 @@ int main(int argc, char** argv) {
         } else {
           double error = corner_error_mm(plate.surface, r->design_from_scan, placement);
           if (plate.symmetric) {
-            error = std::min(error, turned_corner_error_mm(plate.surface, r->design_from_scan, placement));
+            error = std::min(error,
+                             turned_corner_error_mm(plate.surface, r->design_from_scan, placement));
           }
           const bool wrong = error > kWrongBasinMm;
           t.ambiguous = r->ambiguous ? 1 : 0;
           t.wrong = wrong ? 1 : 0;
           t.wrong_flagged = wrong && r->ambiguous ? 1 : 0;
           if (!wrong) t.largest_right_error_mm = error;
-          if (!wrong && !r->ambiguous && r->basin_margin) t.smallest_clear_margin = *r->basin_margin;
+          if (!wrong && !r->ambiguous && r->basin_margin)
+            t.smallest_clear_margin = *r->basin_margin;
           if (verbose || (wrong && !r->ambiguous)) {
-            std::printf("  %s %s placement %d outliers %.0f%%: corner error %.1f mm, margin %.3f%s, "
-                        "rms %.2f mm, %.1f ms\n",
-                        wrong ? (r->ambiguous ? "wrong (ambiguous)" : "WRONG") : "right",
-                        plate.name.c_str(), p, 100 * shares[o], error,
-                        r->basin_margin.value_or(-1), r->ambiguous ? " ambiguous" : "",
-                        r->stats.rms_mm, ms);
+            std::printf(
+                "  %s %s placement %d outliers %.0f%%: corner error %.1f mm, margin %.3f%s, "
+                "rms %.2f mm, %.1f ms\n",
+                wrong ? (r->ambiguous ? "wrong (ambiguous)" : "WRONG") : "right",
+                plate.name.c_str(), p, 100 * shares[o], error, r->basin_margin.value_or(-1),
+                r->ambiguous ? " ambiguous" : "", r->stats.rms_mm, ms);
           }
         }
         plate_tally.add(t);
@@ -309,9 +314,8 @@ int main(int argc, char** argv) {
     by_kind[kind].add(plate_tally);
     if (verbose) print_row(plate.name.c_str(), plate_tally);
   }
-  std::printf("\n%-26s %8s %6s %8s %9s %6s %9s %9s %10s %9s\n", "", "compares", "wrong",
-              "wrong+a", "ambiguous", "failed", "ms/each", "worst ms", "min margin",
-              "max err");
+  std::printf("\n%-26s %8s %6s %8s %9s %6s %9s %9s %10s %9s\n", "", "compares", "wrong", "wrong+a",
+              "ambiguous", "failed", "ms/each", "worst ms", "min margin", "max err");
   print_row("hull strips, developable", by_kind[0]);
   print_row("hull strips, doubly curved", by_kind[1]);
   print_row("sample and symmetric", by_kind[2]);
@@ -321,9 +325,10 @@ int main(int argc, char** argv) {
   Tally total;
   for (const Tally& t : by_kind) total.add(t);
   print_row("all", total);
-  std::printf("(wrong: a corner > %.0f mm off, not reported ambiguous; wrong+a: wrong and reported "
-              "ambiguous; min margin: smallest basin_margin of a right, unambiguous compare; max "
-              "err: largest corner error of a right one, mm)\n",
-              kWrongBasinMm);
+  std::printf(
+      "(wrong: a corner > %.0f mm off, not reported ambiguous; wrong+a: wrong and reported "
+      "ambiguous; min margin: smallest basin_margin of a right, unambiguous compare; max "
+      "err: largest corner error of a right one, mm)\n",
+      kWrongBasinMm);
   return total.wrong - total.wrong_flagged > 0 ? 1 : 0;
 }

@@ -9,12 +9,14 @@
 // --robust none|trim|huber|tukey and --reweight-sigmas K set hullform's options (defaults:
 // register_scan's), in both modes.
 
+#include "hullform/geometry/registration.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
-#include <ctime>
 #include <cstdio>
+#include <ctime>
 #include <numbers>
 #include <random>
 #include <span>
@@ -22,7 +24,6 @@
 #include <vector>
 
 #include "hullform/core/units.hpp"
-#include "hullform/geometry/registration.hpp"
 #include "hullform/geometry/sampling.hpp"
 #include "hullform/io/surface_file.hpp"
 #include "peers/peer_icp.hpp"
@@ -202,8 +203,8 @@ void report_peer(const char* method, const BSplineSurface& plate, std::size_t po
   print_row({method, points, run.icp_ms, run.target_build_ms, run.target_build_in_icp, -1,
              run.iterations, run.converged, corner_error_mm(plate, run.design_from_scan, placement),
              rotation_error_deg(run.design_from_scan, placement), -1, -1});
-  if (!run.note.empty()) notes.push_back(std::string(method) + ", " + std::to_string(points) +
-                                         " points: " + run.note);
+  if (!run.note.empty())
+    notes.push_back(std::string(method) + ", " + std::to_string(points) + " points: " + run.note);
 }
 
 void run_size(const BSplineSurface& plate, const DesignSampling& design, std::size_t count,
@@ -227,8 +228,10 @@ void run_size(const BSplineSurface& plate, const DesignSampling& design, std::si
   report_peer("PCL point-to-plane LLS", plate, count, placement,
               hullform::bench::pcl_point_to_plane_icp(scan, target, guess, settings), notes);
 #else
-  std::printf("%-26s %9zu   PCL missing: this build has no PCL (scripts/bench installs "
-              "libpcl-dev and builds with it)\n", "PCL point-to-plane LLS", count);
+  std::printf(
+      "%-26s %9zu   PCL missing: this build has no PCL (scripts/bench installs "
+      "libpcl-dev and builds with it)\n",
+      "PCL point-to-plane LLS", count);
 #endif
   report_peer("Open3D point-to-plane", plate, count, placement,
               hullform::bench::open3d_point_to_plane_icp(scan, target, guess, settings), notes);
@@ -260,13 +263,14 @@ int run_accuracy_sweep(const BSplineSurface& plate, int seeds, int placements, s
   const Vec3 centre = plate.point(0.5 * (d.u_min + d.u_max), 0.5 * (d.v_min + d.v_max));
   const double radius_mm =
       0.5 * (plate.point(d.u_min, d.v_min) - plate.point(d.u_max, d.v_max)).norm();
-  std::printf("accuracy sweep: %zu points, sigma 0.5 mm, %d seeds x %d placements, robust %s "
-              "(reweight at %g sigmas)\n",
-              count, seeds, placements, hullform::geometry::to_string(options.robust),
-              options.reweight_sigmas);
+  std::printf(
+      "accuracy sweep: %zu points, sigma 0.5 mm, %d seeds x %d placements, robust %s "
+      "(reweight at %g sigmas)\n",
+      count, seeds, placements, hullform::geometry::to_string(options.robust),
+      options.reweight_sigmas);
   std::printf("%4s %6s %9s %9s %5s %10s %9s   %-27s %-27s\n", "pose", "seed", "ms", "cpu ms",
-              "iter",
-              "corner mm", "sigma mm", "rot x radius (mm, design)", "centre shift (mm, design)");
+              "iter", "corner mm", "sigma mm", "rot x radius (mm, design)",
+              "centre shift (mm, design)");
   Eigen::Matrix<double, 6, 1> sum = Eigen::Matrix<double, 6, 1>::Zero();
   Eigen::Matrix<double, 6, 1> sum2 = Eigen::Matrix<double, 6, 1>::Zero();
   double corner_sum2 = 0, sigma_sum = 0, best_ms = 1e300, chi2_sum = 0;
@@ -300,8 +304,7 @@ int run_accuracy_sweep(const BSplineSurface& plate, int seeds, int placements, s
       const double corner = corner_error_mm(plate, result->design_from_scan, placement);
       std::printf("%4d %6d %9.1f %9.1f %5d %10.4f %9.4f   %8.4f %8.4f %8.4f  %8.4f %8.4f %8.4f\n",
                   k, seed, ms, cpu_ms, result->iterations, corner, result->pose_sigma_mm, e(0),
-                  e(1), e(2),
-                  e(3), e(4), e(5));
+                  e(1), e(2), e(3), e(4), e(5));
       // The same error in the reported covariance's terms (rotation vector, shift of the
       // covariance centre): per-component z and chi^2 with 6 degrees of freedom (mean 6 when the
       // reported uncertainty is honest and there is no bias).
@@ -313,7 +316,8 @@ int run_accuracy_sweep(const BSplineSurface& plate, int seeds, int placements, s
       std::printf("       z:");
       for (int q = 0; q < 6; ++q) std::printf(" %6.2f", m(q) / std::sqrt(cov(q, q)));
       std::printf("  chi2(6) %.2f  sd:", chi2);
-      for (int q = 0; q < 6; ++q) std::printf(" %.5f", std::sqrt(cov(q, q)) * (q < 3 ? radius_mm : 1.0));
+      for (int q = 0; q < 6; ++q)
+        std::printf(" %.5f", std::sqrt(cov(q, q)) * (q < 3 ? radius_mm : 1.0));
       std::printf("\n");
       chi2_sum += chi2;
       sum += e;
@@ -326,13 +330,14 @@ int run_accuracy_sweep(const BSplineSurface& plate, int seeds, int placements, s
   }
   const Eigen::Matrix<double, 6, 1> mean = sum / runs;
   const Eigen::Matrix<double, 6, 1> rms = (sum2 / runs).cwiseSqrt();
-  std::printf("mean   %8.4f %8.4f %8.4f  %8.4f %8.4f %8.4f\n", mean(0), mean(1), mean(2),
-              mean(3), mean(4), mean(5));
+  std::printf("mean   %8.4f %8.4f %8.4f  %8.4f %8.4f %8.4f\n", mean(0), mean(1), mean(2), mean(3),
+              mean(4), mean(5));
   std::printf("rms    %8.4f %8.4f %8.4f  %8.4f %8.4f %8.4f\n", rms(0), rms(1), rms(2), rms(3),
               rms(4), rms(5));
-  std::printf("corner error rms %.4f mm, mean reported sigma %.4f mm, best time %.1f ms, "
-              "mean chi2(6) %.2f\n",
-              std::sqrt(corner_sum2 / runs), sigma_sum / runs, best_ms, chi2_sum / runs);
+  std::printf(
+      "corner error rms %.4f mm, mean reported sigma %.4f mm, best time %.1f ms, "
+      "mean chi2(6) %.2f\n",
+      std::sqrt(corner_sum2 / runs), sigma_sum / runs, best_ms, chi2_sum / runs);
   return 0;
 }
 
@@ -378,25 +383,28 @@ int main(int argc, char** argv) {
   const Eigen::Isometry3d guess = perturbed(placement.inverse(), sampling.centroid);
   const PeerIcpSettings settings = peer_settings();
 
-  std::printf("bench/registration: full compare of %s, sigma 0.5 mm, plate turned over on the bed; "
-              "hullform robust %s (reweight at %g sigmas)\n",
-              file.c_str(), hullform::geometry::to_string(options.robust), options.reweight_sigmas);
-  std::printf("peers: target = %zu design points with analytic normals (sampled in %.0f ms, not "
-              "timed below); start = true pose turned %.0f deg and shifted %.0f mm (corner error "
-              "%.1f mm, rotation %.1f deg); correspondence distance %.0f mm, at most %d "
-              "iterations\n",
-              sampling.points.size(), sampling_ms, kPerturbationDeg, kPerturbationMm,
-              corner_error_mm(design, guess, placement), rotation_error_deg(guess, placement),
-              settings.max_correspondence_mm, settings.max_iterations);
+  std::printf(
+      "bench/registration: full compare of %s, sigma 0.5 mm, plate turned over on the bed; "
+      "hullform robust %s (reweight at %g sigmas)\n",
+      file.c_str(), hullform::geometry::to_string(options.robust), options.reweight_sigmas);
+  std::printf(
+      "peers: target = %zu design points with analytic normals (sampled in %.0f ms, not "
+      "timed below); start = true pose turned %.0f deg and shifted %.0f mm (corner error "
+      "%.1f mm, rotation %.1f deg); correspondence distance %.0f mm, at most %d "
+      "iterations\n",
+      sampling.points.size(), sampling_ms, kPerturbationDeg, kPerturbationMm,
+      corner_error_mm(design, guess, placement), rotation_error_deg(guess, placement),
+      settings.max_correspondence_mm, settings.max_iterations);
   print_header();
   std::vector<std::string> notes;
   run_size(design, sampling, 1433, 10.0, options, notes);
   run_size(design, sampling, 1000000, 1000.0, options, notes);
-  std::printf("ms: hullform's whole compare (pose search, refinement, statistics, uncertainty); "
-              "the peers' ICP call alone. tree ms: the peer's target KD-tree build, outside its ms "
-              "(PCL, built once and handed over) or, marked *, inside it (Open3D builds its own "
-              "in registration_icp; timed here by a separate build). stop: conv = the method's "
-              "convergence test, cap = iteration limit.\n");
+  std::printf(
+      "ms: hullform's whole compare (pose search, refinement, statistics, uncertainty); "
+      "the peers' ICP call alone. tree ms: the peer's target KD-tree build, outside its ms "
+      "(PCL, built once and handed over) or, marked *, inside it (Open3D builds its own "
+      "in registration_icp; timed here by a separate build). stop: conv = the method's "
+      "convergence test, cap = iteration limit.\n");
   for (const auto& note : notes) std::printf("  %s\n", note.c_str());
   return 0;
 }

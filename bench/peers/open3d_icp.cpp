@@ -2,18 +2,17 @@
 // python3-open3d), so the scan and the target go to PLY files in a temporary directory and
 // bench/peers/open3d_icp.py runs the ICP and answers with one JSON line.
 
+#include <sys/wait.h>
+
 #include <bit>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <system_error>
-
-#include <sys/wait.h>
-
-#include <nlohmann/json.hpp>
 
 #include "peer_icp.hpp"
 
@@ -82,7 +81,8 @@ std::string number(double value) {
 std::string guess_argument(const Eigen::Isometry3d& design_from_scan) {
   std::string out;
   for (int row = 0; row < 4; ++row)
-    for (int col = 0; col < 4; ++col) out += (row + col > 0 ? "," : "") + number(design_from_scan(row, col));
+    for (int col = 0; col < 4; ++col)
+      out += (row + col > 0 ? "," : "") + number(design_from_scan(row, col));
   return out;
 }
 
@@ -117,7 +117,8 @@ PeerIcpRun read_answer(const nlohmann::json& answer, int status) {
   PeerIcpRun run;
   constexpr int kCommandNotFound = 127;
   if (answer.is_null() && WIFEXITED(status) && WEXITSTATUS(status) == kCommandNotFound) {
-    run.note = "Open3D missing (no " + python() + "; set HULLFORM_PYTHON, or scripts/bench "
+    run.note = "Open3D missing (no " + python() +
+               "; set HULLFORM_PYTHON, or scripts/bench "
                "installs python3-open3d)";
     return run;
   }
@@ -161,8 +162,7 @@ PeerIcpRun open3d_point_to_plane_icp(std::span<const Vec3> scan, const PeerTarge
   }
   const fs::path source_file = directory.path() / "scan.ply";
   const fs::path target_file = directory.path() / "design.ply";
-  if (!write_ply(source_file, scan, {}) ||
-      !write_ply(target_file, target.points, target.normals)) {
+  if (!write_ply(source_file, scan, {}) || !write_ply(target_file, target.points, target.normals)) {
     failed.note = "could not write the PLY files to " + directory.path().string();
     return failed;
   }
@@ -170,10 +170,10 @@ PeerIcpRun open3d_point_to_plane_icp(std::span<const Vec3> scan, const PeerTarge
       quoted(python()) + " " + quoted(std::string(HULLFORM_PEERS_DIR) + "/open3d_icp.py") +
       " --source " + quoted(source_file.string()) + " --target " + quoted(target_file.string()) +
       " --guess=" + guess_argument(design_from_scan_guess) +  // "=": it starts with "-" at times
-      " --max-correspondence-mm " + number(settings.max_correspondence_mm) +
-      " --max-iterations " + std::to_string(settings.max_iterations) +
-      " --fitness-change " + number(settings.open3d_fitness_change) +
-      " --rmse-change-mm " + number(settings.open3d_rmse_change_mm);
+      " --max-correspondence-mm " + number(settings.max_correspondence_mm) + " --max-iterations " +
+      std::to_string(settings.max_iterations) + " --fitness-change " +
+      number(settings.open3d_fitness_change) + " --rmse-change-mm " +
+      number(settings.open3d_rmse_change_mm);
   int status = 0;
   const std::string output = run_command(command, status);
   return read_answer(last_json_line(output), status);

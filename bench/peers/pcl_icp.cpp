@@ -1,14 +1,14 @@
 // PCL's point-to-plane ICP for bench/registration, in its own translation unit: PCL's headers
 // are heavy and not warning-clean, and nothing else in the bench should see them.
 
-#include <chrono>
-
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <pcl/registration/default_convergence_criteria.h>
 #include <pcl/registration/icp.h>
 #include <pcl/registration/transformation_estimation_point_to_plane_lls.h>
 #include <pcl/search/kdtree.h>
+
+#include <chrono>
 
 #include "peer_icp.hpp"
 
@@ -67,8 +67,8 @@ class CountedIcp : public pcl::IterativeClosestPoint<pcl::PointNormal, pcl::Poin
 PeerIcpRun pcl_point_to_plane_icp(std::span<const geometry::Vec3> scan, const PeerTarget& target,
                                   const Eigen::Isometry3d& design_from_scan_guess,
                                   const PeerIcpSettings& settings) {
-  using PointToPlane =
-      pcl::registration::TransformationEstimationPointToPlaneLLS<pcl::PointNormal, pcl::PointNormal>;
+  using PointToPlane = pcl::registration::TransformationEstimationPointToPlaneLLS<pcl::PointNormal,
+                                                                                  pcl::PointNormal>;
   using Criteria = pcl::registration::DefaultConvergenceCriteria<float>;
 
   PeerIcpRun run;
@@ -104,18 +104,30 @@ PeerIcpRun pcl_point_to_plane_icp(std::span<const geometry::Vec3> scan, const Pe
   run.design_from_scan.matrix() = icp.getFinalTransformation().cast<double>();
   run.iterations = icp.iterations();
   const auto criteria = icp.getConvergeCriteria();
-  const auto state = criteria ? criteria->getConvergenceState()
-                              : Criteria::CONVERGENCE_CRITERIA_NOT_CONVERGED;
+  const auto state =
+      criteria ? criteria->getConvergenceState() : Criteria::CONVERGENCE_CRITERIA_NOT_CONVERGED;
   run.converged = state == Criteria::CONVERGENCE_CRITERIA_TRANSFORM ||
                   state == Criteria::CONVERGENCE_CRITERIA_ABS_MSE ||
                   state == Criteria::CONVERGENCE_CRITERIA_REL_MSE;
   switch (state) {
-    case Criteria::CONVERGENCE_CRITERIA_TRANSFORM: run.note = "stopped: step below epsilon"; break;
-    case Criteria::CONVERGENCE_CRITERIA_ABS_MSE: run.note = "stopped: MSE change (absolute)"; break;
-    case Criteria::CONVERGENCE_CRITERIA_REL_MSE: run.note = "stopped: MSE change (relative)"; break;
-    case Criteria::CONVERGENCE_CRITERIA_ITERATIONS: run.note = "stopped: iteration cap"; break;
-    case Criteria::CONVERGENCE_CRITERIA_NO_CORRESPONDENCES: run.note = "no correspondences"; break;
-    default: run.note = "stopped: other"; break;
+    case Criteria::CONVERGENCE_CRITERIA_TRANSFORM:
+      run.note = "stopped: step below epsilon";
+      break;
+    case Criteria::CONVERGENCE_CRITERIA_ABS_MSE:
+      run.note = "stopped: MSE change (absolute)";
+      break;
+    case Criteria::CONVERGENCE_CRITERIA_REL_MSE:
+      run.note = "stopped: MSE change (relative)";
+      break;
+    case Criteria::CONVERGENCE_CRITERIA_ITERATIONS:
+      run.note = "stopped: iteration cap";
+      break;
+    case Criteria::CONVERGENCE_CRITERIA_NO_CORRESPONDENCES:
+      run.note = "no correspondences";
+      break;
+    default:
+      run.note = "stopped: other";
+      break;
   }
   return run;
 }

@@ -37,13 +37,13 @@ struct PeerIcpSettings {
 /// One peer's run. `available` false: the peer is missing, `note` says why and how to get it.
 struct PeerIcpRun {
   bool available = false;
-  bool ok = false;                 ///< it ran and returned a pose
-  std::string note;                ///< missing / failure reason, or what the peer reported
+  bool ok = false;   ///< it ran and returned a pose
+  std::string note;  ///< missing / failure reason, or what the peer reported
   Eigen::Isometry3d design_from_scan = Eigen::Isometry3d::Identity();
-  int iterations = -1;             ///< -1: the peer does not say
-  bool converged = false;          ///< stopped by its convergence test, not the iteration cap
-  double icp_ms = 0.0;             ///< wall time of the registration call alone
-  double target_build_ms = 0.0;    ///< wall time of building the target's search tree
+  int iterations = -1;               ///< -1: the peer does not say
+  bool converged = false;            ///< stopped by its convergence test, not the iteration cap
+  double icp_ms = 0.0;               ///< wall time of the registration call alone
+  double target_build_ms = 0.0;      ///< wall time of building the target's search tree
   bool target_build_in_icp = false;  ///< the call builds the tree itself (included in icp_ms)
 };
 

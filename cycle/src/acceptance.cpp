@@ -24,7 +24,8 @@ ShapeFigures shape_figures(std::span<const geometry::Footpoint> footpoints,
     sum_squares += deviation * deviation;
     ++figures.points;
   }
-  if (figures.points > 0) figures.rms_mm = std::sqrt(sum_squares / static_cast<double>(figures.points));
+  if (figures.points > 0)
+    figures.rms_mm = std::sqrt(sum_squares / static_cast<double>(figures.points));
   return figures;
 }
 
@@ -37,11 +38,13 @@ std::vector<Vec3> placed(std::span<const Vec3> scan, const Eigen::Isometry3d& de
 
 // The placement `share` of the way from `from` to `to` (a rotation about one axis and a
 // translation, each by that share).
-Eigen::Isometry3d between(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, double share) {
+Eigen::Isometry3d between(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to,
+                          double share) {
   const Eigen::Isometry3d step = to * from.inverse();
   const Eigen::AngleAxisd rotation(step.linear());
   Eigen::Isometry3d partial = Eigen::Isometry3d::Identity();
-  partial.linear() = Eigen::AngleAxisd(share * rotation.angle(), rotation.axis()).toRotationMatrix();
+  partial.linear() =
+      Eigen::AngleAxisd(share * rotation.angle(), rotation.axis()).toRotationMatrix();
   partial.translation() = share * step.translation();
   return partial * from;
 }
@@ -86,10 +89,14 @@ Result<Acceptance> try_minimax(const geometry::FootpointSolver& design, std::spa
 
 const char* to_string(AcceptedAt at) {
   switch (at) {
-    case AcceptedAt::None: return "";
-    case AcceptedAt::LeastSquares: return "least squares";
-    case AcceptedAt::Minimax: return "minimax";
-    case AcceptedAt::Between: return "between";
+    case AcceptedAt::None:
+      return "";
+    case AcceptedAt::LeastSquares:
+      return "least squares";
+    case AcceptedAt::Minimax:
+      return "minimax";
+    case AcceptedAt::Between:
+      return "between";
   }
   return "";
 }
@@ -114,8 +121,8 @@ Result<Acceptance> accept_by_placement(const geometry::FootpointSolver& design,
                           " footpoints: one of each per point");
   }
   Acceptance out;
-  out.least_squares = shape_figures(registration.footpoints,
-                                    placed(scan, registration.design_from_scan), outlier);
+  out.least_squares =
+      shape_figures(registration.footpoints, placed(scan, registration.design_from_scan), outlier);
   if (within(out.least_squares, tolerance)) {
     out.accepted = out.least_squares;
     out.at = AcceptedAt::LeastSquares;

@@ -27,9 +27,9 @@ PreparedPlate::PreparedPlate(FootpointSolver design, FootpointSolver design_refe
 
 Result<PreparedPlate> prepare_plate(const BSplineSurface& design, const PlateOptions& options) {
   if (!(std::isfinite(options.thickness_mm) && options.thickness_mm > 0.0)) {
-    return make_error(ErrorCode::InvalidInput, "plate thickness_mm " +
-                                                   std::to_string(options.thickness_mm) +
-                                                   " is not a positive length");
+    return make_error(
+        ErrorCode::InvalidInput,
+        "plate thickness_mm " + std::to_string(options.thickness_mm) + " is not a positive length");
   }
   geometry::DevelopmentOptions o;
   o.rows = options.node_rows;
@@ -63,8 +63,8 @@ Result<PreparedPlate> prepare_plate(const BSplineSurface& design, const PlateOpt
   FootpointSolver design_reference(design.transformed(developed->reference_from_design));
   FootpointSolver developed_solver(developed->developed_surface);
   return PreparedPlate(FootpointSolver(design), std::move(design_reference),
-                       std::move(developed_solver), std::move(*developed),
-                       std::move(design_nodes), std::move(developed_nodes), options.thickness_mm);
+                       std::move(developed_solver), std::move(*developed), std::move(design_nodes),
+                       std::move(developed_nodes), options.thickness_mm);
 }
 
 }  // namespace hullform::cycle

@@ -82,30 +82,34 @@ Result<Comparison> compare(const PreparedPlate& plate, const CycleState& state,
   auto accepted = accept_by_placement(plate.design_solver(), scan, *registered, outlier,
                                       options.tolerance, options.threads);
   if (!accepted) {
-    return make_error(accepted.error().code, "compare " + std::to_string(k) +
-                                                 " (minimax): " + accepted.error().message);
+    return make_error(accepted.error().code,
+                      "compare " + std::to_string(k) + " (minimax): " + accepted.error().message);
   }
-  return Comparison{std::move(*registered), std::move(in_design), std::move(*fitted),
-                    std::move(outlier), outliers, std::move(*accepted)};
+  return Comparison{std::move(*registered),
+                    std::move(in_design),
+                    std::move(*fitted),
+                    std::move(outlier),
+                    outliers,
+                    std::move(*accepted)};
 }
 
 // Map: the paper's dual alignment between RA and RB, RD moved with it, correspondences.
-Result<Mapping> map(const PreparedPlate& plate, const CycleState& state,
-                    std::span<const Vec3> scan, const Comparison& comparison,
-                    const CycleOptions& options) {
+Result<Mapping> map(const PreparedPlate& plate, const CycleState& state, std::span<const Vec3> scan,
+                    const Comparison& comparison, const CycleOptions& options) {
   const int k = state.iteration;
   const Eigen::Isometry3d& design_from_scan = comparison.registration.design_from_scan;
   geometry::DualAlignmentOptions dual;
   dual.threads = options.threads;
   dual.relative_tau = kDualRelativeTau;
-  auto aligned = geometry::align_dual(
-      plate.design_reference_solver(), plate.developed_solver(),
-      every_kth(scan, kDualAlignmentPoints),
-      plate.development().reference_from_design * design_from_scan, dual);
+  auto aligned =
+      geometry::align_dual(plate.design_reference_solver(), plate.developed_solver(),
+                           every_kth(scan, kDualAlignmentPoints),
+                           plate.development().reference_from_design * design_from_scan, dual);
   if (!aligned) return failed(aligned.error(), "align", k);
   const Eigen::Isometry3d reference_from_design_rd =
       aligned->reference_from_scan * design_from_scan.inverse();
-  const FootpointSolver rd_reference(comparison.measured.surface.transformed(reference_from_design_rd));
+  const FootpointSolver rd_reference(
+      comparison.measured.surface.transformed(reference_from_design_rd));
   geometry::CorrespondenceOptions correspondence;
   correspondence.threads = options.threads;
   auto grid = geometry::map_correspondences(rd_reference, plate.development().rows,
@@ -174,8 +178,8 @@ Result<StepResult> step(const PreparedPlate& plate, const CycleState& state,
                         std::span<const Vec3> scan_cell_mm, const CycleOptions& options) {
   if (auto checked = check_options(options); !checked) return tl::unexpected(checked.error());
   if (state.iteration < 0) {
-    return make_error(ErrorCode::InvalidInput, "cycle state: iteration " +
-                                                   std::to_string(state.iteration) + " is negative");
+    return make_error(ErrorCode::InvalidInput,
+                      "cycle state: iteration " + std::to_string(state.iteration) + " is negative");
   }
   if (auto checked = check_scan(scan_cell_mm, state.iteration); !checked) {
     return tl::unexpected(checked.error());
@@ -234,7 +238,8 @@ std::string step_note(const StepResult& result) {
     if (!acceptance.within_tolerance() || !acceptance.accepted) return "";
     if (acceptance.at == AcceptedAt::LeastSquares) return "within tolerance";
     char placed[160];
-    std::snprintf(placed, sizeof placed, "within tolerance at %s placement: max %.2f mm, RMS %.2f mm",
+    std::snprintf(placed, sizeof placed,
+                  "within tolerance at %s placement: max %.2f mm, RMS %.2f mm",
                   acceptance.at == AcceptedAt::Minimax ? "the minimax" : "a least-squares/minimax",
                   acceptance.accepted->max_mm, acceptance.accepted->rms_mm);
     return placed;

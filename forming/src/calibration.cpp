@@ -13,8 +13,8 @@ using geometry::MappingGrid;
 using geometry::Vec3;
 
 struct Sums {
-  double cross = 0.0;  // Σ w obs · pred
-  double pred2 = 0.0;  // Σ w pred²
+  double cross = 0.0;      // Σ w obs · pred
+  double pred2 = 0.0;      // Σ w pred²
   double observed = 0.0;   // Σ w obs: the fold the scans show over the band
   double predicted = 0.0;  // Σ w pred
   double weight = 0.0;
@@ -26,7 +26,7 @@ struct Band {
   std::size_t pass;
   std::size_t segment;
   Vec3 direction;
-  double weight;  // share of the node's strip across the pass that lies inside the band
+  double weight;         // share of the node's strip across the pass that lies inside the band
   double offset_mm;      // of the node across the path
   double node_width_mm;  // the node's extent across the path
   bool beyond_ends;      // the node lies past the path's ends
@@ -38,7 +38,7 @@ struct Nearest {
   Vec3 point = Vec3::Zero();
   Vec3 direction = Vec3::UnitX();
   std::size_t segment = 0;
-  double beyond = 0.0;  // how far past the polyline's ends the foot lies
+  double beyond = 0.0;     // how far past the polyline's ends the foot lies
   double along_mm = 0.0;   // arc length from the path's start to the foot
   double length_mm = 0.0;  // of the whole path
 };
@@ -159,7 +159,7 @@ struct NodeBand {
   double weight;
   double free_curvature_per_mm;
   double strain;
-  double heated_share;  // of the node's width across the pass inside the heated band
+  double heated_share;               // of the node's width across the pass inside the heated band
   double inherent_curvature_per_mm;  // θ/b
   double inherent_strain_across;     // −δ/b
   double inherent_strain_along;      // −F/(E b h)
@@ -168,12 +168,14 @@ struct NodeBand {
 // The edge effect (research note §2.3): near a path's start and end a pass gives less.
 double end_ramp(const Band& band, const CalibrationOptions& options) {
   if (!(options.end_ramp_mm > 0.0)) return 1.0;
-  return options.end_start_factor + (1.0 - options.end_start_factor) *
-                                        std::clamp(band.from_end_mm / options.end_ramp_mm, 0.0, 1.0);
+  return options.end_start_factor +
+         (1.0 - options.end_start_factor) *
+             std::clamp(band.from_end_mm / options.end_ramp_mm, 0.0, 1.0);
 }
 
 NodeBand node_band(const HeatingJob& job, const Band& band, const NodeStrain& node,
-                   const ProcessConstants& c, double speed_mm_s, const CalibrationOptions& options) {
+                   const ProcessConstants& c, double speed_mm_s,
+                   const CalibrationOptions& options) {
   const HeatingPass& pass = job.passes[band.pass];
   const double h = job.thickness_mm;
   const double sign = pass.side == PlateSide::Top ? 1.0 : -1.0;
@@ -241,8 +243,7 @@ InherentLoad inherent_load(const HeatingJob& job, const StrainField& field,
         if (band.pass != pass || !(band.heated_share > 0.0)) continue;
         const Eigen::Matrix3d across = band.across * band.across.transpose();
         const Eigen::Matrix3d along = band.along * band.along.transpose();
-        const double overlap =
-            1.0 - (1.0 - overlap_angle_factor) * std::min(1.0, heated_before[k]);
+        const double overlap = 1.0 - (1.0 - overlap_angle_factor) * std::min(1.0, heated_before[k]);
         load.curvature_per_mm[k] +=
             band.heated_share * overlap * band.inherent_curvature_per_mm * across;
         load.strain[k] += band.heated_share * (band.inherent_strain_across * across +
@@ -384,7 +385,8 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
     result.passes[p].index = job.passes[p].index;
   }
   const auto strip = strips(job, before.up_plate);
-  const std::vector<std::vector<NodeBand>> bands = node_bands(job, strip, before, after, constants, options);
+  const std::vector<std::vector<NodeBand>> bands =
+      node_bands(job, strip, before, after, constants, options);
   // The plate's own answer to the job's inherent deformation, read off the predicted shape
   // with the same analysis as the scans; else the free plate's θ/s.
   std::vector<Eigen::Matrix3d> expected_change;
@@ -405,9 +407,10 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
     if (bands[k].empty()) continue;
     const NodeStrain& b = before.nodes[k];
     const NodeStrain& a = after.nodes[k];
-    const Eigen::Matrix3d curvature_made = b.to_plate(b.curvature_change_per_mm) -
-                                           a.to_plate(a.curvature_change_per_mm);
-    const Eigen::Matrix3d strain_made = b.to_plate(b.membrane_strain) - a.to_plate(a.membrane_strain);
+    const Eigen::Matrix3d curvature_made =
+        b.to_plate(b.curvature_change_per_mm) - a.to_plate(a.curvature_change_per_mm);
+    const Eigen::Matrix3d strain_made =
+        b.to_plate(b.membrane_strain) - a.to_plate(a.membrane_strain);
     for (const NodeBand& band : bands[k]) {
       const double pred_k = expected_change.empty()
                                 ? band.free_curvature_per_mm

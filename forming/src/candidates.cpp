@@ -39,8 +39,7 @@ std::pair<Vec3, GridPoint> at_arc(const std::vector<LineSample>& s, std::size_t 
 }
 
 // Moves a point onto the measured face (along its normal), starting from grid point `uv`.
-std::pair<Vec3, GridPoint> onto_surface(const FieldSampler& sampler, const Vec3& p,
-                                        GridPoint uv) {
+std::pair<Vec3, GridPoint> onto_surface(const FieldSampler& sampler, const Vec3& p, GridPoint uv) {
   for (int k = 0; k < 4; ++k) {
     const auto f = sampler.frame(uv);
     if (!f) break;
@@ -57,8 +56,8 @@ std::pair<Vec3, GridPoint> onto_surface(const FieldSampler& sampler, const Vec3&
 double chord_deviation(const std::vector<LineSample>& s, std::size_t first, std::size_t last) {
   double worst = 0.0;
   for (std::size_t k = first; k <= last; ++k) {
-    worst = std::max(worst, point_segment_distance(s[k].position, s[first].position,
-                                                   s[last].position, nullptr));
+    worst = std::max(
+        worst, point_segment_distance(s[k].position, s[first].position, s[last].position, nullptr));
   }
   return worst;
 }
@@ -80,7 +79,8 @@ void simplify(const std::vector<LineSample>& s, std::size_t first, std::size_t l
     const Vec3 a = s[first].position;
     const Vec3 b = s[last].position;
     if ((b - a).norm() < o.min_length_mm) return;  // the arc was long enough, the chord is not
-    const int n = std::max(1, static_cast<int>(std::ceil((b - a).norm() / o.max_straight_segment_mm)));
+    const int n =
+        std::max(1, static_cast<int>(std::ceil((b - a).norm() / o.max_straight_segment_mm)));
     for (int k = 0; k <= n; ++k) {
       const double f = static_cast<double>(k) / n;
       const double arc = s[first].arc_mm + f * length;
@@ -121,7 +121,8 @@ void simplify(const std::vector<LineSample>& s, std::size_t first, std::size_t l
   std::vector<std::size_t> keep = {0};
   const std::size_t last_vertex = piece.vertices.size() - 1;
   for (std::size_t v = 1; v < last_vertex; ++v) {
-    if ((piece.vertices[v] - piece.vertices[keep.back()]).norm() >= o.min_segment_mm) keep.push_back(v);
+    if ((piece.vertices[v] - piece.vertices[keep.back()]).norm() >= o.min_segment_mm)
+      keep.push_back(v);
   }
   if (keep.size() > 1 &&
       (piece.vertices[last_vertex] - piece.vertices[keep.back()]).norm() < o.min_segment_mm) {
@@ -220,12 +221,11 @@ std::vector<Run> speed_runs(const std::vector<LineSample>& s, const Piece& piece
       ++count;
     }
     if (count == 0) {
-      const auto mid = std::min_element(s.begin() + static_cast<long>(piece.first),
-                                        s.begin() + static_cast<long>(piece.last) + 1,
-                                        [&](const LineSample& x, const LineSample& y) {
-                                          return std::abs(x.arc_mm - 0.5 * (a0 + a1)) <
-                                                 std::abs(y.arc_mm - 0.5 * (a0 + a1));
-                                        });
+      const auto mid = std::min_element(
+          s.begin() + static_cast<long>(piece.first), s.begin() + static_cast<long>(piece.last) + 1,
+          [&](const LineSample& x, const LineSample& y) {
+            return std::abs(x.arc_mm - 0.5 * (a0 + a1)) < std::abs(y.arc_mm - 0.5 * (a0 + a1));
+          });
       sum = mid->need * mid->served_mm();
       limit = mid->bending_limit * mid->served_mm();
       count = 1;
@@ -403,7 +403,8 @@ std::vector<Eigen::Matrix3d> bending_effect(const std::vector<const Candidate*>&
       last_family = c.family;
       const LineSample& s = c.samples[h.sample];
       const double served = std::max(s.served_mm(), 1e-9);
-      out[node] += (c.face * c.sample_angle_rad[h.sample] / served) * (s.across * s.across.transpose());
+      out[node] +=
+          (c.face * c.sample_angle_rad[h.sample] / served) * (s.across * s.across.transpose());
     }
   }
   return out;

@@ -3,9 +3,8 @@
 /// Private to the planner: passes under construction (a pass plus where it came from), how a
 /// streamline becomes passes, and how planned passes act on the node grid.
 
-#include <vector>
-
 #include <Eigen/Core>
+#include <vector>
 
 #include "hullform/forming/job.hpp"
 #include "hullform/forming/planner.hpp"
@@ -29,7 +28,7 @@ struct Candidate {
 
 /// The resolved line parameters of one plan.
 struct LineParams {
-  LineOptions lines;  ///< with every "0 = derived" field filled in
+  LineOptions lines;              ///< with every "0 = derived" field filled in
   double end_allowance_mm = 0.0;  ///< how far past its ends a pass still acts (edge strips)
 };
 

@@ -4,6 +4,7 @@
 /// (bilinear in the node indices, over cells whose four nodes were analysed), and a spatial
 /// hash for neighbour queries on points near a plate.
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
@@ -12,15 +13,12 @@
 #include <unordered_map>
 #include <vector>
 
-#include <Eigen/Core>
-
 #include "hullform/forming/strain.hpp"
 
 namespace hullform::forming {
 
 inline std::size_t index(int i, int j, int cols) {
-  return static_cast<std::size_t>(i) * static_cast<std::size_t>(cols) +
-         static_cast<std::size_t>(j);
+  return static_cast<std::size_t>(i) * static_cast<std::size_t>(cols) + static_cast<std::size_t>(j);
 }
 
 /// A point of the node grid in continuous index coordinates: uv.x() along rows (i),
@@ -115,8 +113,8 @@ class FieldSampler {
   [[nodiscard]] double edge_distance_mm(const GridPoint& uv, const LocalFrame& f) const {
     const double su = f.du.norm();
     const double sv = f.dv.norm();
-    return std::min({uv.x() * su, (rows() - 1 - uv.x()) * su, uv.y() * sv,
-                     (cols() - 1 - uv.y()) * sv});
+    return std::min(
+        {uv.x() * su, (rows() - 1 - uv.x()) * su, uv.y() * sv, (cols() - 1 - uv.y()) * sv});
   }
 
  private:

@@ -7,11 +7,10 @@
 #include <limits>
 #include <string>
 
-#include "hullform/core/units.hpp"
-#include "hullform/forming/calibration.hpp"
-
 #include "candidates.hpp"
 #include "grid_math.hpp"
+#include "hullform/core/units.hpp"
+#include "hullform/forming/calibration.hpp"
 #include "streamlines.hpp"
 
 namespace hullform::forming {
@@ -19,9 +18,9 @@ namespace {
 
 using geometry::Vec3;
 
-constexpr double kUmbilicBias = 0.05;  // tie-breaker toward t1 where the need is isotropic
+constexpr double kUmbilicBias = 0.05;       // tie-breaker toward t1 where the need is isotropic
 constexpr double kUmbilicAnisotropy = 0.2;  // (k1 − k2) / (|k1| + |k2|) beyond which it is off
-constexpr double kSameTrackShare = 0.3;    // share of a pass on another's track that drops it
+constexpr double kSameTrackShare = 0.3;     // share of a pass on another's track that drops it
 constexpr double kSameTrackAngleDeg = 20.0;
 
 struct Plan {
@@ -53,12 +52,13 @@ Result<void> check_options(const PlanOptions& o) {
   }
   if (!o.cell_from_plate.matrix().allFinite()) return bad("cell_from_plate is not finite");
   const LineOptions& l = o.lines;
-  const double values[] = {l.min_spacing_mm,      l.max_spacing_mm,         l.reference_speed_mm_s,
-                           l.edge_margin_mm,      l.min_length_mm,          l.min_bending_length_mm,
-                           l.straight_tolerance_mm,
-                           l.min_segment_mm,      l.max_straight_segment_mm, l.max_turn_deg,
-                           l.speed_resolution_mm_s, l.min_shrink_strain,     l.separation_factor,
-                           l.step_mm};
+  const double values[] = {l.min_spacing_mm,          l.max_spacing_mm,
+                           l.reference_speed_mm_s,    l.edge_margin_mm,
+                           l.min_length_mm,           l.min_bending_length_mm,
+                           l.straight_tolerance_mm,   l.min_segment_mm,
+                           l.max_straight_segment_mm, l.max_turn_deg,
+                           l.speed_resolution_mm_s,   l.min_shrink_strain,
+                           l.separation_factor,       l.step_mm};
   for (const double v : values) {
     if (!(v >= 0.0 && std::isfinite(v))) return bad("line options must be non-negative numbers");
   }
@@ -131,8 +131,8 @@ std::vector<Candidate> plan_family(Plan& plan, const FamilySpec& spec, PassKind 
   std::vector<Candidate> out;
   const int family = plan.next_family++;
   for (const Streamline& line : lines) {
-    for (Candidate& c : build_candidates(line, plan.sampler, plan.model, params, kind, face,
-                                         family, priority)) {
+    for (Candidate& c :
+         build_candidates(line, plan.sampler, plan.model, params, kind, face, family, priority)) {
       out.push_back(std::move(c));
     }
   }
@@ -226,7 +226,8 @@ std::vector<Eigen::Matrix3d> shrink_need(const StrainField& field,
 // zero: bending the shrink passes overdo is left for the next iteration rather than handed
 // to the other face now.
 Eigen::Matrix3d remaining_need(const Eigen::Matrix3d& need, const Eigen::Matrix3d& done) {
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(0.5 * (need - done + (need - done).transpose()));
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(0.5 *
+                                                     (need - done + (need - done).transpose()));
   Eigen::Matrix3d out = Eigen::Matrix3d::Zero();
   for (int k = 0; k < 3; ++k) {
     const Vec3 e = eig.eigenvectors().col(k);
@@ -412,15 +413,15 @@ StrainOptions strain_analysis_options(const PlanOptions& options) {
     analysis.thickness_mm = options.thickness_mm;
     // The scanner sees the face that is up: the design's face, or the other one a thickness
     // above it.
-    analysis.design_face_up = std::abs(options.strain.measured_offset_mm) < 0.5 * options.thickness_mm;
+    analysis.design_face_up =
+        std::abs(options.strain.measured_offset_mm) < 0.5 * options.thickness_mm;
   }
   return analysis;
 }
 
 // One plan on the analysed strain field asking for `asked_share` of the required change (the
 // gain, or the gain compensated for the plate's own answer).
-Result<PlanResult> plan_once(StrainField analysed, const PlanOptions& options,
-                             double asked_share) {
+Result<PlanResult> plan_once(StrainField analysed, const PlanOptions& options, double asked_share) {
   const double power = options.power_kw > 0.0 ? options.power_kw : options.limits.max_power_kw;
   auto model = ProcessModel::create(options.model, options.thickness_mm, power, options.limits);
   if (!model) return tl::unexpected(model.error());
@@ -499,7 +500,8 @@ Result<PlanResult> plan_once(StrainField analysed, const PlanOptions& options,
                               summary.close_successions);
   }
   for (const Candidate* c : emitted) {
-    HeatingPass pass = finish_pass(*c, options.cell_from_plate, sampler, options.thickness_mm, true);
+    HeatingPass pass =
+        finish_pass(*c, options.cell_from_plate, sampler, options.thickness_mm, true);
     pass.index = static_cast<int>(job.passes.size());
     if (auto ok = check_pass(pass, options.limits); !ok) {
       return make_error(ok.error().code, "pass " + std::to_string(pass.index) + " (" +
@@ -532,12 +534,14 @@ Result<PlanResult> plan_once(StrainField analysed, const PlanOptions& options,
     result.curvature_need_after_per_mm[k] = (full_curvature[k] - delivered[k]).norm();
   }
   JobPrediction& prediction = job.prediction;
-  prediction.rms_curvature_need_before_per_m = 1000.0 * rms(result.curvature_need_before_per_mm, field);
-  prediction.rms_curvature_need_after_per_m = 1000.0 * rms(result.curvature_need_after_per_mm, field);
-  prediction.improvement =
-      prediction.rms_curvature_need_before_per_m > 0.0
-          ? 1.0 - prediction.rms_curvature_need_after_per_m / prediction.rms_curvature_need_before_per_m
-          : 0.0;
+  prediction.rms_curvature_need_before_per_m =
+      1000.0 * rms(result.curvature_need_before_per_mm, field);
+  prediction.rms_curvature_need_after_per_m =
+      1000.0 * rms(result.curvature_need_after_per_mm, field);
+  prediction.improvement = prediction.rms_curvature_need_before_per_m > 0.0
+                               ? 1.0 - prediction.rms_curvature_need_after_per_m /
+                                           prediction.rms_curvature_need_before_per_m
+                               : 0.0;
   prediction.other_face_passes = summary.other_face_passes;
   prediction.other_face_heating_s = summary.other_face_heating_s;
 
@@ -563,8 +567,8 @@ Result<double> bending_share(const PlanResult& planned, const geometry::MappingG
 
 Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOptions& options) {
   if (auto ok = check_options(options); !ok) return tl::unexpected(ok.error());
-  auto analysed = analyse_strain(grid, up_in_plate(options.cell_from_plate),
-                                 strain_analysis_options(options));
+  auto analysed =
+      analyse_strain(grid, up_in_plate(options.cell_from_plate), strain_analysis_options(options));
   if (!analysed) return tl::unexpected(analysed.error());
   auto first = plan_once(*analysed, options, options.gain);
   if (!first || !options.structural_compensation || first->job.passes.empty()) return first;
@@ -572,7 +576,8 @@ Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOpt
   if (!share || !(*share > 0.0)) return first;  // no prediction: the free plate's plan stands
   first->summary.response_share = *share;
   // A plate bends less than the free plate, never more: the compensation only raises the ask.
-  const double asked = std::clamp(options.gain / *share, options.gain, options.max_compensated_gain);
+  const double asked =
+      std::clamp(options.gain / *share, options.gain, options.max_compensated_gain);
   if (asked <= options.gain * 1.01) return first;
   auto second = plan_once(std::move(*analysed), options, asked);
   if (second) second->summary.response_share = *share;
@@ -593,7 +598,8 @@ Result<void> check_pass(const HeatingPass& pass, const MachineLimits& limits) {
                 " segments, " + std::to_string(pass.speed_mm_s.size()) + " speeds");
   }
   char buf[200];
-  if (!(std::isfinite(pass.power_kw) && pass.power_kw > 0.0 && pass.power_kw <= limits.max_power_kw)) {
+  if (!(std::isfinite(pass.power_kw) && pass.power_kw > 0.0 &&
+        pass.power_kw <= limits.max_power_kw)) {
     std::snprintf(buf, sizeof buf, "power %g kW is outside the machine's (0, %g] kW", pass.power_kw,
                   limits.max_power_kw);
     return fail(buf);
@@ -602,8 +608,9 @@ Result<void> check_pass(const HeatingPass& pass, const MachineLimits& limits) {
     const double v = pass.speed_mm_s[k];
     if (!(std::isfinite(v) && v >= limits.min_speed_mm_s - 1e-9 &&
           v <= limits.max_speed_mm_s + 1e-9)) {
-      std::snprintf(buf, sizeof buf, "speed %g mm/s on segment %zu is outside the machine's %g-%g mm/s",
-                    v, k, limits.min_speed_mm_s, limits.max_speed_mm_s);
+      std::snprintf(buf, sizeof buf,
+                    "speed %g mm/s on segment %zu is outside the machine's %g-%g mm/s", v, k,
+                    limits.min_speed_mm_s, limits.max_speed_mm_s);
       return fail(buf);
     }
   }

@@ -18,9 +18,9 @@ std::string number(double x) {
 
 Result<void> require_positive(double value, const char* name) {
   if (positive_finite(value)) return {};
-  return make_error(ErrorCode::InvalidConfig, std::string("process model: ") + name +
-                                                  " must be a positive number, found " +
-                                                  number(value));
+  return make_error(
+      ErrorCode::InvalidConfig,
+      std::string("process model: ") + name + " must be a positive number, found " + number(value));
 }
 
 }  // namespace
@@ -59,20 +59,19 @@ Result<void> check_limits(const MachineLimits& limits) {
       limits.min_speed_mm_s >= limits.max_speed_mm_s) {
     return make_error(ErrorCode::InvalidConfig,
                       "machine limits: expected 0 < min_speed_mm_s < max_speed_mm_s, found " +
-                          number(limits.min_speed_mm_s) + " and " +
-                          number(limits.max_speed_mm_s));
+                          number(limits.min_speed_mm_s) + " and " + number(limits.max_speed_mm_s));
   }
   if (!positive_finite(limits.max_power_kw)) {
-    return make_error(ErrorCode::InvalidConfig,
-                      "machine limits: max_power_kw must be positive, found " +
-                          number(limits.max_power_kw));
+    return make_error(
+        ErrorCode::InvalidConfig,
+        "machine limits: max_power_kw must be positive, found " + number(limits.max_power_kw));
   }
   const geometry::Box3& box = limits.bed_envelope_cell_mm;
   for (int k = 0; k < 3; ++k) {
     if (std::isnan(box.min[k]) || std::isnan(box.max[k]) || !(box.min[k] < box.max[k])) {
-      return make_error(ErrorCode::InvalidConfig,
-                        "machine limits: the bed envelope is empty along axis " +
-                            std::string(1, "xyz"[k]));
+      return make_error(
+          ErrorCode::InvalidConfig,
+          "machine limits: the bed envelope is empty along axis " + std::string(1, "xyz"[k]));
     }
   }
   return {};
@@ -101,10 +100,8 @@ double pass_shrink_mm(const ProcessConstants& c, double thickness_mm, double pow
          heat_input_j_per_mm(c, power_kw, speed_mm_s) / thickness_mm;
 }
 
-double longitudinal_shrink_force_n(const ProcessConstants& c, double power_kw,
-                                   double speed_mm_s) {
-  return c.longitudinal_shrink_kn_per_j_mm * 1000.0 *
-         heat_input_j_per_mm(c, power_kw, speed_mm_s);
+double longitudinal_shrink_force_n(const ProcessConstants& c, double power_kw, double speed_mm_s) {
+  return c.longitudinal_shrink_kn_per_j_mm * 1000.0 * heat_input_j_per_mm(c, power_kw, speed_mm_s);
 }
 
 double peak_angle_speed_mm_s(const ProcessConstants& c, double thickness_mm) {

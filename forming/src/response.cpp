@@ -1,12 +1,11 @@
 #include "hullform/forming/response.hpp"
 
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <string>
-
-#include <Eigen/Sparse>
-#include <Eigen/SparseCholesky>
 
 namespace hullform::forming {
 namespace {
@@ -53,8 +52,10 @@ struct Grid {
 Stencil second_difference(const std::vector<Vec3>& x, int before, int at, int after) {
   Stencil s;
   if (before == kNone || after == kNone) return s;
-  const double h_before = (x[static_cast<std::size_t>(at)] - x[static_cast<std::size_t>(before)]).norm();
-  const double h_after = (x[static_cast<std::size_t>(after)] - x[static_cast<std::size_t>(at)]).norm();
+  const double h_before =
+      (x[static_cast<std::size_t>(at)] - x[static_cast<std::size_t>(before)]).norm();
+  const double h_after =
+      (x[static_cast<std::size_t>(after)] - x[static_cast<std::size_t>(at)]).norm();
   if (!(h_before > 0.0 && h_after > 0.0)) return s;
   const double c_before = 2.0 / (h_before * (h_before + h_after));
   const double c_after = 2.0 / (h_after * (h_before + h_after));
@@ -93,8 +94,10 @@ std::vector<NodeStencils> build_stencils(const Grid& g, const StrainField& field
       const int mp = g.index(i - 1, j + 1), mm = g.index(i - 1, j - 1);
       if (s.uu.present && s.vv.present && pp != kNone && pm != kNone && mp != kNone &&
           mm != kNone) {
-        const double span_u = (x0[static_cast<std::size_t>(ip)] - x0[static_cast<std::size_t>(im)]).norm();
-        const double span_v = (x0[static_cast<std::size_t>(jp)] - x0[static_cast<std::size_t>(jm)]).norm();
+        const double span_u =
+            (x0[static_cast<std::size_t>(ip)] - x0[static_cast<std::size_t>(im)]).norm();
+        const double span_v =
+            (x0[static_cast<std::size_t>(jp)] - x0[static_cast<std::size_t>(jm)]).norm();
         const double c = 1.0 / (span_u * span_v);
         s.uv.node = {pp, pm, mp, mm};
         s.uv.coefficient = {c, -c, -c, c};
@@ -119,7 +122,8 @@ std::vector<Vec3> normals(const Grid& g, const std::vector<NodeStencils>& stenci
       Vec3 m = tu.cross(tv);
       if (m.norm() == 0.0) m = stencils[static_cast<std::size_t>(k)].up;
       m.normalize();
-      n[static_cast<std::size_t>(k)] = m.dot(stencils[static_cast<std::size_t>(k)].up) < 0.0 ? -m : m;
+      n[static_cast<std::size_t>(k)] =
+          m.dot(stencils[static_cast<std::size_t>(k)].up) < 0.0 ? -m : m;
     }
   }
   return n;
@@ -129,7 +133,8 @@ double curvature(const Stencil& s, const Vec3& n, const std::vector<Vec3>& x) {
   Vec3 sum = Vec3::Zero();
   for (int q = 0; q < 4; ++q) {
     if (s.node[static_cast<std::size_t>(q)] != kNone) {
-      sum += s.coefficient[static_cast<std::size_t>(q)] * x[static_cast<std::size_t>(s.node[static_cast<std::size_t>(q)])];
+      sum += s.coefficient[static_cast<std::size_t>(q)] *
+             x[static_cast<std::size_t>(s.node[static_cast<std::size_t>(q)])];
     }
   }
   return n.dot(sum);
@@ -161,7 +166,8 @@ std::vector<Spring> build_springs(const Grid& g, const std::vector<Vec3>& x0,
     const Vec3 e = d / length;
     const Eigen::Matrix3d strain =
         0.5 * (load.strain[static_cast<std::size_t>(a)] + load.strain[static_cast<std::size_t>(b)]);
-    springs.push_back({a, b, length * (1.0 + e.dot(strain * e)), std::sqrt(membrane_per_mm2 * area)});
+    springs.push_back(
+        {a, b, length * (1.0 + e.dot(strain * e)), std::sqrt(membrane_per_mm2 * area)});
   };
   // Each complete cell spreads its area over its four sides (each shared with the next cell)
   // and its two diagonals: an eighth to a side, a quarter to a diagonal.
@@ -170,12 +176,13 @@ std::vector<Spring> build_springs(const Grid& g, const std::vector<Vec3>& x0,
       const int k00 = g.index(i, j), k10 = g.index(i + 1, j);
       const int k01 = g.index(i, j + 1), k11 = g.index(i + 1, j + 1);
       if (k00 == kNone || k10 == kNone || k01 == kNone || k11 == kNone) continue;
-      const double area = 0.5 * ((x0[static_cast<std::size_t>(k10)] - x0[static_cast<std::size_t>(k00)])
-                                     .cross(x0[static_cast<std::size_t>(k01)] - x0[static_cast<std::size_t>(k00)])
-                                     .norm() +
-                                 (x0[static_cast<std::size_t>(k10)] - x0[static_cast<std::size_t>(k11)])
-                                     .cross(x0[static_cast<std::size_t>(k01)] - x0[static_cast<std::size_t>(k11)])
-                                     .norm());
+      const double area =
+          0.5 * ((x0[static_cast<std::size_t>(k10)] - x0[static_cast<std::size_t>(k00)])
+                     .cross(x0[static_cast<std::size_t>(k01)] - x0[static_cast<std::size_t>(k00)])
+                     .norm() +
+                 (x0[static_cast<std::size_t>(k10)] - x0[static_cast<std::size_t>(k11)])
+                     .cross(x0[static_cast<std::size_t>(k01)] - x0[static_cast<std::size_t>(k11)])
+                     .norm());
       add(k00, k10, area / 8.0);
       add(k01, k11, area / 8.0);
       add(k00, k01, area / 8.0);
@@ -196,7 +203,9 @@ struct BendingTerm {
   int node = kNone;
 };
 
-double inherent_along(const Eigen::Matrix3d& k, const Vec3& a, const Vec3& b) { return a.dot(k * b); }
+double inherent_along(const Eigen::Matrix3d& k, const Vec3& a, const Vec3& b) {
+  return a.dot(k * b);
+}
 
 std::vector<BendingTerm> build_bending(const std::vector<NodeStencils>& stencils,
                                        const std::vector<Curvatures>& rest_shape,
@@ -211,10 +220,16 @@ std::vector<BendingTerm> build_bending(const std::vector<NodeStencils>& stencils
     const double rest_vv = rest_shape[k].vv + inherent_along(k0, s.t_v, s.t_v);
     const int node = static_cast<int>(k);
     if (s.uu.present && s.vv.present) {
-      terms.push_back({{&s.uu, &s.vv}, {1.0, 1.0}, std::sqrt(0.5 * (1.0 + poisson) * area),
-                       rest_uu + rest_vv, node});
-      terms.push_back({{&s.uu, &s.vv}, {1.0, -1.0}, std::sqrt(0.5 * (1.0 - poisson) * area),
-                       rest_uu - rest_vv, node});
+      terms.push_back({{&s.uu, &s.vv},
+                       {1.0, 1.0},
+                       std::sqrt(0.5 * (1.0 + poisson) * area),
+                       rest_uu + rest_vv,
+                       node});
+      terms.push_back({{&s.uu, &s.vv},
+                       {1.0, -1.0},
+                       std::sqrt(0.5 * (1.0 - poisson) * area),
+                       rest_uu - rest_vv,
+                       node});
     } else if (s.uu.present) {
       terms.push_back({{&s.uu, nullptr}, {1.0, 0.0}, std::sqrt(area), rest_uu, node});
     } else if (s.vv.present) {
@@ -222,8 +237,8 @@ std::vector<BendingTerm> build_bending(const std::vector<NodeStencils>& stencils
     }
     if (s.uv.present) {
       const double rest_uv = rest_shape[k].uv + inherent_along(k0, s.t_u, s.t_v);
-      terms.push_back({{&s.uv, nullptr}, {1.0, 0.0}, std::sqrt(2.0 * (1.0 - poisson) * area),
-                       rest_uv, node});
+      terms.push_back(
+          {{&s.uv, nullptr}, {1.0, 0.0}, std::sqrt(2.0 * (1.0 - poisson) * area), rest_uv, node});
     }
   }
   return terms;
@@ -299,7 +314,8 @@ class Shell {
 
  private:
   static double spring_residual(const Spring& s, const std::vector<Vec3>& x) {
-    const double length = (x[static_cast<std::size_t>(s.b)] - x[static_cast<std::size_t>(s.a)]).norm();
+    const double length =
+        (x[static_cast<std::size_t>(s.b)] - x[static_cast<std::size_t>(s.a)]).norm();
     return s.scale * (length - s.target_length_mm) / s.target_length_mm;
   }
 
@@ -397,7 +413,8 @@ void fill_missing(const Grid& g, const std::vector<NodeStencils>& stencils,
       const NodeStencils& s = stencils[static_cast<std::size_t>(k)];
       std::array<double, 3> sum{0, 0, 0};
       std::array<int, 3> count{0, 0, 0};
-      for (const auto& [di, dj] : {std::pair{-1, 0}, {1, 0}, {0, -1}, {0, 1}, {1, 1}, {-1, -1}, {1, -1}, {-1, 1}}) {
+      for (const auto& [di, dj] :
+           {std::pair{-1, 0}, {1, 0}, {0, -1}, {0, 1}, {1, 1}, {-1, -1}, {1, -1}, {-1, 1}}) {
         const int q = g.index(i + di, j + dj);
         if (q == kNone) continue;
         const NodeStencils& o = stencils[static_cast<std::size_t>(q)];
@@ -434,10 +451,9 @@ Result<PlateResponse> predict_response(const StrainField& current, double thickn
                                        const InherentLoad& load, const ResponseOptions& options) {
   const std::size_t count = current.nodes.size();
   if (load.curvature_per_mm.size() != count || load.strain.size() != count) {
-    return make_error(ErrorCode::InvalidInput,
-                      "plate response: the inherent load has " +
-                          std::to_string(load.curvature_per_mm.size()) + " nodes, the grid " +
-                          std::to_string(count));
+    return make_error(ErrorCode::InvalidInput, "plate response: the inherent load has " +
+                                                   std::to_string(load.curvature_per_mm.size()) +
+                                                   " nodes, the grid " + std::to_string(count));
   }
   if (!(thickness_mm > 0.0) || !std::isfinite(thickness_mm)) {
     return make_error(ErrorCode::InvalidInput, "plate response: thickness must be positive");
@@ -453,8 +469,8 @@ Result<PlateResponse> predict_response(const StrainField& current, double thickn
     unknown[k] = unknowns++;
   }
   if (unknowns < 9) {
-    return make_error(ErrorCode::InvalidInput,
-                      "plate response: " + std::to_string(unknowns) + " valid nodes, at least 9 needed");
+    return make_error(ErrorCode::InvalidInput, "plate response: " + std::to_string(unknowns) +
+                                                   " valid nodes, at least 9 needed");
   }
   const double membrane_per_mm2 = 12.0 / (thickness_mm * thickness_mm);
   const std::vector<NodeStencils> stencils = build_stencils(grid, current, x0);

@@ -71,7 +71,8 @@ std::vector<double> full_window_kernel(int radius, double sigma) {
       normal += w * m * m.transpose();
     }
   }
-  const Eigen::Matrix<double, 10, 1> row = normal.ldlt().solve(Eigen::Matrix<double, 10, 1>::Unit(0));
+  const Eigen::Matrix<double, 10, 1> row =
+      normal.ldlt().solve(Eigen::Matrix<double, 10, 1>::Unit(0));
   std::vector<double> kernel(static_cast<std::size_t>(side * side));
   for (int a = -radius; a <= radius; ++a) {
     for (int b = -radius; b <= radius; ++b) {
@@ -169,9 +170,12 @@ Vec3 corrected_tangent(const Vec3& tangent, const Vec3& second, const Vec3& norm
                        Stencil stencil) {
   const double k = second.dot(normal) / tangent.norm();
   switch (stencil) {
-    case Stencil::Central: return tangent / (1.0 - k * k / 6.0);
-    case Stencil::OneSided: return tangent / (1.0 + k * k / 3.0);
-    case Stencil::FirstOrder: return tangent;
+    case Stencil::Central:
+      return tangent / (1.0 - k * k / 6.0);
+    case Stencil::OneSided:
+      return tangent / (1.0 + k * k / 3.0);
+    case Stencil::FirstOrder:
+      return tangent;
   }
   return tangent;
 }
@@ -185,9 +189,7 @@ std::optional<Vec3> second_difference(const std::vector<Vec3>& p, const std::vec
     const int b = j + k * dj;
     return a >= 0 && a < rows && b >= 0 && b < cols && ok[index(a, b, cols)];
   };
-  const auto at = [&](int k) -> const Vec3& {
-    return p[index(i + k * di, j + k * dj, cols)];
-  };
+  const auto at = [&](int k) -> const Vec3& { return p[index(i + k * di, j + k * dj, cols)]; };
   if (usable(-1) && usable(1)) return at(-1) - 2.0 * at(0) + at(1);
   if (usable(1) && usable(2)) return at(0) - 2.0 * at(1) + at(2);
   if (usable(-1) && usable(-2)) return at(-2) - 2.0 * at(-1) + at(0);
@@ -260,8 +262,10 @@ PrincipalPair principal(const Eigen::Matrix2d& m, const Vec3& t1, const Vec3& t2
   PrincipalPair out;
   out.major = eig.eigenvalues()(major);
   out.minor = eig.eigenvalues()(minor);
-  out.major_dir = (eig.eigenvectors()(0, major) * t1 + eig.eigenvectors()(1, major) * t2).normalized();
-  out.minor_dir = (eig.eigenvectors()(0, minor) * t1 + eig.eigenvectors()(1, minor) * t2).normalized();
+  out.major_dir =
+      (eig.eigenvectors()(0, major) * t1 + eig.eigenvectors()(1, major) * t2).normalized();
+  out.minor_dir =
+      (eig.eigenvectors()(0, minor) * t1 + eig.eigenvectors()(1, minor) * t2).normalized();
   return out;
 }
 
@@ -332,9 +336,10 @@ Result<StrainField> analyse_strain(const MappingGrid& grid, const Vec3& up_plate
   if (!std::isfinite(options.smoothing_sigma_nodes) || options.smoothing_sigma_nodes < 0.0 ||
       !std::isfinite(options.measured_offset_mm) || !std::isfinite(options.thickness_mm) ||
       options.thickness_mm < 0.0) {
-    return make_error(ErrorCode::InvalidInput,
-                      "strain analysis: smoothing_sigma_nodes and thickness_mm must be non-negative "
-                      "numbers, measured_offset_mm a number");
+    return make_error(
+        ErrorCode::InvalidInput,
+        "strain analysis: smoothing_sigma_nodes and thickness_mm must be non-negative "
+        "numbers, measured_offset_mm a number");
   }
   const Vec3 up = up_plate.normalized();
   const int rows = grid.rows;
@@ -408,7 +413,8 @@ Result<StrainField> analyse_strain(const MappingGrid& grid, const Vec3& up_plate
     if (!current_mid_d[k] || !design_mid_d[k]) continue;
     // The mid-surfaces' tangents differ from the faces' by O(h κ): the membrane strain is
     // expressed in the face's frame T, which changes it by O(h κ E), far below what it reads.
-    const Eigen::Matrix2d metric_change = first_form(*design_mid_d[k]) - first_form(*current_mid_d[k]);
+    const Eigen::Matrix2d metric_change =
+        first_form(*design_mid_d[k]) - first_form(*current_mid_d[k]);
     const Eigen::Matrix2d form_change = second_form(X, design_normal) - second_form(x, normal);
     out.membrane_strain = 0.5 * t_inv.transpose() * metric_change * t_inv;
     out.curvature_change_per_mm = t_inv.transpose() * form_change * t_inv;

@@ -132,7 +132,8 @@ class Tracer {
     for (const LineSample& s : line.samples) {
       if (s.arc_mm - last_arc < 0.25 * s.spacing_mm) continue;
       last_arc = s.arc_mm;
-      const int substeps = std::max(1, static_cast<int>(std::ceil(s.spacing_mm / options_.step_mm)));
+      const int substeps =
+          std::max(1, static_cast<int>(std::ceil(s.spacing_mm / options_.step_mm)));
       for (const double side : {1.0, -1.0}) {
         if (auto uv = sampler_.move(s.uv, side * s.spacing_mm * s.across, substeps)) {
           out.push_back(*uv);
@@ -159,7 +160,7 @@ class Tracer {
 
   // The largest fraction t of the Euler step that stays in the trace region.
   std::optional<std::pair<GridPoint, Evaluated>> last_inside(const GridPoint& uv,
-                                                            const Vec3& step) const {
+                                                             const Vec3& step) const {
     double lo = 0.0;
     double hi = 1.0;
     std::optional<std::pair<GridPoint, Evaluated>> best;

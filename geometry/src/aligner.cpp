@@ -47,8 +47,7 @@ const std::vector<Footpoint>& Aligner::project(const Eigen::Isometry3d& design_f
     }
   });
   footpoints_.resize(scan_.size());
-  design_.project_all_into(moved_, hints_, footpoints_, options_.threads,
-                           footpoint_tolerance_mm_);
+  design_.project_all_into(moved_, hints_, footpoints_, options_.threads, footpoint_tolerance_mm_);
   normals_.resize(scan_.size());
   residuals_.resize(scan_.size());
   extra_a_.resize(scan_.size());
@@ -67,8 +66,7 @@ void Aligner::gate_from_trimmed(double sigmas, const std::vector<double>& height
     if (kept[i] > 0) count += 1, sum_squares += heights[i] * heights[i];
   }
   const double variance =
-      count > 6 ? sum_squares / (count - 6) / trimmed_variance_factor(options_.trim_fraction)
-                : 0.0;
+      count > 6 ? sum_squares / (count - 6) / trimmed_variance_factor(options_.trim_fraction) : 0.0;
   gate_sigmas_ = sigmas;
   gate_mm_ = std::max(sigmas * std::sqrt(variance), kGateFloor_mm);
 }
@@ -82,9 +80,8 @@ void Aligner::describe(std::size_t i) {
     const Vec3 offset = moved_[i] - footpoints_[i].point;
     const Vec3& n = footpoints_[i].normal;
     const double d = footpoints_[i].distance_mm;
-    normals_[i] = footpoints_[i].region == FootpointRegion::Interior || d <= 1e-12
-                      ? n
-                      : Vec3(offset / d);
+    normals_[i] =
+        footpoints_[i].region == FootpointRegion::Interior || d <= 1e-12 ? n : Vec3(offset / d);
     residuals_[i] = normals_[i].dot(offset);
     heights_[i] = n.dot(offset);
     curvature_terms(i);
@@ -119,8 +116,8 @@ std::vector<double> Aligner::weights_for(const std::vector<double>& heights) con
       gated() ? gated_weights(heights, gate_mm_) : robust_weights(heights, options_);
   if (options_.edge_weight != 1.0) {
     for (std::size_t i = 0; i < w.size(); ++i) {
-      if (w[i] > 0 && distance_to_boundary_mm(design_.surface(), footpoints_[i]) <
-                          options_.edge_band_mm) {
+      if (w[i] > 0 &&
+          distance_to_boundary_mm(design_.surface(), footpoints_[i]) < options_.edge_band_mm) {
         w[i] *= options_.edge_weight;
       }
     }
@@ -185,10 +182,10 @@ double Aligner::displacement_mm(const Vec6& delta) const {
   return delta.tail<3>().norm() + delta.head<3>().norm() * radius_mm_;
 }
 
-double Aligner::pose_sigma_scale_mm(const NormalEquations& ne,
-                                    const std::vector<double>& w) const {
+double Aligner::pose_sigma_scale_mm(const NormalEquations& ne, const std::vector<double>& w) const {
   double squares = 0, total = 0;
-  for (std::size_t i = 0; i < w.size(); ++i) squares += w[i] * residuals_[i] * residuals_[i], total += w[i];
+  for (std::size_t i = 0; i < w.size(); ++i)
+    squares += w[i] * residuals_[i] * residuals_[i], total += w[i];
   if (total <= 6) return 0.0;
   const Mat6 inverse = ne.h.inverse();
   if (!inverse.allFinite()) return 0.0;

@@ -14,9 +14,9 @@
 #include <vector>
 
 #include "hint_corrector.hpp"
-#include "parallel.hpp"
 #include "hullform/core/expects.hpp"
 #include "hullform/geometry/registration.hpp"
+#include "parallel.hpp"
 
 namespace hullform::geometry::detail {
 
@@ -340,8 +340,8 @@ class Aligner {
   std::vector<Vec3> normals_;
   std::vector<double> residuals_;
   std::vector<double> heights_;  // offset along the surface normal: what outliers show in
-  std::vector<Vec3> extra_a_;  // curvature_terms(): further Hessian directions of an edge or
-  std::vector<Vec3> extra_b_;  // corner point (zero when none)
+  std::vector<Vec3> extra_a_;    // curvature_terms(): further Hessian directions of an edge or
+  std::vector<Vec3> extra_b_;    // corner point (zero when none)
   Vec3 scan_centroid_ = Vec3::Zero();
   double radius_mm_ = 0;
   int max_attempts_ = 12;

@@ -112,8 +112,8 @@ Vec2 Aligner::band_parameters(double width_mm) const {
   constexpr int kProbe = 32;
   for (int i = 0; i <= kProbe; ++i) {
     for (int j = 0; j <= kProbe; ++j) {
-      const SurfaceDerivatives sd = design_.derivatives(
-          d.u_min + (d.u_max - d.u_min) * i / kProbe, d.v_min + (d.v_max - d.v_min) * j / kProbe);
+      const SurfaceDerivatives sd = design_.derivatives(d.u_min + (d.u_max - d.u_min) * i / kProbe,
+                                                        d.v_min + (d.v_max - d.v_min) * j / kProbe);
       slowest_u = std::min(slowest_u, sd.du.norm());
       slowest_v = std::min(slowest_v, sd.dv.norm());
     }

@@ -49,18 +49,20 @@ BezierPatches::BezierPatches(const BSplineSurface& surface)
   const int q = degree_v_;
   auto select = [&]<int P, int Q>() {
     if (p == P && q == Q) {
-      evaluator_ = rational_ ? &BezierPatches::evaluate<P, Q, true>
-                             : &BezierPatches::evaluate<P, Q, false>;
+      evaluator_ =
+          rational_ ? &BezierPatches::evaluate<P, Q, true> : &BezierPatches::evaluate<P, Q, false>;
     }
   };
   [&]<int... I>(std::integer_sequence<int, I...>) {
     (([&]<int P>(std::integral_constant<int, P>) {
        [&]<int... J>(std::integer_sequence<int, J...>) {
          (select.template operator()<P, J + 1>(), ...);
-       }(std::make_integer_sequence<int, 5>{});
+       }
+       (std::make_integer_sequence<int, 5>{});
      }(std::integral_constant<int, I + 1>{})),
      ...);
-  }(std::make_integer_sequence<int, 5>{});
+  }
+  (std::make_integer_sequence<int, 5>{});
   if (evaluator_ == &BezierPatches::evaluate_any) return;  // degree > 5: evaluate the B-spline
 
   // Bezier extraction: raise every interior breakpoint to multiplicity p (resp. q).
@@ -101,8 +103,9 @@ int BezierPatches::locate(const std::vector<double>& breaks, double& t, double& 
   if (!(t >= lo)) t = lo;  // also NaN
   if (t > hi) t = hi;
   const auto last = static_cast<int>(breaks.size()) - 2;
-  int index = static_cast<int>(std::upper_bound(breaks.begin() + 1, breaks.end() - 1, t) -
-                               breaks.begin()) - 1;
+  int index =
+      static_cast<int>(std::upper_bound(breaks.begin() + 1, breaks.end() - 1, t) - breaks.begin()) -
+      1;
   index = std::clamp(index, 0, last);
   const double a = breaks[static_cast<std::size_t>(index)];
   const double b = breaks[static_cast<std::size_t>(index + 1)];

@@ -65,22 +65,21 @@ void check_knots(const char* name, int degree, int count, const std::vector<doub
   }
 }
 
-
 int find_span(const std::vector<double>& knots, int degree, int count, double t) {
   const int last = count - 1;
   if (t >= knots[static_cast<std::size_t>(last + 1)]) {
     // The last parameter belongs to the last non-empty span.
     int span = last;
-    while (span > degree && knots[static_cast<std::size_t>(span)] >=
-                                knots[static_cast<std::size_t>(span + 1)]) {
+    while (span > degree &&
+           knots[static_cast<std::size_t>(span)] >= knots[static_cast<std::size_t>(span + 1)]) {
       --span;
     }
     return span;
   }
   if (t <= knots[static_cast<std::size_t>(degree)]) {
     int span = degree;
-    while (span < last && knots[static_cast<std::size_t>(span + 1)] <=
-                              knots[static_cast<std::size_t>(degree)]) {
+    while (span < last &&
+           knots[static_cast<std::size_t>(span + 1)] <= knots[static_cast<std::size_t>(degree)]) {
       ++span;
     }
     return span;
@@ -103,7 +102,8 @@ void basis_values(const std::vector<double>& knots, int degree, int span, double
     right[static_cast<std::size_t>(j)] = knots[static_cast<std::size_t>(span + j)] - t;
     double saved = 0.0;
     for (int r = 0; r < j; ++r) {
-      const double denom = right[static_cast<std::size_t>(r + 1)] + left[static_cast<std::size_t>(j - r)];
+      const double denom =
+          right[static_cast<std::size_t>(r + 1)] + left[static_cast<std::size_t>(j - r)];
       const double temp = n[static_cast<std::size_t>(r)] / denom;
       n[static_cast<std::size_t>(r)] = saved + right[static_cast<std::size_t>(r + 1)] * temp;
       saved = left[static_cast<std::size_t>(j - r)] * temp;
@@ -113,8 +113,8 @@ void basis_values(const std::vector<double>& knots, int degree, int span, double
   out.span = span;
 }
 
-void basis_derivatives(const std::vector<double>& knots, int degree, int span, double t,
-                       int order, BasisDerivatives& out) {
+void basis_derivatives(const std::vector<double>& knots, int degree, int span, double t, int order,
+                       BasisDerivatives& out) {
   // The NURBS Book A2.3 with the triangular table ndu[j][r] (j: function, r: knot difference).
   constexpr int kN = kMaxDegree + 1;
   double ndu[kN][kN];

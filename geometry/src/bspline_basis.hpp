@@ -25,8 +25,8 @@ void basis_values(const std::vector<double>& knots, int degree, int span, double
                   BasisDerivatives& out);
 
 /// Basis values and derivatives up to `order` (<= 3; orders above it are zero).
-void basis_derivatives(const std::vector<double>& knots, int degree, int span, double t,
-                       int order, BasisDerivatives& out);
+void basis_derivatives(const std::vector<double>& knots, int degree, int span, double t, int order,
+                       BasisDerivatives& out);
 
 /// Appends to `problems` what is wrong with a knot vector `name` for `count` control points of
 /// degree `degree` (length, order, finiteness, clamping, interior multiplicity).

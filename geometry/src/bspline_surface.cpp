@@ -1,10 +1,9 @@
 #include "hullform/geometry/bspline_surface.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <sstream>
-
-#include <Eigen/Eigenvalues>
 
 #include "bspline_basis.hpp"
 #include "hullform/core/expects.hpp"
@@ -38,13 +37,16 @@ void insert_knot_once(int degree, std::vector<double>& knots, std::vector<Eigen:
   int s = 0;
   for (double knot : knots) s += (knot == t) ? 1 : 0;
   std::vector<Eigen::Vector4d> q(pw.size() + 1);
-  for (int i = 0; i <= k - degree; ++i) q[static_cast<std::size_t>(i)] = pw[static_cast<std::size_t>(i)];
-  for (int i = k - s; i < n; ++i) q[static_cast<std::size_t>(i + 1)] = pw[static_cast<std::size_t>(i)];
+  for (int i = 0; i <= k - degree; ++i)
+    q[static_cast<std::size_t>(i)] = pw[static_cast<std::size_t>(i)];
+  for (int i = k - s; i < n; ++i)
+    q[static_cast<std::size_t>(i + 1)] = pw[static_cast<std::size_t>(i)];
   for (int i = k - degree + 1; i <= k - s; ++i) {
-    const double alpha = (t - knots[static_cast<std::size_t>(i)]) /
-                         (knots[static_cast<std::size_t>(i + degree)] - knots[static_cast<std::size_t>(i)]);
-    q[static_cast<std::size_t>(i)] =
-        alpha * pw[static_cast<std::size_t>(i)] + (1.0 - alpha) * pw[static_cast<std::size_t>(i - 1)];
+    const double alpha =
+        (t - knots[static_cast<std::size_t>(i)]) /
+        (knots[static_cast<std::size_t>(i + degree)] - knots[static_cast<std::size_t>(i)]);
+    q[static_cast<std::size_t>(i)] = alpha * pw[static_cast<std::size_t>(i)] +
+                                     (1.0 - alpha) * pw[static_cast<std::size_t>(i - 1)];
   }
   knots.insert(knots.begin() + k + 1, t);
   pw = std::move(q);
@@ -56,10 +58,12 @@ int multiplicity(const std::vector<double>& knots, double t) {
 
 }  // namespace
 
-std::optional<std::string> BSplineSurface::check_definition(
-    int degree_u, int degree_v, const std::vector<double>& knots_u,
-    const std::vector<double>& knots_v, int n_u, int n_v, const std::vector<Vec3>& points,
-    const std::vector<double>& weights) {
+std::optional<std::string> BSplineSurface::check_definition(int degree_u, int degree_v,
+                                                            const std::vector<double>& knots_u,
+                                                            const std::vector<double>& knots_v,
+                                                            int n_u, int n_v,
+                                                            const std::vector<Vec3>& points,
+                                                            const std::vector<double>& weights) {
   std::vector<std::string> problems;
   if (degree_u < 1 || degree_u > kMaxDegree || degree_v < 1 || degree_v > kMaxDegree) {
     std::ostringstream out;
@@ -67,15 +71,15 @@ std::optional<std::string> BSplineSurface::check_definition(
     problems.push_back(out.str());
   } else if (n_u < degree_u + 1 || n_v < degree_v + 1) {
     std::ostringstream out;
-    out << "control net " << n_u << " x " << n_v << " is too small for degree [" << degree_u
-        << ", " << degree_v << "] (needs at least " << degree_u + 1 << " x " << degree_v + 1
-        << ")";
+    out << "control net " << n_u << " x " << n_v << " is too small for degree [" << degree_u << ", "
+        << degree_v << "] (needs at least " << degree_u + 1 << " x " << degree_v + 1 << ")";
     problems.push_back(out.str());
   } else {
     detail::check_knots("knots_u", degree_u, n_u, knots_u, problems);
     detail::check_knots("knots_v", degree_v, n_v, knots_v, problems);
   }
-  const std::size_t count = n_u > 0 && n_v > 0 ? static_cast<std::size_t>(n_u) * static_cast<std::size_t>(n_v) : 0;
+  const std::size_t count =
+      n_u > 0 && n_v > 0 ? static_cast<std::size_t>(n_u) * static_cast<std::size_t>(n_v) : 0;
   if (points.size() != count) {
     std::ostringstream out;
     out << "control net has " << points.size() << " points, expected " << n_u << " x " << n_v;
@@ -173,10 +177,10 @@ SurfaceDerivatives BSplineSurface::derivatives(double u, double v) const {
   v = detail::clamp_param(v, knots_v_.front(), knots_v_.back());
   BasisDerivatives bu;
   BasisDerivatives bv;
-  detail::basis_derivatives(knots_u_, degree_u_, detail::find_span(knots_u_, degree_u_, n_u_, u),
-                            u, 2, bu);
-  detail::basis_derivatives(knots_v_, degree_v_, detail::find_span(knots_v_, degree_v_, n_v_, v),
-                            v, 2, bv);
+  detail::basis_derivatives(knots_u_, degree_u_, detail::find_span(knots_u_, degree_u_, n_u_, u), u,
+                            2, bu);
+  detail::basis_derivatives(knots_v_, degree_v_, detail::find_span(knots_v_, degree_v_, n_v_, v), v,
+                            2, bv);
   // Sum over v first: t[k] = sum_s Nv^(k)_s P_rs for each row r, then over u.
   Vec3 a[3][3];  // a[ku][kv] homogeneous numerator derivatives
   double w[3][3] = {};
@@ -423,8 +427,7 @@ BSplineSurface crop_u(const BSplineSurface& s, double u0, double u1) {
   const int last_u0 =
       static_cast<int>(std::upper_bound(knots.begin(), knots.end(), u0) - knots.begin()) - 1;
   const int a = last_u0 - p + 1;
-  const int b =
-      static_cast<int>(std::lower_bound(knots.begin(), knots.end(), u1) - knots.begin());
+  const int b = static_cast<int>(std::lower_bound(knots.begin(), knots.end(), u1) - knots.begin());
   std::vector<double> new_knots(static_cast<std::size_t>(p + 1), u0);
   for (int k = last_u0 + 1; k < b; ++k) new_knots.push_back(knots[static_cast<std::size_t>(k)]);
   for (int k = 0; k <= p; ++k) new_knots.push_back(u1);
@@ -436,8 +439,8 @@ BSplineSurface crop_u(const BSplineSurface& s, double u0, double u1) {
       if (s.is_rational()) weights.push_back(s.weight(i, j));
     }
   }
-  return BSplineSurface(p, s.degree_v(), std::move(new_knots), s.knots_v(), b - a + 1,
-                        s.count_v(), std::move(points), std::move(weights));
+  return BSplineSurface(p, s.degree_v(), std::move(new_knots), s.knots_v(), b - a + 1, s.count_v(),
+                        std::move(points), std::move(weights));
 }
 }  // namespace
 

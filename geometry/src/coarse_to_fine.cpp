@@ -88,8 +88,8 @@ std::pair<Eigen::Isometry3d, std::vector<Vec2>> refine_on_subsets(
     aligner.set_footpoint_tolerance(kStartingPointTolerance_mm);
     aligner.set_hint_corrector(&corrector);
     if (!previous.empty()) {
-      aligner.set_hints(hints_from_subset(subset, previous, previous_footpoints, t, corrector,
-                                          options.threads));
+      aligner.set_hints(
+          hints_from_subset(subset, previous, previous_footpoints, t, corrector, options.threads));
     }
     t = aligner.refine_point_to_plane(t, options.max_iterations).pose;
     previous = subset;

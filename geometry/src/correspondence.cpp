@@ -127,7 +127,8 @@ Result<MappingGrid> map_correspondences(const FootpointSolver& measured, int row
                                         const CorrespondenceOptions& options) {
   if (rows < 2 || cols < 2) {
     return make_error(ErrorCode::InvalidInput, "mapping grid must be at least 2 x 2 nodes, got " +
-                                                   std::to_string(rows) + " x " + std::to_string(cols));
+                                                   std::to_string(rows) + " x " +
+                                                   std::to_string(cols));
   }
   const auto count = static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols);
   if (design_points.size() != count || developed_points.size() != count) {

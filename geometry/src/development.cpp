@@ -1,20 +1,19 @@
 #include "hullform/geometry/development.hpp"
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/QR>
+#include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
 #include <sstream>
 
-#include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
-#include <Eigen/QR>
-#include <Eigen/SparseCholesky>
-
 #include "bspline_basis.hpp"
 #include "geodesic_distance.hpp"
-#include "parallel.hpp"
 #include "hullform/geometry/registration.hpp"
+#include "parallel.hpp"
 
 namespace hullform::geometry {
 namespace {
@@ -59,8 +58,8 @@ Grid make_grid(const BSplineSurface& design, int rows, int cols) {
 
 // Geodesic lengths of every grid edge and both diagonals of every quad.
 struct EdgeLengths {
-  std::vector<double> along_u;  // (i, j)-(i+1, j), index i * cols + j
-  std::vector<double> along_v;  // (i, j)-(i, j+1), index i * (cols - 1) + j
+  std::vector<double> along_u;        // (i, j)-(i+1, j), index i * cols + j
+  std::vector<double> along_v;        // (i, j)-(i, j+1), index i * (cols - 1) + j
   std::vector<double> diagonal;       // (i, j)-(i+1, j+1), index i * (cols - 1) + j
   std::vector<double> anti_diagonal;  // (i+1, j)-(i, j+1), index i * (cols - 1) + j
 };
@@ -79,7 +78,8 @@ EdgeLengths edge_lengths(const ExtendedSurface& s, const Grid& g, int threads) {
   std::vector<double> lengths(edges.size());
   auto run = [&](std::size_t begin, std::size_t end) {
     for (std::size_t k = begin; k < end; ++k)
-      lengths[k] = geodesic_length(s, g.params[to_size(edges[k][0])], g.params[to_size(edges[k][1])]);
+      lengths[k] =
+          geodesic_length(s, g.params[to_size(edges[k][0])], g.params[to_size(edges[k][1])]);
   };
   // Each edge is its own answer: any split gives the same lengths.
   detail::parallel_for_chunks(edges.size(), threads, run, 2048);
@@ -100,9 +100,9 @@ EdgeLengths edge_lengths(const ExtendedSurface& s, const Grid& g, int threads) {
 // A rest triangle: the developed map is linear on it, F = sum_k b_k grad_k^T.
 struct Triangle {
   std::array<int, 3> nodes{};
-  Mat32 grad = Mat32::Zero();    // row k: gradient of vertex k's hat function, rest coordinates
-  double weight = 0.0;           // half the rest area: each quad is covered twice
-  Mat32 frame = Mat32::Zero();   // rest coordinates -> design tangent directions
+  Mat32 grad = Mat32::Zero();   // row k: gradient of vertex k's hat function, rest coordinates
+  double weight = 0.0;          // half the rest area: each quad is covered twice
+  Mat32 frame = Mat32::Zero();  // rest coordinates -> design tangent directions
 };
 
 // Rest shape from the three side lengths; false for a (nearly) degenerate triangle.
@@ -140,7 +140,8 @@ std::vector<Triangle> make_triangles(const Grid& g, const EdgeLengths& e) {
     for (int j = 0; j + 1 < g.cols; ++j) {
       const int n00 = g.node(i, j), n10 = g.node(i + 1, j), n01 = g.node(i, j + 1),
                 n11 = g.node(i + 1, j + 1);
-      const double u0 = e.along_u[to_size(i * g.cols + j)], u1 = e.along_u[to_size(i * g.cols + j + 1)];
+      const double u0 = e.along_u[to_size(i * g.cols + j)],
+                   u1 = e.along_u[to_size(i * g.cols + j + 1)];
       const double v0 = e.along_v[to_size(i * (g.cols - 1) + j)];
       const double v1 = e.along_v[to_size((i + 1) * (g.cols - 1) + j)];
       const double d1 = e.diagonal[to_size(i * (g.cols - 1) + j)];
@@ -185,8 +186,8 @@ class TriangleSystem {
           if (r < 0 || c < 0 || r < c) continue;
           const int* begin = matrix_.innerIndexPtr() + matrix_.outerIndexPtr()[c];
           const int* end = matrix_.innerIndexPtr() + matrix_.outerIndexPtr()[c + 1];
-          slots_[k * 36 + to_size(a * 6 + b)] = static_cast<int>(std::lower_bound(begin, end, r) -
-                                                                  matrix_.innerIndexPtr());
+          slots_[k * 36 + to_size(a * 6 + b)] =
+              static_cast<int>(std::lower_bound(begin, end, r) - matrix_.innerIndexPtr());
         }
     }
     rhs_ = Eigen::VectorXd::Zero(size_);
@@ -269,7 +270,8 @@ Eigen::Matrix2d green_strain(const Eigen::Matrix2d& f) {
 
 double energy(const std::vector<Triangle>& triangles, const Placement& b) {
   double sum = 0.0;
-  for (const Triangle& t : triangles) sum += t.weight * green_strain(deformation(t, b)).squaredNorm();
+  for (const Triangle& t : triangles)
+    sum += t.weight * green_strain(deformation(t, b)).squaredNorm();
   return sum;
 }
 
@@ -288,14 +290,17 @@ void strain_derivatives(const Triangle& t, const Placement& b, bool exact, Mat6&
     d12.segment<2>(2 * k) = 0.5 * (g2 * f.col(0) + g1 * f.col(1));
   }
   gradient = t.weight * (e(0, 0) * d11 + e(1, 1) * d22 + 2.0 * e(0, 1) * d12);
-  hessian = t.weight * (d11 * d11.transpose() + d22 * d22.transpose() + 2.0 * d12 * d12.transpose());
+  hessian =
+      t.weight * (d11 * d11.transpose() + d22 * d22.transpose() + 2.0 * d12 * d12.transpose());
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig;
   eig.computeDirect(e);
   const Eigen::Vector2d positive = exact ? eig.eigenvalues() : eig.eigenvalues().cwiseMax(0.0);
-  const Eigen::Matrix2d stretch = eig.eigenvectors() * positive.asDiagonal() * eig.eigenvectors().transpose();
+  const Eigen::Matrix2d stretch =
+      eig.eigenvectors() * positive.asDiagonal() * eig.eigenvectors().transpose();
   const Eigen::Matrix3d coupling = t.grad * stretch * t.grad.transpose();
   for (int k = 0; k < 3; ++k)
-    for (int l = 0; l < 3; ++l) hessian.block<2, 2>(2 * k, 2 * l).diagonal().array() += t.weight * coupling(k, l);
+    for (int l = 0; l < 3; ++l)
+      hessian.block<2, 2>(2 * k, 2 * l).diagonal().array() += t.weight * coupling(k, l);
 }
 
 // Least-squares conformal map (Levy et al. 2002): minimises the anti-conformal part of F with
@@ -372,13 +377,15 @@ NewtonOutcome minimise_strain(int nodes, const std::vector<Triangle>& triangles,
         Vec6 g;
         strain_derivatives(triangles[k], b, exact, h, g);
         system.add(k, triangles[k], h, g);
-        for (int a = 0; a < 6; ++a) full_gradient(2 * triangles[k].nodes[to_size(a / 2)] + a % 2) += g(a);
+        for (int a = 0; a < 6; ++a)
+          full_gradient(2 * triangles[k].nodes[to_size(a / 2)] + a % 2) += g(a);
       }
       solved = system.solve(step, /*require_positive=*/true);
       if (solved) break;
     }
     for (int damping = 0; !solved && damping < 8; ++damping) {
-      system.add_to_diagonal(std::pow(10.0, damping - 10) * std::max(system.max_diagonal(), 1e-300));
+      system.add_to_diagonal(std::pow(10.0, damping - 10) *
+                             std::max(system.max_diagonal(), 1e-300));
       solved = system.solve(step);
     }
     const double slope = 2.0 * full_gradient.dot(step);  // directional derivative of the energy
@@ -443,10 +450,13 @@ std::vector<NodeStrain> node_strains(const BSplineSurface& design, const Grid& g
     const Vec3 e2 = normal.cross(e1);
     Mat32 basis;
     basis << e1, e2;
-    const Eigen::Matrix2d local = basis.transpose() * strain[to_size(n)] * basis / weight[to_size(n)];
+    const Eigen::Matrix2d local =
+        basis.transpose() * strain[to_size(n)] * basis / weight[to_size(n)];
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig;
     eig.computeDirect(local);
-    auto engineering = [](double green) { return std::sqrt(std::max(0.0, 1.0 + 2.0 * green)) - 1.0; };
+    auto engineering = [](double green) {
+      return std::sqrt(std::max(0.0, 1.0 + 2.0 * green)) - 1.0;
+    };
     NodeStrain& s = out[to_size(n)];
     s.major = engineering(eig.eigenvalues()(1));
     s.minor = engineering(eig.eigenvalues()(0));
@@ -465,13 +475,15 @@ std::vector<double> halve_spans(const std::vector<double>& knots, int degree) {
   std::vector<double> out;
   for (std::size_t k = 0; k + 1 < knots.size(); ++k) {
     out.push_back(knots[k]);
-    if (knots[k + 1] > knots[k] && k >= to_size(degree)) out.push_back(0.5 * (knots[k] + knots[k + 1]));
+    if (knots[k + 1] > knots[k] && k >= to_size(degree))
+      out.push_back(0.5 * (knots[k] + knots[k + 1]));
   }
   out.push_back(knots.back());
   return out;
 }
 
-Eigen::MatrixXd collocation(const std::vector<double>& knots, int degree, const std::vector<double>& at) {
+Eigen::MatrixXd collocation(const std::vector<double>& knots, int degree,
+                            const std::vector<double>& at) {
   const int count = static_cast<int>(knots.size()) - degree - 1;
   Eigen::MatrixXd n = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(at.size()), count);
   for (std::size_t r = 0; r < at.size(); ++r) {
@@ -500,8 +512,8 @@ SurfaceFit fit_nodes(const std::vector<double>& ku, int pu, const std::vector<do
   const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qu(nu), qv(nv);
   if (qu.rank() < nu.cols() || qv.rank() < nv.cols()) return fit;
   auto solve = [&](const Eigen::MatrixXd& values) -> Eigen::MatrixXd {
-    const Eigen::MatrixXd along_u = qu.solve(values);                  // n_u x cols
-    return qv.solve(along_u.transpose()).transpose();                 // n_u x n_v
+    const Eigen::MatrixXd along_u = qu.solve(values);  // n_u x cols
+    return qv.solve(along_u.transpose()).transpose();  // n_u x n_v
   };
   const Eigen::MatrixXd px = solve(x), py = solve(y);
   const Eigen::MatrixXd rx = nu * px * nv.transpose() - x, ry = nu * py * nv.transpose() - y;
@@ -522,7 +534,8 @@ struct DevelopedSurface {
 DevelopedSurface fit_developed(const BSplineSurface& design, const Grid& g, const Placement& b,
                                double tolerance_mm) {
   const ParamDomain d = design.domain();
-  const int pu = std::min(design.degree_u(), g.rows - 1), pv = std::min(design.degree_v(), g.cols - 1);
+  const int pu = std::min(design.degree_u(), g.rows - 1),
+            pv = std::min(design.degree_v(), g.cols - 1);
   std::vector<double> us, vs;
   for (int i = 0; i < g.rows; ++i) us.push_back(g.params[to_size(g.node(i, 0))].x());
   for (int j = 0; j < g.cols; ++j) vs.push_back(g.params[to_size(g.node(0, j))].y());
@@ -538,8 +551,10 @@ DevelopedSurface fit_developed(const BSplineSurface& design, const Grid& g, cons
     if (degree == design_degree && count <= nodes) return knots;
     return uniform_clamped_knots(degree, std::min(count, nodes), lo, hi);
   };
-  std::vector<double> ku = start(design.knots_u(), pu, design.degree_u(), design.count_u(), g.rows, d.u_min, d.u_max);
-  std::vector<double> kv = start(design.knots_v(), pv, design.degree_v(), design.count_v(), g.cols, d.v_min, d.v_max);
+  std::vector<double> ku =
+      start(design.knots_u(), pu, design.degree_u(), design.count_u(), g.rows, d.u_min, d.u_max);
+  std::vector<double> kv =
+      start(design.knots_v(), pv, design.degree_v(), design.count_v(), g.cols, d.v_min, d.v_max);
   SurfaceFit best = fit_nodes(ku, pu, kv, pv, us, vs, x, y);
   if (!best.ok) {  // RA's knots leave a span without nodes: uniform knots always have some
     ku = uniform_clamped_knots(pu, std::min(design.count_u(), g.rows), d.u_min, d.u_max);
@@ -597,12 +612,14 @@ double lowest_height(const BSplineSurface& s, const Vec3& up, int samples_u, int
   const detail::BezierPatches patches(s);
   const std::array<double, 2> lo{d.u_min, d.v_min}, hi{d.u_max, d.v_max};
   auto sample_param = [&](int i, int n, int axis) {
-    return i == n - 1 ? hi[to_size(axis)] : lo[to_size(axis)] + (hi[to_size(axis)] - lo[to_size(axis)]) * i / (n - 1);
+    return i == n - 1 ? hi[to_size(axis)]
+                      : lo[to_size(axis)] + (hi[to_size(axis)] - lo[to_size(axis)]) * i / (n - 1);
   };
   std::vector<double> height(to_size(samples_u * samples_v));
   for (int i = 0; i < samples_u; ++i)
     for (int j = 0; j < samples_v; ++j)
-      height[to_size(i * samples_v + j)] = up.dot(s.point(sample_param(i, samples_u, 0), sample_param(j, samples_v, 1)));
+      height[to_size(i * samples_v + j)] =
+          up.dot(s.point(sample_param(i, samples_u, 0), sample_param(j, samples_v, 1)));
   std::vector<std::pair<double, int>> seeds;
   for (int i = 0; i < samples_u; ++i)
     for (int j = 0; j < samples_v; ++j) {
@@ -622,7 +639,8 @@ double lowest_height(const BSplineSurface& s, const Vec3& up, int samples_u, int
   double lowest = seeds.front().first;
   const double span = std::max(hi[0] - lo[0], hi[1] - lo[1]);
   for (const auto& [h0, index] : seeds) {
-    Eigen::Vector2d x(sample_param(index / samples_v, samples_u, 0), sample_param(index % samples_v, samples_v, 1));
+    Eigen::Vector2d x(sample_param(index / samples_v, samples_u, 0),
+                      sample_param(index % samples_v, samples_v, 1));
     double h = h0;
     for (int iteration = 0; iteration < 60; ++iteration) {
       const SurfaceDerivatives e = patches.derivatives(x.x(), x.y());
@@ -631,7 +649,8 @@ double lowest_height(const BSplineSurface& s, const Vec3& up, int samples_u, int
       hess << up.dot(e.duu), up.dot(e.duv), up.dot(e.duv), up.dot(e.dvv);
       std::array<bool, 2> free{};
       for (int a = 0; a < 2; ++a) {
-        const bool at_lo = x(a) <= lo[to_size(a)] && g(a) > 0, at_hi = x(a) >= hi[to_size(a)] && g(a) < 0;
+        const bool at_lo = x(a) <= lo[to_size(a)] && g(a) > 0,
+                   at_hi = x(a) >= hi[to_size(a)] && g(a) < 0;
         free[to_size(a)] = !at_lo && !at_hi;
       }
       Eigen::Vector2d step = Eigen::Vector2d::Zero();
@@ -719,8 +738,8 @@ Result<Development> develop(const BSplineSurface& design, const DevelopmentOptio
                       "development: node grid " + std::to_string(options.rows) + " x " +
                           std::to_string(options.cols) + " must be between 2 x 2 and 1000 x 1000");
   }
-  if (!(options.step_tolerance_mm > 0) || !(options.fit_tolerance_mm > 0) || options.max_iterations < 1 ||
-      options.threads < 0) {
+  if (!(options.step_tolerance_mm > 0) || !(options.fit_tolerance_mm > 0) ||
+      options.max_iterations < 1 || options.threads < 0) {
     return make_error(ErrorCode::InvalidInput,
                       "development: step and fit tolerances must be positive, max_iterations >= 1, "
                       "threads >= 0");
@@ -736,10 +755,12 @@ Result<Development> develop(const BSplineSurface& design, const DevelopmentOptio
   const Grid grid = make_grid(design, options.rows, options.cols);
   for (int n = 0; n < grid.count(); ++n)
     if (!grid.points[to_size(n)].allFinite())
-      return make_error(ErrorCode::InvalidInput, "development: surface point not finite at " + node_name(grid, n));
+      return make_error(ErrorCode::InvalidInput,
+                        "development: surface point not finite at " + node_name(grid, n));
   const ExtendedSurface extended(design);
   const int threads = static_cast<int>(detail::thread_count(options.threads));
-  const std::vector<Triangle> triangles = make_triangles(grid, edge_lengths(extended, grid, threads));
+  const std::vector<Triangle> triangles =
+      make_triangles(grid, edge_lengths(extended, grid, threads));
   std::vector<bool> covered(to_size(grid.count()), false);
   for (const Triangle& t : triangles)
     for (int n : t.nodes) covered[to_size(n)] = true;
@@ -752,14 +773,17 @@ Result<Development> develop(const BSplineSurface& design, const DevelopmentOptio
   // Pins: the two far ends of the longer grid diagonal.
   const int corners[4] = {grid.node(0, 0), grid.node(grid.rows - 1, grid.cols - 1),
                           grid.node(grid.rows - 1, 0), grid.node(0, grid.cols - 1)};
-  const double diag_a = (grid.points[to_size(corners[0])] - grid.points[to_size(corners[1])]).norm();
-  const double diag_b = (grid.points[to_size(corners[2])] - grid.points[to_size(corners[3])]).norm();
+  const double diag_a =
+      (grid.points[to_size(corners[0])] - grid.points[to_size(corners[1])]).norm();
+  const double diag_b =
+      (grid.points[to_size(corners[2])] - grid.points[to_size(corners[3])]).norm();
   const int pin0 = diag_a >= diag_b ? corners[0] : corners[2];
   const int pin1 = diag_a >= diag_b ? corners[1] : corners[3];
 
   Placement b;
   if (!conformal_start(grid.count(), triangles, pin0, pin1, std::max(diag_a, diag_b), b))
-    return make_error(ErrorCode::InvalidInput, "development: degenerate surface: the conformal map is singular");
+    return make_error(ErrorCode::InvalidInput,
+                      "development: degenerate surface: the conformal map is singular");
   const NewtonOutcome newton = minimise_strain(grid.count(), triangles, pin0, pin1, options, b);
   if (newton.failed || !b.allFinite())
     return make_error(ErrorCode::Internal, "development: the strain minimisation broke down");
@@ -808,7 +832,8 @@ Result<Development> develop(const BSplineSurface& design, const DevelopmentOptio
     node.strain_major = s.major;
     node.strain_minor = s.minor;
     node.major_direction = s.direction;
-    node.major_direction_developed = Vec3(s.developed_direction.x(), s.developed_direction.y(), 0.0);
+    node.major_direction_developed =
+        Vec3(s.developed_direction.x(), s.developed_direction.y(), 0.0);
     const double largest = std::max(std::abs(s.major), std::abs(s.minor));
     out.max_strain = std::max(out.max_strain, largest);
     sum += largest;

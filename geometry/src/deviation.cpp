@@ -1,12 +1,12 @@
 #include "hullform/geometry/deviation.hpp"
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
 #include <utility>
 
-#include <Eigen/Dense>
 #include "hullform/core/expects.hpp"
 #include "parallel.hpp"
 #include "point_index.hpp"
@@ -24,8 +24,8 @@ double percentile(std::vector<double> values, double q) {
                    values.end());
   const double low = values[lower];
   if (upper == lower) return low;
-  const double high = *std::min_element(values.begin() + static_cast<std::ptrdiff_t>(upper),
-                                        values.end());
+  const double high =
+      *std::min_element(values.begin() + static_cast<std::ptrdiff_t>(upper), values.end());
   return low + (rank - static_cast<double>(lower)) * (high - low);
 }
 
@@ -127,7 +127,8 @@ class NeighbourPlane {
     Eigen::Vector3d plane(median_in_place(scratch_), 0.0, 0.0);
     off_.resize(rows_.size());
     for (int round = 0; round < 3; ++round) {
-      for (std::size_t k = 0; k < rows_.size(); ++k) off_[k] = std::abs(values_[k] - rows_[k].dot(plane));
+      for (std::size_t k = 0; k < rows_.size(); ++k)
+        off_[k] = std::abs(values_[k] - rows_[k].dot(plane));
       scratch_ = off_;
       const double cut = std::max(3.0 * median_in_place(scratch_), 1e-6);
       Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
@@ -206,20 +207,24 @@ std::vector<char> local_outliers(std::span<const Footpoint> footpoints,
   PointTree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
   tree.buildIndex();
   std::vector<double> magnitude(samples.size());  // in grid order
-  detail::parallel_for_chunks(samples.size(), options.threads, [&](std::size_t begin, std::size_t end) {
-    NeighbourPlane plane;
-    std::vector<std::uint32_t> index(wanted);
-    std::vector<double> squared_mm2(wanted);
-    for (std::size_t k = begin; k < end; ++k) {
-      const std::size_t found =
-          tree.knnSearch(cloud.points[k].data(), wanted, index.data(), squared_mm2.data());
-      const std::span<const std::uint32_t> neighbours(index.data(), found);
-      magnitude[k] = std::abs(samples[k].height_mm - plane.height_at(cloud.points, samples, k, neighbours));
-    }
-  });
+  detail::parallel_for_chunks(
+      samples.size(), options.threads, [&](std::size_t begin, std::size_t end) {
+        NeighbourPlane plane;
+        std::vector<std::uint32_t> index(wanted);
+        std::vector<double> squared_mm2(wanted);
+        for (std::size_t k = begin; k < end; ++k) {
+          const std::size_t found =
+              tree.knnSearch(cloud.points[k].data(), wanted, index.data(), squared_mm2.data());
+          const std::span<const std::uint32_t> neighbours(index.data(), found);
+          magnitude[k] = std::abs(samples[k].height_mm -
+                                  plane.height_at(cloud.points, samples, k, neighbours));
+        }
+      });
   std::vector<double> scratch = magnitude;
-  const double gate_mm = std::max(options.sigmas * 1.4826 * median_in_place(scratch), options.min_gate_mm);
-  for (std::size_t k = 0; k < magnitude.size(); ++k) flagged[order[k]] = magnitude[k] > gate_mm ? 1 : 0;
+  const double gate_mm =
+      std::max(options.sigmas * 1.4826 * median_in_place(scratch), options.min_gate_mm);
+  for (std::size_t k = 0; k < magnitude.size(); ++k)
+    flagged[order[k]] = magnitude[k] > gate_mm ? 1 : 0;
   return flagged;
 }
 

@@ -135,13 +135,12 @@ ScoredPose accelerated(DualObjective& objective, const ScanIncrements& increment
 }  // namespace
 
 Result<DualAlignmentResult> align_dual(const FootpointSolver& design,
-                                       const FootpointSolver& developed,
-                                       std::span<const Vec3> scan, const Eigen::Isometry3d& start,
+                                       const FootpointSolver& developed, std::span<const Vec3> scan,
+                                       const Eigen::Isometry3d& start,
                                        const DualAlignmentOptions& options) {
   if (scan.size() < 3) {
-    return make_error(ErrorCode::InvalidInput,
-                      "dual alignment needs at least 3 scan points, got " +
-                          std::to_string(scan.size()));
+    return make_error(ErrorCode::InvalidInput, "dual alignment needs at least 3 scan points, got " +
+                                                   std::to_string(scan.size()));
   }
   DualObjective objective(design, developed, scan, options.threads);
   const ScanIncrements increments(scan);

@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <array>
-#include <limits>
 #include <cmath>
+#include <limits>
 #include <thread>
 
 #include "bezier_patches.hpp"
@@ -71,9 +71,12 @@ Vec2 newton_step(const SurfaceDerivatives& d, const Vec3& r, double gu, double g
 
 const char* to_string(FootpointRegion region) {
   switch (region) {
-    case FootpointRegion::Interior: return "interior";
-    case FootpointRegion::Edge: return "edge";
-    case FootpointRegion::Corner: return "corner";
+    case FootpointRegion::Interior:
+      return "interior";
+    case FootpointRegion::Edge:
+      return "edge";
+    case FootpointRegion::Corner:
+      return "corner";
   }
   return "interior";
 }
@@ -194,12 +197,13 @@ struct FootpointSolver::Impl {
     for (int edge = 0; edge < 4; ++edge) {
       if (!collapsed[edge]) continue;
       const bool along_v = edge < 2;  // edges u = const run along v
-      const double at = edge == 0 ? domain.u_min : edge == 1 ? domain.u_max
-                      : edge == 2 ? domain.v_min : domain.v_max;
+      const double at = edge == 0   ? domain.u_min
+                        : edge == 1 ? domain.u_max
+                        : edge == 2 ? domain.v_min
+                                    : domain.v_max;
       if ((along_v ? fp.u : fp.v) != at) continue;
-      const double inward = (edge % 2 == 0 ? 1.0 : -1.0) *
-                            1e-3 * (along_v ? domain.u_max - domain.u_min
-                                            : domain.v_max - domain.v_min);
+      const double inward = (edge % 2 == 0 ? 1.0 : -1.0) * 1e-3 *
+                            (along_v ? domain.u_max - domain.u_min : domain.v_max - domain.v_min);
       for (double t : along_v ? seed_v : seed_u) {
         const Vec2 start = along_v ? Vec2(at + inward, t) : Vec2(t, at + inward);
         const SurfaceDerivatives e = patches.derivatives(start.x(), start.y());
@@ -365,8 +369,7 @@ std::vector<Footpoint> FootpointSolver::project_all(std::span<const Vec3> points
 }
 
 std::vector<Footpoint> FootpointSolver::project_all(std::span<const Vec3> points,
-                                                    std::span<const Vec2> uv_hints,
-                                                    int threads,
+                                                    std::span<const Vec2> uv_hints, int threads,
                                                     double step_tolerance_mm) const {
   HF_EXPECTS(points.size() == uv_hints.size());
   std::vector<Footpoint> out(points.size());
@@ -378,9 +381,9 @@ std::vector<Footpoint> FootpointSolver::project_all(std::span<const Vec3> points
   return out;
 }
 
-void FootpointSolver::project_all_into(std::span<const Vec3> points,
-                                       std::span<const Vec2> uv_hints, std::span<Footpoint> out,
-                                       int threads, double step_tolerance_mm) const {
+void FootpointSolver::project_all_into(std::span<const Vec3> points, std::span<const Vec2> uv_hints,
+                                       std::span<Footpoint> out, int threads,
+                                       double step_tolerance_mm) const {
   HF_EXPECTS(points.size() == uv_hints.size() && points.size() == out.size());
   detail::parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
     for (std::size_t i = begin; i < end; ++i) {

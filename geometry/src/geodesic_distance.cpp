@@ -34,7 +34,8 @@ struct QuadraturePoint {
 
 // Gauss points on [0, 1], split where the straight path p -> q crosses a knot line so that
 // every piece lies on one polynomial patch.
-std::vector<QuadraturePoint> path_quadrature(const ExtendedSurface& s, const Vec2& p, const Vec2& q) {
+std::vector<QuadraturePoint> path_quadrature(const ExtendedSurface& s, const Vec2& p,
+                                             const Vec2& q) {
   std::vector<double> cuts{0.0, 1.0};
   auto add_crossings = [&](const std::vector<double>& breaks, double a, double b) {
     if (a == b) return;
@@ -52,7 +53,8 @@ std::vector<QuadraturePoint> path_quadrature(const ExtendedSurface& s, const Vec
     const double a = cuts[k], b = cuts[k + 1];
     if (b - a < 1e-12) continue;
     for (std::size_t g = 0; g < kGauss5Nodes.size(); ++g)
-      points.push_back({0.5 * (a + b) + 0.5 * (b - a) * kGauss5Nodes[g], 0.5 * (b - a) * kGauss5Weights[g]});
+      points.push_back(
+          {0.5 * (a + b) + 0.5 * (b - a) * kGauss5Nodes[g], 0.5 * (b - a) * kGauss5Weights[g]});
   }
   return points;
 }

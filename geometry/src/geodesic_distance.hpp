@@ -27,7 +27,8 @@ class ExtendedSurface {
     SurfaceDerivatives d = patches_.derivatives(uc, vc);
     if (uc == u && vc == v) return d;
     const double du = u - uc, dv = v - vc;
-    d.point += d.du * du + d.dv * dv + 0.5 * (d.duu * du * du + 2.0 * d.duv * du * dv + d.dvv * dv * dv);
+    d.point +=
+        d.du * du + d.dv * dv + 0.5 * (d.duu * du * du + 2.0 * d.duv * du * dv + d.dvv * dv * dv);
     d.du += d.duu * du + d.duv * dv;
     d.dv += d.duv * du + d.dvv * dv;
     return d;

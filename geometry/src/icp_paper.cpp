@@ -1,9 +1,8 @@
 // The paper's registration (Park, Shin & Ko 2007 §5.1.3-5.1.4): Besl & McKay's point-to-point
 // ICP, each step Horn's closed-form absolute orientation (Eqs. 6-11).
 
-#include <limits>
-
 #include <Eigen/Eigenvalues>
+#include <limits>
 
 #include "aligner.hpp"
 

@@ -8,8 +8,8 @@
 
 namespace hullform::geometry {
 
-Result<BSplineSurface> mid_surface(const BSplineSurface& face, const Vec3& up,
-                                   double thickness_mm, SurfaceFitOptions layout) {
+Result<BSplineSurface> mid_surface(const BSplineSurface& face, const Vec3& up, double thickness_mm,
+                                   SurfaceFitOptions layout) {
   if (!(thickness_mm > 0.0) || !std::isfinite(thickness_mm) || !up.allFinite() ||
       up.norm() < 1e-12) {
     return make_error(ErrorCode::InvalidInput,

@@ -128,7 +128,8 @@ Refinement refine_minimax_active(const FootpointSolver& design, std::span<const 
     const Refinement fit = on_active.refine_minimax(t, std::vector<double>(active.size(), 1.0));
     result.iterations += fit.iterations;
     double active_max_mm = 0;
-    for (const Footpoint& f : on_active.footpoints()) active_max_mm = std::max(active_max_mm, f.distance_mm);
+    for (const Footpoint& f : on_active.footpoints())
+      active_max_mm = std::max(active_max_mm, f.distance_mm);
     aligner.project(fit.pose);
     double max_mm = 0;
     for (std::size_t i = 0; i < counted.size(); ++i) {

@@ -93,9 +93,9 @@ std::optional<Vec2> safe_newton_step(const SurfaceDerivatives& d, const Vec3& p,
 }
 
 // The correction step of the points that `done` does not mark (all free) onto `surface`:
-// their parameters become their footpoints there, to kStepToleranceMm, as project_parameters() gives
-// them, but where one Newton step from the current parameters is enough (safe_newton_step,
-// if `newton_shortcut`) it costs one evaluation of the surface instead of the search's two.
+// their parameters become their footpoints there, to kStepToleranceMm, as project_parameters()
+// gives them, but where one Newton step from the current parameters is enough (safe_newton_step, if
+// `newton_shortcut`) it costs one evaluation of the surface instead of the search's two.
 void correct_rest(const BSplineSurface& surface, std::span<const Vec3> points, Parameters& params,
                   std::span<const std::uint8_t> done, bool newton_shortcut, int threads) {
   const FootpointSolver solver(surface);
@@ -187,9 +187,8 @@ Result<Corrected> correct_on_subset(const Correction& c, std::span<const Vec3> p
 
 }  // namespace
 
-std::vector<double> project_parameters(const BSplineSurface& surface,
-                                       std::span<const Vec3> points, Parameters& params,
-                                       int threads, double step_tolerance_mm) {
+std::vector<double> project_parameters(const BSplineSurface& surface, std::span<const Vec3> points,
+                                       Parameters& params, int threads, double step_tolerance_mm) {
   const FootpointSolver solver(surface);
   const ParamDomain domain = surface.domain();
   std::vector<double> distance_mm(points.size());

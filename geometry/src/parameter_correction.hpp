@@ -14,9 +14,8 @@ constexpr double kStepToleranceMm = 1e-5;
 // them. `step_tolerance_mm` as FootpointSolver::project: a correction step needs no last
 // digit (a footpoint off by e along the surface changes the distance by about e^2 / distance);
 // the reported residual takes every point free, at full precision (0).
-std::vector<double> project_parameters(const BSplineSurface& surface,
-                                       std::span<const Vec3> points, Parameters& params,
-                                       int threads, double step_tolerance_mm);
+std::vector<double> project_parameters(const BSplineSurface& surface, std::span<const Vec3> points,
+                                       Parameters& params, int threads, double step_tolerance_mm);
 
 struct Residual {
   double sum_sq_mm2 = 0;

@@ -11,7 +11,6 @@
 namespace hullform::geometry::detail {
 namespace {
 
-
 // ---------------------------------------------------------------------------------------------
 // Chordal parameters
 

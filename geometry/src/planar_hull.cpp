@@ -1,10 +1,9 @@
 #include "planar_hull.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <string>
-
-#include <Eigen/Eigenvalues>
 
 namespace hullform::geometry::detail {
 namespace {

@@ -2,9 +2,8 @@
 // A k-d tree over positions (nanoflann), shared by the kernel's nearest-point searches.
 
 #include <cstdint>
-#include <vector>
-
 #include <nanoflann.hpp>
+#include <vector>
 
 #include "hullform/geometry/types.hpp"
 
@@ -23,7 +22,8 @@ struct PointCloud {
   }
 };
 
-using PointTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, PointCloud>,
-                                                      PointCloud, 3, std::uint32_t>;
+using PointTree =
+    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, PointCloud>,
+                                        PointCloud, 3, std::uint32_t>;
 
 }  // namespace hullform::geometry

@@ -49,8 +49,8 @@ Aligner::StepReport Aligner::lm_step(const Eigen::Isometry3d& t, const std::vect
     project(trial);
     const double after = weighted_squares(w);
     if (after <= before * (1 + 1e-12) + 1e-18) {
-      const double gain = step.predicted_decrease > 0
-                              ? (before - after) / step.predicted_decrease : 1.0;
+      const double gain =
+          step.predicted_decrease > 0 ? (before - after) / step.predicted_decrease : 1.0;
       lambda = std::max(lambda * std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * gain - 1.0, 3)), 1e-9);
       remember_step(step);
       report.moved_mm = step.moved_mm;

@@ -1,9 +1,8 @@
 // The pose's own uncertainty: the covariance of the point-to-plane fit's small-motion error
 // from its normal equations and the noise the kept points show.
 
-#include <cmath>
-
 #include <Eigen/Eigenvalues>
+#include <cmath>
 
 #include "aligner.hpp"
 #include "hullform/core/units.hpp"
@@ -19,8 +18,8 @@ std::optional<PoseUncertainty> Aligner::pose_uncertainty(const std::vector<doubl
   if (count < 7) return std::nullopt;
   c /= count;
   const Mat6 h = blocked_sum(c, [&](std::size_t i, NormalEquations& ne) {
-    if (w[i] > 0) add_outer(ne.h, plane_jacobian(moved_[i], c, normals_[i]), 1.0);
-  }).h;
+                   if (w[i] > 0) add_outer(ne.h, plane_jacobian(moved_[i], c, normals_[i]), 1.0);
+                 }).h;
   const double kept_variance = sum_squares / (count - 6);
   const double cut = gated() ? gate_variance_factor(kept_variance) : kept_variance_factor();
   const double variance = kept_variance / cut;
@@ -32,8 +31,8 @@ std::optional<PoseUncertainty> Aligner::pose_uncertainty(const std::vector<doubl
   // of normal noise the gate keeps, A = P less what the gate cuts off the variance: the cut
   // is A / P); H counts the P kept, so the covariance is sigma^2 H^-1 P / A (2.7 % above
   // sigma^2 H^-1 at 3 sigmas).
-  const Mat6 covariance = gated() ? Mat6(sigma * sigma / cut * h.inverse())
-                                  : Mat6(sigma * sigma * h.inverse());
+  const Mat6 covariance =
+      gated() ? Mat6(sigma * sigma / cut * h.inverse()) : Mat6(sigma * sigma * h.inverse());
   r.covariance = covariance;
   r.centre = c;
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> rot(covariance.topLeftCorner<3, 3>());

@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <optional>
-#include <string>
 #include <sstream>
+#include <string>
 #include <tuple>
 
 #include "aligner.hpp"
@@ -74,9 +74,8 @@ Result<void> check_points(std::span<const Vec3> scan) {
 
 Result<void> check_is_plate(const BSplineSurface& design, std::span<const Vec3> scan) {
   if (scan.size() < 6) {
-    return make_error(ErrorCode::InvalidInput,
-                      "the scan has " + std::to_string(scan.size()) +
-                          " points; a compare needs at least 6");
+    return make_error(ErrorCode::InvalidInput, "the scan has " + std::to_string(scan.size()) +
+                                                   " points; a compare needs at least 6");
   }
   const detail::PrincipalFrame frame = detail::principal_frame(scan);
   if (frame.spread_mm(1) < 1e-3 * std::max(frame.spread_mm(0), 1e-9)) {
@@ -99,8 +98,7 @@ Result<void> check_is_plate(const BSplineSurface& design, std::span<const Vec3> 
     std::ostringstream out;
     out.precision(4);
     out << "the scan is not this plate: it spans about " << 3.46 * frame.spread_mm(0)
-        << " mm along its length, the design about " << 3.46 * design_frame.spread_mm(0)
-        << " mm";
+        << " mm along its length, the design about " << 3.46 * design_frame.spread_mm(0) << " mm";
     return make_error(ErrorCode::InvalidInput, out.str());
   }
   return {};
@@ -180,26 +178,33 @@ void describe_fit(const BSplineSurface& design, Aligner& aligner, const Eigen::I
 
 const char* to_string(RegistrationMethod method) {
   switch (method) {
-    case RegistrationMethod::PointToPlane: return "point-to-plane";
-    case RegistrationMethod::Paper: return "paper";
-    case RegistrationMethod::Minimax: return "minimax";
+    case RegistrationMethod::PointToPlane:
+      return "point-to-plane";
+    case RegistrationMethod::Paper:
+      return "paper";
+    case RegistrationMethod::Minimax:
+      return "minimax";
   }
   return "point-to-plane";
 }
 
 const char* to_string(RobustLoss loss) {
   switch (loss) {
-    case RobustLoss::None: return "none";
-    case RobustLoss::Trim: return "trim";
-    case RobustLoss::Huber: return "huber";
-    case RobustLoss::Tukey: return "tukey";
+    case RobustLoss::None:
+      return "none";
+    case RobustLoss::Trim:
+      return "trim";
+    case RobustLoss::Huber:
+      return "huber";
+    case RobustLoss::Tukey:
+      return "tukey";
   }
   return "none";
 }
 
 std::optional<RegistrationMethod> parse_registration_method(std::string_view text) {
-  for (auto m : {RegistrationMethod::PointToPlane, RegistrationMethod::Paper,
-                 RegistrationMethod::Minimax}) {
+  for (auto m :
+       {RegistrationMethod::PointToPlane, RegistrationMethod::Paper, RegistrationMethod::Minimax}) {
     if (text == to_string(m)) return m;
   }
   return std::nullopt;
@@ -212,8 +217,7 @@ std::optional<RobustLoss> parse_robust_loss(std::string_view text) {
   return std::nullopt;
 }
 
-Result<RegistrationResult> register_scan(const FootpointSolver& design,
-                                         std::span<const Vec3> scan,
+Result<RegistrationResult> register_scan(const FootpointSolver& design, std::span<const Vec3> scan,
                                          const RegistrationOptions& options) {
   if (auto valid = check_options(options); !valid) return tl::unexpected(valid.error());
   if (auto finite = check_points(scan); !finite) return tl::unexpected(finite.error());

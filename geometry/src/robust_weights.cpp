@@ -34,8 +34,8 @@ std::vector<double> robust_weights(const std::vector<double>& e, const Registrat
   double scale = o.robust_scale_mm;
   if (!(scale > 0)) {
     std::vector<double> sorted = magnitude;
-    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2),
-                     sorted.end());
+    std::nth_element(sorted.begin(),
+                     sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
     scale = 1.4826 * sorted[sorted.size() / 2];
     scale = std::max(scale, 1e-9);
   }

@@ -36,7 +36,8 @@ std::vector<SurfaceSample> sample_surface(const BSplineSurface& surface,
   std::vector<Vec2> params;
   if (options.grid) {
     // Profiles: rows at even u steps, points at even v steps, aspect from the plate's size.
-    const double aspect = mid_length_mm(surface, true) / std::max(1e-9, mid_length_mm(surface, false));
+    const double aspect =
+        mid_length_mm(surface, true) / std::max(1e-9, mid_length_mm(surface, false));
     const auto n = static_cast<double>(std::max<std::size_t>(options.count, 4));
     const int rows = std::max(2, static_cast<int>(std::lround(std::sqrt(n * aspect))));
     const int cols = std::max(2, static_cast<int>(std::lround(n / rows)));

@@ -1,18 +1,16 @@
 #include "smoothed_least_squares.hpp"
 
+#include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <tuple>
-
-#include <Eigen/SparseCholesky>
 
 #include "bspline_basis.hpp"
 #include "parallel.hpp"
 
 namespace hullform::geometry::detail {
 namespace {
-
 
 // Gauss-Legendre nodes and weights on [-1, 1] (Newton on the Legendre polynomial).
 void gauss_legendre(int n, std::vector<double>& nodes, std::vector<double>& weights) {
@@ -75,7 +73,8 @@ Direction make_direction(int degree, int count, std::vector<double> knots) {
       basis_derivatives(d.knots, degree, s, t, 3, basis);
       for (std::size_t r = 0; r < 4; ++r) {
         for (std::size_t a = 0; a < w; ++a) {
-          for (std::size_t b = 0; b < w; ++b) gram[r][a * w + b] += dt * basis.ders[r][a] * basis.ders[r][b];
+          for (std::size_t b = 0; b < w; ++b)
+            gram[r][a * w + b] += dt * basis.ders[r][a] * basis.ders[r][b];
         }
       }
     }
@@ -157,9 +156,8 @@ std::size_t LeastSquares::cell_at(const Vec2& uv) const {
   return to_index(u_.span_at(u) * v_.spans() + v_.span_at(v));
 }
 
-Result<BSplineSurface> LeastSquares::fit(std::span<const Vec3> points,
-                                        std::span<const Vec2> params, double smoothing,
-                                        double fairing_mm4, int threads) const {
+Result<BSplineSurface> LeastSquares::fit(std::span<const Vec3> points, std::span<const Vec2> params,
+                                         double smoothing, double fairing_mm4, int threads) const {
   NormalEquations system = accumulate(points, params, threads);
   if (smoothing > 0) add_smoothing(system, smoothing);
   if (fairing_mm4 > 0) add_energy(system, third_order_, [&](int, int) { return fairing_mm4; });
@@ -167,8 +165,8 @@ Result<BSplineSurface> LeastSquares::fit(std::span<const Vec3> points,
 }
 
 LeastSquares::NormalEquations LeastSquares::accumulate(std::span<const Vec3> points,
-                                                      std::span<const Vec2> params,
-                                                      int threads) const {
+                                                       std::span<const Vec2> params,
+                                                       int threads) const {
   constexpr std::size_t kMaxBlocks = 16;
   constexpr std::size_t kPointsPerBlock = 4096;
   constexpr std::size_t kMaxPartialDoubles = std::size_t{1} << 23;  // 64 MB of partials
@@ -340,8 +338,7 @@ Result<BSplineSurface> LeastSquares::solve(const NormalEquations& s) const {
   Eigen::SparseMatrix<double> matrix(n, n);
   matrix.setFromTriplets(entries.begin(), entries.end());
   Eigen::MatrixX3d rhs(n, 3);
-  for (Eigen::Index k = 0; k < n; ++k)
-    rhs.row(k) = s.rhs[static_cast<std::size_t>(k)].transpose();
+  for (Eigen::Index k = 0; k < n; ++k) rhs.row(k) = s.rhs[static_cast<std::size_t>(k)].transpose();
   const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(matrix);
   const auto not_determined = [&] {
     return fit_error("the points do not determine the ", u_.count, " x ", nv,

@@ -3,6 +3,7 @@
 
 #include "hullform/io/compare_report.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -11,8 +12,6 @@
 #include <string>
 #include <system_error>
 #include <utility>
-
-#include <Eigen/Eigenvalues>
 
 #include "compare_report_detail.hpp"
 #include "file_util.hpp"
@@ -26,10 +25,14 @@ using geometry::Vec3;
 
 const char* to_string(TemplateVerdict verdict) {
   switch (verdict) {
-    case TemplateVerdict::WithinStandard: return "within_standard";
-    case TemplateVerdict::WithinLimit: return "within_limit";
-    case TemplateVerdict::OutOfLimit: return "out_of_limit";
-    case TemplateVerdict::NoData: return "no_data";
+    case TemplateVerdict::WithinStandard:
+      return "within_standard";
+    case TemplateVerdict::WithinLimit:
+      return "within_limit";
+    case TemplateVerdict::OutOfLimit:
+      return "out_of_limit";
+    case TemplateVerdict::NoData:
+      return "no_data";
   }
   return "no_data";
 }
@@ -145,11 +148,21 @@ std::string xml_escape(std::string_view text) {
   out.reserve(text.size());
   for (const char c : text) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&#39;"; break;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&#39;";
+        break;
       default:
         // Control bytes are not allowed in XML 1.0 text.
         if (static_cast<unsigned char>(c) < 0x20 && c != '\n' && c != '\t') {
@@ -194,17 +207,17 @@ std::string hex(const Rgb& c) {
 
 Rgb deviation_colour(double t) {
   // ColorBrewer RdBu-11, from blue (negative) to red (positive).
-  static constexpr std::array<unsigned, 11> kStops = {
-      0x053061, 0x2166ac, 0x4393c3, 0x92c5de, 0xd1e5f0, 0xf7f7f7,
-      0xfddbc7, 0xf4a582, 0xd6604d, 0xb2182b, 0x67001f};
+  static constexpr std::array<unsigned, 11> kStops = {0x053061, 0x2166ac, 0x4393c3, 0x92c5de,
+                                                      0xd1e5f0, 0xf7f7f7, 0xfddbc7, 0xf4a582,
+                                                      0xd6604d, 0xb2182b, 0x67001f};
   return interpolate(kStops, t);
 }
 
 Rgb curvature_colour(double t) {
   // ColorBrewer PuOr-11, from purple (negative) to orange/brown (positive).
-  static constexpr std::array<unsigned, 11> kStops = {
-      0x2d004b, 0x542788, 0x8073ac, 0xb2abd2, 0xd8daeb, 0xf7f7f7,
-      0xfee0b6, 0xfdb863, 0xe08214, 0xb35806, 0x7f3b08};
+  static constexpr std::array<unsigned, 11> kStops = {0x2d004b, 0x542788, 0x8073ac, 0xb2abd2,
+                                                      0xd8daeb, 0xf7f7f7, 0xfee0b6, 0xfdb863,
+                                                      0xe08214, 0xb35806, 0x7f3b08};
   return interpolate(kStops, t);
 }
 
@@ -381,20 +394,28 @@ std::string template_gaps_csv(const std::vector<TemplateGap>& gaps) {
 
 const char* verdict_text(TemplateVerdict v) {
   switch (v) {
-    case TemplateVerdict::WithinStandard: return "within standard";
-    case TemplateVerdict::WithinLimit: return "within limit";
-    case TemplateVerdict::OutOfLimit: return "out of limit";
-    case TemplateVerdict::NoData: return "no data";
+    case TemplateVerdict::WithinStandard:
+      return "within standard";
+    case TemplateVerdict::WithinLimit:
+      return "within limit";
+    case TemplateVerdict::OutOfLimit:
+      return "out of limit";
+    case TemplateVerdict::NoData:
+      return "no data";
   }
   return "no data";
 }
 
 const char* verdict_class(TemplateVerdict v) {
   switch (v) {
-    case TemplateVerdict::WithinStandard: return "ok";
-    case TemplateVerdict::WithinLimit: return "warn";
-    case TemplateVerdict::OutOfLimit: return "bad";
-    case TemplateVerdict::NoData: return "none";
+    case TemplateVerdict::WithinStandard:
+      return "ok";
+    case TemplateVerdict::WithinLimit:
+      return "warn";
+    case TemplateVerdict::OutOfLimit:
+      return "bad";
+    case TemplateVerdict::NoData:
+      return "none";
   }
   return "none";
 }
@@ -419,8 +440,9 @@ std::string index_html(const detail::ReportData& data) {
   const CompareReportInput& in = *data.input;
   const geometry::RegistrationResult& r = *in.result;
   const geometry::DeviationStats& s = r.stats;
-  const std::string title = "Compare report: " + xml_escape(in.scan_name.empty() ? "scan" : in.scan_name) +
-                            " vs " + xml_escape(in.design_name.empty() ? "design" : in.design_name);
+  const std::string title =
+      "Compare report: " + xml_escape(in.scan_name.empty() ? "scan" : in.scan_name) + " vs " +
+      xml_escape(in.design_name.empty() ? "design" : in.design_name);
   std::string h;
   h += "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>";
   h += title;
@@ -463,8 +485,8 @@ std::string index_html(const detail::ReportData& data) {
   h += html_row("iterations", std::to_string(r.iterations));
   h += html_row("converged", r.converged ? "yes" : "no", r.converged ? "" : "bad");
   h += html_row("inlier fraction", fixed(100.0 * r.inlier_fraction, 1) + " %");
-  h += html_row("pose &sigma; (1&sigma;)", fixed(r.pose_sigma_mm, 3) + " mm, " +
-                                               fixed(r.pose_sigma_deg, 4) + "&deg;");
+  h += html_row("pose &sigma; (1&sigma;)",
+                fixed(r.pose_sigma_mm, 3) + " mm, " + fixed(r.pose_sigma_deg, 4) + "&deg;");
   h += html_row("noise &sigma;", fixed(r.noise_sigma_mm, 3) + " mm");
   if (r.flipped) h += html_row("placement", "turned over (matched upside down)");
   if (in.summary.is_object() && in.summary.contains("elapsed_ms") &&

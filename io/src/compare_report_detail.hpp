@@ -19,7 +19,7 @@ struct PlanView {
   geometry::Vec3 origin = geometry::Vec3::Zero();
   geometry::Vec3 e1 = geometry::Vec3::UnitX();  ///< along the design's u direction
   geometry::Vec3 e2 = geometry::Vec3::UnitY();
-  geometry::Vec3 e3 = geometry::Vec3::UnitZ();  ///< plane normal, agrees with the design normal
+  geometry::Vec3 e3 = geometry::Vec3::UnitZ();     ///< plane normal, agrees with the design normal
   geometry::Vec2 extent = geometry::Vec2::Ones();  ///< plan box size, mm (box is [0, extent])
 
   [[nodiscard]] geometry::Vec2 project(const geometry::Vec3& p) const {
@@ -63,9 +63,9 @@ struct Rgb {
 struct ReportData {
   const CompareReportInput* input = nullptr;
   PlanView view;
-  double scale_limit_mm = 1;   ///< deviation colour scale is ±scale_limit_mm
+  double scale_limit_mm = 1;  ///< deviation colour scale is ±scale_limit_mm
   bool within_tolerance = false;
-  std::size_t rejected = 0;    ///< points with weight 0
+  std::size_t rejected = 0;  ///< points with weight 0
   std::vector<TemplateGap> gaps;
 
   [[nodiscard]] double weight(std::size_t i) const;
@@ -76,6 +76,5 @@ struct ReportData {
 [[nodiscard]] std::string curvature_svg(const ReportData& data);
 [[nodiscard]] std::string histogram_svg(const ReportData& data);
 [[nodiscard]] std::string template_gaps_svg(const ReportData& data);
-
 
 }  // namespace hullform::io::detail

@@ -124,10 +124,10 @@ void title(Svg& svg, double x, const std::string& line1, const std::string& line
 
 /// A vertical colour bar from +limit (top) to -limit (bottom) with ticks and labels.
 template <typename ColourFn>
-void colour_legend(Svg& svg, const std::string& id, double x, double y, double height,
-                   double limit, ColourFn colour, const std::string& heading,
-                   const std::string& unit, const std::string& top_label,
-                   const std::string& bottom_label, double marker = 0) {
+void colour_legend(Svg& svg, const std::string& id, double x, double y, double height, double limit,
+                   ColourFn colour, const std::string& heading, const std::string& unit,
+                   const std::string& top_label, const std::string& bottom_label,
+                   double marker = 0) {
   constexpr double kBar = 18;
   svg.raw("<defs><linearGradient id=\"" + id + "\" x1=\"0\" y1=\"0\" x2=\"0\" y2=\"1\">\n");
   for (int k = 0; k <= 20; ++k) {
@@ -208,8 +208,7 @@ class PlanFrame {
     svg.text(kLeft + plot_w_ / 2, kTop + plot_h_ + 36, "x (mm), plan view along the design's u",
              11.5, "middle");
     const double cy = kTop + plot_h_ / 2;
-    svg.text(20, cy, "y (mm)", 11.5, "middle",
-             "transform=\"rotate(-90 20 " + num(cy) + ")\"");
+    svg.text(20, cy, "y (mm)", 11.5, "middle", "transform=\"rotate(-90 20 " + num(cy) + ")\"");
   }
 
   /// The design's boundary curves as one closed path.
@@ -249,9 +248,8 @@ class PlanFrame {
     std::vector<Vec2> node(static_cast<std::size_t>((nu + 1) * (nv + 1)));
     for (int i = 0; i <= nu; ++i) {
       for (int j = 0; j <= nv; ++j) {
-        node[static_cast<std::size_t>(i * (nv + 1) + j)] =
-            to_px(s.point(d.u_min + (d.u_max - d.u_min) * i / nu,
-                          d.v_min + (d.v_max - d.v_min) * j / nv));
+        node[static_cast<std::size_t>(i * (nv + 1) + j)] = to_px(s.point(
+            d.u_min + (d.u_max - d.u_min) * i / nu, d.v_min + (d.v_max - d.v_min) * j / nv));
       }
     }
     bool missing = false;
@@ -311,8 +309,8 @@ class DeviationField {
     sv_ = lv / std::max(d.v_max - d.v_min, 1e-300);
     for (std::size_t i = 0; i < data.size(); ++i) {
       const geometry::Footpoint& f = data.input->result->footpoints[i];
-      if (!(data.weight(i) > 0) || !std::isfinite(f.signed_distance_mm) ||
-          !std::isfinite(f.u) || !std::isfinite(f.v)) {
+      if (!(data.weight(i) > 0) || !std::isfinite(f.signed_distance_mm) || !std::isfinite(f.u) ||
+          !std::isfinite(f.v)) {
         continue;
       }
       pts_.push_back({(f.u - u0_) * su_, (f.v - v0_) * sv_, f.signed_distance_mm});
@@ -402,8 +400,8 @@ class DeviationField {
 /// An "x" marker centred at q with half-size h.
 std::string cross_path(const Vec2& q, double h) {
   return "<path d=\"M" + num(q.x() - h) + " " + num(q.y() - h) + "L" + num(q.x() + h) + " " +
-         num(q.y() + h) + "M" + num(q.x() - h) + " " + num(q.y() + h) + "L" + num(q.x() + h) +
-         " " + num(q.y() - h) + "\"/>\n";
+         num(q.y() + h) + "M" + num(q.x() - h) + " " + num(q.y() + h) + "L" + num(q.x() + h) + " " +
+         num(q.y() - h) + "\"/>\n";
 }
 
 std::string name_or(const std::string& name, const char* fallback) {
@@ -426,10 +424,10 @@ std::string deviation_svg(const ReportData& data) {
   title(svg, PlanFrame::kLeft,
         "Signed deviation: " + name_or(in.scan_name, "scan") + " vs " +
             name_or(in.design_name, "design"),
-        "max " + fixed(st.max_mm, 2) + " mm \u00b7 RMS " + fixed(st.rms_mm, 2) +
-            " mm \u00b7 " + std::to_string(data.size()) + " points \u00b7 tolerance \u00b1" +
-            fixed(in.tolerance_mm, 1) + " mm: " +
-            (data.within_tolerance ? "WITHIN TOLERANCE" : "NOT WITHIN TOLERANCE"),
+        "max " + fixed(st.max_mm, 2) + " mm \u00b7 RMS " + fixed(st.rms_mm, 2) + " mm \u00b7 " +
+            std::to_string(data.size()) + " points \u00b7 tolerance \u00b1" +
+            fixed(in.tolerance_mm, 1) +
+            " mm: " + (data.within_tolerance ? "WITHIN TOLERANCE" : "NOT WITHIN TOLERANCE"),
         data.within_tolerance ? "#1a7f37" : "#c62828");
 
   int nu = 0, nv = 0;
@@ -497,8 +495,8 @@ std::string deviation_svg(const ReportData& data) {
   }
   if (stride > 1) {
     y += 18;
-    svg.text(lx, y, "dots: every " + std::to_string(stride) + "th point", 9.5,
-             "start", "fill=\"#555555\"");
+    svg.text(lx, y, "dots: every " + std::to_string(stride) + "th point", 9.5, "start",
+             "fill=\"#555555\"");
   }
   return svg.finish();
 }
@@ -535,7 +533,8 @@ std::string curvature_svg(const ReportData& data) {
   const double limit = largest > 1e-9 ? nice_ceil(largest) : 1.0;
   const int decimals = std::clamp(2 - static_cast<int>(std::floor(std::log10(limit))), 0, 6);
 
-  title(svg, PlanFrame::kLeft, "Gaussian curvature of the design: " + name_or(in.design_name, "design"),
+  title(svg, PlanFrame::kLeft,
+        "Gaussian curvature of the design: " + name_or(in.design_name, "design"),
         "K from " + signed_fixed(k_lo, decimals) + " to " + signed_fixed(k_hi, decimals) +
             " 1/m\u00b2 \u00b7 orange: elliptic (K > 0) \u00b7 purple: hyperbolic (K < 0)");
   auto cell_value = [&](double u, double v) {
@@ -548,8 +547,7 @@ std::string curvature_svg(const ReportData& data) {
   frame.outline(svg, s);
   frame.axes(svg);
   colour_legend(svg, "kscale", frame.legend_x(), frame.legend_y(), frame.legend_h(), limit,
-                curvature_colour, "Gaussian curvature", "K (1/m\u00b2)", "elliptic",
-                "hyperbolic");
+                curvature_colour, "Gaussian curvature", "K (1/m\u00b2)", "elliptic", "hyperbolic");
   return svg.finish();
 }
 
@@ -594,8 +592,9 @@ std::string histogram_svg(const ReportData& data) {
   const double rms = kept_count ? std::sqrt(sum2 / static_cast<double>(kept_count)) : 0.0;
   title(svg, kLeft, "Signed deviation histogram: " + name_or(in.scan_name, "scan"),
         std::to_string(kept_count) + " kept points \u00b7 mean " + signed_fixed(mean, 2) +
-            " mm \u00b7 RMS " + fixed(rms, 2) + " mm \u00b7 bin " + fixed(width, tick_decimals(width)) +
-            " mm" + (data.rejected ? " \u00b7 " + std::to_string(data.rejected) + " rejected (grey)" : ""));
+            " mm \u00b7 RMS " + fixed(rms, 2) + " mm \u00b7 bin " +
+            fixed(width, tick_decimals(width)) + " mm" +
+            (data.rejected ? " \u00b7 " + std::to_string(data.rejected) + " rejected (grey)" : ""));
 
   for (const double t : ticks(0, ymax, ystep)) {
     svg.line(kLeft, py(t), kLeft + kW, py(t), "#e8e8e8", 0.8);
@@ -632,8 +631,9 @@ std::string histogram_svg(const ReportData& data) {
     }
   }
   if (outside > 0) {
-    svg.text(kLeft + kW, kTop - 6, std::to_string(outside) + " rejected point(s) beyond \u00b1" +
-                                        fixed(-lo, 1) + " mm not drawn",
+    svg.text(kLeft + kW, kTop - 6,
+             std::to_string(outside) + " rejected point(s) beyond \u00b1" + fixed(-lo, 1) +
+                 " mm not drawn",
              10, "end", "fill=\"#555555\"");
   }
   svg.text(kLeft + kW / 2, kTop + kH + 38, "signed deviation (mm): \u2212 below design, + above",
@@ -661,7 +661,8 @@ std::string template_gaps_svg(const ReportData& data) {
   std::size_t out = 0;
   for (const TemplateGap& g : gaps) out += g.verdict == TemplateVerdict::OutOfLimit ? 1 : 0;
   title(svg, kLeft, "Virtual templates at the frame lines: " + name_or(in.scan_name, "scan"),
-        std::to_string(gaps.size()) + " lines \u00b7 JSQS: \u00b12.5 mm standard (green), \u00b15 mm limit (amber) \u00b7 " +
+        std::to_string(gaps.size()) +
+            " lines \u00b7 JSQS: \u00b12.5 mm standard (green), \u00b15 mm limit (amber) \u00b7 " +
             (out ? std::to_string(out) + " out of limit" : std::string("none out of limit")),
         out ? "#c62828" : "#1a7f37");
   if (gaps.empty()) {
@@ -680,8 +681,7 @@ std::string template_gaps_svg(const ReportData& data) {
       return top + kPanel / 2 - std::clamp(dev, -ylim, ylim) / ylim * (kPanel / 2);
     };
     svg.rect(kLeft, py(kJsqsLimitMm), kW, py(-kJsqsLimitMm) - py(kJsqsLimitMm), "#fdebc8");
-    svg.rect(kLeft, py(kJsqsStandardMm), kW, py(-kJsqsStandardMm) - py(kJsqsStandardMm),
-             "#d9efd5");
+    svg.rect(kLeft, py(kJsqsStandardMm), kW, py(-kJsqsStandardMm) - py(kJsqsStandardMm), "#d9efd5");
     svg.line(kLeft, py(0), kLeft + kW, py(0), "#555555", 0.7);
     svg.rect(kLeft, top, kW, kPanel, "none", "stroke=\"#888888\" stroke-width=\"0.8\"");
     for (const double t : ticks(-ylim, ylim, ystep)) {
@@ -698,8 +698,8 @@ std::string template_gaps_svg(const ReportData& data) {
     const std::size_t stride = std::max<std::size_t>(1, g.profile.size() / 4000);
     svg.raw("<g fill=\"#555555\" fill-opacity=\"0.55\">\n");
     for (std::size_t i = 0; i < g.profile.size(); i += stride) {
-      svg.raw("<circle cx=\"" + num(px(g.profile[i].x())) + "\" cy=\"" +
-              num(py(g.profile[i].y())) + "\" r=\"1.3\"/>\n");
+      svg.raw("<circle cx=\"" + num(px(g.profile[i].x())) + "\" cy=\"" + num(py(g.profile[i].y())) +
+              "\" r=\"1.3\"/>\n");
     }
     svg.raw("</g>\n");
     std::vector<Vec2> line;
@@ -721,14 +721,19 @@ std::string template_gaps_svg(const ReportData& data) {
     }
 
     const double tx = kLeft + kW + 16;
-    svg.text(tx, top + 16, "F" + std::to_string(g.line) + "  u = " + fixed(g.u_normalised, 3) +
-                               "  (" + fixed(g.position_mm, 1) + " mm)",
+    svg.text(tx, top + 16,
+             "F" + std::to_string(g.line) + "  u = " + fixed(g.u_normalised, 3) + "  (" +
+                 fixed(g.position_mm, 1) + " mm)",
              11.5, "start", "font-weight=\"bold\"");
-    svg.text(tx, top + 34, std::to_string(g.points) + " points within \u00b1" + fixed(g.band_mm, 1) +
-                               " mm of the line", 10.5, "start", "fill=\"#444444\"");
+    svg.text(tx, top + 34,
+             std::to_string(g.points) + " points within \u00b1" + fixed(g.band_mm, 1) +
+                 " mm of the line",
+             10.5, "start", "fill=\"#444444\"");
     if (g.points) {
-      svg.text(tx, top + 52, "largest gap " + signed_fixed(g.max_gap_mm, 2) + " mm at " +
-                                 fixed(g.at_mm, 1) + " mm", 10.5);
+      svg.text(
+          tx, top + 52,
+          "largest gap " + signed_fixed(g.max_gap_mm, 2) + " mm at " + fixed(g.at_mm, 1) + " mm",
+          10.5);
     }
     const char* colour = g.verdict == TemplateVerdict::WithinStandard ? "#1a7f37"
                          : g.verdict == TemplateVerdict::WithinLimit  ? "#b26b00"

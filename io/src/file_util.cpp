@@ -1,7 +1,5 @@
 #include "file_util.hpp"
 
-#include "hullform/config/text.hpp"
-
 #include <fcntl.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
@@ -16,6 +14,8 @@
 #include <limits>
 #include <system_error>
 #include <utility>
+
+#include "hullform/config/text.hpp"
 
 namespace hullform::io::detail {
 namespace {

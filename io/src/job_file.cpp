@@ -29,16 +29,24 @@ nlohmann::ordered_json path(const std::vector<Eigen::Vector3d>& points) {
 
 const char* json_kind(const Json& j) {
   switch (j.type()) {
-    case Json::value_t::null: return "null";
-    case Json::value_t::object: return "an object";
-    case Json::value_t::array: return "an array";
-    case Json::value_t::string: return "a string";
-    case Json::value_t::boolean: return "true or false";
+    case Json::value_t::null:
+      return "null";
+    case Json::value_t::object:
+      return "an object";
+    case Json::value_t::array:
+      return "an array";
+    case Json::value_t::string:
+      return "a string";
+    case Json::value_t::boolean:
+      return "true or false";
     case Json::value_t::number_integer:
     case Json::value_t::number_unsigned:
-    case Json::value_t::number_float: return "a number";
-    case Json::value_t::binary: return "binary data";
-    case Json::value_t::discarded: return "nothing";
+    case Json::value_t::number_float:
+      return "a number";
+    case Json::value_t::binary:
+      return "binary data";
+    case Json::value_t::discarded:
+      return "nothing";
   }
   return "something else";
 }
@@ -99,16 +107,17 @@ class Reader {
   std::string source_;
 };
 
-#define HF_TRY_ASSIGN(lhs, expr)                        \
-  do {                                                  \
-    auto hf_try_value = (expr);                         \
+#define HF_TRY_ASSIGN(lhs, expr)                                    \
+  do {                                                              \
+    auto hf_try_value = (expr);                                     \
     if (!hf_try_value) return tl::unexpected(hf_try_value.error()); \
-    lhs = *hf_try_value;                                \
+    lhs = *hf_try_value;                                            \
   } while (false)
 
 Result<Eigen::Isometry3d> read_transform(const Reader& r, const Json& j) {
   const std::string field = "cell_from_plate";
-  if (!j.is_object()) return r.fail(field, std::string("expected an object, found ") + json_kind(j));
+  if (!j.is_object())
+    return r.fail(field, std::string("expected an object, found ") + json_kind(j));
   const Json* rotation = nullptr;
   const Json* translation = nullptr;
   HF_TRY_ASSIGN(rotation, r.member(j, field, "rotation", true));
@@ -137,7 +146,8 @@ Result<Eigen::Isometry3d> read_transform(const Reader& r, const Json& j) {
 
 Result<std::vector<Eigen::Vector3d>> read_path(const Reader& r, const Json& j,
                                                const std::string& field) {
-  if (!j.is_array()) return r.fail(field, std::string("expected an array of [x, y, z], found ") + json_kind(j));
+  if (!j.is_array())
+    return r.fail(field, std::string("expected an array of [x, y, z], found ") + json_kind(j));
   if (j.size() < 2) {
     return r.fail(field, "expected at least two vertices, found " + std::to_string(j.size()));
   }
@@ -154,7 +164,8 @@ Result<std::vector<Eigen::Vector3d>> read_path(const Reader& r, const Json& j,
 Result<HeatingPass> read_pass(const Reader& r, const Json& j, std::size_t position,
                               const Eigen::Isometry3d& cell_from_plate) {
   const std::string field = "passes[" + std::to_string(position) + "]";
-  if (!j.is_object()) return r.fail(field, std::string("expected an object, found ") + json_kind(j));
+  if (!j.is_object())
+    return r.fail(field, std::string("expected an object, found ") + json_kind(j));
   HeatingPass pass;
   const Json* value = nullptr;
 
@@ -190,10 +201,9 @@ Result<HeatingPass> read_pass(const Reader& r, const Json& j, std::size_t positi
   HF_TRY_ASSIGN(value, r.member(j, field, "path_cell_mm", true));
   HF_TRY_ASSIGN(pass.path_cell_mm, read_path(r, *value, field + ".path_cell_mm"));
   if (pass.path_cell_mm.size() != pass.path_plate_mm.size()) {
-    return r.fail(field + ".path_cell_mm",
-                  "expected " + std::to_string(pass.path_plate_mm.size()) +
-                      " vertices like path_plate_mm, found " +
-                      std::to_string(pass.path_cell_mm.size()));
+    return r.fail(field + ".path_cell_mm", "expected " + std::to_string(pass.path_plate_mm.size()) +
+                                               " vertices like path_plate_mm, found " +
+                                               std::to_string(pass.path_cell_mm.size()));
   }
   for (std::size_t k = 0; k < pass.path_cell_mm.size(); ++k) {
     const double gap = (cell_from_plate * pass.path_plate_mm[k] - pass.path_cell_mm[k]).norm();
@@ -208,7 +218,8 @@ Result<HeatingPass> read_pass(const Reader& r, const Json& j, std::size_t positi
 
   HF_TRY_ASSIGN(value, r.member(j, field, "speed_mm_s", true));
   const std::string speeds = field + ".speed_mm_s";
-  if (!value->is_array()) return r.fail(speeds, std::string("expected an array of numbers, found ") + json_kind(*value));
+  if (!value->is_array())
+    return r.fail(speeds, std::string("expected an array of numbers, found ") + json_kind(*value));
   if (value->size() + 1 != pass.path_plate_mm.size()) {
     return r.fail(speeds, "expected " + std::to_string(pass.path_plate_mm.size() - 1) +
                               " speeds (one per segment), found " + std::to_string(value->size()));
@@ -239,7 +250,8 @@ Result<HeatingPass> read_pass(const Reader& r, const Json& j, std::size_t positi
 
 Result<forming::JobPrediction> read_prediction(const Reader& r, const Json& j) {
   const std::string field = "prediction";
-  if (!j.is_object()) return r.fail(field, std::string("expected an object, found ") + json_kind(j));
+  if (!j.is_object())
+    return r.fail(field, std::string("expected an object, found ") + json_kind(j));
   forming::JobPrediction out;
   struct Slot {
     const char* key;
@@ -358,13 +370,15 @@ Result<HeatingJob> job_from_json(const Json& document, std::string_view source_n
   HF_TRY_ASSIGN(job.cell_from_plate, read_transform(r, *value));
   HF_TRY_ASSIGN(value, r.member(document, "", "turn_over_after", true));
   if (!value->is_boolean()) {
-    return r.fail("turn_over_after", std::string("expected true or false, found ") + json_kind(*value));
+    return r.fail("turn_over_after",
+                  std::string("expected true or false, found ") + json_kind(*value));
   }
   job.turn_over_after = value->get<bool>();
   HF_TRY_ASSIGN(value, r.member(document, "", "prediction", false));
   if (value != nullptr) HF_TRY_ASSIGN(job.prediction, read_prediction(r, *value));
   HF_TRY_ASSIGN(value, r.member(document, "", "passes", true));
-  if (!value->is_array()) return r.fail("passes", std::string("expected an array, found ") + json_kind(*value));
+  if (!value->is_array())
+    return r.fail("passes", std::string("expected an array, found ") + json_kind(*value));
   for (std::size_t k = 0; k < value->size(); ++k) {
     HeatingPass pass;
     HF_TRY_ASSIGN(pass, read_pass(r, (*value)[k], k, job.cell_from_plate));
@@ -378,9 +392,9 @@ Result<HeatingJob> parse_job_json(std::string_view text, std::string_view source
   try {
     document = Json::parse(text.begin(), text.end());
   } catch (const Json::parse_error& e) {
-    return make_error(ErrorCode::InvalidInput,
-                      std::string(source_name) + ":" + line_column(text, e.byte > 0 ? e.byte - 1 : 0) +
-                          ": expected valid JSON: " + e.what());
+    return make_error(ErrorCode::InvalidInput, std::string(source_name) + ":" +
+                                                   line_column(text, e.byte > 0 ? e.byte - 1 : 0) +
+                                                   ": expected valid JSON: " + e.what());
   }
   return job_from_json(document, source_name);
 }

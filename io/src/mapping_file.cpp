@@ -3,8 +3,8 @@
 #include <array>
 #include <charconv>
 #include <cmath>
-#include <optional>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <utility>
 #include <vector>
@@ -28,7 +28,8 @@ tl::unexpected<Error> csv_error(std::string_view source, std::size_t line, std::
 }
 
 std::optional<CorrespondenceCase> parse_case(std::string_view text) {
-  for (auto kind : {CorrespondenceCase::Inside, CorrespondenceCase::Margin, CorrespondenceCase::None}) {
+  for (auto kind :
+       {CorrespondenceCase::Inside, CorrespondenceCase::Margin, CorrespondenceCase::None}) {
     if (text == geometry::to_string(kind)) return kind;
   }
   return std::nullopt;
@@ -51,8 +52,11 @@ Row split(std::string_view line) {
   for (std::size_t k = 0; k <= line.size(); ++k) {
     if (k == line.size() || line[k] == ',') {
       std::string_view field = line.substr(start, k - start);
-      while (!field.empty() && (field.front() == ' ' || field.front() == '\t')) field.remove_prefix(1);
-      while (!field.empty() && (field.back() == ' ' || field.back() == '\t' || field.back() == '\r')) field.remove_suffix(1);
+      while (!field.empty() && (field.front() == ' ' || field.front() == '\t'))
+        field.remove_prefix(1);
+      while (!field.empty() &&
+             (field.back() == ' ' || field.back() == '\t' || field.back() == '\r'))
+        field.remove_suffix(1);
       row.fields.push_back(field);
       row.columns.push_back(start + 1);
       start = k + 1;
@@ -123,10 +127,12 @@ Result<MappingGrid> parse_mapping_csv(std::string_view text, std::string_view so
     }
     int i = 0, j = 0;
     if (!parse_index(row.fields[0], i)) {
-      return csv_error(source, line_number, row.columns[0], "i: not a node index: " + detail::quoted_excerpt(row.fields[0]));
+      return csv_error(source, line_number, row.columns[0],
+                       "i: not a node index: " + detail::quoted_excerpt(row.fields[0]));
     }
     if (!parse_index(row.fields[1], j)) {
-      return csv_error(source, line_number, row.columns[1], "j: not a node index: " + detail::quoted_excerpt(row.fields[1]));
+      return csv_error(source, line_number, row.columns[1],
+                       "j: not a node index: " + detail::quoted_excerpt(row.fields[1]));
     }
     std::array<double, 10> values{};
     for (std::size_t k = 0; k < values.size(); ++k) {
@@ -134,15 +140,15 @@ Result<MappingGrid> parse_mapping_csv(std::string_view text, std::string_view so
         static constexpr std::array<const char*, 10> kNames = {
             "a_x", "a_y", "a_z", "b_x", "b_y", "b_z", "d_x", "d_y", "d_z", "line_distance_mm"};
         return csv_error(source, line_number, row.columns[k + 2],
-                         std::string(kNames[k]) + ": not a finite number: " +
-                             detail::quoted_excerpt(row.fields[k + 2]));
+                         std::string(kNames[k]) +
+                             ": not a finite number: " + detail::quoted_excerpt(row.fields[k + 2]));
       }
     }
     const auto kind = parse_case(row.fields[12]);
     if (!kind) {
-      return csv_error(source, line_number, row.columns[12],
-                       "case: expected inside, margin or none, found " +
-                           detail::quoted_excerpt(row.fields[12]));
+      return csv_error(
+          source, line_number, row.columns[12],
+          "case: expected inside, margin or none, found " + detail::quoted_excerpt(row.fields[12]));
     }
     MappingNode node;
     node.design_point = geometry::Vec3(values[0], values[1], values[2]);
@@ -150,11 +156,13 @@ Result<MappingGrid> parse_mapping_csv(std::string_view text, std::string_view so
     node.measured_point = geometry::Vec3(values[6], values[7], values[8]);
     node.line_distance_mm = values[9];
     node.kind = *kind;
-    const auto [it, inserted] = nodes.emplace(std::make_pair(i, j), std::make_pair(node, line_number));
+    const auto [it, inserted] =
+        nodes.emplace(std::make_pair(i, j), std::make_pair(node, line_number));
     if (!inserted) {
       return csv_error(source, line_number, 1,
                        "node (" + std::to_string(i) + ", " + std::to_string(j) +
-                           ") given twice (first on line " + std::to_string(it->second.second) + ")");
+                           ") given twice (first on line " + std::to_string(it->second.second) +
+                           ")");
     }
     max_i = std::max(max_i, i);
     max_j = std::max(max_j, j);
@@ -165,8 +173,8 @@ Result<MappingGrid> parse_mapping_csv(std::string_view text, std::string_view so
   grid.cols = max_j + 1;
   if (grid.rows < 2 || grid.cols < 2) {
     return csv_error(source, line_number, 1,
-                     "a mapping grid needs at least 2 x 2 nodes, found " + std::to_string(grid.rows) +
-                         " x " + std::to_string(grid.cols));
+                     "a mapping grid needs at least 2 x 2 nodes, found " +
+                         std::to_string(grid.rows) + " x " + std::to_string(grid.cols));
   }
   grid.nodes.resize(static_cast<std::size_t>(grid.rows) * static_cast<std::size_t>(grid.cols));
   for (int i = 0; i < grid.rows; ++i)
@@ -174,8 +182,9 @@ Result<MappingGrid> parse_mapping_csv(std::string_view text, std::string_view so
       const auto it = nodes.find({i, j});
       if (it == nodes.end()) {
         return csv_error(source, line_number, 1,
-                         "node (" + std::to_string(i) + ", " + std::to_string(j) + ") missing from the " +
-                             std::to_string(grid.rows) + " x " + std::to_string(grid.cols) + " grid");
+                         "node (" + std::to_string(i) + ", " + std::to_string(j) +
+                             ") missing from the " + std::to_string(grid.rows) + " x " +
+                             std::to_string(grid.cols) + " grid");
       }
       grid.at(i, j) = it->second.first;
     }

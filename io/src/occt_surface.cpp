@@ -74,8 +74,7 @@ opencascade::handle<Geom_BSplineSurface> to_occt(const geometry::BSplineSurface&
                                  surface.degree_u(), surface.degree_v());
 }
 
-Result<geometry::BSplineSurface> from_occt(const Geom_BSplineSurface& surface,
-                                           double scale_to_mm) {
+Result<geometry::BSplineSurface> from_occt(const Geom_BSplineSurface& surface, double scale_to_mm) {
   opencascade::handle<Geom_BSplineSurface> s =
       opencascade::handle<Geom_BSplineSurface>::DownCast(surface.Copy());
   try {

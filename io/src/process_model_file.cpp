@@ -25,7 +25,8 @@ struct NumberKey {
 };
 
 constexpr std::array<NumberKey, 8> kNumbers = {{
-    {"efficiency", &ProcessConstants::efficiency, "η: share of the head's power entering the plate"},
+    {"efficiency", &ProcessConstants::efficiency,
+     "η: share of the head's power entering the plate"},
     {"angle_coefficient", &ProcessConstants::angle_coefficient, "C_θ"},
     {"shrink_coefficient", &ProcessConstants::shrink_coefficient, "C_T"},
     {"longitudinal_shrink_kn_per_j_mm", &ProcessConstants::longitudinal_shrink_kn_per_j_mm, "k_L"},
@@ -54,8 +55,9 @@ class Parser {
     const YAML::Node& root = doc->root;
     if (!root.IsDefined() || root.IsNull()) {
       return make_error(ErrorCode::InvalidInput,
-                        reader_.source() + ":1:1: expected a mapping with 'kind: process-model', "
-                                           "found an empty document");
+                        reader_.source() +
+                            ":1:1: expected a mapping with 'kind: process-model', "
+                            "found an empty document");
     }
     if (!root.IsMap()) return fail(root, "expected a mapping with 'kind: process-model'");
     auto fields = reader_.fields(root, known_keys(), "the process model");
@@ -65,8 +67,9 @@ class Parser {
     if (!kind) return fail(root, "missing key 'kind' (kind: process-model)");
     if (!kind->IsScalar() || kind->Scalar() != kKind) {
       return fail(*kind,
-                  "kind " + (kind->IsScalar() ? config::quoted_excerpt(kind->Scalar())
-                                              : std::string("(not a name)")) +
+                  "kind " +
+                      (kind->IsScalar() ? config::quoted_excerpt(kind->Scalar())
+                                        : std::string("(not a name)")) +
                       " is not supported (expected process-model)",
                   ErrorCode::Unsupported);
     }
@@ -99,12 +102,13 @@ class Parser {
     const std::string& text = node.Scalar();
     const std::optional<double> number = config::parse_yaml_number(text);
     if (!number || !std::isfinite(*number)) {
-      return fail(node, "expected " + name + ": a finite number, found " +
-                            config::quoted_excerpt(text));
+      return fail(node,
+                  "expected " + name + ": a finite number, found " + config::quoted_excerpt(text));
     }
     const double parsed = *number;
     if (!(parsed > 0.0)) {
-      return fail(node, "expected " + name + " to be positive, found " + config::quoted_excerpt(text));
+      return fail(node,
+                  "expected " + name + " to be positive, found " + config::quoted_excerpt(text));
     }
     value = parsed;
     return {};

@@ -40,8 +40,8 @@ class YamlSurfaceParser {
                             node_kind(root));
     }
 
-    auto fields =
-        reader_.fields(root, std::vector<std::string_view>(kKeys.begin(), kKeys.end()), "the surface");
+    auto fields = reader_.fields(root, std::vector<std::string_view>(kKeys.begin(), kKeys.end()),
+                                 "the surface");
     if (!fields) return tl::unexpected(fields.error());
     std::array<std::optional<YAML::Node>, kKeys.size()> slots;
     for (std::size_t k = 0; k < kKeys.size(); ++k) slots[k] = fields->get(kKeys[k]);

@@ -31,7 +31,8 @@ TEST(CycleWithThePlant, TheCalibrationAStepMakesIsPlannedWithAndCarriedIntoTheNe
   plant_options.truth.seed = 3;
   Eigen::Isometry3d on_bed = Eigen::Isometry3d::Identity();
   on_bed.translation() = geometry::Vec3(500.0, 200.0, 0.0);
-  auto made = plant::Plant::create(prepared->development().developed_surface, on_bed, plant_options);
+  auto made =
+      plant::Plant::create(prepared->development().developed_surface, on_bed, plant_options);
   ASSERT_TRUE(made) << made.error().message;
   plant::Plant plate = std::move(*made);
   plant::ScannerOptions scanner;

@@ -4,6 +4,8 @@
 // one step into the next and the calibration it carries is the one the next job is planned
 // with.
 
+#include "hullform/cycle/step.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -14,7 +16,6 @@
 
 #include "hullform/cycle/acceptance.hpp"
 #include "hullform/cycle/plate.hpp"
-#include "hullform/cycle/step.hpp"
 #include "hullform/geometry/sampling.hpp"
 #include "sample_plate.hpp"
 
@@ -30,7 +31,8 @@ constexpr double kThicknessMm = 29.0;
 // Where the crane put the plate: turned 25 degrees on the bed, off the cell's origin.
 Eigen::Isometry3d on_the_bed() {
   Eigen::Isometry3d cell_from_plate = Eigen::Isometry3d::Identity();
-  cell_from_plate.linear() = Eigen::AngleAxisd(0.43633231299858238, Vec3::UnitZ()).toRotationMatrix();
+  cell_from_plate.linear() =
+      Eigen::AngleAxisd(0.43633231299858238, Vec3::UnitZ()).toRotationMatrix();
   cell_from_plate.translation() = Vec3(800.0, -300.0, 120.0);
   return cell_from_plate;
 }
@@ -41,7 +43,8 @@ std::vector<Vec3> scan_of(const BSplineSurface& surface, std::uint64_t seed) {
   o.noise_sigma_mm = 0.3;
   o.seed = seed;
   std::vector<Vec3> points;
-  for (const auto& s : geometry::sample_surface(surface, o, on_the_bed())) points.push_back(s.point);
+  for (const auto& s : geometry::sample_surface(surface, o, on_the_bed()))
+    points.push_back(s.point);
   return points;
 }
 
@@ -96,7 +99,8 @@ TEST_F(CycleStep, PreparingRefusesAThicknessThatIsNoLength) {
   const auto prepared = prepare_plate(sample_plate(), o);
   ASSERT_FALSE(prepared);
   EXPECT_EQ(prepared.error().code, ErrorCode::InvalidInput);
-  EXPECT_NE(prepared.error().message.find("thickness_mm"), std::string::npos) << prepared.error().message;
+  EXPECT_NE(prepared.error().message.find("thickness_mm"), std::string::npos)
+      << prepared.error().message;
 }
 
 TEST_F(CycleStep, AScanOfTheDesignIsWithinToleranceAndGetsNoJob) {
@@ -128,7 +132,8 @@ TEST_F(CycleStep, AScanOfTheFlatPlateGetsAJobAndTheStateToFeedBack) {
   const auto result = step(plate(), state, scan, options());
   ASSERT_TRUE(result) << result.error().message;
   EXPECT_EQ(result->outcome, StepOutcome::JobPlanned);
-  EXPECT_GT(result->comparison.acceptance.least_squares.max_mm, 20.0) << "a flat plate is far from a bowl";
+  EXPECT_GT(result->comparison.acceptance.least_squares.max_mm, 20.0)
+      << "a flat plate is far from a bowl";
   ASSERT_TRUE(result->plan);
   ASSERT_TRUE(result->mapping);
   const forming::HeatingJob& job = result->plan->job;
@@ -231,7 +236,8 @@ TEST_F(CycleStep, TheStatesModelIsTheOneThePlanUsesAndHandsOn) {
   EXPECT_EQ(hot->next.model.calibration_rounds, 4);
   ASSERT_TRUE(hot->plan && nominal->plan);
   // A larger C_theta bends more per pass: the planner asks for faster passes (less heat).
-  double hot_time_s = hot->plan->job.heating_time_s(), nominal_time_s = nominal->plan->job.heating_time_s();
+  double hot_time_s = hot->plan->job.heating_time_s(),
+         nominal_time_s = nominal->plan->job.heating_time_s();
   if (hot->plan->job.passes.empty()) {
     hot_time_s = hot->plan->summary.other_face_heating_s;
     nominal_time_s = nominal->plan->summary.other_face_heating_s;
@@ -255,7 +261,8 @@ TEST_F(CycleStep, OptionsOutOfRangeAndPointsThatAreNotFiniteAreRefused) {
   auto result = step(plate(), CycleState{}, scan, o);
   ASSERT_FALSE(result);
   EXPECT_EQ(result.error().code, ErrorCode::InvalidConfig);
-  EXPECT_NE(result.error().message.find("tolerance.max_mm"), std::string::npos) << result.error().message;
+  EXPECT_NE(result.error().message.find("tolerance.max_mm"), std::string::npos)
+      << result.error().message;
 
   o = options();
   o.fit_ctrl = 3;

@@ -2,6 +2,8 @@
 // model's, the constants move toward the plant's; no response, no passes and mismatched
 // scans are handled.
 
+#include "hullform/forming/calibration.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -12,7 +14,6 @@
 #include <vector>
 
 #include "grids.hpp"
-#include "hullform/forming/calibration.hpp"
 #include "hullform/forming/planner.hpp"
 #include "hullform/forming/response.hpp"
 
@@ -125,7 +126,8 @@ TEST(Calibration, PullsTheConstantsTowardThePlantsOverRounds) {
     // through the smoothed metric comes out a few percent high: smoothing a folded section
     // shortens its chord.)
     EXPECT_NEAR(calibrated->angle_ratio, truth.angle_coefficient / model.angle_coefficient, 0.03);
-    EXPECT_NEAR(calibrated->shrink_ratio, truth.shrink_coefficient / model.shrink_coefficient, 0.05);
+    EXPECT_NEAR(calibrated->shrink_ratio, truth.shrink_coefficient / model.shrink_coefficient,
+                0.05);
     for (const PassResponse& p : calibrated->passes) {
       EXPECT_TRUE(p.used);
       EXPECT_GE(p.band_nodes, 3 * kCols);

@@ -84,9 +84,8 @@ inline Shape sphere_equidistant(double radius) {
 
 /// z = x² / (2 Rx) − y² / (2 Ry): a saddle, concave toward +z across x, toward −z across y.
 inline Shape saddle(double rx, double ry) {
-  return [rx, ry](double x, double y) {
-    return Vec3(x, y, x * x / (2.0 * rx) - y * y / (2.0 * ry));
-  };
+  return
+      [rx, ry](double x, double y) { return Vec3(x, y, x * x / (2.0 * rx) - y * y / (2.0 * ry)); };
 }
 
 /// A gently wavy doubly curved plate (for "current equals design").

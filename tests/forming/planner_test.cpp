@@ -3,6 +3,8 @@
 // lines, the machine envelope and limits. Every emitted pass is also checked against what
 // the head can run.
 
+#include "hullform/forming/planner.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -11,7 +13,6 @@
 
 #include "grids.hpp"
 #include "hullform/core/units.hpp"
-#include "hullform/forming/planner.hpp"
 
 namespace hullform::forming {
 namespace {
@@ -50,7 +51,8 @@ double chord_deviation(const HeatingPass& p) {
   const Vec3 a = p.path_plate_mm.front();
   const Vec3 d = direction(p);
   double worst = 0.0;
-  for (const Vec3& v : p.path_plate_mm) worst = std::max(worst, ((v - a) - (v - a).dot(d) * d).norm());
+  for (const Vec3& v : p.path_plate_mm)
+    worst = std::max(worst, ((v - a) - (v - a).dot(d) * d).norm());
   return worst;
 }
 
@@ -62,10 +64,12 @@ void expect_runnable(const HeatingJob& job, const PlanOptions& o) {
     EXPECT_EQ(p.side, PlateSide::Top);
     ASSERT_GE(p.path_plate_mm.size(), 2u);
     ASSERT_EQ(p.speed_mm_s.size() + 1, p.path_plate_mm.size());
-    EXPECT_GE(p.length_mm(),
-              (p.kind == PassKind::Bending ? o.lines.min_bending_length_mm : o.lines.min_length_mm) - 1e-6);
+    EXPECT_GE(p.length_mm(), (p.kind == PassKind::Bending ? o.lines.min_bending_length_mm
+                                                          : o.lines.min_length_mm) -
+                                 1e-6);
     int runs = 1;
-    for (std::size_t k = 1; k < p.speed_mm_s.size(); ++k) runs += p.speed_mm_s[k] != p.speed_mm_s[k - 1];
+    for (std::size_t k = 1; k < p.speed_mm_s.size(); ++k)
+      runs += p.speed_mm_s[k] != p.speed_mm_s[k - 1];
     EXPECT_LE(runs, 5);
     for (std::size_t k = 0; k + 1 < p.path_plate_mm.size(); ++k) {
       // A straight pass shorter than a segment is one segment.
@@ -81,7 +85,8 @@ void expect_runnable(const HeatingJob& job, const PlanOptions& o) {
     EXPECT_GT(p.spacing_mm, 0.0);
     EXPECT_EQ(p.power_kw, o.limits.max_power_kw);
   }
-  for (std::size_t k = 0; k < job.passes.size(); ++k) EXPECT_EQ(job.passes[k].index, static_cast<int>(k));
+  for (std::size_t k = 0; k < job.passes.size(); ++k)
+    EXPECT_EQ(job.passes[k].index, static_cast<int>(k));
 }
 
 std::vector<const HeatingPass*> sorted_by_x(const HeatingJob& job) {
@@ -161,7 +166,8 @@ TEST(Planner, SpacingIsTheReferenceAngleOverTheNeedWhenNotClamped) {
   const auto lines = sorted_by_x(r.job);
   ASSERT_EQ(lines.size(), 3u);
   EXPECT_NEAR(lines[1]->path_plate_mm.front().x(), 0.0, 1e-6);
-  EXPECT_NEAR(lines[2]->path_plate_mm.front().x() - lines[1]->path_plate_mm.front().x(), spacing, 0.5);
+  EXPECT_NEAR(lines[2]->path_plate_mm.front().x() - lines[1]->path_plate_mm.front().x(), spacing,
+              0.5);
   // The centre line serves exactly one spacing, so it runs at the reference speed.
   EXPECT_NEAR(lines[1]->spacing_mm, spacing, 0.5);
   for (const double v : lines[1]->speed_mm_s) EXPECT_NEAR(v, 15.0, 0.051);
@@ -172,7 +178,8 @@ TEST(Planner, SpacingIsTheReferenceAngleOverTheNeedWhenNotClamped) {
 // which on a cylinder shows as a spacing θ_ref / (asked / R) at the reference speed.
 TEST(Planner, CompensatesForThePlatesOwnAnswerByAskingForMore) {
   const double R = 20000.0;
-  const auto grid = make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(R), test::flat());
+  const auto grid =
+      make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(R), test::flat());
   const PlanOptions plain_options = options();
   const PlanResult plain = plan(grid, plain_options);
   EXPECT_EQ(plain.summary.response_share, 1.0) << "not asked";
@@ -191,14 +198,16 @@ TEST(Planner, CompensatesForThePlatesOwnAnswerByAskingForMore) {
   const double spacing = model->angle_rad(15.0) / (compensated.summary.asked_share / R);
   const auto lines = sorted_by_x(compensated.job);
   ASSERT_EQ(lines.size(), 3u);
-  EXPECT_NEAR(lines[2]->path_plate_mm.front().x() - lines[1]->path_plate_mm.front().x(), spacing, 0.5);
+  EXPECT_NEAR(lines[2]->path_plate_mm.front().x() - lines[1]->path_plate_mm.front().x(), spacing,
+              0.5);
   EXPECT_LT(spacing, model->angle_rad(15.0) / (o.gain / R) - 20.0) << "closer than without";
   for (const double v : lines[1]->speed_mm_s) EXPECT_NEAR(v, 15.0, 0.051);
 }
 
 // With the cap at the gain the compensation can ask for nothing more: the job is the plain one.
 TEST(Planner, CompensationCappedAtTheGainChangesNothing) {
-  const auto grid = make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(5000.0), test::flat());
+  const auto grid =
+      make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(5000.0), test::flat());
   const PlanOptions plain_options = options();
   PlanOptions capped = options();
   capped.structural_compensation = true;
@@ -239,14 +248,15 @@ TEST(Planner, BendingTowardTheBottomFaceAsksForTheTurnOverFirst) {
   EXPECT_GT(r.job.prediction.other_face_heating_s, 0.0);
   for (const HeatingPass& p : r.deferred_passes) {
     EXPECT_EQ(p.side, PlateSide::Bottom);
-    for (const Vec3& v : p.path_plate_mm) EXPECT_NEAR(v.z(), -kThickness, 1e-9);  // on the bottom face
+    for (const Vec3& v : p.path_plate_mm)
+      EXPECT_NEAR(v.z(), -kThickness, 1e-9);  // on the bottom face
   }
   // Turned over (the cell's up is the plate's −z), the same plate gets the seven passes.
   PlanOptions turned = o;
   turned.cell_from_plate = Eigen::AngleAxisd(std::numbers::pi, Vec3::UnitX());
-  const PlanResult after = plan(
-      make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(-5000.0), test::flat()),
-      turned);
+  const PlanResult after =
+      plan(make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(-5000.0), test::flat()),
+           turned);
   expect_runnable(after.job, turned);
   EXPECT_EQ(after.job.passes.size(), 7u);
   EXPECT_FALSE(after.job.turn_over_after);
@@ -257,8 +267,8 @@ TEST(Planner, SaddleNeedsBothFaces) {
     SCOPED_TRACE(membrane ? "with membrane correction" : "bending only");
     PlanOptions o = options();
     o.membrane_correction = membrane;
-    const PlanResult r =
-        plan(make_grid(kRows, kCols, kWidth, kLength, test::saddle(5000.0, 5000.0), test::flat()), o);
+    const PlanResult r = plan(
+        make_grid(kRows, kCols, kWidth, kLength, test::saddle(5000.0, 5000.0), test::flat()), o);
     expect_runnable(r.job, o);
     EXPECT_TRUE(r.job.turn_over_after);
     EXPECT_FALSE(r.summary.deferred);  // equal work on both faces: the up face goes first
@@ -331,7 +341,8 @@ TEST(Planner, CurrentEqualToDesignGivesAnEmptyJob) {
 }
 
 TEST(Planner, ExcludedNodesGetNoHeat) {
-  auto grid = make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(5000.0), test::flat());
+  auto grid =
+      make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(5000.0), test::flat());
   // A corner of nodes with no correspondence (case 3), with nonsense points.
   for (int i = 0; i < 10; ++i) {
     for (int j = 0; j < 9; ++j) {
@@ -375,10 +386,12 @@ TEST(Planner, PillowGetsShrinkLinesFromTheEdge) {
     const Vec3 outer = p.path_plate_mm.front().norm() > p.path_plate_mm.back().norm()
                            ? p.path_plate_mm.front()
                            : p.path_plate_mm.back();
-    const double to_edge = std::min(0.5 * kWidth - std::abs(outer.x()), 0.5 * kLength - std::abs(outer.y()));
+    const double to_edge =
+        std::min(0.5 * kWidth - std::abs(outer.x()), 0.5 * kLength - std::abs(outer.y()));
     EXPECT_LT(to_edge, kMargin + 1.0) << outer.transpose();
     const Vec3 middle = 0.5 * (p.path_plate_mm.front() + p.path_plate_mm.back());
-    EXPECT_GT(std::abs(direction(p).dot(Vec3(middle.x(), middle.y(), 0).normalized())), std::cos(0.6));
+    EXPECT_GT(std::abs(direction(p).dot(Vec3(middle.x(), middle.y(), 0).normalized())),
+              std::cos(0.6));
     EXPECT_GT(middle.head<2>().norm(), 150.0);
   }
 }
@@ -409,8 +422,8 @@ TEST(Planner, CurvedNeedGivesPolylinesWithinTheHeadsLimits) {
 
 TEST(Planner, RequestsBeyondTheSlowestSpeedAreCappedAndFlagged) {
   const PlanOptions o = options();
-  const PlanResult r =
-      plan(make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(2000.0), test::flat()), o);
+  const PlanResult r = plan(
+      make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(2000.0), test::flat()), o);
   expect_runnable(r.job, o);
   ASSERT_FALSE(r.job.passes.empty());
   EXPECT_EQ(r.summary.capped_passes, static_cast<int>(r.job.passes.size()));

@@ -1,12 +1,13 @@
 // The process model: the research note's §2.2 table, the rising branch, and the inversion
 // from a required angle or shrinkage to a speed.
 
+#include "hullform/forming/process_model.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "hullform/core/units.hpp"
-#include "hullform/forming/process_model.hpp"
 
 namespace hullform::forming {
 namespace {
@@ -21,10 +22,10 @@ struct TableRow {
 
 // line-heating.md §2.2, P = 90 kW, η = 0.6, C_T = C_θ = 0.3.
 constexpr TableRow kTable[] = {
-    {20, 5, 18, 0.44, 0.81}, {20, 10, 13, 0.22, 1.40}, {20, 20, 9, 0.11, 1.06},
-    {20, 30, 7, 0.07, 0.81}, {25, 5, 18, 0.36, 1.39}, {25, 10, 13, 0.18, 1.21},
-    {25, 20, 9, 0.09, 0.79}, {25, 30, 7, 0.06, 0.58}, {29, 5, 18, 0.31, 1.39},
-    {29, 10, 13, 0.15, 1.02}, {29, 20, 9, 0.08, 0.63}, {29, 30, 7, 0.05, 0.45},
+    {20, 5, 18, 0.44, 0.81},  {20, 10, 13, 0.22, 1.40}, {20, 20, 9, 0.11, 1.06},
+    {20, 30, 7, 0.07, 0.81},  {25, 5, 18, 0.36, 1.39},  {25, 10, 13, 0.18, 1.21},
+    {25, 20, 9, 0.09, 0.79},  {25, 30, 7, 0.06, 0.58},  {29, 5, 18, 0.31, 1.39},
+    {29, 10, 13, 0.15, 1.02}, {29, 20, 9, 0.08, 0.63},  {29, 30, 7, 0.05, 0.45},
 };
 
 TEST(ProcessModel, ReproducesTheResearchNoteTable) {
@@ -34,8 +35,8 @@ TEST(ProcessModel, ReproducesTheResearchNoteTable) {
     EXPECT_DOUBLE_EQ(heat_input_j_per_mm(c, 90.0, row.speed_mm_s), 54000.0 / row.speed_mm_s);
     EXPECT_NEAR(heated_depth_mm(c, row.speed_mm_s), row.depth_mm, 0.5);
     EXPECT_NEAR(pass_shrink_mm(c, row.thickness_mm, 90.0, row.speed_mm_s), row.shrink_mm, 0.005);
-    EXPECT_NEAR(rad_to_deg(pass_angle_rad(c, row.thickness_mm, 90.0, row.speed_mm_s)), row.angle_deg,
-                0.005);
+    EXPECT_NEAR(rad_to_deg(pass_angle_rad(c, row.thickness_mm, 90.0, row.speed_mm_s)),
+                row.angle_deg, 0.005);
   }
 }
 
@@ -45,7 +46,8 @@ TEST(ProcessModel, AnglePeaksWhereTheHeatReachesTwoThirdsOfTheThickness) {
     const double peak = peak_angle_speed_mm_s(c, h);
     EXPECT_NEAR(heated_depth_mm(c, peak), 2.0 * h / 3.0, 1e-9);
     const double dv = 1e-4 * peak;
-    const double slope = (pass_angle_rad(c, h, 90, peak + dv) - pass_angle_rad(c, h, 90, peak - dv));
+    const double slope =
+        (pass_angle_rad(c, h, 90, peak + dv) - pass_angle_rad(c, h, 90, peak - dv));
     EXPECT_NEAR(slope / (2 * dv), 0.0, 1e-9) << h;
     // Slower than the peak gives less angle: the falling branch.
     EXPECT_LT(pass_angle_rad(c, h, 90, 0.8 * peak), pass_angle_rad(c, h, 90, peak));
@@ -104,7 +106,8 @@ TEST(ProcessModel, ThinPlateHasNoRisingBranch) {
   auto model = ProcessModel::create({}, 10.0, 90.0, MachineLimits{});
   ASSERT_FALSE(model);
   EXPECT_EQ(model.error().code, ErrorCode::Unsupported);
-  EXPECT_NE(model.error().message.find("rising branch"), std::string::npos) << model.error().message;
+  EXPECT_NE(model.error().message.find("rising branch"), std::string::npos)
+      << model.error().message;
 }
 
 TEST(ProcessModel, RejectsPowerAndConstantsOutsideTheirRange) {

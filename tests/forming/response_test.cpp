@@ -4,6 +4,8 @@
 // generators, answers with less; a thick one with all of it; no load, no change; the answer
 // settles as the grid is refined.
 
+#include "hullform/forming/response.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -11,7 +13,6 @@
 #include <cstdio>
 
 #include "grids.hpp"
-#include "hullform/forming/response.hpp"
 
 namespace hullform::forming {
 namespace {
@@ -23,7 +24,8 @@ constexpr double kWidth = 949.0;
 constexpr double kLength = 799.0;
 
 StrainField field_of(const test::Shape& current, int rows = 25, int cols = 21) {
-  auto field = analyse_strain(make_grid(rows, cols, kWidth, kLength, current, current), Vec3::UnitZ());
+  auto field =
+      analyse_strain(make_grid(rows, cols, kWidth, kLength, current, current), Vec3::UnitZ());
   EXPECT_TRUE(field) << field.error().message;
   return *field;
 }
@@ -125,7 +127,8 @@ TEST(PlateResponse, SettlesAsTheGridIsRefined) {
     ASSERT_TRUE(r) << r.error().message;
     const Mean m = interior_mean(f, *r);
     const double mean = 0.5 * (m.xx + m.yy);
-    std::printf("%d x %d: mean response %.4f of the load, %d iterations\n", rows, cols, mean / kBend, r->iterations);
+    std::printf("%d x %d: mean response %.4f of the load, %d iterations\n", rows, cols,
+                mean / kBend, r->iterations);
     if (previous != 0.0) {
       const double next_change = std::abs(mean - previous) / kBend;
       EXPECT_LT(next_change, 0.1);
@@ -168,7 +171,8 @@ TEST(PlateResponse, ANarrowBandFoldsThePlateByItsAngle) {
                                         spacing_mm,
                                     0.0, 1.0);
     for (int j = 0; j < cols; ++j) {
-      load.curvature_per_mm[static_cast<std::size_t>(i * cols + j)](0, 0) = share * angle_rad / band_mm;
+      load.curvature_per_mm[static_cast<std::size_t>(i * cols + j)](0, 0) =
+          share * angle_rad / band_mm;
     }
   }
   auto r = predict_response(f, 25.0, load);

@@ -2,13 +2,14 @@
 // plate, membrane strain of scaled grids, zero for equal shapes, excluded nodes, and
 // invariance under rigid motion.
 
+#include "hullform/forming/strain.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
 #include "grids.hpp"
-#include "hullform/forming/strain.hpp"
 
 namespace hullform::forming {
 namespace {
@@ -37,8 +38,8 @@ double along(const NodeStrain& n, const Eigen::Matrix2d& m, const Vec3& dir) {
 TEST(Strain, FlatPlateToCylinderNeedsOneOverRAcrossTheAxisAndNothingAlong) {
   for (const double radius : {5000.0, -8000.0}) {
     SCOPED_TRACE(radius);
-    const StrainField field = analyse(make_grid(kRows, kCols, kWidth, kLength,
-                                                test::cylinder_across_x(radius), test::flat()));
+    const StrainField field = analyse(
+        make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(radius), test::flat()));
     ASSERT_EQ(field.valid_count, kRows * kCols);
     for (const NodeStrain& n : field.nodes) {
       const double across = along(n, n.curvature_change_per_mm, Vec3::UnitX());
@@ -79,8 +80,8 @@ TEST(Strain, FlatPlateToSphereNeedsBothCurvatures) {
 
 TEST(Strain, EquidistantSphereNeedsCircumferentialShrinkTowardTheEdge) {
   const double R = 5000.0;
-  const StrainField field = analyse(
-      make_grid(kRows, kCols, kWidth, kLength, test::sphere_equidistant(R), test::flat()));
+  const StrainField field =
+      analyse(make_grid(kRows, kCols, kWidth, kLength, test::sphere_equidistant(R), test::flat()));
   for (int i = 0; i < kRows; ++i) {
     for (int j = 0; j < kCols; ++j) {
       const Eigen::Vector2d p = test::material(i, j, kRows, kCols, kWidth, kLength);
@@ -102,8 +103,8 @@ TEST(Strain, EquidistantSphereNeedsCircumferentialShrinkTowardTheEdge) {
 TEST(Strain, UniformlyScaledGridHasIsotropicMembraneStrain) {
   const double factor = 1.002;
   for (const auto& shape : {test::flat(), test::cylinder_across_y(4000.0)}) {
-    const StrainField field = analyse(
-        make_grid(kRows, kCols, kWidth, kLength, shape, test::scaled(shape, factor)));
+    const StrainField field =
+        analyse(make_grid(kRows, kCols, kWidth, kLength, shape, test::scaled(shape, factor)));
     const double expected = 0.5 * (1.0 / (factor * factor) - 1.0);  // current larger: shrink
     for (const NodeStrain& n : field.nodes) {
       EXPECT_NEAR(n.membrane_strain(0, 0), expected, 1e-9);
@@ -179,9 +180,8 @@ TEST(Strain, PrincipalValuesAreInvariantUnderRigidMotion) {
   auto grid = make_grid(kRows, kCols, kWidth, kLength, test::sphere_equidistant(4000.0),
                         test::cylinder_across_x(9000.0));
   const StrainField before = analyse(grid);
-  const Eigen::Isometry3d motion =
-      Eigen::Translation3d(120.0, -40.0, 300.0) *
-      Eigen::AngleAxisd(0.4, Vec3(0.3, -0.5, 1.0).normalized());
+  const Eigen::Isometry3d motion = Eigen::Translation3d(120.0, -40.0, 300.0) *
+                                   Eigen::AngleAxisd(0.4, Vec3(0.3, -0.5, 1.0).normalized());
   for (auto& node : grid.nodes) {
     node.design_point = motion * node.design_point;
     node.measured_point = motion * node.measured_point;
@@ -219,7 +219,7 @@ TEST(Strain, MeasuredOffsetBringsTheOtherFaceBackToTheDesignFace) {
     worst_naive = std::max(worst_naive, naive.nodes[k].membrane_strain.norm());
     worst_corrected = std::max(worst_corrected, corrected.nodes[k].membrane_strain.norm());
   }
-  EXPECT_GT(worst_naive, 5e-3);      // ≈ h / R: large against a 2e-4 shrink threshold
+  EXPECT_GT(worst_naive, 5e-3);  // ≈ h / R: large against a 2e-4 shrink threshold
   EXPECT_LT(worst_corrected, 1e-6);
 }
 
@@ -230,7 +230,8 @@ TEST(Strain, MembraneOnTheMidSurfaceSeesNoStrainInPureBending) {
   const double R = 5000.0;
   const double mid_stretch = 1.0 + 0.5 * h / R;
   const auto flat_plate = [&](double x, double y) { return Vec3(x * mid_stretch, y, 0.0); };
-  const auto grid = make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(R), flat_plate);
+  const auto grid =
+      make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(R), flat_plate);
   const StrainField on_face = analyse(grid);
   StrainOptions options;
   options.thickness_mm = h;
@@ -275,7 +276,8 @@ TEST(Strain, RejectsMalformedGrids) {
   ASSERT_FALSE(field);
   EXPECT_NE(field.error().message.find("(2, 2)"), std::string::npos);
 
-  EXPECT_FALSE(analyse_strain(make_grid(2, 5, 100, 100, test::flat(), test::flat()), Vec3::UnitZ()));
+  EXPECT_FALSE(
+      analyse_strain(make_grid(2, 5, 100, 100, test::flat(), test::flat()), Vec3::UnitZ()));
   EXPECT_FALSE(analyse_strain(make_grid(5, 5, 100, 100, test::flat(), test::flat()), Vec3::Zero()));
 }
 

@@ -2,12 +2,13 @@
 // answers: the line a_i b_i meets RD = RA at a_i and RD = RB at b_i; lines beyond a smaller RD
 // are flagged; a larger RD shows its margin; the dual alignment recovers known placements.
 
+#include "hullform/geometry/correspondence.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "hullform/core/units.hpp"
-#include "hullform/geometry/correspondence.hpp"
 #include "hullform/geometry/dual_alignment.hpp"
 #include "hullform/geometry/registration.hpp"
 #include "hullform/geometry/sampling.hpp"
@@ -42,9 +43,9 @@ NodePairs vertical_pairs(const BSplineSurface& design, int rows, int cols) {
 // A flat plate through z = -150 spanning the plan of `design` with room to spare.
 BSplineSurface flat_below(double x0, double x1, double y0, double y1) {
   const std::vector<double> k{0, 0, 1, 1};
-  return BSplineSurface(1, 1, k, k, 2, 2,
-                        {Vec3(x0, y0, -150), Vec3(x0, y1, -150), Vec3(x1, y0, -150),
-                         Vec3(x1, y1, -150)});
+  return BSplineSurface(
+      1, 1, k, k, 2, 2,
+      {Vec3(x0, y0, -150), Vec3(x0, y1, -150), Vec3(x1, y0, -150), Vec3(x1, y1, -150)});
 }
 
 // An intermediate plate: the design's shape lowered by 60 mm and flattened by half.
@@ -105,8 +106,9 @@ TEST(Correspondence, LinesBeyondASmallerPlateAreCaseThree) {
   const BSplineSurface ra = test::shape("plate").surface;
   const ParamDomain d = ra.domain();
   const auto at = [](double lo, double hi, double t) { return lo + (hi - lo) * t; };
-  const BSplineSurface smaller = ra.sub_patch(at(d.u_min, d.u_max, 0.08), at(d.u_min, d.u_max, 0.92),
-                                              at(d.v_min, d.v_max, 0.08), at(d.v_min, d.v_max, 0.92));
+  const BSplineSurface smaller =
+      ra.sub_patch(at(d.u_min, d.u_max, 0.08), at(d.u_min, d.u_max, 0.92),
+                   at(d.v_min, d.v_max, 0.08), at(d.v_min, d.v_max, 0.92));
   const FootpointSolver rd(smaller);
   const NodePairs n = vertical_pairs(ra, 13, 13);
   const auto grid = map_correspondences(rd, n.rows, n.cols, n.a, n.b);
@@ -135,8 +137,9 @@ TEST(Correspondence, ALargerPlateShowsItsMarginOnTheOutline) {
   const BSplineSurface rd_surface = test::shape("plate").surface;
   const ParamDomain d = rd_surface.domain();
   const auto at = [](double lo, double hi, double t) { return lo + (hi - lo) * t; };
-  const BSplineSurface ra = rd_surface.sub_patch(at(d.u_min, d.u_max, 0.1), at(d.u_min, d.u_max, 0.9),
-                                                 at(d.v_min, d.v_max, 0.1), at(d.v_min, d.v_max, 0.9));
+  const BSplineSurface ra =
+      rd_surface.sub_patch(at(d.u_min, d.u_max, 0.1), at(d.u_min, d.u_max, 0.9),
+                           at(d.v_min, d.v_max, 0.1), at(d.v_min, d.v_max, 0.9));
   const FootpointSolver rd(rd_surface);
   const NodePairs n = vertical_pairs(ra, 10, 8);
   const auto grid = map_correspondences(rd, n.rows, n.cols, n.a, n.b);
@@ -144,7 +147,8 @@ TEST(Correspondence, ALargerPlateShowsItsMarginOnTheOutline) {
   for (int i = 0; i < n.rows; ++i)
     for (int j = 0; j < n.cols; ++j) {
       const bool outline = i == 0 || j == 0 || i == n.rows - 1 || j == n.cols - 1;
-      EXPECT_EQ(grid->at(i, j).kind, outline ? CorrespondenceCase::Margin : CorrespondenceCase::Inside)
+      EXPECT_EQ(grid->at(i, j).kind,
+                outline ? CorrespondenceCase::Margin : CorrespondenceCase::Inside)
           << i << ", " << j;
       EXPECT_LT((grid->at(i, j).measured_point - grid->at(i, j).design_point).norm(), 1e-7);
     }
@@ -161,7 +165,8 @@ TEST(Correspondence, NeverFartherFromTheLineThanTheStartAndOnTheLineWhenItCrosse
     const Vec3 n = s.normal(uv.x(), uv.y());
     const Vec3 tilt(rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5));
     const Vec3 a = p + rng.uniform(5, 200) * (n + tilt).normalized();
-    const Vec3 b = p - rng.uniform(5, 200) * (n + tilt).normalized() + Vec3(rng.uniform(-30, 30), 0, 0);
+    const Vec3 b =
+        p - rng.uniform(5, 200) * (n + tilt).normalized() + Vec3(rng.uniform(-30, 30), 0, 0);
     const LineCorrespondence c = nearest_to_line(rd, a, b);
     const Vec3 dir = (b - a).normalized();
     const Vec3 start = rd.project(0.5 * (a + b)).point;
@@ -234,12 +239,14 @@ TEST(Correspondence, RejectsGridsThatDoNotAddUp) {
   const NodePairs n = vertical_pairs(ra, 4, 4);
   const auto wrong_size = map_correspondences(rd, 4, 5, n.a, n.b);
   ASSERT_FALSE(wrong_size);
-  EXPECT_NE(wrong_size.error().message.find("4 x 5"), std::string::npos) << wrong_size.error().message;
+  EXPECT_NE(wrong_size.error().message.find("4 x 5"), std::string::npos)
+      << wrong_size.error().message;
   EXPECT_FALSE(map_correspondences(rd, 1, 16, n.a, n.b));
   std::vector<Vec3> same = n.a;
   const auto no_line = map_correspondences(rd, 4, 4, n.a, same);
   ASSERT_FALSE(no_line);
-  EXPECT_NE(no_line.error().message.find("node (0, 0)"), std::string::npos) << no_line.error().message;
+  EXPECT_NE(no_line.error().message.find("node (0, 0)"), std::string::npos)
+      << no_line.error().message;
 }
 
 // === Dual alignment (Eq. 1)
@@ -268,8 +275,8 @@ double largest_corner_error_mm(const BSplineSurface& s, const Eigen::Isometry3d&
 
 Eigen::Isometry3d nudge(const Eigen::Isometry3d& t, double mm, double deg) {
   Eigen::Isometry3d m = Eigen::Isometry3d::Identity();
-  m.linear() = Eigen::AngleAxisd(deg_to_rad(deg), Vec3(0.3, -0.5, 0.8).normalized())
-                   .toRotationMatrix();
+  m.linear() =
+      Eigen::AngleAxisd(deg_to_rad(deg), Vec3(0.3, -0.5, 0.8).normalized()).toRotationMatrix();
   m.translation() = Vec3(0.6, 0.3, -0.74).normalized() * mm;
   return m * t;
 }
@@ -288,7 +295,8 @@ TEST(DualAlignment, WithRbEqualToRaItIsIcpAndRecoversThePlacementExactly) {
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_TRUE(r->converged);
   EXPECT_LT(largest_corner_error_mm(ra, r->reference_from_scan * scan_from_reference,
-                                    Eigen::Isometry3d::Identity()), 1e-3);
+                                    Eigen::Isometry3d::Identity()),
+            1e-3);
 }
 
 TEST(DualAlignment, PlacesAnIntermediatePlateBetweenTheTwoAndIsEquivariant) {
@@ -321,7 +329,8 @@ TEST(DualAlignment, PlacesAnIntermediatePlateBetweenTheTwoAndIsEquivariant) {
   EXPECT_NEAR(r->mean_squares_mm2, 2 * 20.0 * 20.0, 2 * 20.0 * 20.0 * 0.05);
   // A vertically lowered copy is not an offset surface of RA, so the optimum is not exactly
   // the construction; it stays within a few millimetres of it (not another basin).
-  EXPECT_LT(largest_corner_error_mm(ra, r->reference_from_scan * scan_from_reference, halfway), 10.0);
+  EXPECT_LT(largest_corner_error_mm(ra, r->reference_from_scan * scan_from_reference, halfway),
+            10.0);
   // Moving the scan by M moves the answer by M^-1: the same alignment from the same start.
   const Eigen::Isometry3d m = test::random_rigid(rng);
   std::vector<Vec3> moved;

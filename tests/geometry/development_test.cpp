@@ -2,6 +2,8 @@
 // cylinder, cone), Gauss's Theorema Egregium on spherical caps, invariance, grid convergence,
 // the §5.1.1 placement, and the sample plate.
 
+#include "hullform/geometry/development.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,7 +11,6 @@
 #include <iostream>
 #include <sstream>
 
-#include "hullform/geometry/development.hpp"
 #include "hullform/geometry/registration.hpp"
 #include "shapes.hpp"
 
@@ -37,7 +38,8 @@ std::vector<Vec3> developed_points(const Development& d) {
 double rigid_misfit_mm(const std::vector<Vec3>& from, const std::vector<Vec3>& to) {
   const Eigen::Isometry3d t = horn_rigid_transform(from, to);
   double worst = 0;
-  for (std::size_t k = 0; k < from.size(); ++k) worst = std::max(worst, (t * from[k] - to[k]).norm());
+  for (std::size_t k = 0; k < from.size(); ++k)
+    worst = std::max(worst, (t * from[k] - to[k]).norm());
   return worst;
 }
 
@@ -46,7 +48,8 @@ double developed_polyline_mm(const Development& d, int i0, int j0, int di, int d
   double length = 0;
   for (int k = 0; k + 1 < count; ++k)
     length += (d.at(i0 + (k + 1) * di, j0 + (k + 1) * dj).developed_point -
-               d.at(i0 + k * di, j0 + k * dj).developed_point).norm();
+               d.at(i0 + k * di, j0 + k * dj).developed_point)
+                  .norm();
   return length;
 }
 
@@ -110,7 +113,8 @@ BSplineSurface make_sphere_cap(double R, double delta) {
   std::vector<double> wts;
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) {
-      pts.emplace_back(profile[i].x() * circle[j].x(), profile[i].x() * circle[j].y(), profile[i].y());
+      pts.emplace_back(profile[i].x() * circle[j].x(), profile[i].x() * circle[j].y(),
+                       profile[i].y());
       wts.push_back(w[i] * w[j]);
     }
   return BSplineSurface(2, 2, {0, 0, 0, 1, 1, 1}, {0, 0, 0, 1, 1, 1}, 3, 3, pts, wts);
@@ -183,16 +187,19 @@ BSplineSurface read_sample_plate() {
     if (line.rfind("degree:", 0) == 0) degree = numbers(value("degree:"));
     if (line.rfind("knots_u:", 0) == 0) ku = numbers(value("knots_u:"));
     if (line.rfind("knots_v:", 0) == 0) kv = numbers(value("knots_v:"));
-    if (line.rfind("weights:", 0) == 0) throw std::runtime_error("sample plate reader: weights unsupported");
+    if (line.rfind("weights:", 0) == 0)
+      throw std::runtime_error("sample plate reader: weights unsupported");
     if (line.find("- [[") != std::string::npos) {
       const std::vector<double> row = numbers(line.substr(line.find("- [[") + 1));
       cols = static_cast<int>(row.size() / 3);
       ++rows;
-      for (std::size_t k = 0; k + 2 < row.size(); k += 3) pts.emplace_back(row[k], row[k + 1], row[k + 2]);
+      for (std::size_t k = 0; k + 2 < row.size(); k += 3)
+        pts.emplace_back(row[k], row[k + 1], row[k + 2]);
     }
   }
   if (degree.size() != 2) throw std::runtime_error("sample plate reader: no degree");
-  return BSplineSurface(static_cast<int>(degree[0]), static_cast<int>(degree[1]), ku, kv, rows, cols, pts);
+  return BSplineSurface(static_cast<int>(degree[0]), static_cast<int>(degree[1]), ku, kv, rows,
+                        cols, pts);
 }
 
 // === Exact answers on developable surfaces
@@ -213,7 +220,8 @@ TEST(Development, CylinderDevelopsIsometrically) {
   EXPECT_NEAR(developed_polyline_mm(d, d.rows - 1, 0, 0, 1, d.cols), L, 1e-6 * L);
   // Every node where the exact development (R theta(u), L v) puts it.
   std::vector<Vec3> exact;
-  for (const DevelopmentNode& n : d.nodes) exact.emplace_back(R * test::quarter_angle(n.u), L * n.v, 0);
+  for (const DevelopmentNode& n : d.nodes)
+    exact.emplace_back(R * test::quarter_angle(n.u), L * n.v, 0);
   EXPECT_LT(rigid_misfit_mm(exact, developed_points(d)), 1e-6);
   // RB between the nodes too, within the fit's tolerance.
   const Eigen::Isometry3d rb_from_exact = horn_rigid_transform(exact, developed_points(d));
@@ -223,7 +231,8 @@ TEST(Development, CylinderDevelopsIsometrically) {
   for (int k = 0; k < 200; ++k) {
     const double u = rng.uniform(0, 1), v = rng.uniform(0, 1);
     worst = std::max(worst, (d.developed_surface.point(u, v) -
-                             rb_from_exact * Vec3(R * test::quarter_angle(u), L * v, 0)).norm());
+                             rb_from_exact * Vec3(R * test::quarter_angle(u), L * v, 0))
+                                .norm());
   }
   EXPECT_LT(worst, DevelopmentOptions{}.fit_tolerance_mm);
   EXPECT_LE(d.developed_fit_max_mm, DevelopmentOptions{}.fit_tolerance_mm);
@@ -278,9 +287,10 @@ TEST(Development, PlaneDevelopsToItself) {
     BSplineSurface plane;
     double strain;
   };
-  const std::vector<Case> planes{{"plane-bilinear", test::shape("plane-bilinear").surface, 1e-12},
-                                 {"plane-cubic-tilted", test::shape("plane-cubic-tilted").surface, 1e-12},
-                                 {"curvilinear-plane", make_curvilinear_plane(), 1e-6}};
+  const std::vector<Case> planes{
+      {"plane-bilinear", test::shape("plane-bilinear").surface, 1e-12},
+      {"plane-cubic-tilted", test::shape("plane-cubic-tilted").surface, 1e-12},
+      {"curvilinear-plane", make_curvilinear_plane(), 1e-6}};
   for (const auto& [name, plane, strain] : planes) {
     SCOPED_TRACE(name);
     const Development d = develop_ok(plane, 20, 24);
@@ -291,7 +301,8 @@ TEST(Development, PlaneDevelopsToItself) {
     EXPECT_LT(rigid_misfit_mm(design, developed_points(d)), 1e-4);
     // Placed, RA lies in RB's plane on top of RB.
     double worst = 0;
-    for (const DevelopmentNode& n : d.nodes) worst = std::max(worst, (n.design_point_reference - n.developed_point).norm());
+    for (const DevelopmentNode& n : d.nodes)
+      worst = std::max(worst, (n.design_point_reference - n.developed_point).norm());
     EXPECT_LT(worst, 1e-4);
   }
 }
@@ -346,10 +357,12 @@ TEST(Development, StrainsDoNotDependOnWhereTheDesignLies) {
       ASSERT_LT((b.developed_point - a.developed_point).norm(), 1e-6) << "node " << k;
       ASSERT_LT((b.design_point_reference - a.design_point_reference).norm(), 1e-6) << "node " << k;
       if (a.strain_major - a.strain_minor > 1e-6) {  // the direction is defined
-        ASSERT_GT(std::abs(b.major_direction.dot(moved_from_design.linear() * a.major_direction)), 1 - 1e-6);
+        ASSERT_GT(std::abs(b.major_direction.dot(moved_from_design.linear() * a.major_direction)),
+                  1 - 1e-6);
       }
     }
-    EXPECT_TRUE((moved.reference_from_design * moved_from_design).isApprox(base.reference_from_design, 1e-8));
+    EXPECT_TRUE((moved.reference_from_design * moved_from_design)
+                    .isApprox(base.reference_from_design, 1e-8));
   }
 }
 
@@ -363,18 +376,21 @@ TEST(Development, RefiningTheNodeGridConverges) {
     for (int j = 0; j < 17; ++j) {
       const DevelopmentNode &c = d17.at(i, j), &m = d33.at(2 * i, 2 * j), &f = d65.at(4 * i, 4 * j);
       ASSERT_NEAR(c.u, f.u, 1e-15);
-      strain_a = std::max(strain_a, std::abs(c.strain_major - m.strain_major) + std::abs(c.strain_minor - m.strain_minor));
-      strain_b = std::max(strain_b, std::abs(m.strain_major - f.strain_major) + std::abs(m.strain_minor - f.strain_minor));
+      strain_a = std::max(strain_a, std::abs(c.strain_major - m.strain_major) +
+                                        std::abs(c.strain_minor - m.strain_minor));
+      strain_b = std::max(strain_b, std::abs(m.strain_major - f.strain_major) +
+                                        std::abs(m.strain_minor - f.strain_minor));
       point_a = std::max(point_a, (c.developed_point - m.developed_point).norm());
       point_b = std::max(point_b, (m.developed_point - f.developed_point).norm());
     }
-  std::cout << "strain change 17->33 " << strain_a << ", 33->65 " << strain_b << "; developed point change "
-            << point_a << " mm, " << point_b << " mm; energy " << d17.energy_mm2 << ", " << d33.energy_mm2
-            << ", " << d65.energy_mm2 << " mm^2\n";
+  std::cout << "strain change 17->33 " << strain_a << ", 33->65 " << strain_b
+            << "; developed point change " << point_a << " mm, " << point_b << " mm; energy "
+            << d17.energy_mm2 << ", " << d33.energy_mm2 << ", " << d65.energy_mm2 << " mm^2\n";
   EXPECT_LT(strain_b, 0.6 * strain_a);
   EXPECT_LT(point_b, 0.6 * point_a);
   EXPECT_LT(strain_b, 0.1 * d65.max_strain);
-  EXPECT_LT(std::abs(d33.energy_mm2 - d65.energy_mm2), 0.6 * std::abs(d17.energy_mm2 - d33.energy_mm2));
+  EXPECT_LT(std::abs(d33.energy_mm2 - d65.energy_mm2),
+            0.6 * std::abs(d17.energy_mm2 - d33.energy_mm2));
 }
 
 // === Placement (§5.1.1)
@@ -395,7 +411,8 @@ TEST(Development, PlacesTheDesignAboveTheDevelopedPlate) {
     for (int i = 0; i <= n; ++i)
       for (int j = 0; j <= n; ++j) {
         const ParamDomain dom = placed.domain();
-        const double u = dom.u_min + (dom.u_max - dom.u_min) * i / n, v = dom.v_min + (dom.v_max - dom.v_min) * j / n;
+        const double u = dom.u_min + (dom.u_max - dom.u_min) * i / n,
+                     v = dom.v_min + (dom.v_max - dom.v_min) * j / n;
         lowest = std::min(lowest, placed.point(u, v).z());
       }
     EXPECT_GE(lowest, -1e-9 * size);
@@ -437,7 +454,8 @@ TEST(Development, PlacesTheDesignAboveTheDevelopedPlate) {
       EXPECT_GT(spread(Eigen::AngleAxisd(angle, Vec3::UnitZ()).toRotationMatrix()), placed_spread);
     // The mapping step reads a and b in the one frame.
     for (const DevelopmentNode& node : d.nodes)
-      ASSERT_LT((node.design_point_reference - d.reference_from_design * node.design_point).norm(), 1e-9);
+      ASSERT_LT((node.design_point_reference - d.reference_from_design * node.design_point).norm(),
+                1e-9);
   }
 }
 
@@ -452,7 +470,8 @@ TEST(Development, DevelopedSurfaceIsThePlanarFitOfTheNodes) {
   EXPECT_EQ(rb.knots_u().back(), plate.knots_u().back());
   for (const Vec3& p : rb.control_points()) ASSERT_EQ(p.z(), 0.0);
   double worst = 0;
-  for (const DevelopmentNode& n : d.nodes) worst = std::max(worst, (rb.point(n.u, n.v) - n.developed_point).norm());
+  for (const DevelopmentNode& n : d.nodes)
+    worst = std::max(worst, (rb.point(n.u, n.v) - n.developed_point).norm());
   EXPECT_NEAR(worst, d.developed_fit_max_mm, 1e-9);
   EXPECT_LE(worst, DevelopmentOptions{}.fit_tolerance_mm);
   EXPECT_NEAR(rb.area_mm2(), d.area_developed_mm2, 1e-5 * d.area_developed_mm2);
@@ -465,10 +484,10 @@ TEST(Development, SamplePlateDevelopsWithSmallStrain) {
   for (int nodes : {30, 50}) {
     SCOPED_TRACE(std::to_string(nodes) + " nodes");
     const Development d = develop_ok(plate, nodes, nodes);
-    std::cout << "sample plate " << nodes << "x" << nodes << ": max strain " << d.max_strain << ", mean "
-              << d.mean_strain << ", area design " << d.area_design_mm2 << " mm^2, developed "
-              << d.area_developed_mm2 << " mm^2, " << d.iterations << " Newton iterations, fit "
-              << d.developed_fit_max_mm << " mm\n";
+    std::cout << "sample plate " << nodes << "x" << nodes << ": max strain " << d.max_strain
+              << ", mean " << d.mean_strain << ", area design " << d.area_design_mm2
+              << " mm^2, developed " << d.area_developed_mm2 << " mm^2, " << d.iterations
+              << " Newton iterations, fit " << d.developed_fit_max_mm << " mm\n";
     EXPECT_TRUE(d.converged);
     EXPECT_GT(d.max_strain, 0);
     EXPECT_LT(d.max_strain, 2e-3);
@@ -487,7 +506,8 @@ TEST(Development, SamplePlateDevelopsWithSmallStrain) {
 
 TEST(Development, RejectsNonsense) {
   const BSplineSurface plate = test::shape("plate").surface;
-  for (auto [rows, cols] : {std::pair{1, 5}, std::pair{5, 1}, std::pair{0, 0}, std::pair{2000, 3}}) {
+  for (auto [rows, cols] :
+       {std::pair{1, 5}, std::pair{5, 1}, std::pair{0, 0}, std::pair{2000, 3}}) {
     DevelopmentOptions o;
     o.rows = rows;
     o.cols = cols;

@@ -1,6 +1,8 @@
 // Deviation statistics: known answers on small sets, a large seeded set against a direct
 // computation written here, and the edge cases (empty, all equal).
 
+#include "hullform/geometry/deviation.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -9,7 +11,6 @@
 #include <random>
 #include <vector>
 
-#include "hullform/geometry/deviation.hpp"
 #include "hullform/geometry/footpoint.hpp"
 #include "shapes.hpp"
 
@@ -49,7 +50,8 @@ void expect_histogram_of(const Histogram& h, const std::vector<double>& values, 
   for (double x : values)
     if (w > 0) {
       const double f = (x - h.min_mm) / w;
-      if (f > 0 && f < static_cast<double>(bins) && std::abs(f - std::round(f)) < 1e-9) on_border = true;
+      if (f > 0 && f < static_cast<double>(bins) && std::abs(f - std::round(f)) < 1e-9)
+        on_border = true;
     }
   if (!on_border) {
     EXPECT_EQ(h.counts, want);
@@ -165,8 +167,8 @@ TEST(Deviation, AllEqualValuesGiveNoNaN) {
 TEST(Deviation, EmptyInputGivesZeros) {
   const DeviationStats s = deviation_stats(std::span<const double>{});
   EXPECT_EQ(s.count, 0u);
-  for (double x : {s.max_mm, s.rms_mm, s.mean_signed_mm, s.mean_abs_mm, s.min_signed_mm, s.max_signed_mm, s.p50_mm,
-                   s.p90_mm, s.p95_mm, s.p99_mm})
+  for (double x : {s.max_mm, s.rms_mm, s.mean_signed_mm, s.mean_abs_mm, s.min_signed_mm,
+                   s.max_signed_mm, s.p50_mm, s.p90_mm, s.p95_mm, s.p99_mm})
     EXPECT_EQ(x, 0.0);
   EXPECT_EQ(histogram_total(s.histogram), 0u);
   const DeviationStats f = deviation_stats(std::span<const Footpoint>{});

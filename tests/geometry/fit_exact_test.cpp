@@ -33,13 +33,18 @@ BSplineSurface uneven_surface(const Layout& l, double twist_mm = 40.0) {
       const double t = (j + 0.25 * std::cos(1.7 * j + 0.5 * i)) / (l.ctrl_v - 1.0);
       const double x = 1000 * std::clamp(s, 0.0, 1.0), y = 800 * std::clamp(t, 0.0, 1.0);
       const double X = 2 * s - 1, Y = 2 * t - 1;
-      const double z = 60 * X * X + 35 * Y * Y + twist_mm * X * Y +
-                       4 * std::sin(12.9898 * i + 78.233 * j);
+      const double z =
+          60 * X * X + 35 * Y * Y + twist_mm * X * Y + 4 * std::sin(12.9898 * i + 78.233 * j);
       net.emplace_back(x, y, z);
     }
   }
-  return {l.degree_u, l.degree_v, uniform_clamped_knots(l.degree_u, l.ctrl_u),
-          uniform_clamped_knots(l.degree_v, l.ctrl_v), l.ctrl_u, l.ctrl_v, net};
+  return {l.degree_u,
+          l.degree_v,
+          uniform_clamped_knots(l.degree_u, l.ctrl_u),
+          uniform_clamped_knots(l.degree_v, l.ctrl_v),
+          l.ctrl_u,
+          l.ctrl_v,
+          net};
 }
 
 std::vector<Vec3> points_of(const BSplineSurface& s, std::size_t count, bool grid, double sigma,
@@ -66,11 +71,12 @@ SurfaceFitOptions default_options(const Layout& l) {
 
 std::string name(const Layout& l, bool grid) {
   return "degree " + std::to_string(l.degree_u) + "x" + std::to_string(l.degree_v) + ", net " +
-         std::to_string(l.ctrl_u) + "x" + std::to_string(l.ctrl_v) + (grid ? ", profiles" : ", scattered");
+         std::to_string(l.ctrl_u) + "x" + std::to_string(l.ctrl_v) +
+         (grid ? ", profiles" : ", scattered");
 }
 
-const Layout kLayouts[] = {{3, 3, 7, 5}, {3, 3, 6, 6}, {2, 2, 8, 7}, {2, 3, 9, 6},
-                           {3, 2, 10, 8}, {3, 3, 12, 9}};
+const Layout kLayouts[] = {{3, 3, 7, 5}, {3, 3, 6, 6},  {2, 2, 8, 7},
+                           {2, 3, 9, 6}, {3, 2, 10, 8}, {3, 3, 12, 9}};
 
 // Disabled: the parameter correction still stalls here (0.26 mm RMS after 12 fits); the fix is
 // not in yet. Run with --gtest_also_run_disabled_tests to see the fault.

@@ -3,6 +3,8 @@
 // the collapsed row of a sphere, and properties over the whole corpus checked against a
 // brute-force oracle and the first-order optimality conditions.
 
+#include "hullform/geometry/footpoint.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -11,7 +13,6 @@
 #include <limits>
 #include <vector>
 
-#include "hullform/geometry/footpoint.hpp"
 #include "shapes.hpp"
 
 namespace hullform::geometry {
@@ -36,15 +37,18 @@ std::string describe(const Footpoint& f) {
 }
 std::string describe(const ExactFootpoint& e) {
   std::ostringstream s;
-  s << std::setprecision(17) << str(e.u, e.v) << " point=" << str(e.point) << " d=" << e.distance_mm << " "
-    << to_string(e.region) << (e.unique ? "" : " (not unique)") << (e.at_pole ? " (pole)" : "");
+  s << std::setprecision(17) << str(e.u, e.v) << " point=" << str(e.point) << " d=" << e.distance_mm
+    << " " << to_string(e.region) << (e.unique ? "" : " (not unique)")
+    << (e.at_pole ? " (pole)" : "");
   return s.str();
 }
 bool same_bits(const Footpoint& a, const Footpoint& b) {
-  return std::memcmp(&a.u, &b.u, sizeof(double)) == 0 && std::memcmp(&a.v, &b.v, sizeof(double)) == 0 &&
+  return std::memcmp(&a.u, &b.u, sizeof(double)) == 0 &&
+         std::memcmp(&a.v, &b.v, sizeof(double)) == 0 &&
          std::memcmp(a.point.data(), b.point.data(), 3 * sizeof(double)) == 0 &&
          std::memcmp(&a.distance_mm, &b.distance_mm, sizeof(double)) == 0 &&
-         std::memcmp(&a.signed_distance_mm, &b.signed_distance_mm, sizeof(double)) == 0 && a.region == b.region;
+         std::memcmp(&a.signed_distance_mm, &b.signed_distance_mm, sizeof(double)) == 0 &&
+         a.region == b.region;
 }
 
 /// Compares a footpoint with the analytic answer: distance always; point, parameters and
@@ -53,19 +57,22 @@ bool same_bits(const Footpoint& a, const Footpoint& b) {
                                          const ExactFootpoint& e, double dist_tol = kDistanceTol,
                                          double point_tol = kPointTol) {
   auto fail = [&]() {
-    return ::testing::AssertionFailure() << "p=" << str(p) << "\n  got  " << describe(f) << "\n  want "
-                                         << describe(e) << "\n  ";
+    return ::testing::AssertionFailure()
+           << "p=" << str(p) << "\n  got  " << describe(f) << "\n  want " << describe(e) << "\n  ";
   };
-  if (!(std::abs(f.distance_mm - e.distance_mm) <= dist_tol)) return fail() << "distance differs by " << f.distance_mm - e.distance_mm;
+  if (!(std::abs(f.distance_mm - e.distance_mm) <= dist_tol))
+    return fail() << "distance differs by " << f.distance_mm - e.distance_mm;
   if (!e.unique) return ::testing::AssertionSuccess();
   const ParamDomain d = s.surface.domain();
   const double tu = kParamTol * (d.u_max - d.u_min) * (point_tol / kPointTol);
   const double tv = kParamTol * (d.v_max - d.v_min) * (point_tol / kPointTol);
   if (e.at_pole) {
-    if (!((f.point - e.point).norm() <= 1e-3)) return fail() << "near the pole: point differs by " << (f.point - e.point).norm();
+    if (!((f.point - e.point).norm() <= 1e-3))
+      return fail() << "near the pole: point differs by " << (f.point - e.point).norm();
     return ::testing::AssertionSuccess();
   }
-  if (!((f.point - e.point).norm() <= point_tol)) return fail() << "point differs by " << (f.point - e.point).norm();
+  if (!((f.point - e.point).norm() <= point_tol))
+    return fail() << "point differs by " << (f.point - e.point).norm();
   if (!(std::abs(f.u - e.u) <= tu)) return fail() << "u differs by " << f.u - e.u;
   const bool v_ill_posed = s.degenerate && e.u > 0.95;  // near the pole v hardly moves the point
   if (!v_ill_posed && !(std::abs(f.v - e.v) <= tv)) return fail() << "v differs by " << f.v - e.v;
@@ -139,7 +146,8 @@ TEST(Footpoint, CylinderAndSphereFootpointsAreRadial) {
       const Vec3 p(rho * std::cos(t), y, rho * std::sin(t));
       const Footpoint f = solver.project(p);
       const Vec3 want(500 * std::cos(t), y, 500 * std::sin(t));
-      EXPECT_NEAR(f.distance_mm, std::abs(rho - 500), kDistanceTol) << "p=" << str(p) << " " << describe(f);
+      EXPECT_NEAR(f.distance_mm, std::abs(rho - 500), kDistanceTol)
+          << "p=" << str(p) << " " << describe(f);
       EXPECT_LE((f.point - want).norm(), kPointTol) << "p=" << str(p) << " " << describe(f);
       EXPECT_NEAR(f.u, test::quarter_param(t), kParamTol) << describe(f);
       EXPECT_NEAR(f.v, y / 800, kParamTol) << describe(f);
@@ -152,12 +160,14 @@ TEST(Footpoint, CylinderAndSphereFootpointsAreRadial) {
     const Shape& s = test::shape("sphere-octant");
     const FootpointSolver solver(s.surface);
     for (int k = 0; k < 200; ++k) {
-      const double la = rng.uniform(0.001, test::kHalfPi - 0.001), lo = rng.uniform(0.001, test::kHalfPi - 0.001);
+      const double la = rng.uniform(0.001, test::kHalfPi - 0.001),
+                   lo = rng.uniform(0.001, test::kHalfPi - 0.001);
       const Vec3 dir(std::cos(la) * std::cos(lo), std::cos(la) * std::sin(lo), std::sin(la));
       const double rho = rng.uniform(20, 1500);
       const Vec3 p = rho * dir;
       const Footpoint f = solver.project(p);
-      EXPECT_NEAR(f.distance_mm, std::abs(rho - 400), kDistanceTol) << "p=" << str(p) << " " << describe(f);
+      EXPECT_NEAR(f.distance_mm, std::abs(rho - 400), kDistanceTol)
+          << "p=" << str(p) << " " << describe(f);
       EXPECT_LE((f.point - 400 * dir).norm(), kPointTol) << "p=" << str(p) << " " << describe(f);
       EXPECT_NEAR(f.u, test::quarter_param(la), kParamTol) << describe(f);
       if (la < 1.4) {
@@ -194,17 +204,21 @@ TEST(Footpoint, BeyondEachEdgeGivesTheEdge) {
       const char* name;
       bool u_fixed, at_max;
     };
-    for (const Edge& e : {Edge{"u_min", true, false}, Edge{"u_max", true, true}, Edge{"v_min", false, false},
-                          Edge{"v_max", false, true}}) {
+    for (const Edge& e : {Edge{"u_min", true, false}, Edge{"u_max", true, true},
+                          Edge{"v_min", false, false}, Edge{"v_max", false, true}}) {
       if (s->degenerate && e.u_fixed && e.at_max) continue;  // the pole row: see CollapsedRow tests
       SCOPED_TRACE(std::string("beyond ") + e.name);
       for (int k = 0; k < 40; ++k) {
         double u = rng.uniform(d.u_min, d.u_max), v = rng.uniform(d.v_min, d.v_max);
-        if (e.u_fixed) u = e.at_max ? d.u_max : d.u_min;
-        else v = e.at_max ? d.v_max : d.v_min;
+        if (e.u_fixed)
+          u = e.at_max ? d.u_max : d.u_min;
+        else
+          v = e.at_max ? d.v_max : d.v_min;
         // keep clear of the corners' regions
-        if (e.u_fixed) v = d.v_min + (0.02 + 0.96 * (v - d.v_min) / (d.v_max - d.v_min)) * (d.v_max - d.v_min);
-        else u = d.u_min + (0.02 + 0.96 * (u - d.u_min) / (d.u_max - d.u_min)) * (d.u_max - d.u_min);
+        if (e.u_fixed)
+          v = d.v_min + (0.02 + 0.96 * (v - d.v_min) / (d.v_max - d.v_min)) * (d.v_max - d.v_min);
+        else
+          u = d.u_min + (0.02 + 0.96 * (u - d.u_min) / (d.u_max - d.u_min)) * (d.u_max - d.u_min);
         if (s->degenerate && u > 0.9) u = 0.9;
         const EdgeFrame fr = edge_frame(s->surface, u, v, e.u_fixed, e.at_max);
         const Vec3 p = fr.point + rng.uniform(1, 100) * fr.out + rng.uniform(-100, 100) * fr.normal;
@@ -216,8 +230,8 @@ TEST(Footpoint, BeyondEachEdgeGivesTheEdge) {
         EXPECT_TRUE(matches_exact(*s, p, f, want));
         if (e.u_fixed) {
           EXPECT_EQ(f.u, e.at_max ? d.u_max : d.u_min) << describe(f);
-        }
-        else EXPECT_EQ(f.v, e.at_max ? d.v_max : d.v_min) << describe(f);
+        } else
+          EXPECT_EQ(f.v, e.at_max ? d.v_max : d.v_min) << describe(f);
       }
     }
   }
@@ -235,7 +249,8 @@ TEST(Footpoint, BeyondEachCornerGivesTheCorner) {
       if (s->degenerate && umax) continue;  // both u_max corners are the pole
       const double u = umax ? d.u_max : d.u_min, v = vmax ? d.v_max : d.v_min;
       SCOPED_TRACE("corner " + str(u, v));
-      const EdgeFrame a = edge_frame(s->surface, u, v, true, umax), b = edge_frame(s->surface, u, v, false, vmax);
+      const EdgeFrame a = edge_frame(s->surface, u, v, true, umax),
+                      b = edge_frame(s->surface, u, v, false, vmax);
       for (int k = 0; k < 40; ++k) {
         const Vec3 p = a.point + rng.uniform(1, 100) * a.out + rng.uniform(1, 100) * b.out +
                        rng.uniform(-100, 100) * a.normal;
@@ -247,7 +262,9 @@ TEST(Footpoint, BeyondEachCornerGivesTheCorner) {
         EXPECT_EQ(f.u, u) << describe(f);
         EXPECT_EQ(f.v, v) << describe(f);
         EXPECT_LE((f.point - s->surface.control_point(umax ? s->surface.count_u() - 1 : 0,
-                                                      vmax ? s->surface.count_v() - 1 : 0)).norm(), 1e-9);
+                                                      vmax ? s->surface.count_v() - 1 : 0))
+                      .norm(),
+                  1e-9);
         EXPECT_TRUE(matches_exact(*s, p, f, want));
       }
     }
@@ -269,21 +286,26 @@ TEST(Footpoint, BeyondEdgesAndCornersOfFreeFormShapesNeverWorseThanBruteForce) {
       Vec3 p;
       if (kind < 4) {
         const bool u_fixed = kind < 2, at_max = kind % 2;
-        if (u_fixed) u = at_max ? d.u_max : d.u_min;
-        else v = at_max ? d.v_max : d.v_min;
+        if (u_fixed)
+          u = at_max ? d.u_max : d.u_min;
+        else
+          v = at_max ? d.v_max : d.v_min;
         const EdgeFrame fr = edge_frame(s.surface, u, v, u_fixed, at_max);
         p = fr.point + rng.uniform(1, 100) * fr.out + rng.uniform(-50, 50) * fr.normal;
       } else {
         const bool umax = kind & 1, vmax = kind & 2;
         u = umax ? d.u_max : d.u_min;
         v = vmax ? d.v_max : d.v_min;
-        const EdgeFrame a = edge_frame(s.surface, u, v, true, umax), b = edge_frame(s.surface, u, v, false, vmax);
-        p = a.point + rng.uniform(1, 100) * a.out + rng.uniform(1, 100) * b.out + rng.uniform(-50, 50) * a.normal;
+        const EdgeFrame a = edge_frame(s.surface, u, v, true, umax),
+                        b = edge_frame(s.surface, u, v, false, vmax);
+        p = a.point + rng.uniform(1, 100) * a.out + rng.uniform(1, 100) * b.out +
+            rng.uniform(-50, 50) * a.normal;
       }
       const Footpoint f = solver.project(p);
       const auto bf = oracle.query(p);
       EXPECT_LE(f.distance_mm, bf.distance_mm + kDistanceTol)
-          << "p=" << str(p) << " " << describe(f) << " brute force " << str(bf.u, bf.v) << " d=" << bf.distance_mm;
+          << "p=" << str(p) << " " << describe(f) << " brute force " << str(bf.u, bf.v)
+          << " d=" << bf.distance_mm;
       EXPECT_NE(f.region, FootpointRegion::Interior) << "p=" << str(p) << " " << describe(f);
       EXPECT_TRUE(footpoint_is_consistent(s.surface, p, f));
     }
@@ -304,7 +326,8 @@ TEST(Footpoint, WrongSideGivesNegativeSignedDistance) {
   const std::vector<Case> cases{
       {"plane-bilinear", Vec3(120, 80, 7.5), Vec3(120, 80, -7.5), 7.5},
       {"plane-cubic-tilted", c_tilted + 42 * n_tilted, c_tilted - 42 * n_tilted, 42},
-      {"quarter-cylinder", Vec3(470 * std::cos(0.4), 300, 470 * std::sin(0.4)), Vec3(530 * std::cos(0.4), 300, 530 * std::sin(0.4)), 30},
+      {"quarter-cylinder", Vec3(470 * std::cos(0.4), 300, 470 * std::sin(0.4)),
+       Vec3(530 * std::cos(0.4), 300, 530 * std::sin(0.4)), 30},
       {"sphere-octant", 390 * sd, 410 * sd, 10},
   };
   for (const Case& c : cases) {
@@ -364,7 +387,8 @@ TEST(Footpoint, SphereCentreRegionNeverGivesNaN) {
       const Vec3 p = eps * dir;
       const Footpoint f = solver.project(p);
       const ExactFootpoint e = s.exact_footpoint(p);
-      EXPECT_NEAR(f.distance_mm, e.distance_mm, kDistanceTol) << "eps=" << eps << " p=" << str(p) << " " << describe(f);
+      EXPECT_NEAR(f.distance_mm, e.distance_mm, kDistanceTol)
+          << "eps=" << eps << " p=" << str(p) << " " << describe(f);
       EXPECT_TRUE(footpoint_is_consistent(s.surface, p, f)) << "eps=" << eps;
     }
   }
@@ -383,8 +407,10 @@ TEST(Footpoint, NearTheCollapsedRow) {
         const Vec3 p = pole + Vec3(eps * std::cos(az), eps * std::sin(az), h);
         const Footpoint f = solver.project(p);
         const ExactFootpoint e = s.exact_footpoint(p);
-        SCOPED_TRACE("h=" + std::to_string(h) + " eps=" + std::to_string(eps) + " az=" + std::to_string(az));
-        ASSERT_TRUE(std::isfinite(f.u) && std::isfinite(f.v) && f.point.allFinite() && std::isfinite(f.distance_mm))
+        SCOPED_TRACE("h=" + std::to_string(h) + " eps=" + std::to_string(eps) +
+                     " az=" + std::to_string(az));
+        ASSERT_TRUE(std::isfinite(f.u) && std::isfinite(f.v) && f.point.allFinite() &&
+                    std::isfinite(f.distance_mm))
             << describe(f);
         EXPECT_TRUE(matches_exact(s, p, f, e, kDistanceTol, 1e-6));
         EXPECT_TRUE(footpoint_is_consistent(s.surface, p, f));
@@ -402,14 +428,15 @@ TEST(Footpoint, BesideThePoleFindsTheAdjacentEdge) {
   // the meridian y = 0 (edge v = 0), a little way down from the pole, not at the pole.
   const FootpointSolver solver(test::shape("sphere-octant").surface);
   const double R = 400;
-  for (const Vec2& ab : {Vec2(0.39190293969888312, 0.92000656837621198), Vec2(0.2, 20.0), Vec2(0.01, 1.0)}) {
+  for (const Vec2& ab :
+       {Vec2(0.39190293969888312, 0.92000656837621198), Vec2(0.2, 20.0), Vec2(0.01, 1.0)}) {
     const Vec3 p(ab.x(), -ab.y(), R);
     const Vec3 q = R * Vec3(ab.x(), 0, R).normalized();  // nearest point of the meridian
     const double want = (p - q).norm();
-    ASSERT_LT(want, (p - Vec3(0, 0, R)).norm());      // nearer than the pole
+    ASSERT_LT(want, (p - Vec3(0, 0, R)).norm());  // nearer than the pole
     const Footpoint f = solver.project(p);
-    EXPECT_NEAR(f.distance_mm, want, kDistanceTol) << "p=" << str(p) << " " << describe(f) << " pole is at "
-                                                   << (p - Vec3(0, 0, R)).norm();
+    EXPECT_NEAR(f.distance_mm, want, kDistanceTol)
+        << "p=" << str(p) << " " << describe(f) << " pole is at " << (p - Vec3(0, 0, R)).norm();
     EXPECT_EQ(f.v, 0.0) << describe(f);
   }
 }
@@ -425,8 +452,10 @@ TEST(Footpoint, SignAtThePoleFollowsTheLimitNormal) {
       const Vec3 off(rho * std::cos(az), rho * std::sin(az), 0);
       const Vec3 above = Vec3(0, 0, 450) + off, below = Vec3(0, 0, 350) + off;
       const Footpoint fa = solver.project(above), fb = solver.project(below);
-      EXPECT_LT(fa.signed_distance_mm, 0) << "outside the sphere, p=" << str(above) << " " << describe(fa);
-      EXPECT_GT(fb.signed_distance_mm, 0) << "inside the sphere, p=" << str(below) << " " << describe(fb);
+      EXPECT_LT(fa.signed_distance_mm, 0)
+          << "outside the sphere, p=" << str(above) << " " << describe(fa);
+      EXPECT_GT(fb.signed_distance_mm, 0)
+          << "inside the sphere, p=" << str(below) << " " << describe(fb);
     }
   }
   // Points found by SatisfiesTheOptimalityConditions (seed 110) whose footpoint is the pole.
@@ -436,7 +465,8 @@ TEST(Footpoint, SignAtThePoleFollowsTheLimitNormal) {
                         Vec3(-11.850994492121043, -65.642818507910377, 307.93818933945283)}) {
     const Footpoint f = solver.project(p);
     EXPECT_LE((f.point - Vec3(0, 0, 400)).norm(), 1e-6) << "p=" << str(p) << " " << describe(f);
-    EXPECT_EQ(f.signed_distance_mm > 0, p.norm() < 400) << "p=" << str(p) << " |p|=" << p.norm() << " " << describe(f);
+    EXPECT_EQ(f.signed_distance_mm > 0, p.norm() < 400)
+        << "p=" << str(p) << " |p|=" << p.norm() << " " << describe(f);
   }
 }
 
@@ -491,8 +521,10 @@ TEST(Footpoint, NeverWorseThanBruteForceSampling) {
       const Footpoint f = solver.project(p);
       const auto bf = oracle.query(p);
       EXPECT_LE(f.distance_mm, bf.distance_mm + kDistanceTol)
-          << "p=" << str(p) << " got " << describe(f) << "; brute force " << str(bf.u, bf.v) << " d=" << bf.distance_mm;
-      EXPECT_GE(f.distance_mm, bf.grid_min_mm - oracle.lower_bound_slack_mm) << "p=" << str(p) << " " << describe(f);
+          << "p=" << str(p) << " got " << describe(f) << "; brute force " << str(bf.u, bf.v)
+          << " d=" << bf.distance_mm;
+      EXPECT_GE(f.distance_mm, bf.grid_min_mm - oracle.lower_bound_slack_mm)
+          << "p=" << str(p) << " " << describe(f);
       EXPECT_TRUE(footpoint_is_consistent(s.surface, p, f));
     }
   }
@@ -509,7 +541,8 @@ TEST(Footpoint, DistanceIsInvariantUnderRigidMotionOfBoth) {
       const FootpointSolver a(s.surface), b(s.surface.transformed(T));
       for (const Vec3& p : test::random_near_points(s.surface, rng, 60, 100, 0.3)) {
         const Footpoint fa = a.project(p), fb = b.project(T * p);
-        EXPECT_NEAR(fa.distance_mm, fb.distance_mm, kDistanceTol) << "p=" << str(p) << "\n  " << describe(fa) << "\n  " << describe(fb);
+        EXPECT_NEAR(fa.distance_mm, fb.distance_mm, kDistanceTol)
+            << "p=" << str(p) << "\n  " << describe(fa) << "\n  " << describe(fb);
         EXPECT_NEAR(fa.signed_distance_mm, fb.signed_distance_mm, kDistanceTol) << "p=" << str(p);
         if ((T * fa.point - fb.point).norm() < 1e-6 && !(s.degenerate && fa.u > 0.95)) {
           EXPECT_NEAR(fa.u, fb.u, 1e-9 * (d.u_max - d.u_min)) << "p=" << str(p);
@@ -530,10 +563,12 @@ TEST(Footpoint, WarmStartAgreesWithCold) {
     for (const Vec3& p : test::random_near_points(s.surface, rng, 100, 100, 0.3)) {
       const Footpoint cold = solver.project(p);
       // The caller's previous answer, a little off.
-      const Vec2 hint(std::clamp(cold.u + rng.uniform(-0.01, 0.01) * (d.u_max - d.u_min), d.u_min, d.u_max),
-                      std::clamp(cold.v + rng.uniform(-0.01, 0.01) * (d.v_max - d.v_min), d.v_min, d.v_max));
+      const Vec2 hint(
+          std::clamp(cold.u + rng.uniform(-0.01, 0.01) * (d.u_max - d.u_min), d.u_min, d.u_max),
+          std::clamp(cold.v + rng.uniform(-0.01, 0.01) * (d.v_max - d.v_min), d.v_min, d.v_max));
       const Footpoint warm = solver.project(p, hint);
-      EXPECT_NEAR(warm.distance_mm, cold.distance_mm, kDistanceTol) << "p=" << str(p) << " hint " << str(hint.x(), hint.y());
+      EXPECT_NEAR(warm.distance_mm, cold.distance_mm, kDistanceTol)
+          << "p=" << str(p) << " hint " << str(hint.x(), hint.y());
       EXPECT_TRUE(footpoint_is_consistent(s.surface, p, warm));
       // The point moved a little; the hint is the old footpoint.
       const Vec3 q = p + Vec3(rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-2, 2));
@@ -541,9 +576,12 @@ TEST(Footpoint, WarmStartAgreesWithCold) {
       EXPECT_NEAR(moved.distance_mm, solver.project(q).distance_mm, kDistanceTol) << "q=" << str(q);
       // A non-finite hint falls back to a cold seed.
       const Footpoint nan_hint = solver.project(p, Vec2(std::nan(""), d.v_min));
-      EXPECT_NEAR(nan_hint.distance_mm, cold.distance_mm, 1e-12 * (1 + cold.distance_mm)) << "p=" << str(p);
-      const Footpoint inf_hint = solver.project(p, Vec2(d.u_min, std::numeric_limits<double>::infinity()));
-      EXPECT_NEAR(inf_hint.distance_mm, cold.distance_mm, 1e-12 * (1 + cold.distance_mm)) << "p=" << str(p);
+      EXPECT_NEAR(nan_hint.distance_mm, cold.distance_mm, 1e-12 * (1 + cold.distance_mm))
+          << "p=" << str(p);
+      const Footpoint inf_hint =
+          solver.project(p, Vec2(d.u_min, std::numeric_limits<double>::infinity()));
+      EXPECT_NEAR(inf_hint.distance_mm, cold.distance_mm, 1e-12 * (1 + cold.distance_mm))
+          << "p=" << str(p);
     }
   }
 }
@@ -561,7 +599,8 @@ TEST(Footpoint, AnyHintGivesTheExactAnswerOnAnalyticShapes) {
       const Vec2 hint(d.u_min + rng.uniform(-0.5, 1.5) * (d.u_max - d.u_min),
                       d.v_min + rng.uniform(-0.5, 1.5) * (d.v_max - d.v_min));
       const Footpoint f = solver.project(p, hint);
-      EXPECT_TRUE(matches_exact(*s, p, f, s->exact_footpoint(p))) << "hint " << str(hint.x(), hint.y());
+      EXPECT_TRUE(matches_exact(*s, p, f, s->exact_footpoint(p)))
+          << "hint " << str(hint.x(), hint.y());
     }
   }
 }
@@ -621,7 +660,8 @@ TEST(Footpoint, FewIterationsStillAnswer) {
       const FootpointSolver solver(s.surface, o);
       for (const Vec3& p : test::random_near_points(s.surface, rng, 20, 100, 0.3)) {
         const Footpoint f = solver.project(p);
-        ASSERT_TRUE(std::isfinite(f.u) && std::isfinite(f.v) && std::isfinite(f.distance_mm)) << describe(f);
+        ASSERT_TRUE(std::isfinite(f.u) && std::isfinite(f.v) && std::isfinite(f.distance_mm))
+            << describe(f);
         EXPECT_TRUE(s.surface.domain().contains(f.u, f.v)) << describe(f);
         EXPECT_LE((s.surface.point(f.u, f.v) - f.point).norm(), 1e-9) << describe(f);
         EXPECT_NEAR((p - f.point).norm(), f.distance_mm, 1e-9) << describe(f);
@@ -635,9 +675,10 @@ TEST(Footpoint, NonFiniteInputDoesNotCrash) {
   // must neither throw nor crash nor disturb the other points of a batch.
   const Shape& s = test::shape("plate");
   const FootpointSolver solver(s.surface);
-  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
-  const std::vector<Vec3> bad{Vec3(nan, 0, 0), Vec3(nan, nan, nan), Vec3(inf, 0, 0), Vec3(-inf, 5, 5),
-                              Vec3(inf, -inf, 0), Vec3(1e308, 1e308, 1e308)};
+  const double nan = std::numeric_limits<double>::quiet_NaN(),
+               inf = std::numeric_limits<double>::infinity();
+  const std::vector<Vec3> bad{Vec3(nan, 0, 0),  Vec3(nan, nan, nan), Vec3(inf, 0, 0),
+                              Vec3(-inf, 5, 5), Vec3(inf, -inf, 0),  Vec3(1e308, 1e308, 1e308)};
   for (const Vec3& p : bad) {
     Footpoint f;
     EXPECT_NO_THROW(f = solver.project(p)) << str(p);
@@ -654,8 +695,8 @@ TEST(Footpoint, NonFiniteInputDoesNotCrash) {
     EXPECT_NO_THROW(f = solver.project(p, Vec2(0.5, 0.5))) << str(p);
     EXPECT_TRUE(s.surface.domain().contains(f.u, f.v)) << describe(f);
   }
-  std::vector<Vec3> batch{Vec3(100, 100, 50), Vec3(nan, 1, 2), Vec3(500, 400, -30), Vec3(inf, inf, inf),
-                          Vec3(900, 700, 10)};
+  std::vector<Vec3> batch{Vec3(100, 100, 50), Vec3(nan, 1, 2), Vec3(500, 400, -30),
+                          Vec3(inf, inf, inf), Vec3(900, 700, 10)};
   std::vector<Footpoint> out;
   EXPECT_NO_THROW(out = solver.project_all(batch, 2));
   ASSERT_EQ(out.size(), batch.size());
@@ -688,7 +729,8 @@ TEST(FootpointBatch, EqualsSingleQueriesForAnyThreadCount) {
       const auto batch = solver.project_all(points, threads);
       ASSERT_EQ(batch.size(), points.size());
       int differing = 0;
-      for (std::size_t i = 0; i < points.size(); ++i) differing += same_bits(batch[i], single[i]) ? 0 : 1;
+      for (std::size_t i = 0; i < points.size(); ++i)
+        differing += same_bits(batch[i], single[i]) ? 0 : 1;
       EXPECT_EQ(differing, 0);
       const auto warm = solver.project_all(points, hints, threads);
       ASSERT_EQ(warm.size(), points.size());

@@ -1,13 +1,13 @@
 // The kernel's parallel loops: every item is run exactly once, in the chunks promised, for any
 // thread count.
 
+#include "parallel.hpp"
+
 #include <gtest/gtest.h>
 
 #include <atomic>
 #include <string>
 #include <vector>
-
-#include "parallel.hpp"
 
 namespace hullform::geometry::detail {
 namespace {
@@ -43,11 +43,14 @@ TEST(ParallelFor, ChunksAreEqualAndNoSmallerThanAsked) {
   EXPECT_FALSE(wrong_size);
   // Below one thread's worth, one call over everything.
   chunks = 0;
-  parallel_for_chunks(4000, 8, [&](std::size_t b, std::size_t e) {
-    ++chunks;
-    EXPECT_EQ(b, 0u);
-    EXPECT_EQ(e, 4000u);
-  }, 2048);
+  parallel_for_chunks(
+      4000, 8,
+      [&](std::size_t b, std::size_t e) {
+        ++chunks;
+        EXPECT_EQ(b, 0u);
+        EXPECT_EQ(e, 4000u);
+      },
+      2048);
   EXPECT_EQ(chunks.load(), 1u);
 }
 

@@ -87,10 +87,11 @@ TEST(PoseBasin, LongNearlyDevelopableStripIsFoundRightWithAndWithoutOutliers) {
   for (const double yaw : {0.0, 37.0, 143.0, 250.0}) {
     for (const bool upside_down : {false, true}) {
       for (const double share : {0.0, 0.05}) {
-        SCOPED_TRACE(testing::Message() << "yaw " << yaw << " upside down " << upside_down
-                                        << " outliers " << share);
+        SCOPED_TRACE(testing::Message()
+                     << "yaw " << yaw << " upside down " << upside_down << " outliers " << share);
         const Eigen::Isometry3d placement = tilted_placement(yaw, 6.0, upside_down);
-        const auto scan = strip_scan(strip, placement, share, 500 + static_cast<std::uint64_t>(++k));
+        const auto scan =
+            strip_scan(strip, placement, share, 500 + static_cast<std::uint64_t>(++k));
         const auto r = register_scan(solver, scan);
         ASSERT_TRUE(r) << r.error().message;
         EXPECT_LT(test::corner_error_mm(strip, r->design_from_scan, placement), kWrongBasinMm);
@@ -118,7 +119,8 @@ BSplineSurface plate_with(Height z) {
 TEST(PoseBasin, ExactlySymmetricPlateIsReportedAmbiguous) {
   // A bowl symmetric under a half turn about its normal: the turned placement fits exactly as
   // well, so the scan cannot tell which way round the plate lies.
-  const BSplineSurface bowl = plate_with([](double x, double y) { return 60 * x * x + 40 * y * y; });
+  const BSplineSurface bowl =
+      plate_with([](double x, double y) { return 60 * x * x + 40 * y * y; });
   const FootpointSolver solver(bowl);
   test::Rng rng(71);
   for (int k = 0; k < 6; ++k) {

@@ -71,7 +71,8 @@ TEST(Reweighting, CleanScanKeepsNearlyEveryPointAndItsCovarianceIsHonest) {
   for (int k = 0; k < kScans; ++k) {
     SCOPED_TRACE("scan " + std::to_string(k));
     const Eigen::Isometry3d placement = random_placement(rng);
-    const auto scan = test::scan_of(s, placement, 5000, kNoiseMm, 500 + static_cast<std::uint64_t>(k));
+    const auto scan =
+        test::scan_of(s, placement, 5000, kNoiseMm, 500 + static_cast<std::uint64_t>(k));
     const auto r = register_scan(solver, scan);
     const auto ls = register_scan(solver, scan, least_squares());
     ASSERT_TRUE(r && ls);
@@ -193,7 +194,8 @@ TEST(Reweighting, ZeroTurnsItOffAndTheTrimmedFitIsTheAnswer) {
     const Vec3 offset = x - fp.point;
     heights[i] = fp.normal.dot(offset);
     gradient[i] = fp.region == FootpointRegion::Interior || fp.distance_mm <= 1e-12
-                      ? fp.normal : Vec3(offset / fp.distance_mm);
+                      ? fp.normal
+                      : Vec3(offset / fp.distance_mm);
     residuals[i] = gradient[i].dot(offset);
     if (r->weights[i] > 0) {
       ++kept;

@@ -2,13 +2,12 @@
 // Scans for the registration tests: a plate anywhere on the bed, sampled with noise, and the
 // error of a pose at the design's corners.
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <numbers>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "hullform/core/units.hpp"
 #include "hullform/geometry/bspline_surface.hpp"

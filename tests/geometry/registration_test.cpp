@@ -1,17 +1,17 @@
 // Registration against known ground truth: scans made from the design under random rigid
 // placements on a 12 x 4 m bed, either side up, must come back to the placement.
 
+#include "hullform/geometry/registration.hpp"
+
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <limits>
 #include <numbers>
 #include <span>
 #include <utility>
 
-#include <Eigen/Eigenvalues>
-
-#include "hullform/geometry/registration.hpp"
 #include "hullform/geometry/sampling.hpp"
 #include "registration_scans.hpp"
 #include "shapes.hpp"
@@ -23,7 +23,6 @@ using test::add_outliers;
 using test::corner_error_mm;
 using test::random_placement;
 using test::scan_of;
-
 
 // A 949 x 799 mm bicubic plate with height z(X, Y) on the Greville grid.
 template <typename Height>
@@ -40,10 +39,13 @@ BSplineSurface sample_plate() { return test::shape("plate").surface; }
 // Saddle and twist with terms that break every symmetry of the rectangle, so the placement
 // is the only pose that fits.
 BSplineSurface saddle_plate() {
-  return plate_with([](double x, double y) { return 60 * x * x - 45 * y * y + 12 * x * x * x + 6 * y * y * y; });
+  return plate_with(
+      [](double x, double y) { return 60 * x * x - 45 * y * y + 12 * x * x * x + 6 * y * y * y; });
 }
 BSplineSurface twisted_plate() {
-  return plate_with([](double x, double y) { return 70 * x * y + 15 * x * x + 25 * y * y + 12 * x * x * x + 8 * y * y * y; });
+  return plate_with([](double x, double y) {
+    return 70 * x * y + 15 * x * x + 25 * y * y + 12 * x * x * x + 8 * y * y * y;
+  });
 }
 
 struct Case {
@@ -142,7 +144,8 @@ TEST(Registration, GrossOutliersAreTrimmed) {
     EXPECT_NEAR(r->inlier_fraction, 0.95, 0.001);
     const Eigen::Isometry3d error = r->design_from_scan * placement;
     const Vec3 e = error * r->covariance_centre - r->covariance_centre;
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(r->pose_covariance.bottomRightCorner<3, 3>());
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(
+        r->pose_covariance.bottomRightCorner<3, 3>());
     sum_squares += std::pow(e.dot(eig.eigenvectors().col(2)), 2);
     sum_sigma += r->pose_sigma_mm * r->pose_sigma_mm;
   }
@@ -260,7 +263,8 @@ TEST(Registration, MinimaxUnderRobustWeightingNeverExceedsLeastSquaresOnThePlate
     const auto plate_max_mm = [&](const Eigen::Isometry3d& design_from_scan) {
       double max_mm = 0;
       for (std::size_t i = 0; i < scan.size(); ++i) {
-        if (!outlier[i]) max_mm = std::max(max_mm, solver.project(design_from_scan * scan[i]).distance_mm);
+        if (!outlier[i])
+          max_mm = std::max(max_mm, solver.project(design_from_scan * scan[i]).distance_mm);
       }
       return max_mm;
     };
@@ -286,7 +290,8 @@ TEST(Registration, MinimaxOnALargeScanLowersTheLargestDeviation) {
   EXPECT_LT(b->stats.max_mm, 0.95 * a->stats.max_mm);
   // The reported largest deviation is that of the returned pose over every point.
   double max_mm = 0;
-  for (const Vec3& p : scan) max_mm = std::max(max_mm, solver.project(b->design_from_scan * p).distance_mm);
+  for (const Vec3& p : scan)
+    max_mm = std::max(max_mm, solver.project(b->design_from_scan * p).distance_mm);
   EXPECT_NEAR(b->stats.max_mm, max_mm, 1e-9);
 }
 
@@ -341,10 +346,13 @@ TEST(Registration, UpsideDownIsReportedAsFlipped) {
 TEST(Registration, AKnownSideUpRestrictsThePoseSearchToIt) {
   // A nearly flat plate fits about as well either side up; the cell knows which side it
   // turned up, and the search must then keep to that side.
-  const BSplineSurface s = plate_with([](double x, double y) { return 4 * x * x + 3 * y * y + x * x * x; });
+  const BSplineSurface s =
+      plate_with([](double x, double y) { return 4 * x * x + 3 * y * y + x * x * x; });
   const FootpointSolver solver(s);
   Eigen::Isometry3d turned = Eigen::Isometry3d::Identity();
-  turned.linear() = (Eigen::AngleAxisd(0.7, Vec3::UnitZ()) * Eigen::AngleAxisd(std::numbers::pi, Vec3::UnitX())).toRotationMatrix();
+  turned.linear() =
+      (Eigen::AngleAxisd(0.7, Vec3::UnitZ()) * Eigen::AngleAxisd(std::numbers::pi, Vec3::UnitX()))
+          .toRotationMatrix();
   turned.translation() = Vec3(2000, 1000, 100);
   const auto scan = scan_of(s, turned, 1433, 0.5, 14);
   for (bool side : {true, false}) {
@@ -372,7 +380,8 @@ TEST(Registration, ResultDoesNotDependOnThreads) {
   const BSplineSurface s = sample_plate();
   const FootpointSolver solver(s);
   test::Rng rng(61);
-  const auto [a, b] = on_one_and_two_threads(solver, scan_of(s, random_placement(rng), 6000, 0.5, 13));
+  const auto [a, b] =
+      on_one_and_two_threads(solver, scan_of(s, random_placement(rng), 6000, 0.5, 13));
   ASSERT_TRUE(a && b);
   EXPECT_EQ(a->design_from_scan.matrix(), b->design_from_scan.matrix());
 }
@@ -386,7 +395,8 @@ double remaining_step_mm(std::span<const Vec3> scan, const RegistrationResult& r
   using Vec6 = Eigen::Matrix<double, 6, 1>;
   Vec3 c = Vec3::Zero();
   double total = 0;
-  for (std::size_t i = 0; i < scan.size(); ++i) c += r.weights[i] * (r.design_from_scan * scan[i]), total += r.weights[i];
+  for (std::size_t i = 0; i < scan.size(); ++i)
+    c += r.weights[i] * (r.design_from_scan * scan[i]), total += r.weights[i];
   c /= total;
   Eigen::Matrix<double, 6, 6> h = Eigen::Matrix<double, 6, 6>::Zero();
   Vec6 g = Vec6::Zero();
@@ -399,7 +409,8 @@ double remaining_step_mm(std::span<const Vec3> scan, const RegistrationResult& r
     const Vec3 offset = x - fp.point;
     // Off an edge the distance grows towards the point, not along the normal.
     const Vec3 n = fp.region == FootpointRegion::Interior || fp.distance_mm < 1e-12
-                       ? fp.normal : Vec3(offset / fp.distance_mm);
+                       ? fp.normal
+                       : Vec3(offset / fp.distance_mm);
     Vec6 j;
     j << (x - c).cross(n), n;
     h += r.weights[i] * j * j.transpose();
@@ -447,7 +458,8 @@ TEST(Registration, LargeScanResultDoesNotDependOnThreads) {
   const BSplineSurface s = saddle_plate();
   const FootpointSolver solver(s);
   test::Rng rng(79);
-  const auto [a, b] = on_one_and_two_threads(solver, scan_of(s, random_placement(rng), 40000, 0.5, 37));
+  const auto [a, b] =
+      on_one_and_two_threads(solver, scan_of(s, random_placement(rng), 40000, 0.5, 37));
   ASSERT_TRUE(a && b);
   EXPECT_EQ(a->design_from_scan.matrix(), b->design_from_scan.matrix());
   EXPECT_EQ(a->weights, b->weights);

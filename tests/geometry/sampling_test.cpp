@@ -2,6 +2,8 @@
 // the recorded noise), the placement applied, gridded profiles, noise with the requested sigma,
 // random points uniform in area.
 
+#include "hullform/geometry/sampling.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,7 +12,6 @@
 #include <vector>
 
 #include "hullform/geometry/footpoint.hpp"
-#include "hullform/geometry/sampling.hpp"
 #include "shapes.hpp"
 
 namespace hullform::geometry {
@@ -22,7 +23,8 @@ using test::str;
 
 bool same_bits(const SurfaceSample& a, const SurfaceSample& b) {
   return std::memcmp(a.point.data(), b.point.data(), 3 * sizeof(double)) == 0 &&
-         std::memcmp(&a.u, &b.u, sizeof(double)) == 0 && std::memcmp(&a.v, &b.v, sizeof(double)) == 0 &&
+         std::memcmp(&a.u, &b.u, sizeof(double)) == 0 &&
+         std::memcmp(&a.v, &b.v, sizeof(double)) == 0 &&
          std::memcmp(&a.noise_mm, &b.noise_mm, sizeof(double)) == 0;
 }
 
@@ -44,7 +46,8 @@ TEST(Sampling, SameSeedGivesTheSameSamples) {
     ASSERT_EQ(c.size(), a.size());
     int same = 0;
     for (std::size_t i = 0; i < a.size(); ++i) same += (a[i].point == c[i].point) ? 1 : 0;
-    EXPECT_LT(same, static_cast<int>(a.size()) / 10) << "another seed must give other samples, grid=" << grid;
+    EXPECT_LT(same, static_cast<int>(a.size()) / 10)
+        << "another seed must give other samples, grid=" << grid;
   }
 }
 
@@ -121,7 +124,8 @@ TEST(Sampling, NoiseHasTheRequestedSigma) {
     within += std::abs(x.noise_mm) <= o.noise_sigma_mm ? 1 : 0;
   }
   const double n = static_cast<double>(samples.size());
-  EXPECT_NEAR(std::sqrt(sum2 / n), o.noise_sigma_mm, 0.1 * o.noise_sigma_mm);  // ~4.5 standard errors
+  EXPECT_NEAR(std::sqrt(sum2 / n), o.noise_sigma_mm,
+              0.1 * o.noise_sigma_mm);  // ~4.5 standard errors
   EXPECT_NEAR(sum / n, 0.0, 5 * o.noise_sigma_mm / std::sqrt(n));
   EXPECT_NEAR(within / n, 0.6827, 0.04);  // Gaussian, not uniform (0.577 for the same RMS)
 }
@@ -147,7 +151,8 @@ TEST(Sampling, PlacementIsApplied) {
         const Vec3 design = scan_from_design.inverse() * x.point;
         const Vec3 want = s.surface.point(x.u, x.v) + x.noise_mm * s.surface.normal(x.u, x.v);
         EXPECT_LE((design - want).norm(), 1e-9) << str(x.u, x.v);
-        EXPECT_LE((x.point - scan_from_design * plain[i].point).norm(), 1e-9) << "same seed, same sample, moved";
+        EXPECT_LE((x.point - scan_from_design * plain[i].point).norm(), 1e-9)
+            << "same seed, same sample, moved";
         if (i % 20 == 0) {
           EXPECT_NEAR(moved.project(x.point).distance_mm, std::abs(x.noise_mm), 1e-7);
         }
@@ -182,7 +187,8 @@ TEST(Sampling, GridModeGivesRowsOfProfiles) {
   for (std::size_t i = 0; i < rows.size(); ++i) {
     ASSERT_EQ(rows[i].size(), cols) << "row " << i;
     if (i > 0) {
-      EXPECT_NEAR(rows[i].front()->u - rows[i - 1].front()->u, du, 1e-12) << "even u steps, row " << i;
+      EXPECT_NEAR(rows[i].front()->u - rows[i - 1].front()->u, du, 1e-12)
+          << "even u steps, row " << i;
     }
     const double dv = rows[i][1]->v - rows[i][0]->v;
     for (std::size_t j = 0; j < cols; ++j) {
@@ -204,14 +210,16 @@ TEST(Sampling, RandomSamplesAreUniformInArea) {
   SCOPED_TRACE("seed 123");
   const auto samples = sample_surface(s.surface, o);
   int above = 0;
-  for (const SurfaceSample& x : samples) above += x.point.z() > 400 * std::sin(test::kPi / 3) ? 1 : 0;
+  for (const SurfaceSample& x : samples)
+    above += x.point.z() > 400 * std::sin(test::kPi / 3) ? 1 : 0;
   const double frac = above / static_cast<double>(samples.size());
   EXPECT_NEAR(frac, 1 - std::sin(test::kPi / 3), 0.02);
   // And on the quarter cylinder, equal angles hold equal areas: a third below 30 degrees.
   const Shape& c = test::shape("quarter-cylinder");
   const auto cs = sample_surface(c.surface, o);
   int low = 0;
-  for (const SurfaceSample& x : cs) low += std::atan2(x.point.z(), x.point.x()) < test::kPi / 6 ? 1 : 0;
+  for (const SurfaceSample& x : cs)
+    low += std::atan2(x.point.z(), x.point.x()) < test::kPi / 6 ? 1 : 0;
   EXPECT_NEAR(low / static_cast<double>(cs.size()), 1.0 / 3, 0.02);
 }
 

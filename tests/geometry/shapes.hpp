@@ -9,6 +9,8 @@
 /// Lengths in mm. Nothing in this file calls the code under test except BSplineSurface's
 /// constructor and (in BruteForceOracle) BSplineSurface::point.
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -22,8 +24,6 @@
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "hullform/geometry/bspline_surface.hpp"
 #include "hullform/geometry/footpoint.hpp"
@@ -65,7 +65,8 @@ inline Eigen::Isometry3d random_rigid(Rng& rng) {
   q.normalize();
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
   t.linear() = q.toRotationMatrix();
-  t.translation() = Vec3(rng.uniform(-1000, 1000), rng.uniform(-1000, 1000), rng.uniform(-1000, 1000));
+  t.translation() =
+      Vec3(rng.uniform(-1000, 1000), rng.uniform(-1000, 1000), rng.uniform(-1000, 1000));
   return t;
 }
 
@@ -112,9 +113,9 @@ struct ExactFootpoint {
   Vec3 point = Vec3::Zero();
   double distance_mm = 0;
   FootpointRegion region = FootpointRegion::Interior;
-  bool unique = true;      ///< false: several points are (nearly) equally near; compare distance only
-  bool at_pole = false;    ///< at / next to the sphere's collapsed row: v arbitrary, region undefined
-  bool region_sharp = true;///< false: p lies (nearly) on the border between two regions
+  bool unique = true;    ///< false: several points are (nearly) equally near; compare distance only
+  bool at_pole = false;  ///< at / next to the sphere's collapsed row: v arbitrary, region undefined
+  bool region_sharp = true;  ///< false: p lies (nearly) on the border between two regions
 };
 
 /// Analytic curvature; dir1/dir2 are given (up to sign) only where the point is not umbilic.
@@ -128,10 +129,10 @@ struct Shape {
   Shape(std::string n, BSplineSurface s) : name(std::move(n)), surface(std::move(s)) {}
   std::string name;
   BSplineSurface surface;
-  double size_mm = 1000;  ///< characteristic size (for tolerances and query placement)
+  double size_mm = 1000;    ///< characteristic size (for tolerances and query placement)
   bool degenerate = false;  ///< has a collapsed row (normal from the limit)
-  std::function<Vec3(double, double)> exact_point;           ///< analytic S(u, v)
-  std::function<Vec3(double, double)> exact_normal;          ///< analytic unit (Su x Sv)/|.|
+  std::function<Vec3(double, double)> exact_point;   ///< analytic S(u, v)
+  std::function<Vec3(double, double)> exact_normal;  ///< analytic unit (Su x Sv)/|.|
   std::function<ExactCurvature(double, double)> exact_curvature;
   std::function<ExactFootpoint(const Vec3&)> exact_footpoint;
   std::optional<double> exact_area_mm2;
@@ -188,8 +189,8 @@ inline Shape make_plane(std::string name, int pu, int pv, std::vector<double> ku
     };
     if (st.x() >= 0 && st.x() <= su && st.y() >= 0 && st.y() <= sv) {
       finish(st.x(), st.y(), 0);
-      e.region_sharp = std::min({st.x(), su - st.x()}) > rel * su &&
-                       std::min({st.y(), sv - st.y()}) > rel * sv;
+      e.region_sharp =
+          std::min({st.x(), su - st.x()}) > rel * su && std::min({st.y(), sv - st.y()}) > rel * sv;
       return e;
     }
     double best = std::numeric_limits<double>::infinity();
@@ -232,7 +233,8 @@ inline Shape make_cylinder(double R, double L) {
       pts.push_back(arc[static_cast<std::size_t>(i)] + Vec3(0, j * L, 0));
       wts.push_back(w[static_cast<std::size_t>(i)]);
     }
-  Shape s("quarter-cylinder", BSplineSurface(2, 1, {0, 0, 0, 1, 1, 1}, {0, 0, 1, 1}, 3, 2, pts, wts));
+  Shape s("quarter-cylinder",
+          BSplineSurface(2, 1, {0, 0, 0, 1, 1, 1}, {0, 0, 1, 1}, 3, 2, pts, wts));
   s.size_mm = std::max(R, L);
   s.exact_point = [=](double u, double v) {
     const double t = quarter_angle(u);
@@ -270,7 +272,8 @@ inline Shape make_cylinder(double R, double L) {
                           : ((ct || cy) ? FootpointRegion::Edge : FootpointRegion::Interior);
     e.unique = !tie && rho > 1e-6 * R;
     const double ang_margin = std::min(std::abs(phi), std::abs(phi - kHalfPi));
-    e.region_sharp = ang_margin > 1e-9 && std::abs(p.y()) > 1e-9 * L && std::abs(p.y() - L) > 1e-9 * L;
+    e.region_sharp =
+        ang_margin > 1e-9 && std::abs(p.y()) > 1e-9 * L && std::abs(p.y() - L) > 1e-9 * L;
     return e;
   };
   return s;
@@ -287,7 +290,8 @@ inline Shape make_sphere_octant(double R) {
   std::vector<double> wts;
   for (std::size_t i = 0; i < 3; ++i)
     for (std::size_t j = 0; j < 3; ++j) {
-      pts.emplace_back(profile[i].x() * circle[j].x(), profile[i].x() * circle[j].y(), profile[i].y());
+      pts.emplace_back(profile[i].x() * circle[j].x(), profile[i].x() * circle[j].y(),
+                       profile[i].y());
       wts.push_back(w[i] * w[j]);
     }
   Shape s("sphere-octant",
@@ -332,9 +336,9 @@ inline Shape make_sphere_octant(double R) {
     }
     // Outside the octant's cone: the nearest point lies on one of the three boundary arcs.
     struct Cand {
-      Vec3 q;       // unit direction
+      Vec3 q;  // unit direction
       double u, v;
-      int clamps;   // 1 = edge, 2 = corner, 3 = pole
+      int clamps;  // 1 = edge, 2 = corner, 3 = pole
       bool tie;
     };
     std::vector<Cand> c;
@@ -364,7 +368,8 @@ inline Shape make_sphere_octant(double R) {
     arc(p.x(), p.y(), Vec3(1, 0, 0), Vec3(0, 1, 0), 0);
     arc(p.x(), p.z(), Vec3(1, 0, 0), Vec3(0, 0, 1), 1);
     arc(p.y(), p.z(), Vec3(0, 1, 0), Vec3(0, 0, 1), 2);
-    std::sort(c.begin(), c.end(), [&](const Cand& a, const Cand& b) { return a.q.dot(p) > b.q.dot(p); });
+    std::sort(c.begin(), c.end(),
+              [&](const Cand& a, const Cand& b) { return a.q.dot(p) > b.q.dot(p); });
     const Cand& best = c[0];
     e.point = R * best.q;
     e.distance_mm = (p - e.point).norm();
@@ -376,7 +381,8 @@ inline Shape make_sphere_octant(double R) {
     e.region = best.clamps == 1 ? FootpointRegion::Edge : FootpointRegion::Corner;
     e.unique = !best.tie;
     for (std::size_t k = 1; k < c.size(); ++k)
-      if ((c[k].q - best.q).norm() > 1e-6 && best.q.dot(p) - c[k].q.dot(p) < 1e-6 * pn) e.unique = false;
+      if ((c[k].q - best.q).norm() > 1e-6 && best.q.dot(p) - c[k].q.dot(p) < 1e-6 * pn)
+        e.unique = false;
     const double m = std::min({std::abs(p.x()), std::abs(p.y()), std::abs(p.z())}) / pn;
     e.region_sharp = m > 1e-9;
     return e;
@@ -409,7 +415,8 @@ inline Shape make_saddle(double a, double b, double c) {
     const double w2 = 1 + fx * fx + fy * fy;
     ExactCurvature k;
     k.gaussian = (fxx * fyy - fxy * fxy) / (w2 * w2);
-    k.mean = ((1 + fy * fy) * fxx - 2 * fx * fy * fxy + (1 + fx * fx) * fyy) / (2 * std::pow(w2, 1.5));
+    k.mean =
+        ((1 + fy * fy) * fxx - 2 * fx * fy * fxy + (1 + fx * fx) * fyy) / (2 * std::pow(w2, 1.5));
     const double disc = std::sqrt(std::max(0.0, k.mean * k.mean - k.gaussian));
     k.k1 = k.mean + disc;
     k.k2 = k.mean - disc;
@@ -434,7 +441,9 @@ inline Shape make_plate(bool rational) {
     for (std::size_t j = 0; j < 6; ++j) {
       const double X = 2 * g[i] - 1, Y = 2 * g[j] - 1;
       pts.emplace_back(949 * g[i], 799 * g[j], 70 * X * X + 50 * (X - 0.2) * Y * Y);
-      if (rational) wts.push_back(1 + 0.45 * std::sin(1.3 * static_cast<double>(i) + 0.7 * static_cast<double>(j)));
+      if (rational)
+        wts.push_back(1 +
+                      0.45 * std::sin(1.3 * static_cast<double>(i) + 0.7 * static_cast<double>(j)));
     }
   Shape s(rational ? "rational-plate" : "plate", BSplineSurface(3, 3, k, k, 6, 6, pts, wts));
   s.size_mm = 949;
@@ -450,8 +459,10 @@ inline Shape make_wavy() {
   for (std::size_t i = 0; i < gu.size(); ++i)
     for (std::size_t j = 0; j < gv.size(); ++j) {
       const double x = 600 * gu[i], y = 200 * (gv[j] - 10);
-      const double jitter = 8 * std::sin(12.9898 * static_cast<double>(i) + 78.233 * static_cast<double>(j));
-      pts.emplace_back(x + jitter, y - 0.5 * jitter, 30 * std::sin(3 * gu[i]) * std::cos(2 * (gv[j] - 10)) + jitter);
+      const double jitter =
+          8 * std::sin(12.9898 * static_cast<double>(i) + 78.233 * static_cast<double>(j));
+      pts.emplace_back(x + jitter, y - 0.5 * jitter,
+                       30 * std::sin(3 * gu[i]) * std::cos(2 * (gv[j] - 10)) + jitter);
     }
   Shape s("wavy-deg4x2", BSplineSurface(4, 2, ku, kv, static_cast<int>(gu.size()),
                                         static_cast<int>(gv.size()), pts));
@@ -509,8 +520,10 @@ inline void fd_frame(const BSplineSurface& s, double u, double v, Vec3& su, Vec3
   const bool collapsed = sv.norm() < 1e-6 * su.norm() || su.norm() < 1e-6 * sv.norm() ||
                          n.norm() < 1e-6 * su.norm() * sv.norm();
   if (collapsed) {  // collapsed row: the limit normal from just inside
-    const double ui = std::clamp(u, d.u_min + 1e-3 * (d.u_max - d.u_min), d.u_max - 1e-3 * (d.u_max - d.u_min));
-    const double vi = std::clamp(v, d.v_min + 1e-3 * (d.v_max - d.v_min), d.v_max - 1e-3 * (d.v_max - d.v_min));
+    const double ui =
+        std::clamp(u, d.u_min + 1e-3 * (d.u_max - d.u_min), d.u_max - 1e-3 * (d.u_max - d.u_min));
+    const double vi =
+        std::clamp(v, d.v_min + 1e-3 * (d.v_max - d.v_min), d.v_max - 1e-3 * (d.v_max - d.v_min));
     Vec3 a, b;
     fd_frame(s, ui, vi, a, b, n);
     return;
@@ -530,13 +543,18 @@ inline std::vector<Vec3> random_near_points(const BSplineSurface& s, Rng& rng, i
     double u = rng.uniform(d.u_min, d.u_max), v = rng.uniform(d.v_min, d.v_max);
     if (rng.uniform(0, 1) < beyond) {
       const int which = rng.index(3);  // 0: u outside, 1: v outside, 2: both (corner)
-      if (which != 1) u = rng.index(2) ? d.u_max + rng.uniform(0.01, 0.3) * ru : d.u_min - rng.uniform(0.01, 0.3) * ru;
-      if (which != 0) v = rng.index(2) ? d.v_max + rng.uniform(0.01, 0.3) * rv : d.v_min - rng.uniform(0.01, 0.3) * rv;
+      if (which != 1)
+        u = rng.index(2) ? d.u_max + rng.uniform(0.01, 0.3) * ru
+                         : d.u_min - rng.uniform(0.01, 0.3) * ru;
+      if (which != 0)
+        v = rng.index(2) ? d.v_max + rng.uniform(0.01, 0.3) * rv
+                         : d.v_min - rng.uniform(0.01, 0.3) * rv;
     }
     const double uc = std::clamp(u, d.u_min, d.u_max), vc = std::clamp(v, d.v_min, d.v_max);
     Vec3 su, sv, nn;
     fd_frame(s, uc, vc, su, sv, nn);
-    out.push_back(s.point(uc, vc) + (u - uc) * su + (v - vc) * sv + rng.uniform(-offset_mm, offset_mm) * nn);
+    out.push_back(s.point(uc, vc) + (u - uc) * su + (v - vc) * sv +
+                  rng.uniform(-offset_mm, offset_mm) * nn);
   }
   return out;
 }
@@ -568,7 +586,8 @@ class BruteForceOracle {
 
   [[nodiscard]] Answer query(const Vec3& p) const {
     std::vector<std::pair<double, int>> dist(grid_.size());
-    for (std::size_t k = 0; k < grid_.size(); ++k) dist[k] = {(grid_[k] - p).squaredNorm(), static_cast<int>(k)};
+    for (std::size_t k = 0; k < grid_.size(); ++k)
+      dist[k] = {(grid_[k] - p).squaredNorm(), static_cast<int>(k)};
     // Seeds: the grid's local minima (8-neighbourhood), best first, at most 6.
     std::vector<std::pair<double, int>> seeds;
     for (int i = 0; i < n_; ++i)
@@ -586,7 +605,8 @@ class BruteForceOracle {
       }
     std::sort(seeds.begin(), seeds.end());
     if (seeds.size() > 6) seeds.resize(6);
-    Answer best{0, 0, std::numeric_limits<double>::infinity(), std::sqrt(seeds.front().first), Vec3::Zero()};
+    Answer best{0, 0, std::numeric_limits<double>::infinity(), std::sqrt(seeds.front().first),
+                Vec3::Zero()};
     const double cu = (d_.u_max - d_.u_min) / (n_ - 1), cv = (d_.v_max - d_.v_min) / (n_ - 1);
     for (const auto& [d2, idx] : seeds) {
       double u = gu(idx / n_), v = gv(idx % n_), wu = 1.5 * cu, wv = 1.5 * cv;
@@ -623,8 +643,12 @@ class BruteForceOracle {
   double lower_bound_slack_mm = 0;
 
  private:
-  double gu(int i) const { return i == n_ - 1 ? d_.u_max : d_.u_min + (d_.u_max - d_.u_min) * i / (n_ - 1); }
-  double gv(int j) const { return j == n_ - 1 ? d_.v_max : d_.v_min + (d_.v_max - d_.v_min) * j / (n_ - 1); }
+  double gu(int i) const {
+    return i == n_ - 1 ? d_.u_max : d_.u_min + (d_.u_max - d_.u_min) * i / (n_ - 1);
+  }
+  double gv(int j) const {
+    return j == n_ - 1 ? d_.v_max : d_.v_min + (d_.v_max - d_.v_min) * j / (n_ - 1);
+  }
   const Vec3& at(int i, int j) const { return grid_[static_cast<std::size_t>(i * n_ + j)]; }
   const BSplineSurface& s_;
   int n_;
@@ -639,10 +663,10 @@ class BruteForceOracle {
 inline ::testing::AssertionResult footpoint_is_consistent(const BSplineSurface& s, const Vec3& p,
                                                           const Footpoint& f) {
   auto fail = [&]() {
-    return ::testing::AssertionFailure() << "p=" << str(p) << " footpoint " << str(f.u, f.v)
-                                         << " point=" << str(f.point) << " d=" << f.distance_mm
-                                         << " signed=" << f.signed_distance_mm
-                                         << " region=" << to_string(f.region) << ": ";
+    return ::testing::AssertionFailure()
+           << "p=" << str(p) << " footpoint " << str(f.u, f.v) << " point=" << str(f.point)
+           << " d=" << f.distance_mm << " signed=" << f.signed_distance_mm
+           << " region=" << to_string(f.region) << ": ";
   };
   if (!std::isfinite(f.u) || !std::isfinite(f.v) || !f.point.allFinite() ||
       !std::isfinite(f.distance_mm) || !std::isfinite(f.signed_distance_mm))
@@ -650,9 +674,11 @@ inline ::testing::AssertionResult footpoint_is_consistent(const BSplineSurface& 
   const ParamDomain d = s.domain();
   if (!d.contains(f.u, f.v)) return fail() << "(u, v) outside the domain";
   const double scale = 1 + p.norm();
-  if ((s.point(f.u, f.v) - f.point).norm() > 1e-9 + 1e-15 * scale) return fail() << "point != S(u, v)";
+  if ((s.point(f.u, f.v) - f.point).norm() > 1e-9 + 1e-15 * scale)
+    return fail() << "point != S(u, v)";
   const double dist = (p - f.point).norm();
-  if (std::abs(dist - f.distance_mm) > 1e-9 + 1e-14 * scale) return fail() << "distance != |p - point| = " << dist;
+  if (std::abs(dist - f.distance_mm) > 1e-9 + 1e-14 * scale)
+    return fail() << "distance != |p - point| = " << dist;
   if (std::abs(std::abs(f.signed_distance_mm) - f.distance_mm) > 1e-12 * scale)
     return fail() << "|signed| != distance";
   // The sign against a normal from finite differences of point() (the limit normal from
@@ -661,7 +687,8 @@ inline ::testing::AssertionResult footpoint_is_consistent(const BSplineSurface& 
   fd_frame(s, f.u, f.v, fsu, fsv, n);
   const bool collapsed_here = fsv.norm() < 1e-6 * fsu.norm() || fsu.norm() < 1e-6 * fsv.norm();
   const double along = (p - f.point).dot(n);
-  if (std::abs(along) > (collapsed_here ? 1e-2 : 1e-4) * dist + 1e-9 && (along > 0) != (f.signed_distance_mm > 0))
+  if (std::abs(along) > (collapsed_here ? 1e-2 : 1e-4) * dist + 1e-9 &&
+      (along > 0) != (f.signed_distance_mm > 0))
     return fail() << "sign disagrees with (p - point).n = " << along << " (n = " << str(n) << ")";
   const double eu = 1e-13 * (d.u_max - d.u_min), ev = 1e-13 * (d.v_max - d.v_min);
   const bool at_u0 = f.u <= d.u_min + eu, at_u1 = f.u >= d.u_max - eu;
@@ -669,8 +696,10 @@ inline ::testing::AssertionResult footpoint_is_consistent(const BSplineSurface& 
   const int on = ((at_u0 || at_u1) ? 1 : 0) + ((at_v0 || at_v1) ? 1 : 0);
   // An edge footpoint has a parameter on its bound, a corner both. (An interior label with a
   // parameter within rounding of its bound is a border case and allowed.)
-  if (f.region == FootpointRegion::Edge && on < 1) return fail() << "edge, but no parameter on a bound";
-  if (f.region == FootpointRegion::Corner && on != 2) return fail() << "corner, but " << on << " parameter(s) on a bound";
+  if (f.region == FootpointRegion::Edge && on < 1)
+    return fail() << "edge, but no parameter on a bound";
+  if (f.region == FootpointRegion::Corner && on != 2)
+    return fail() << "corner, but " << on << " parameter(s) on a bound";
   // First-order conditions: g = (p - S) . S_u etc.; at u_min moving inwards must not help.
   const SurfaceDerivatives der = s.derivatives(f.u, f.v);
   const double gu = (p - der.point).dot(der.du), gv = (p - der.point).dot(der.dv);
@@ -678,12 +707,18 @@ inline ::testing::AssertionResult footpoint_is_consistent(const BSplineSurface& 
   const double floor_scale = 1e-6 * (der.du.norm() + der.dv.norm());
   const double tu = 1e-8 * (der.du.norm() + floor_scale) * std::max(dist, 1.0);
   const double tv = 1e-8 * (der.dv.norm() + floor_scale) * std::max(dist, 1.0);
-  if (!at_u0 && !at_u1 && std::abs(gu) > tu) return fail() << "not stationary in u: (p-S).Su = " << gu;
-  if (!at_v0 && !at_v1 && std::abs(gv) > tv) return fail() << "not stationary in v: (p-S).Sv = " << gv;
-  if (at_u0 && !at_u1 && gu > tu) return fail() << "moving into the domain from u_min gets nearer: " << gu;
-  if (at_u1 && !at_u0 && gu < -tu) return fail() << "moving into the domain from u_max gets nearer: " << gu;
-  if (at_v0 && !at_v1 && gv > tv) return fail() << "moving into the domain from v_min gets nearer: " << gv;
-  if (at_v1 && !at_v0 && gv < -tv) return fail() << "moving into the domain from v_max gets nearer: " << gv;
+  if (!at_u0 && !at_u1 && std::abs(gu) > tu)
+    return fail() << "not stationary in u: (p-S).Su = " << gu;
+  if (!at_v0 && !at_v1 && std::abs(gv) > tv)
+    return fail() << "not stationary in v: (p-S).Sv = " << gv;
+  if (at_u0 && !at_u1 && gu > tu)
+    return fail() << "moving into the domain from u_min gets nearer: " << gu;
+  if (at_u1 && !at_u0 && gu < -tu)
+    return fail() << "moving into the domain from u_max gets nearer: " << gu;
+  if (at_v0 && !at_v1 && gv > tv)
+    return fail() << "moving into the domain from v_min gets nearer: " << gv;
+  if (at_v1 && !at_v0 && gv < -tv)
+    return fail() << "moving into the domain from v_max gets nearer: " << gv;
   return ::testing::AssertionSuccess();
 }
 

@@ -3,6 +3,8 @@
 // the choice of parameterisation, knots reuse, invariance under rigid motions and thread
 // counts, and the errors bad input gets.
 
+#include "hullform/geometry/surface_fit.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -16,7 +18,6 @@
 #include <utility>
 
 #include "hullform/geometry/sampling.hpp"
-#include "hullform/geometry/surface_fit.hpp"
 #include "shapes.hpp"
 
 namespace hullform::geometry {

@@ -39,7 +39,8 @@ std::vector<Vec2> grid_uv(const ParamDomain& d, int n) {
   std::vector<Vec2> g;
   for (int i = 0; i < n; ++i)
     for (int j = 0; j < n; ++j)
-      g.emplace_back(d.u_min + (d.u_max - d.u_min) * i / (n - 1), d.v_min + (d.v_max - d.v_min) * j / (n - 1));
+      g.emplace_back(d.u_min + (d.u_max - d.u_min) * i / (n - 1),
+                     d.v_min + (d.v_max - d.v_min) * j / (n - 1));
   return g;
 }
 /// Same-shape check: max |a(u, v) - b(u, v)| on a grid, a's parameters mapped linearly onto b's.
@@ -47,8 +48,10 @@ double max_shape_difference(const BSplineSurface& a, const BSplineSurface& b, in
   const ParamDomain da = a.domain(), db = b.domain();
   double worst = 0;
   for (const Vec2& uv : grid_uv(db, n)) {
-    const double ua = da.u_min + (uv.x() - db.u_min) / (db.u_max - db.u_min) * (da.u_max - da.u_min);
-    const double va = da.v_min + (uv.y() - db.v_min) / (db.v_max - db.v_min) * (da.v_max - da.v_min);
+    const double ua =
+        da.u_min + (uv.x() - db.u_min) / (db.u_max - db.u_min) * (da.u_max - da.u_min);
+    const double va =
+        da.v_min + (uv.y() - db.v_min) / (db.v_max - db.v_min) * (da.v_max - da.v_min);
     worst = std::max(worst, (a.point(ua, va) - b.point(uv.x(), uv.y())).norm());
   }
   return worst;
@@ -59,9 +62,10 @@ double max_shape_difference(const BSplineSurface& a, const BSplineSurface& b, in
 TEST(Surface, CorpusDefinitionsAreValid) {
   for (const Shape& s : corpus()) {
     const BSplineSurface& f = s.surface;
-    EXPECT_EQ(BSplineSurface::check_definition(f.degree_u(), f.degree_v(), f.knots_u(), f.knots_v(), f.count_u(),
-                                               f.count_v(), f.control_points(), f.weights()),
-              std::nullopt)
+    EXPECT_EQ(
+        BSplineSurface::check_definition(f.degree_u(), f.degree_v(), f.knots_u(), f.knots_v(),
+                                         f.count_u(), f.count_v(), f.control_points(), f.weights()),
+        std::nullopt)
         << s.name;
   }
 }
@@ -81,23 +85,57 @@ TEST(Surface, CheckDefinitionRejectsBadInput) {
       {"knot count != n + p + 1", 2, 2, {0, 0, 0, 0.5, 1, 1, 1}, k2, 3, 3, p9, {}},
       {"not clamped at the start", 2, 2, {0, 0, 0.2, 1, 1, 1}, k2, 3, 3, p9, {}},
       {"not clamped at the end", 2, 2, k2, {0, 0, 0, 0.8, 1, 1}, 3, 3, p9, {}},
-      {"decreasing knots", 2, 2, {0, 0, 0, 0.7, 0.3, 1, 1, 1}, k2, 5, 3, std::vector<Vec3>(15, Vec3::Zero()), {}},
+      {"decreasing knots",
+       2,
+       2,
+       {0, 0, 0, 0.7, 0.3, 1, 1, 1},
+       k2,
+       5,
+       3,
+       std::vector<Vec3>(15, Vec3::Zero()),
+       {}},
       {"points != n_u * n_v", 2, 2, k2, k2, 3, 3, std::vector<Vec3>(8, Vec3::Zero()), {}},
       {"weight count mismatch", 2, 2, k2, k2, 3, 3, p9, std::vector<double>(8, 1.0)},
       {"zero weight", 2, 2, k2, k2, 3, 3, p9, {1, 1, 1, 1, 0, 1, 1, 1, 1}},
       {"negative weight", 2, 2, k2, k2, 3, 3, p9, {1, 1, 1, 1, -2, 1, 1, 1, 1}},
       {"degree 0", 0, 2, {0, 1}, k2, 1, 3, std::vector<Vec3>(3, Vec3::Zero()), {}},
       {"empty domain", 2, 2, {0, 0, 0, 0, 0, 0}, k2, 3, 3, p9, {}},
-      {"non-finite knot", 2, 2, {0, 0, 0, std::nan(""), 1, 1, 1}, k2, 4, 3, std::vector<Vec3>(12, Vec3::Zero()), {}},
-      {"non-finite point", 2, 2, k2, k2, 3, 3, {p9[0], p9[0], p9[0], p9[0], Vec3(std::nan(""), 0, 0), p9[0], p9[0], p9[0], p9[0]}, {}},
-      {"degree above kMaxDegree", kMaxDegree + 1, 1,
-       [] { std::vector<double> k(static_cast<std::size_t>(2 * (kMaxDegree + 2)), 0.0);
-            std::fill(k.begin() + kMaxDegree + 2, k.end(), 1.0); return k; }(),
-       {0, 0, 1, 1}, kMaxDegree + 2, 2, std::vector<Vec3>(static_cast<std::size_t>(2 * (kMaxDegree + 2)), Vec3::Zero()), {}},
+      {"non-finite knot",
+       2,
+       2,
+       {0, 0, 0, std::nan(""), 1, 1, 1},
+       k2,
+       4,
+       3,
+       std::vector<Vec3>(12, Vec3::Zero()),
+       {}},
+      {"non-finite point",
+       2,
+       2,
+       k2,
+       k2,
+       3,
+       3,
+       {p9[0], p9[0], p9[0], p9[0], Vec3(std::nan(""), 0, 0), p9[0], p9[0], p9[0], p9[0]},
+       {}},
+      {"degree above kMaxDegree",
+       kMaxDegree + 1,
+       1,
+       [] {
+         std::vector<double> k(static_cast<std::size_t>(2 * (kMaxDegree + 2)), 0.0);
+         std::fill(k.begin() + kMaxDegree + 2, k.end(), 1.0);
+         return k;
+       }(),
+       {0, 0, 1, 1},
+       kMaxDegree + 2,
+       2,
+       std::vector<Vec3>(static_cast<std::size_t>(2 * (kMaxDegree + 2)), Vec3::Zero()),
+       {}},
   };
   for (const Bad& b : bad) {
     SCOPED_TRACE(b.what);
-    const auto msg = BSplineSurface::check_definition(b.pu, b.pv, b.ku, b.kv, b.nu, b.nv, b.pts, b.w);
+    const auto msg =
+        BSplineSurface::check_definition(b.pu, b.pv, b.ku, b.kv, b.nu, b.nv, b.pts, b.w);
     ASSERT_TRUE(msg.has_value());
     EXPECT_FALSE(msg->empty());
     EXPECT_THROW(BSplineSurface(b.pu, b.pv, b.ku, b.kv, b.nu, b.nv, b.pts, b.w), std::logic_error);
@@ -114,7 +152,8 @@ TEST(Surface, DomainAndBreakpointsComeFromTheKnots) {
   const BSplineSurface& wavy = test::shape("wavy-deg4x2").surface;
   EXPECT_EQ(wavy.domain().v_min, 10.0);
   EXPECT_EQ(wavy.domain().v_max, 12.0);
-  EXPECT_EQ(wavy.breakpoints_u(), (std::vector<double>{0, 0.25, 0.6, 1}));  // double knot counted once
+  EXPECT_EQ(wavy.breakpoints_u(),
+            (std::vector<double>{0, 0.25, 0.6, 1}));  // double knot counted once
   EXPECT_EQ(wavy.breakpoints_v(), (std::vector<double>{10, 11, 12}));
   const BSplineSurface& tilted = test::shape("plane-cubic-tilted").surface;
   EXPECT_EQ(tilted.domain().u_min, 2.0);
@@ -131,7 +170,8 @@ TEST(Surface, PointsLieAtTheAnalyticPosition) {
     for (const Vec2& uv : grid_uv(s.surface.domain(), 21)) {
       const Vec3 got = s.surface.point(uv.x(), uv.y());
       EXPECT_LE((got - s.exact_point(uv.x(), uv.y())).norm(), 1e-9)
-          << str(uv.x(), uv.y()) << " got " << str(got) << " want " << str(s.exact_point(uv.x(), uv.y()));
+          << str(uv.x(), uv.y()) << " got " << str(got) << " want "
+          << str(s.exact_point(uv.x(), uv.y()));
     }
   }
 }
@@ -185,8 +225,9 @@ TEST(Surface, DerivativesPointEqualsPoint) {
     SCOPED_TRACE(s.name);
     for (int k = 0; k < 100; ++k) {
       const Vec2 uv = test::random_uv(s.surface.domain(), rng, 0.2);
-      EXPECT_LE((s.surface.derivatives(uv.x(), uv.y()).point - s.surface.point(uv.x(), uv.y())).norm(),
-                1e-12 * s.size_mm)
+      EXPECT_LE(
+          (s.surface.derivatives(uv.x(), uv.y()).point - s.surface.point(uv.x(), uv.y())).norm(),
+          1e-12 * s.size_mm)
           << str(uv.x(), uv.y());
     }
   }
@@ -206,8 +247,10 @@ TEST(Surface, FirstDerivativesMatchCentralDifferences) {
       const SurfaceDerivatives der = s.surface.derivatives(u, v);
       const Vec3 fu = (s.surface.point(u + hu, v) - s.surface.point(u - hu, v)) / (2 * hu);
       const Vec3 fv = (s.surface.point(u, v + hv) - s.surface.point(u, v - hv)) / (2 * hv);
-      EXPECT_LE((der.du - fu).norm(), 1e-6 * (fu.norm() + s.size_mm / ru)) << str(u, v) << " du=" << str(der.du) << " fd=" << str(fu);
-      EXPECT_LE((der.dv - fv).norm(), 1e-6 * (fv.norm() + s.size_mm / rv)) << str(u, v) << " dv=" << str(der.dv) << " fd=" << str(fv);
+      EXPECT_LE((der.du - fu).norm(), 1e-6 * (fu.norm() + s.size_mm / ru))
+          << str(u, v) << " du=" << str(der.du) << " fd=" << str(fu);
+      EXPECT_LE((der.dv - fv).norm(), 1e-6 * (fv.norm() + s.size_mm / rv))
+          << str(u, v) << " dv=" << str(der.dv) << " fd=" << str(fv);
     }
   }
 }
@@ -226,7 +269,8 @@ TEST(Surface, SecondDerivativesMatchCentralDifferences) {
     for (int k = 0; k < 300 && checked < 150; ++k) {
       const double u = rng.uniform(d.u_min + 2 * hu, d.u_max - 2 * hu);
       const double v = rng.uniform(d.v_min + 2 * hv, d.v_max - 2 * hv);
-      if (near_any(u, ku, 4 * hu) || near_any(v, kv, 4 * hv)) continue;  // second derivative may jump
+      if (near_any(u, ku, 4 * hu) || near_any(v, kv, 4 * hv))
+        continue;  // second derivative may jump
       ++checked;
       const SurfaceDerivatives der = f.derivatives(u, v);
       const SurfaceDerivatives up = f.derivatives(u + hu, v), um = f.derivatives(u - hu, v);
@@ -235,11 +279,16 @@ TEST(Surface, SecondDerivativesMatchCentralDifferences) {
       const Vec3 fvv = (vp.dv - vm.dv) / (2 * hv);
       const Vec3 fuv = (vp.du - vm.du) / (2 * hv);
       const Vec3 fvu = (up.dv - um.dv) / (2 * hu);
-      const double su = s.size_mm / (ru * ru), sv = s.size_mm / (rv * rv), suv = s.size_mm / (ru * rv);
-      EXPECT_LE((der.duu - fuu).norm(), 1e-6 * (fuu.norm() + su)) << str(u, v) << " duu=" << str(der.duu) << " fd=" << str(fuu);
-      EXPECT_LE((der.dvv - fvv).norm(), 1e-6 * (fvv.norm() + sv)) << str(u, v) << " dvv=" << str(der.dvv) << " fd=" << str(fvv);
-      EXPECT_LE((der.duv - fuv).norm(), 1e-6 * (fuv.norm() + suv)) << str(u, v) << " duv=" << str(der.duv) << " fd=" << str(fuv);
-      EXPECT_LE((der.duv - fvu).norm(), 1e-6 * (fvu.norm() + suv)) << str(u, v) << " duv=" << str(der.duv) << " fd(v of u)=" << str(fvu);
+      const double su = s.size_mm / (ru * ru), sv = s.size_mm / (rv * rv),
+                   suv = s.size_mm / (ru * rv);
+      EXPECT_LE((der.duu - fuu).norm(), 1e-6 * (fuu.norm() + su))
+          << str(u, v) << " duu=" << str(der.duu) << " fd=" << str(fuu);
+      EXPECT_LE((der.dvv - fvv).norm(), 1e-6 * (fvv.norm() + sv))
+          << str(u, v) << " dvv=" << str(der.dvv) << " fd=" << str(fvv);
+      EXPECT_LE((der.duv - fuv).norm(), 1e-6 * (fuv.norm() + suv))
+          << str(u, v) << " duv=" << str(der.duv) << " fd=" << str(fuv);
+      EXPECT_LE((der.duv - fvu).norm(), 1e-6 * (fvu.norm() + suv))
+          << str(u, v) << " duv=" << str(der.duv) << " fd(v of u)=" << str(fvu);
     }
     EXPECT_GT(checked, 50);
   }
@@ -272,7 +321,8 @@ TEST(Surface, NormalMatchesAnalytic) {
     for (const Vec2& uv : grid_uv(s.surface.domain(), 15)) {
       const Vec3 n = s.surface.normal(uv.x(), uv.y());
       const Vec3 want = s.exact_normal(uv.x(), uv.y());
-      EXPECT_LE((n - want).norm(), 1e-9) << str(uv.x(), uv.y()) << " got " << str(n) << " want " << str(want);
+      EXPECT_LE((n - want).norm(), 1e-9)
+          << str(uv.x(), uv.y()) << " got " << str(n) << " want " << str(want);
     }
   }
 }
@@ -330,10 +380,12 @@ TEST(Surface, CurvaturesMatchAnalytic) {
       EXPECT_NEAR(c.k1_per_mm, e.k1, 1e-9 * ks) << str(uv.x(), uv.y());
       EXPECT_NEAR(c.k2_per_mm, e.k2, 1e-9 * ks) << str(uv.x(), uv.y());
       if (e.dir1) {
-        EXPECT_NEAR(std::abs(c.dir1.dot(*e.dir1)), 1.0, 1e-9) << str(uv.x(), uv.y()) << " dir1=" << str(c.dir1);
+        EXPECT_NEAR(std::abs(c.dir1.dot(*e.dir1)), 1.0, 1e-9)
+            << str(uv.x(), uv.y()) << " dir1=" << str(c.dir1);
       }
       if (e.dir2) {
-        EXPECT_NEAR(std::abs(c.dir2.dot(*e.dir2)), 1.0, 1e-9) << str(uv.x(), uv.y()) << " dir2=" << str(c.dir2);
+        EXPECT_NEAR(std::abs(c.dir2.dot(*e.dir2)), 1.0, 1e-9)
+            << str(uv.x(), uv.y()) << " dir2=" << str(c.dir2);
       }
     }
   }
@@ -412,7 +464,8 @@ TEST(Surface, CurvaturesAgreeWithFundamentalForms) {
       const double kn1 = a1.dot(II * a1) / a1.dot(I * a1), kn2 = a2.dot(II * a2) / a2.dot(I * a2);
       EXPECT_NEAR(kn1, c.k1_per_mm, 1e-7 * ks) << at << " normal curvature along dir1";
       EXPECT_NEAR(kn2, c.k2_per_mm, 1e-7 * ks) << at << " normal curvature along dir2";
-      EXPECT_NEAR(a1.dot(II * a2) / std::sqrt(a1.dot(I * a1) * a2.dot(I * a2)), 0.0, 1e-7 * ks) << at;
+      EXPECT_NEAR(a1.dot(II * a2) / std::sqrt(a1.dot(I * a1) * a2.dot(I * a2)), 0.0, 1e-7 * ks)
+          << at;
     }
   }
 }
@@ -473,7 +526,8 @@ TEST(Surface, ControlBoxContainsTheSurface) {
     const Box3 b = s.surface.control_box();
     for (const Vec2& uv : grid_uv(s.surface.domain(), 21)) {
       const Vec3 p = s.surface.point(uv.x(), uv.y());
-      EXPECT_TRUE((p.array() >= b.min.array() - 1e-9).all() && (p.array() <= b.max.array() + 1e-9).all())
+      EXPECT_TRUE((p.array() >= b.min.array() - 1e-9).all() &&
+                  (p.array() <= b.max.array() + 1e-9).all())
           << str(p);
     }
     for (const Vec3& c : s.surface.control_points()) {
@@ -536,11 +590,13 @@ TEST(Surface, KnotInsertionKeepsDerivativesAndNormals) {
     for (int k = 0; k < 50; ++k) {
       Vec2 uv = test::random_uv(d, rng, 0.2);
       if (s.degenerate) uv.x() = std::min(uv.x(), 0.95);
-      const SurfaceDerivatives a = s.surface.derivatives(uv.x(), uv.y()), b = g.derivatives(uv.x(), uv.y());
+      const SurfaceDerivatives a = s.surface.derivatives(uv.x(), uv.y()),
+                               b = g.derivatives(uv.x(), uv.y());
       const double sc = a.du.norm() + a.dv.norm() + 1;
       EXPECT_LE((a.du - b.du).norm(), 1e-9 * sc) << str(uv.x(), uv.y());
       EXPECT_LE((a.dv - b.dv).norm(), 1e-9 * sc) << str(uv.x(), uv.y());
-      EXPECT_LE((s.surface.normal(uv.x(), uv.y()) - g.normal(uv.x(), uv.y())).norm(), 1e-9) << str(uv.x(), uv.y());
+      EXPECT_LE((s.surface.normal(uv.x(), uv.y()) - g.normal(uv.x(), uv.y())).norm(), 1e-9)
+          << str(uv.x(), uv.y());
     }
   }
 }
@@ -555,17 +611,20 @@ TEST(Surface, SubPatchLeavesTheShapeUnchanged) {
     const double ru = d.u_max - d.u_min, rv = d.v_max - d.v_min;
     std::vector<std::array<double, 4>> windows;
     for (int k = 0; k < 4; ++k) {
-      double a = rng.uniform(0, 1), b = rng.uniform(0, 1), c = rng.uniform(0, 1), e = rng.uniform(0, 1);
+      double a = rng.uniform(0, 1), b = rng.uniform(0, 1), c = rng.uniform(0, 1),
+             e = rng.uniform(0, 1);
       if (a > b) std::swap(a, b);
       if (c > e) std::swap(c, e);
       if (b - a < 0.01) b = std::min(1.0, a + 0.01);
       if (e - c < 0.01) e = std::min(1.0, c + 0.01);
       windows.push_back({d.u_min + a * ru, d.u_min + b * ru, d.v_min + c * rv, d.v_min + e * rv});
     }
-    windows.push_back({d.u_min, d.u_max, d.v_min, d.v_max});                     // the whole
-    windows.push_back({d.u_min, d.u_min + 1e-3 * ru, d.v_max - 1e-3 * rv, d.v_max});  // a sliver at a corner
+    windows.push_back({d.u_min, d.u_max, d.v_min, d.v_max});  // the whole
+    windows.push_back(
+        {d.u_min, d.u_min + 1e-3 * ru, d.v_max - 1e-3 * rv, d.v_max});  // a sliver at a corner
     const auto ku = interior_knots(f.knots_u()), kv = interior_knots(f.knots_v());
-    if (!ku.empty() && !kv.empty()) windows.push_back({ku.front(), d.u_max, d.v_min, kv.back()});  // on knots
+    if (!ku.empty() && !kv.empty())
+      windows.push_back({ku.front(), d.u_max, d.v_min, kv.back()});  // on knots
     for (const auto& w : windows) {
       SCOPED_TRACE("window u [" + std::to_string(w[0]) + ", " + std::to_string(w[1]) + "] v [" +
                    std::to_string(w[2]) + ", " + std::to_string(w[3]) + "]");
@@ -611,8 +670,10 @@ TEST(Surface, BoundaryCurvesEqualTheSurfaceAlongItsEdges) {
       bool along_v;
       double fixed;
     };
-    for (const E& e : {E{SurfaceEdge::UMin, "UMin", true, d.u_min}, E{SurfaceEdge::UMax, "UMax", true, d.u_max},
-                       E{SurfaceEdge::VMin, "VMin", false, d.v_min}, E{SurfaceEdge::VMax, "VMax", false, d.v_max}}) {
+    for (const E& e :
+         {E{SurfaceEdge::UMin, "UMin", true, d.u_min}, E{SurfaceEdge::UMax, "UMax", true, d.u_max},
+          E{SurfaceEdge::VMin, "VMin", false, d.v_min},
+          E{SurfaceEdge::VMax, "VMax", false, d.v_max}}) {
       SCOPED_TRACE(e.name);
       const BSplineCurve c = s.surface.boundary(e.edge);
       const double lo = e.along_v ? d.v_min : d.u_min, hi = e.along_v ? d.v_max : d.u_max;
@@ -625,7 +686,8 @@ TEST(Surface, BoundaryCurvesEqualTheSurfaceAlongItsEdges) {
         EXPECT_LE((c.point(tc) - want).norm(), 1e-9) << "t=" << t;
         Vec3 dc[3];
         c.derivatives(tc, dc);
-        const SurfaceDerivatives sd = e.along_v ? s.surface.derivatives(e.fixed, t) : s.surface.derivatives(t, e.fixed);
+        const SurfaceDerivatives sd =
+            e.along_v ? s.surface.derivatives(e.fixed, t) : s.surface.derivatives(t, e.fixed);
         const Vec3 d1 = e.along_v ? sd.dv : sd.du, d2 = e.along_v ? sd.dvv : sd.duu;
         EXPECT_LE((dc[0] - want).norm(), 1e-9) << "t=" << t;
         EXPECT_LE((dc[1] - d1).norm(), 1e-9 * (d1.norm() + 1)) << "t=" << t;
@@ -648,7 +710,9 @@ TEST(Surface, TransformedCommutesWithEvaluation) {
       Vec2 uv = test::random_uv(s.surface.domain(), rng, 0.2);
       const std::string at = str(uv.x(), uv.y());
       EXPECT_LE((g.point(uv.x(), uv.y()) - T * s.surface.point(uv.x(), uv.y())).norm(), 1e-9) << at;
-      EXPECT_LE((g.normal(uv.x(), uv.y()) - T.linear() * s.surface.normal(uv.x(), uv.y())).norm(), 1e-9) << at;
+      EXPECT_LE((g.normal(uv.x(), uv.y()) - T.linear() * s.surface.normal(uv.x(), uv.y())).norm(),
+                1e-9)
+          << at;
       if (s.degenerate) uv.x() = std::min(uv.x(), 0.95);
       const Curvatures a = s.surface.curvatures(uv.x(), uv.y()), b = g.curvatures(uv.x(), uv.y());
       const double ks = std::abs(a.k1_per_mm) + std::abs(a.k2_per_mm) + 1 / s.size_mm;
@@ -682,7 +746,8 @@ TEST(Surface, ScaledScalesPointsAndCurvatures) {
 
 TEST(Curve, RationalQuarterCircleIsExact) {
   const double R = 250;
-  const BSplineCurve c(2, {0, 0, 0, 1, 1, 1}, {Vec3(R, 0, 0), Vec3(R, R, 0), Vec3(0, R, 0)}, {1, test::kS, 1});
+  const BSplineCurve c(2, {0, 0, 0, 1, 1, 1}, {Vec3(R, 0, 0), Vec3(R, R, 0), Vec3(0, R, 0)},
+                       {1, test::kS, 1});
   EXPECT_TRUE(c.is_rational());
   for (int k = 0; k <= 50; ++k) {
     const double t = k / 50.0;
@@ -693,9 +758,10 @@ TEST(Curve, RationalQuarterCircleIsExact) {
 }
 
 TEST(Curve, DerivativesMatchCentralDifferences) {
-  const BSplineCurve c(3, {0, 0, 0, 0, 0.4, 1, 1, 1, 1},
-                       {Vec3(0, 0, 0), Vec3(100, 40, 0), Vec3(200, -30, 20), Vec3(300, 10, 50), Vec3(420, 0, 0)},
-                       {1, 0.7, 1.6, 0.9, 1});
+  const BSplineCurve c(
+      3, {0, 0, 0, 0, 0.4, 1, 1, 1, 1},
+      {Vec3(0, 0, 0), Vec3(100, 40, 0), Vec3(200, -30, 20), Vec3(300, 10, 50), Vec3(420, 0, 0)},
+      {1, 0.7, 1.6, 0.9, 1});
   const double h = 1e-5;
   for (double t : {0.05, 0.2, 0.37, 0.55, 0.8, 0.95}) {
     Vec3 d[3];
@@ -713,9 +779,9 @@ TEST(Curve, DerivativesMatchCentralDifferences) {
 
 TEST(Curve, RejectsBadDefinitionsAndClampsParameters) {
   const std::vector<Vec3> p3{Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(2, 0, 0)};
-  EXPECT_THROW(BSplineCurve(2, {0, 0, 0, 1, 1}, p3), std::logic_error);            // knot count
-  EXPECT_THROW(BSplineCurve(2, {0, 0, 0.1, 1, 1, 1}, p3), std::logic_error);       // not clamped
-  EXPECT_THROW(BSplineCurve(2, {0, 0, 0, 1, 1, 1}, p3, {1, 1}), std::logic_error); // weight count
+  EXPECT_THROW(BSplineCurve(2, {0, 0, 0, 1, 1}, p3), std::logic_error);             // knot count
+  EXPECT_THROW(BSplineCurve(2, {0, 0, 0.1, 1, 1, 1}, p3), std::logic_error);        // not clamped
+  EXPECT_THROW(BSplineCurve(2, {0, 0, 0, 1, 1, 1}, p3, {1, 1}), std::logic_error);  // weight count
   EXPECT_THROW(BSplineCurve(2, {0, 0, 0, 1, 1, 1}, p3, {1, -1, 1}), std::logic_error);
   const BSplineCurve c(2, {0, 0, 0, 1, 1, 1}, p3);
   EXPECT_EQ(c.point(-3), c.point(0));

@@ -5,23 +5,23 @@
 //
 // Set HULLFORM_KEEP_REPORT=DIR to keep a copy of the realistic report in DIR (to look at it).
 
+#include "hullform/io/compare_report.hpp"
+
 #include <gtest/gtest.h>
 
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <numbers>
 #include <sstream>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "hullform/geometry/deviation.hpp"
 #include "hullform/geometry/footpoint.hpp"
 #include "hullform/geometry/sampling.hpp"
-#include "hullform/io/compare_report.hpp"
 #include "io_test_support.hpp"
 
 namespace hullform::io {
@@ -40,7 +40,8 @@ BSplineSurface plate() {
   for (int i = 0; i < 4; ++i) {
     for (int j = 0; j < 4; ++j) {
       const double s = i / 3.0, t = j / 3.0;
-      const double z = 30.0 * (s - 0.5) * (s - 0.5) * (1.5 - 2.0 * t) + 18.0 * (t - 0.5) * (t - 0.5);
+      const double z =
+          30.0 * (s - 0.5) * (s - 0.5) * (1.5 - 2.0 * t) + 18.0 * (t - 0.5) * (t - 0.5);
       net.emplace_back(400.0 * s, 300.0 * t, z);
     }
   }
@@ -96,8 +97,10 @@ struct Fixture {
     in.frame_line_count = 3;
     in.design_name = "plate.yaml";
     in.scan_name = "scan.xyz";
-    in.summary = {{"rms_mm", result.stats.rms_mm}, {"max_mm", result.stats.max_mm},
-                  {"within_tolerance", false}, {"method", "point-to-plane"}};
+    in.summary = {{"rms_mm", result.stats.rms_mm},
+                  {"max_mm", result.stats.max_mm},
+                  {"within_tolerance", false},
+                  {"method", "point-to-plane"}};
     return in;
   }
 };
@@ -136,8 +139,8 @@ double to_double(const std::string& text) {
     }
     if (tag.front() == '/') {
       if (open.empty() || open.back() != tag.substr(1)) {
-        return ::testing::AssertionFailure() << "</" << tag.substr(1) << "> closes "
-                                             << (open.empty() ? "nothing" : open.back());
+        return ::testing::AssertionFailure()
+               << "</" << tag.substr(1) << "> closes " << (open.empty() ? "nothing" : open.back());
       }
       open.pop_back();
     } else if (tag.back() != '/') {
@@ -300,8 +303,9 @@ TEST(CompareReport, FiguresAreWellFormedWithLegends) {
   const TempDir tmp;
   ASSERT_TRUE(write_compare_report(tmp.path(), f.input()));
   const std::map<std::string, std::vector<std::string>> legends = {
-      {"deviation.svg", {"Signed deviation", "above", "below", "+tol", "rejected (2)", ">mm<",
-                         "F1", "F3", "NOT WITHIN TOLERANCE", "plate.yaml", "scan.xyz"}},
+      {"deviation.svg",
+       {"Signed deviation", "above", "below", "+tol", "rejected (2)", ">mm<", "F1", "F3",
+        "NOT WITHIN TOLERANCE", "plate.yaml", "scan.xyz"}},
       {"curvature.svg", {"Gaussian curvature", "K (1/m\u00b2)", "elliptic", "hyperbolic"}},
       {"histogram.svg", {"signed deviation (mm)", "points", "tolerance 10.0"}},
       {"template_gaps.svg", {"JSQS", "F1", "F3", "OUT OF LIMIT", "within limit"}},
@@ -331,13 +335,14 @@ TEST(CompareReport, SummaryJsonAndIndexPage) {
 
   const std::string html = read_file(tmp / "index.html");
   EXPECT_EQ(html.rfind("<!DOCTYPE html>", 0), 0u);
-  for (const char* figure : {"deviation.svg", "curvature.svg", "histogram.svg", "template_gaps.svg"}) {
+  for (const char* figure :
+       {"deviation.svg", "curvature.svg", "histogram.svg", "template_gaps.svg"}) {
     EXPECT_NE(html.find(std::string("src=\"") + figure + "\""), std::string::npos) << figure;
   }
-  for (const char* text : {"max deviation", "RMS", "mean |deviation|", "95th percentile",
-                           "iterations", "converged", "within tolerance", "point-to-plane",
-                           "inlier fraction", "pose &sigma;", "out of limit", "F3",
-                           "Not within tolerance"}) {
+  for (const char* text :
+       {"max deviation", "RMS", "mean |deviation|", "95th percentile", "iterations", "converged",
+        "within tolerance", "point-to-plane", "inlier fraction", "pose &sigma;", "out of limit",
+        "F3", "Not within tolerance"}) {
     EXPECT_NE(html.find(text), std::string::npos) << text;
   }
   EXPECT_EQ(html.find("http"), std::string::npos);  // no external assets

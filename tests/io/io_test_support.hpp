@@ -72,8 +72,7 @@ inline std::string read_file(const std::filesystem::path& file) {
 
 /// The names between `opening` and the next ')' or ';' of a message, split at ", " and " or ":
 /// the units an error message says the reader accepts.
-inline std::vector<std::string> listed_names(const std::string& message,
-                                             std::string_view opening) {
+inline std::vector<std::string> listed_names(const std::string& message, std::string_view opening) {
   const std::size_t open = message.find(opening);
   if (open == std::string::npos) return {};
   const std::size_t first = open + opening.size();

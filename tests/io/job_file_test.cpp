@@ -1,13 +1,14 @@
 // Heating-job JSON: exact round trips, the documented field names, atomic writes, and one
 // precise error per kind of bad input.
 
+#include "hullform/io/job_file.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cstring>
 #include <numbers>
 #include <string>
 
-#include "hullform/io/job_file.hpp"
 #include "io_test_support.hpp"
 
 namespace hullform::io {
@@ -167,7 +168,10 @@ TEST(JobFile, NamesTheFieldOfEachError) {
       {"speed value", [](nlohmann::json& j) { j["passes"][0]["speed_mm_s"][1] = "fast"; },
        "job.json: passes[0].speed_mm_s[1]: expected a number, found a string",
        ErrorCode::InvalidInput},
-      {"vertex", [](nlohmann::json& j) { j["passes"][0]["path_plate_mm"][2] = {1, 2}; },
+      {"vertex",
+       [](nlohmann::json& j) {
+         j["passes"][0]["path_plate_mm"][2] = {1, 2};
+       },
        "job.json: passes[0].path_plate_mm[2]: expected [x, y, z], found an array of 2",
        ErrorCode::InvalidInput},
       {"cell path", [](nlohmann::json& j) { j["passes"][1]["path_cell_mm"][1][2] = 99.0; },
@@ -189,8 +193,8 @@ TEST(JobFile, NamesTheFieldOfEachError) {
 }
 
 TEST(JobFile, MalformedJsonNamesLineAndColumn) {
-  auto job = parse_job_json("{\n  \"format\": \"hullform-heating-job\",\n  \"version\": ]\n}",
-                            "job.json");
+  auto job =
+      parse_job_json("{\n  \"format\": \"hullform-heating-job\",\n  \"version\": ]\n}", "job.json");
   ASSERT_FALSE(job);
   EXPECT_EQ(job.error().code, ErrorCode::InvalidInput);
   EXPECT_EQ(job.error().message.rfind("job.json:3:14: expected valid JSON", 0), 0u)

@@ -1,11 +1,11 @@
 // The mapping CSV: exact round trip, and every malformed row named by line and column.
 
+#include "hullform/io/mapping_file.hpp"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <string>
-
-#include "hullform/io/mapping_file.hpp"
 
 namespace hullform::io {
 namespace {
@@ -25,7 +25,9 @@ MappingGrid small_grid() {
     n.developed_point = Vec3(k * 99.0, 2.0 / 7.0, 0.0);
     n.measured_point = Vec3(k * 99.5 + 1e-9, 0.3, 33.3333333333333);
     n.line_distance_mm = k * 1e-7;
-    n.kind = k == 5 ? CorrespondenceCase::None : k == 0 ? CorrespondenceCase::Margin : CorrespondenceCase::Inside;
+    n.kind = k == 5   ? CorrespondenceCase::None
+             : k == 0 ? CorrespondenceCase::Margin
+                      : CorrespondenceCase::Inside;
   }
   return g;
 }
@@ -81,9 +83,12 @@ TEST(MappingFile, NamesTheLineAndColumnOfWhatIsWrong) {
       {with_row("0,x,1,2,3,4,5,6,7,8,9,0.5,inside"), "m.csv:2:3: j: not a node index"},
       {with_row("-1,0,1,2,3,4,5,6,7,8,9,0.5,inside"), "m.csv:2:1: i: not a node index"},
       {with_row("0,0,1,2,3,4,5,6,7,8,nan,0.5,inside"), "m.csv:2:21: d_z: not a finite number"},
-      {with_row("0,0,1,2,3,4,5,6,7,8,9,0.5,outside"), "m.csv:2:27: case: expected inside, margin or none"},
-      {with_row(good_row + "\n" + good_row), "m.csv:3:1: node (0, 0) given twice (first on line 2)"},
-      {with_row(good_row + "\n1,1,1,2,3,4,5,6,7,8,9,0.5,none"), "node (0, 1) missing from the 2 x 2 grid"},
+      {with_row("0,0,1,2,3,4,5,6,7,8,9,0.5,outside"),
+       "m.csv:2:27: case: expected inside, margin or none"},
+      {with_row(good_row + "\n" + good_row),
+       "m.csv:3:1: node (0, 0) given twice (first on line 2)"},
+      {with_row(good_row + "\n1,1,1,2,3,4,5,6,7,8,9,0.5,none"),
+       "node (0, 1) missing from the 2 x 2 grid"},
       {with_row(good_row), "at least 2 x 2 nodes"},
       {"", "empty mapping file"},
   };

@@ -1,11 +1,12 @@
 // Process-model YAML: exact round trips, defaults for absent constants, atomic writes, and
 // FILE:LINE:COL errors.
 
+#include "hullform/io/process_model_file.hpp"
+
 #include <gtest/gtest.h>
 
 #include <string>
 
-#include "hullform/io/process_model_file.hpp"
 #include "io_test_support.hpp"
 
 namespace hullform::io {
@@ -87,8 +88,8 @@ TEST(ProcessModelFile, ErrorsNameFileLineAndColumn) {
     ErrorCode code;
   };
   const Case cases[] = {
-      {"kind: process-model\nangle_coefficent: 0.3\n",
-       "m.yaml:2:1: unknown key 'angle_coefficent'", ErrorCode::InvalidInput},
+      {"kind: process-model\nangle_coefficent: 0.3\n", "m.yaml:2:1: unknown key 'angle_coefficent'",
+       ErrorCode::InvalidInput},
       {"kind: process-model\nefficiency: 0.5\nefficiency: 0.6\n",
        "m.yaml:3:1: duplicate key 'efficiency'", ErrorCode::InvalidInput},
       {"kind: surface\n", "m.yaml:1:7: kind 'surface' is not supported", ErrorCode::Unsupported},

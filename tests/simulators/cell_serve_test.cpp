@@ -3,30 +3,29 @@
 
 #include <arpa/inet.h>
 #include <fcntl.h>
+#include <gtest/gtest.h>
+#include <modbus/modbus.h>
 #include <netinet/in.h>
-#include <sys/socket.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <atomic>
 #include <functional>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <gtest/gtest.h>
-#include <modbus/modbus.h>
-#include <nlohmann/json.hpp>
 
 #include "hullform/drivers/register_map.hpp"
 
@@ -69,10 +68,12 @@ class Client {
     std::vector<std::uint16_t> words(static_cast<std::size_t>(r.size()));
     for (int done = 0; done < r.size(); done += 125) {
       const int n = std::min(125, r.size() - done);
-      const int rc = r.table == Table::holding
-                         ? modbus_read_registers(ctx_, r.address + done, n, words.data() + done)
-                         : modbus_read_input_registers(ctx_, r.address + done, n, words.data() + done);
-      if (rc != n) throw std::runtime_error(std::string("read ") + name + ": " + modbus_strerror(errno));
+      const int rc =
+          r.table == Table::holding
+              ? modbus_read_registers(ctx_, r.address + done, n, words.data() + done)
+              : modbus_read_input_registers(ctx_, r.address + done, n, words.data() + done);
+      if (rc != n)
+        throw std::runtime_error(std::string("read ") + name + ": " + modbus_strerror(errno));
     }
     return words;
   }
@@ -151,10 +152,17 @@ class Server {
       dup2(err, 2);
       close(out[0]);
       const std::string scale = std::to_string(time_scale);
-      std::vector<std::string> args = {HULLFORM_SIM, "serve", (dir / "scenario.yaml").string(),
-                                       "--events", (dir / "events.jsonl").string(), "--state-dir",
-                                       (dir / "state").string(), "--time-scale", scale,
-                                       "--faults", (dir / "faults.yaml").string()};
+      std::vector<std::string> args = {HULLFORM_SIM,
+                                       "serve",
+                                       (dir / "scenario.yaml").string(),
+                                       "--events",
+                                       (dir / "events.jsonl").string(),
+                                       "--state-dir",
+                                       (dir / "state").string(),
+                                       "--time-scale",
+                                       scale,
+                                       "--faults",
+                                       (dir / "faults.yaml").string()};
       args.insert(args.end(), extra.begin(), extra.end());
       std::vector<char*> argv;
       for (auto& a : args) argv.push_back(a.data());
@@ -179,7 +187,9 @@ class Server {
   }
   ~Server() { stop(); }
   int port(const char* device) const { return endpoints_[device]["port"].get<int>(); }
-  std::string host(const char* device) const { return endpoints_[device]["host"].get<std::string>(); }
+  std::string host(const char* device) const {
+    return endpoints_[device]["host"].get<std::string>();
+  }
   // SIGTERM; the exit status and the seconds it took.
   std::pair<int, double> stop() {
     if (pid_ <= 0) return {status_, 0};
@@ -210,7 +220,8 @@ std::string scenario_text(const std::string& extra = "") {
   return std::string("name: cell-test\ndesign: ") + HULLFORM_DATA_DIR +
          "/samples/plate.yaml\nthickness_mm: 29\nplant: {mesh_edge_mm: 40}\n"
          "scanner: {noise_mm: 0, dropout_fraction: 0, outlier_fraction: 0}\n"
-         "placement: {x_mm: 800, y_mm: -300, yaw_deg: 25}\nseed: 5\n" + extra;
+         "placement: {x_mm: 800, y_mm: -300, yaw_deg: 25}\nseed: 5\n" +
+         extra;
 }
 
 // The plate's extent in the cell frame, from the state the server wrote at start.
@@ -220,7 +231,8 @@ struct Box {
 Box plate_box(const fs::path& ply) {
   std::ifstream in(ply);
   std::string line;
-  while (std::getline(in, line) && line != "end_header") {}
+  while (std::getline(in, line) && line != "end_header") {
+  }
   Box b;
   double x, y, z;
   while (in >> x >> y >> z) {
@@ -237,10 +249,12 @@ class CellServe : public ::testing::Test {
  protected:
   void start(double time_scale, const std::string& extra = "", const std::string& faults = "") {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("hullform-cell-" + std::to_string(getpid()) + "-" + info->name());
+    dir_ = fs::temp_directory_path() /
+           ("hullform-cell-" + std::to_string(getpid()) + "-" + info->name());
     fs::remove_all(dir_);
     server_ = std::make_unique<Server>(dir_, scenario_text(extra), time_scale, faults);
-    gantry_ = std::make_unique<Client>(server_->host("gantry"), server_->port("gantry"), load_map("gantry.yaml"));
+    gantry_ = std::make_unique<Client>(server_->host("gantry"), server_->port("gantry"),
+                                       load_map("gantry.yaml"));
     head_ = std::make_unique<Client>(server_->host("head"), server_->port("head"), head_map_);
   }
   void TearDown() override {
@@ -259,7 +273,8 @@ class CellServe : public ::testing::Test {
     head_->write("job_pass_count", {1});
     head_->command(2, next_seq());
     ASSERT_EQ(head_->wait_result(seq_), 2);
-    std::vector<double> path = {cx - length_mm / 2, cy, b.z, cx, cy, b.z, cx + length_mm / 2, cy, b.z};
+    std::vector<double> path = {cx - length_mm / 2, cy, b.z, cx, cy, b.z,
+                                cx + length_mm / 2, cy, b.z};
     std::vector<double> speeds = {speed_mm_s, speed_mm_s};
     path.resize(300, 0.0);
     speeds.resize(99, 0.0);
@@ -415,7 +430,8 @@ TEST_F(CellServe, AResentCommandWithTheSameSequenceNumberRunsOnce) {
   for (const auto& e : server_->events()) {
     if (e["event"] == "pass_started" && e["job_id"] == 9 && e["pass"] == 0) ++started;
     if (e["event"] == "pass_done" && e["job_id"] == 9 && e["pass"] == 0) ++done;
-    if (e["event"] == "command" && e["seq"] == start_seq && e["outcome"] == "duplicate") ++duplicates;
+    if (e["event"] == "command" && e["seq"] == start_seq && e["outcome"] == "duplicate")
+      ++duplicates;
   }
   EXPECT_EQ(started, 1);
   EXPECT_EQ(done, 1);
@@ -473,7 +489,8 @@ TEST_F(CellServe, ARequestOutsideTheMapGetsException02) {
 
 TEST_F(CellServe, AWriteToAReadOnlyRegisterGetsAnExceptionAndChangesNothing) {
   // The shipped maps keep every holding register rw; this map adds a read-only one.
-  const fs::path map_file = fs::temp_directory_path() / ("hullform-head-ro-" + std::to_string(getpid()) + ".yaml");
+  const fs::path map_file =
+      fs::temp_directory_path() / ("hullform-head-ro-" + std::to_string(getpid()) + ".yaml");
   {
     std::ifstream in(fs::path(HULLFORM_REGISTERS_DIR) / "head.yaml");
     std::stringstream text;
@@ -628,7 +645,8 @@ TEST_F(CellServe, FaultCorruptTransactionIdGivesBadDataThenRecovers) {
 }
 
 TEST_F(CellServe, FaultAlarmStopsTheRunningPassAndLatchesUntilReset) {
-  start(20, "", "- at: {event: pass_started, pass: 0}\n  device: head\n  action: alarm\n  code: 3\n");
+  start(20, "",
+        "- at: {event: pass_started, pass: 0}\n  device: head\n  action: alarm\n  code: 3\n");
   beat();
   upload(12, 400, 2);
   start_job();
@@ -650,7 +668,8 @@ TEST_F(CellServe, FaultAlarmStopsTheRunningPassAndLatchesUntilReset) {
 }
 
 TEST_F(CellServe, FaultEstopOpensTheChainAndStopsHeating) {
-  start(20, "", "- at: {event: pass_started, pass: 0}\n  device: head\n  action: estop\n  for_s: 0.6\n");
+  start(20, "",
+        "- at: {event: pass_started, pass: 0}\n  device: head\n  action: estop\n  for_s: 0.6\n");
   beat();
   upload(13, 400, 2);
   start_job();
@@ -688,7 +707,8 @@ TEST_F(CellServe, FaultPowerCycleBringsBackPowerOnValues) {
 }
 
 TEST_F(CellServe, FaultMovePlateMovesItOnTheBed) {
-  start(100, "", "- at: {sim_s: 1}\n  device: crane\n  action: move_plate\n  dx_mm: 100\n  dy_mm: -40\n");
+  start(100, "",
+        "- at: {sim_s: 1}\n  device: crane\n  action: move_plate\n  dx_mm: 100\n  dy_mm: -40\n");
   const auto state_at_start = nlohmann::json::parse(std::ifstream(dir_ / "state" / "state.json"));
   ASSERT_TRUE(wait_for([&] { return count("crane", "fault") == 1; }, 5));
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -705,13 +725,14 @@ TEST_F(CellServe, FaultMovePlateMovesItOnTheBed) {
 }
 
 TEST_F(CellServe, ABadFaultScriptIsRefusedNamingTheLine) {
-  const fs::path dir = fs::temp_directory_path() / ("hullform-cell-badfaults-" + std::to_string(getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("hullform-cell-badfaults-" + std::to_string(getpid()));
   fs::create_directories(dir);
   std::ofstream(dir / "scenario.yaml") << scenario_text();
   std::ofstream(dir / "faults.yaml") << "- at: {sim_s: 5}\n  device: head\n  action: explode\n";
-  const std::string command = std::string(HULLFORM_SIM) + " serve " + (dir / "scenario.yaml").string() +
-                              " --faults " + (dir / "faults.yaml").string() + " 2>" +
-                              (dir / "err.txt").string();
+  const std::string command = std::string(HULLFORM_SIM) + " serve " +
+                              (dir / "scenario.yaml").string() + " --faults " +
+                              (dir / "faults.yaml").string() + " 2>" + (dir / "err.txt").string();
   const int status = std::system(command.c_str());
   EXPECT_EQ(WEXITSTATUS(status), 1);
   std::stringstream err;
@@ -724,8 +745,10 @@ TEST_F(CellServe, ABadFaultScriptIsRefusedNamingTheLine) {
 // === RTU through a socat pty pair
 
 TEST(CellServeRtu, TheHeadAnswersAsAnRtuUnitOverASerialLine) {
-  if (std::system("command -v socat >/dev/null 2>&1") != 0) GTEST_SKIP() << "socat is not installed";
-  const fs::path dir = fs::temp_directory_path() / ("hullform-cell-rtu-" + std::to_string(getpid()));
+  if (std::system("command -v socat >/dev/null 2>&1") != 0)
+    GTEST_SKIP() << "socat is not installed";
+  const fs::path dir =
+      fs::temp_directory_path() / ("hullform-cell-rtu-" + std::to_string(getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   const pid_t socat = fork();
@@ -811,11 +834,11 @@ TEST(CellServePlc, ThePlcPeerBeatsGivesPermissionFollowsItsScriptAndTurnsThePlat
   auto reg = [&](const char* name) { return *map.get(name); };
   int sizes[4] = {0, 0, 0, 0};
   for (const auto& r : map.registers)
-    sizes[static_cast<int>(r.table)] = std::max(sizes[static_cast<int>(r.table)], r.last_address() + 1);
-  modbus_mapping_t* mapping = modbus_mapping_new(sizes[static_cast<int>(Table::coil)],
-                                                 sizes[static_cast<int>(Table::discrete)],
-                                                 sizes[static_cast<int>(Table::holding)],
-                                                 sizes[static_cast<int>(Table::input)]);
+    sizes[static_cast<int>(r.table)] =
+        std::max(sizes[static_cast<int>(r.table)], r.last_address() + 1);
+  modbus_mapping_t* mapping = modbus_mapping_new(
+      sizes[static_cast<int>(Table::coil)], sizes[static_cast<int>(Table::discrete)],
+      sizes[static_cast<int>(Table::holding)], sizes[static_cast<int>(Table::input)]);
   modbus_t* listener = modbus_new_tcp_pi("127.0.0.1", "0");
   const int listen_fd = modbus_tcp_pi_listen(listener, 1);
   ASSERT_GE(listen_fd, 0);
@@ -848,7 +871,8 @@ TEST(CellServePlc, ThePlcPeerBeatsGivesPermissionFollowsItsScriptAndTurnsThePlat
     modbus_free(ctx);
   });
 
-  const fs::path dir = fs::temp_directory_path() / ("hullform-cell-plc-" + std::to_string(getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("hullform-cell-plc-" + std::to_string(getpid()));
   fs::remove_all(dir);
   Server server(dir,
                 scenario_text("crane: {turn_over_s: 20, jitter_mm: 0, jitter_deg: 0}\n"
@@ -864,7 +888,8 @@ TEST(CellServePlc, ThePlcPeerBeatsGivesPermissionFollowsItsScriptAndTurnsThePlat
   };
   auto wait = [&](const std::function<bool()>& condition, double timeout_s) {
     const auto until = Clock::now() + std::chrono::duration<double>(timeout_s);
-    while (Clock::now() < until && !condition()) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    while (Clock::now() < until && !condition())
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
     return condition();
   };
   // Heartbeat, permission, interlocks.
@@ -878,7 +903,11 @@ TEST(CellServePlc, ThePlcPeerBeatsGivesPermissionFollowsItsScriptAndTurnsThePlat
   {
     std::lock_guard g(lock);
     const auto* id = reg("plate_id");
-    EXPECT_EQ(*hullform::drivers::decode_text(*id, std::span(mapping->tab_registers + id->address, static_cast<std::size_t>(id->size())), id->address), "P-17");
+    EXPECT_EQ(*hullform::drivers::decode_text(*id,
+                                              std::span(mapping->tab_registers + id->address,
+                                                        static_cast<std::size_t>(id->size())),
+                                              id->address),
+              "P-17");
   }
   // A turn-over request is confirmed once the crane put the plate down.
   {

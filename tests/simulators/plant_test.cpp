@@ -4,7 +4,6 @@
 // ring, saddle from a centre band, mesh convergence), then the scanner, turn-over, the
 // bottom face, scatter/drift, and bad input. Figures are printed so a reader sees how close.
 
-#include "hullform/core/units.hpp"
 #include "hullform/plant/plant.hpp"
 
 #include <gtest/gtest.h>
@@ -15,6 +14,8 @@
 #include <ctime>
 #include <numbers>
 #include <random>
+
+#include "hullform/core/units.hpp"
 
 namespace hullform::plant {
 namespace {
@@ -341,8 +342,8 @@ TEST(PlantAcceptance, OnePassGivesTheFoldAngleAndWidthLossOfItsConstants) {
   std::printf(
       "[ figures  ] one pass (h 20, v 10, 90 kW): fold %.4f deg vs theta %.4f (%+.2f %%); "
       "width loss mean %.4f mm, mid-length %.4f, vs delta_T %.4f (%+.2f %%)\n",
-      rad_to_deg(fold), rad_to_deg(expected.angle_rad), 100 * (fold / expected.angle_rad - 1), mean_loss,
-      mid_loss, expected.transverse_shrink_mm,
+      rad_to_deg(fold), rad_to_deg(expected.angle_rad), 100 * (fold / expected.angle_rad - 1),
+      mean_loss, mid_loss, expected.transverse_shrink_mm,
       100 * (mean_loss / expected.transverse_shrink_mm - 1));
   EXPECT_NEAR(fold / expected.angle_rad, 1.0, 0.02);
   EXPECT_NEAR(mean_loss / expected.transverse_shrink_mm, 1.0, 0.05);
@@ -466,7 +467,8 @@ TEST(PlantPhysics, EdgeEffectWeakensThePassNearItsEnds) {
   std::printf(
       "[ figures  ] edge ramp 75 mm: fold at the ends %.4f deg (steady %.4f), mid-length %.4f "
       "(steady %.4f)\n",
-      rad_to_deg(end_ramped), rad_to_deg(end_steady), rad_to_deg(mid_ramped), rad_to_deg(mid_steady));
+      rad_to_deg(end_ramped), rad_to_deg(end_steady), rad_to_deg(mid_ramped),
+      rad_to_deg(mid_steady));
   // The stiff halves spread the weaker ends along the line, so the whole fold drops a little
   // and the ends drop most.
   EXPECT_LT(end_ramped / end_steady, mid_ramped / mid_steady);

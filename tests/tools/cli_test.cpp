@@ -1,21 +1,19 @@
 // End-to-end tests of the `hullform` command line: the binary is run as a user runs it.
 
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
-
 #include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <sys/wait.h>
-#include <unistd.h>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
-
-#include <nlohmann/json.hpp>
 
 #include "hullform/geometry/footpoint.hpp"
 #include "hullform/io/job_file.hpp"
@@ -40,8 +38,8 @@ CliRun run_cli(const std::string& args) {
   fs::create_directories(dir);
   const fs::path out = dir / ("out" + std::to_string(counter) + ".txt");
   const fs::path err = dir / ("err" + std::to_string(counter++) + ".txt");
-  const std::string command = std::string(HULLFORM_CLI) + " " + args + " >" + out.string() +
-                              " 2>" + err.string();
+  const std::string command =
+      std::string(HULLFORM_CLI) + " " + args + " >" + out.string() + " 2>" + err.string();
   const int raw = std::system(command.c_str());
   CliRun run;
   run.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
@@ -94,10 +92,8 @@ TEST_F(Cli, ProjectWritesOneExactRowPerPointInInputOrder) {
   ASSERT_TRUE(plate) << plate.error().message;
   const auto& s = plate->surface;
   // Points at known offsets along the normal at known parameters, one beyond an edge.
-  const std::array<std::array<double, 3>, 4> cases = {{{0.25, 0.5, 3.0},
-                                                      {0.75, 0.1, -7.5},
-                                                      {0.5, 0.5, 0.0},
-                                                      {0.9, 0.8, 42.0}}};
+  const std::array<std::array<double, 3>, 4> cases = {
+      {{0.25, 0.5, 3.0}, {0.75, 0.1, -7.5}, {0.5, 0.5, 0.0}, {0.9, 0.8, 42.0}}};
   std::vector<Vec3> points;
   for (const auto& c : cases) points.push_back(s.point(c[0], c[1]) + c[2] * s.normal(c[0], c[1]));
   points.push_back(s.point(1.0, 0.5) + 50.0 * s.derivatives(1.0, 0.5).du.normalized());
@@ -124,7 +120,8 @@ TEST_F(Cli, ProjectWritesOneExactRowPerPointInInputOrder) {
 }
 
 TEST_F(Cli, SampleThenProjectSummaryRecoversNoiseFreeScan) {
-  const CliRun sample = run_cli("sample " + plate_ + " --count 2000 --seed 5 --out " + path("s.ply"));
+  const CliRun sample =
+      run_cli("sample " + plate_ + " --count 2000 --seed 5 --out " + path("s.ply"));
   ASSERT_EQ(sample.status, 0) << sample.err;
   const CliRun summary = run_cli("project " + plate_ + " " + path("s.ply") + " --summary");
   ASSERT_EQ(summary.status, 0) << summary.err;
@@ -137,8 +134,8 @@ TEST_F(Cli, SampleThenProjectSummaryRecoversNoiseFreeScan) {
 }
 
 TEST_F(Cli, SampleNoiseShowsInSummaryStatistics) {
-  const CliRun sample = run_cli("sample " + plate_ + " --count 5000 --noise-mm 0.5 --seed 9 --out " +
-                             path("s.xyz"));
+  const CliRun sample =
+      run_cli("sample " + plate_ + " --count 5000 --noise-mm 0.5 --seed 9 --out " + path("s.xyz"));
   ASSERT_EQ(sample.status, 0) << sample.err;
   const CliRun summary = run_cli("project " + plate_ + " " + path("s.xyz") + " --summary");
   ASSERT_EQ(summary.status, 0) << summary.err;
@@ -150,8 +147,9 @@ TEST_F(Cli, SampleNoiseShowsInSummaryStatistics) {
 
 TEST_F(Cli, SamplePrintsTheTransformItApplied) {
   const CliRun sample = run_cli("sample " + plate_ +
-                             " --count 500 --seed 2 --rotate-deg 10,-20,135 "
-                             "--translate-mm 5000,2000,300 --out " + path("moved.ply"));
+                                " --count 500 --seed 2 --rotate-deg 10,-20,135 "
+                                "--translate-mm 5000,2000,300 --out " +
+                                path("moved.ply"));
   ASSERT_EQ(sample.status, 0) << sample.err;
   const auto j = nlohmann::json::parse(sample.out);
   Eigen::Matrix4d m;
@@ -186,7 +184,7 @@ TEST_F(Cli, GridSampleGivesProfiles) {
 
 TEST_F(Cli, ExtractCutsAnExactSubPatchInMillimetres) {
   const CliRun run = run_cli("extract " + hull_ + " --surface 2 --u 0.2,0.6 --v 0.3,0.7 --out " +
-                          path("plate.yaml"));
+                             path("plate.yaml"));
   ASSERT_EQ(run.status, 0) << run.err;
   EXPECT_NE(run.err.find("surface 2"), std::string::npos) << run.err;
   auto hull = hullform::io::read_surface(hull_, 2);
@@ -240,25 +238,23 @@ TEST_F(Cli, SurfaceIndexOutOfRangeSaysHowManyThereAre) {
 }
 
 TEST_F(Cli, BadWindowIsAUsageError) {
-  const CliRun run =
-      run_cli("extract " + hull_ + " --u 0.6,0.2 --v 0,1 --out " + path("p.yaml"));
+  const CliRun run = run_cli("extract " + hull_ + " --u 0.6,0.2 --v 0,1 --out " + path("p.yaml"));
   EXPECT_EQ(run.status, 2);
   EXPECT_FALSE(fs::exists(path("p.yaml")));
 }
 
-TEST_F(Cli, UnknownCommandIsAUsageError) {
-  EXPECT_EQ(run_cli("frobnicate").status, 2);
-}
+TEST_F(Cli, UnknownCommandIsAUsageError) { EXPECT_EQ(run_cli("frobnicate").status, 2); }
 
 }  // namespace
 
 namespace {
 
 TEST_F(Cli, SummaryWithOutWritesTheCsvAndPrintsTheStatistics) {
-  const CliRun sample = run_cli("sample " + plate_ + " --count 300 --seed 4 --out " + path("s.xyz"));
+  const CliRun sample =
+      run_cli("sample " + plate_ + " --count 300 --seed 4 --out " + path("s.xyz"));
   ASSERT_EQ(sample.status, 0) << sample.err;
-  const CliRun run = run_cli("project " + plate_ + " " + path("s.xyz") + " --summary --out " +
-                             path("d.csv"));
+  const CliRun run =
+      run_cli("project " + plate_ + " " + path("s.xyz") + " --summary --out " + path("d.csv"));
   ASSERT_EQ(run.status, 0) << run.err;
   EXPECT_EQ(nlohmann::json::parse(run.out)["count"], 300);
   std::stringstream csv;
@@ -281,7 +277,8 @@ Eigen::Isometry3d matrix_from_json(const nlohmann::json& rows) {
 TEST_F(Cli, CompareFindsThePlacementAndPrintsTheJsonContract) {
   const CliRun sample = run_cli("sample " + plate_ +
                                 " --count 1433 --seed 8 --rotate-deg 180,4,-110 "
-                                "--translate-mm 7000,1500,250 --out " + path("scan.ply"));
+                                "--translate-mm 7000,1500,250 --out " +
+                                path("scan.ply"));
   ASSERT_EQ(sample.status, 0) << sample.err;
   const Eigen::Isometry3d scan_from_design =
       matrix_from_json(nlohmann::json::parse(sample.out)["scan_from_design"]);
@@ -301,15 +298,17 @@ TEST_F(Cli, CompareFindsThePlacementAndPrintsTheJsonContract) {
 }
 
 TEST_F(Cli, CompareWritesTheReport) {
-  ASSERT_EQ(run_cli("sample " + plate_ + " --count 800 --noise-mm 0.5 --seed 3 --out " +
-                    path("scan.xyz")).status, 0);
+  ASSERT_EQ(
+      run_cli("sample " + plate_ + " --count 800 --noise-mm 0.5 --seed 3 --out " + path("scan.xyz"))
+          .status,
+      0);
   const CliRun run = run_cli("compare " + plate_ + " " + path("scan.xyz") +
                              " --method minimax --tolerance-mm 2 --report " + path("report"));
   ASSERT_EQ(run.status, 0) << run.err;
   EXPECT_NE(run.out.find("max deviation"), std::string::npos) << run.out;
-  for (const char* file : {"index.html", "deviation.svg", "curvature.svg", "histogram.svg",
-                           "template_gaps.svg", "template_gaps.csv", "points.csv",
-                           "summary.json"}) {
+  for (const char* file :
+       {"index.html", "deviation.svg", "curvature.svg", "histogram.svg", "template_gaps.svg",
+        "template_gaps.csv", "points.csv", "summary.json"}) {
     EXPECT_TRUE(fs::exists(dir_ / "report" / file)) << file;
   }
 }
@@ -325,16 +324,20 @@ TEST_F(Cli, CompareRejectsTooFewPointsAndBadOptions) {
 
 TEST_F(Cli, CompareTakesTheOperatorsHint) {
   ASSERT_EQ(run_cli("sample " + plate_ + " --count 600 --seed 5 --translate-mm 100,200,0 --out " +
-                    path("scan.xyz")).status, 0);
+                    path("scan.xyz"))
+                .status,
+            0);
   std::ofstream(path("hint.json"))
       << R"({"cell_from_design": [[1,0,0,95],[0,1,0,210],[0,0,1,3],[0,0,0,1]]})";
-  const CliRun run = run_cli("compare " + plate_ + " " + path("scan.xyz") + " --json --hint " +
-                             path("hint.json"));
+  const CliRun run =
+      run_cli("compare " + plate_ + " " + path("scan.xyz") + " --json --hint " + path("hint.json"));
   ASSERT_EQ(run.status, 0) << run.err;
   const auto j = nlohmann::json::parse(run.out);
   EXPECT_NEAR(j["design_from_scan"][0][3].get<double>(), -100.0, 1e-6);
-  std::ofstream(path("bad.json")) << R"({"cell_from_design": [[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]})";
-  const CliRun bad = run_cli("compare " + plate_ + " " + path("scan.xyz") + " --hint " + path("bad.json"));
+  std::ofstream(path("bad.json"))
+      << R"({"cell_from_design": [[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]})";
+  const CliRun bad =
+      run_cli("compare " + plate_ + " " + path("scan.xyz") + " --hint " + path("bad.json"));
   EXPECT_EQ(bad.status, 1);
   EXPECT_NE(bad.err.find("rigid"), std::string::npos) << bad.err;
 }
@@ -353,11 +356,13 @@ TEST_F(Cli, DevelopWritesAPlanarRbAndPrintsItsStrain) {
   }
   EXPECT_GT(j["max_strain"].get<double>(), 0.0);
   EXPECT_LT(j["max_strain"].get<double>(), 0.01) << "the sample plate is nearly developable";
-  EXPECT_NEAR(j["area_developed_mm2"].get<double>() / j["area_design_mm2"].get<double>(), 1.0, 0.005);
+  EXPECT_NEAR(j["area_developed_mm2"].get<double>() / j["area_design_mm2"].get<double>(), 1.0,
+              0.005);
   const auto rb = hullform::io::read_surface(path("rb.yaml"));
   ASSERT_TRUE(rb) << rb.error().message;
   for (int i = 0; i < rb->surface.count_u(); ++i)
-    for (int k = 0; k < rb->surface.count_v(); ++k) EXPECT_EQ(rb->surface.control_point(i, k).z(), 0.0);
+    for (int k = 0; k < rb->surface.count_v(); ++k)
+      EXPECT_EQ(rb->surface.control_point(i, k).z(), 0.0);
   const auto rows = lines(slurp(path("nodes.csv")));
   ASSERT_EQ(rows.size(), 1u + 20u * 16u);
   EXPECT_EQ(rows.front(), "i,j,u,v,a_x,a_y,a_z,b_x,b_y,b_z,strain_major,strain_minor");
@@ -365,7 +370,9 @@ TEST_F(Cli, DevelopWritesAPlanarRbAndPrintsItsStrain) {
 
 TEST_F(Cli, FitRecoversTheSurfaceOfAScanAndRejectsABadNet) {
   ASSERT_EQ(run_cli("sample " + plate_ + " --count 3000 --noise-mm 0.3 --seed 5 --out " +
-                    path("scan.xyz")).status, 0);
+                    path("scan.xyz"))
+                .status,
+            0);
   const CliRun run = run_cli("fit " + path("scan.xyz") + " --ctrl 6x6 --out " + path("rd.yaml"));
   ASSERT_EQ(run.status, 0) << run.err;
   const auto j = nlohmann::json::parse(run.out);
@@ -375,17 +382,23 @@ TEST_F(Cli, FitRecoversTheSurfaceOfAScanAndRejectsABadNet) {
   const CliRun bad = run_cli("fit " + path("scan.xyz") + " --ctrl 6 --out " + path("x.yaml"));
   EXPECT_EQ(bad.status, 2);
   EXPECT_NE(bad.err.find("NxM"), std::string::npos) << bad.err;
-  const CliRun missing = run_cli("fit " + path("nothing.xyz") + " --ctrl 6x6 --out " + path("x.yaml"));
+  const CliRun missing =
+      run_cli("fit " + path("nothing.xyz") + " --ctrl 6x6 --out " + path("x.yaml"));
   EXPECT_EQ(missing.status, 1);
   EXPECT_NE(missing.err.find("nothing.xyz"), std::string::npos) << missing.err;
 }
 
 TEST_F(Cli, MapPutsEveryNodeOnItsLineWithRaAboveRb) {
   ASSERT_EQ(run_cli("develop " + plate_ + " --out " + path("rb.yaml")).status, 0);
-  ASSERT_EQ(run_cli("sample " + plate_ + " --count 6000 --seed 9 --rotate-deg 180,0,75 "
-                    "--translate-mm 5000,2000,100 --out " + path("scan.ply")).status, 0);
-  const CliRun run = run_cli("map --design " + plate_ + " --developed " + path("rb.yaml") +
-                             " --scan " + path("scan.ply") + " --nodes 12x10 --out " + path("map.csv"));
+  ASSERT_EQ(run_cli("sample " + plate_ +
+                    " --count 6000 --seed 9 --rotate-deg 180,0,75 "
+                    "--translate-mm 5000,2000,100 --out " +
+                    path("scan.ply"))
+                .status,
+            0);
+  const CliRun run =
+      run_cli("map --design " + plate_ + " --developed " + path("rb.yaml") + " --scan " +
+              path("scan.ply") + " --nodes 12x10 --out " + path("map.csv"));
   ASSERT_EQ(run.status, 0) << run.err;
   const auto j = nlohmann::json::parse(run.out);
   EXPECT_EQ(j["inside"].get<int>() + j["margin"].get<int>() + j["none"].get<int>(), 120);
@@ -409,8 +422,9 @@ TEST_F(Cli, MapPutsEveryNodeOnItsLineWithRaAboveRb) {
     const Vec3 dir = (b - a).normalized();
     EXPECT_LT(((d - a) - dir * dir.dot(d - a)).norm(), 1e-6) << rows[k];
   }
-  const CliRun bad = run_cli("map --design " + plate_ + " --developed " + path("rb.yaml") +
-                             " --scan " + path("scan.ply") + " --nodes 1x5 --out " + path("m2.csv"));
+  const CliRun bad =
+      run_cli("map --design " + plate_ + " --developed " + path("rb.yaml") + " --scan " +
+              path("scan.ply") + " --nodes 1x5 --out " + path("m2.csv"));
   EXPECT_EQ(bad.status, 2);
   EXPECT_NE(bad.err.find("at least 2"), std::string::npos) << bad.err;
 }
@@ -420,11 +434,15 @@ TEST_F(Cli, MapPutsEveryNodeOnItsLineWithRaAboveRb) {
 // segment), in the cell frame the map found, within the machine's speeds.
 TEST_F(Cli, PlanTurnsTheMapOfAFlatPlateIntoACheckedJob) {
   ASSERT_EQ(run_cli("develop " + plate_ + " --out " + path("rb.yaml")).status, 0);
-  ASSERT_EQ(run_cli("sample " + path("rb.yaml") + " --count 20000 --noise-mm 0.5 --seed 3 "
-                    "--rotate-deg 0,0,30 --translate-mm 1000,500,0 --out " + path("flat.ply")).status, 0);
-  const CliRun mapped = run_cli("map --design " + plate_ + " --developed " + path("rb.yaml") +
-                                " --scan " + path("flat.ply") + " --side-up design --out " +
-                                path("map.csv"));
+  ASSERT_EQ(run_cli("sample " + path("rb.yaml") +
+                    " --count 20000 --noise-mm 0.5 --seed 3 "
+                    "--rotate-deg 0,0,30 --translate-mm 1000,500,0 --out " +
+                    path("flat.ply"))
+                .status,
+            0);
+  const CliRun mapped =
+      run_cli("map --design " + plate_ + " --developed " + path("rb.yaml") + " --scan " +
+              path("flat.ply") + " --side-up design --out " + path("map.csv"));
   ASSERT_EQ(mapped.status, 0) << mapped.err;
   std::ofstream(path("map.json")) << mapped.out;
   const CliRun run = run_cli("plan --design " + plate_ + " --map " + path("map.csv") +
@@ -454,16 +472,24 @@ TEST_F(Cli, PlanTurnsTheMapOfAFlatPlateIntoACheckedJob) {
   const auto map_json = nlohmann::json::parse(slurp(path("map.json")));
   Eigen::Matrix4d reference_from_scan;
   for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) reference_from_scan(r, c) = map_json["reference_from_scan"][r][c].get<double>();
-  EXPECT_LT((job->cell_from_plate.matrix() * reference_from_scan - Eigen::Matrix4d::Identity()).cwiseAbs().maxCoeff(), 1e-9);
+    for (int c = 0; c < 4; ++c)
+      reference_from_scan(r, c) = map_json["reference_from_scan"][r][c].get<double>();
+  EXPECT_LT((job->cell_from_plate.matrix() * reference_from_scan - Eigen::Matrix4d::Identity())
+                .cwiseAbs()
+                .maxCoeff(),
+            1e-9);
 }
 
 TEST_F(Cli, PlanOfAPlateAlreadyAtItsDesignIsAnEmptyJob) {
   ASSERT_EQ(run_cli("develop " + plate_ + " --out " + path("rb.yaml")).status, 0);
   ASSERT_EQ(run_cli("sample " + plate_ + " --count 20000 --noise-mm 0.5 --seed 4 --out " +
-                    path("done.ply")).status, 0);
+                    path("done.ply"))
+                .status,
+            0);
   ASSERT_EQ(run_cli("map --design " + plate_ + " --developed " + path("rb.yaml") + " --scan " +
-                    path("done.ply") + " --out " + path("map.csv")).status, 0);
+                    path("done.ply") + " --out " + path("map.csv"))
+                .status,
+            0);
   const CliRun run = run_cli("plan --design " + plate_ + " --map " + path("map.csv") + " --out " +
                              path("job.json"));
   ASSERT_EQ(run.status, 0) << run.err;
@@ -475,25 +501,32 @@ TEST_F(Cli, PlanOfAPlateAlreadyAtItsDesignIsAnEmptyJob) {
 
 TEST_F(Cli, PlanRefusesAMapOfAnotherDesignAndBadOptions) {
   ASSERT_EQ(run_cli("develop " + plate_ + " --nodes 12x10 --out " + path("rb.yaml")).status, 0);
-  ASSERT_EQ(run_cli("sample " + plate_ + " --count 6000 --seed 9 --out " + path("scan.ply")).status, 0);
+  ASSERT_EQ(run_cli("sample " + plate_ + " --count 6000 --seed 9 --out " + path("scan.ply")).status,
+            0);
   ASSERT_EQ(run_cli("map --design " + plate_ + " --developed " + path("rb.yaml") + " --scan " +
-                    path("scan.ply") + " --nodes 12x10 --out " + path("map.csv")).status, 0);
+                    path("scan.ply") + " --nodes 12x10 --out " + path("map.csv"))
+                .status,
+            0);
   const std::string saddle = std::string(HULLFORM_DATA_DIR) + "/samples/saddle.yaml";
-  const CliRun other = run_cli("plan --design " + saddle + " --map " + path("map.csv") + " --out " + path("j.json"));
+  const CliRun other =
+      run_cli("plan --design " + saddle + " --map " + path("map.csv") + " --out " + path("j.json"));
   EXPECT_EQ(other.status, 1);
   EXPECT_NE(other.err.find("another design"), std::string::npos) << other.err;
   EXPECT_FALSE(fs::exists(path("j.json")));
-  const std::string base = "plan --design " + plate_ + " --map " + path("map.csv") + " --out " + path("j.json");
+  const std::string base =
+      "plan --design " + plate_ + " --map " + path("map.csv") + " --out " + path("j.json");
   const CliRun model = run_cli(base + " --model " + path("missing-model.yaml"));
   EXPECT_EQ(model.status, 1);
   EXPECT_NE(model.err.find("missing-model.yaml"), std::string::npos) << model.err;
-  std::ofstream(path("bad-model.yaml")) << "kind: process-model\nefficiency: 0.6\nangle_coeficient: 0.3\n";
+  std::ofstream(path("bad-model.yaml"))
+      << "kind: process-model\nefficiency: 0.6\nangle_coeficient: 0.3\n";
   const CliRun misspelt = run_cli(base + " --model " + path("bad-model.yaml"));
   EXPECT_EQ(misspelt.status, 1);
   EXPECT_NE(misspelt.err.find("angle_coeficient"), std::string::npos) << misspelt.err;
   EXPECT_EQ(run_cli(base + " --gain 1.5").status, 2);
   EXPECT_EQ(run_cli(base + " --thickness-mm -3").status, 2);
-  std::ofstream(path("placement.json")) << R"({"cell_from_plate": [[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]})";
+  std::ofstream(path("placement.json"))
+      << R"({"cell_from_plate": [[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]})";
   const CliRun placement = run_cli(base + " --placement " + path("placement.json"));
   EXPECT_EQ(placement.status, 1);
   EXPECT_NE(placement.err.find("rigid"), std::string::npos) << placement.err;
@@ -506,18 +539,22 @@ TEST_F(Cli, PlanRefusesAMapOfAnotherDesignAndBadOptions) {
 TEST_F(Cli, DevelopOfTheMidSurfaceIsAnRbThatMapAccepts) {
   const CliRun face = run_cli("develop " + plate_ + " --out " + path("rb-face.yaml"));
   ASSERT_EQ(face.status, 0) << face.err;
-  const CliRun mid = run_cli("develop " + plate_ + " --thickness-mm 29 --out " + path("rb-mid.yaml"));
+  const CliRun mid =
+      run_cli("develop " + plate_ + " --thickness-mm 29 --out " + path("rb-mid.yaml"));
   ASSERT_EQ(mid.status, 0) << mid.err;
   const auto jf = nlohmann::json::parse(face.out);
   const auto jm = nlohmann::json::parse(mid.out);
   EXPECT_EQ(jm["developed_surface"], "mid-surface");
   EXPECT_EQ(jf["developed_surface"], "design");
-  const double relative = jm["area_developed_mm2"].get<double>() / jf["area_developed_mm2"].get<double>() - 1.0;
+  const double relative =
+      jm["area_developed_mm2"].get<double>() / jf["area_developed_mm2"].get<double>() - 1.0;
   EXPECT_GT(std::abs(relative), 1e-4) << "the middle is not the face";
   EXPECT_LT(std::abs(relative), 29.0 * 3e-4) << "but within h H of it";
-  ASSERT_EQ(run_cli("sample " + plate_ + " --count 6000 --seed 9 --out " + path("scan.ply")).status, 0);
-  const CliRun map = run_cli("map --design " + plate_ + " --developed " + path("rb-mid.yaml") +
-                             " --scan " + path("scan.ply") + " --nodes 12x10 --out " + path("map.csv"));
+  ASSERT_EQ(run_cli("sample " + plate_ + " --count 6000 --seed 9 --out " + path("scan.ply")).status,
+            0);
+  const CliRun map =
+      run_cli("map --design " + plate_ + " --developed " + path("rb-mid.yaml") + " --scan " +
+              path("scan.ply") + " --nodes 12x10 --out " + path("map.csv"));
   EXPECT_EQ(map.status, 0) << map.err;
   EXPECT_EQ(run_cli("develop " + plate_ + " --thickness-mm -1 --out " + path("x.yaml")).status, 2);
 }

@@ -4,16 +4,15 @@
 // second scan on.
 
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
-#include <sys/wait.h>
-#include <unistd.h>
-
-#include <nlohmann/json.hpp>
 
 namespace {
 
@@ -27,8 +26,9 @@ struct SimRun {
 class SimCli : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("hullform_sim_test_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    dir_ = fs::temp_directory_path() /
+           ("hullform_sim_test_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::create_directories(dir_);
   }
   void TearDown() override { fs::remove_all(dir_); }
@@ -40,7 +40,8 @@ class SimCli : public ::testing::Test {
   }
   SimRun run(const std::string& args) const {
     const fs::path out = dir_ / "out.txt", err = dir_ / "err.txt";
-    const std::string command = std::string(HULLFORM_SIM) + " " + args + " >" + out.string() + " 2>" + err.string();
+    const std::string command =
+        std::string(HULLFORM_SIM) + " " + args + " >" + out.string() + " 2>" + err.string();
     const int raw = std::system(command.c_str());
     SimRun r;
     r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
@@ -56,17 +57,20 @@ class SimCli : public ::testing::Test {
 };
 
 TEST_F(SimCli, ScenarioErrorsNameTheFileLineAndKey) {
-  const std::string misspelt = write("a.yaml", "design: " + plate_ + "\nplant:\n  angle_gian: 1.2\n");
+  const std::string misspelt =
+      write("a.yaml", "design: " + plate_ + "\nplant:\n  angle_gian: 1.2\n");
   SimRun r = run("form " + misspelt);
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.err.find("a.yaml:3:3: unknown key 'angle_gian' in plant"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("a.yaml:3:3: unknown key 'angle_gian' in plant"), std::string::npos)
+      << r.err;
 
   const std::string out_of_range = write("b.yaml", "design: " + plate_ + "\nthickness_mm: 500\n");
   r = run("form " + out_of_range);
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("b.yaml:2:15: thickness_mm: 500 is outside"), std::string::npos) << r.err;
 
-  const std::string not_a_number = write("c.yaml", "design: " + plate_ + "\nscanner: {noise_mm: loud}\n");
+  const std::string not_a_number =
+      write("c.yaml", "design: " + plate_ + "\nscanner: {noise_mm: loud}\n");
   r = run("form " + not_a_number);
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("noise_mm: expected a number, found 'loud'"), std::string::npos) << r.err;
@@ -80,7 +84,8 @@ TEST_F(SimCli, ScenarioErrorsNameTheFileLineAndKey) {
   const std::string list_name = write("f.yaml", "design: " + plate_ + "\nname: [a]\n");
   r = run("form " + list_name);
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.err.find("f.yaml:2:7: name: expected a string, found a list"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("f.yaml:2:7: name: expected a string, found a list"), std::string::npos)
+      << r.err;
 
   const std::string two_documents = write("g.yaml", "design: " + plate_ + "\n---\nseed: 2\n");
   r = run("form " + two_documents);
@@ -90,7 +95,8 @@ TEST_F(SimCli, ScenarioErrorsNameTheFileLineAndKey) {
   const std::string map_key = write("h.yaml", "design: " + plate_ + "\n{a: 1}: 2\n");
   r = run("form " + map_key);
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.err.find("h.yaml:2:1: expected a key name, found a mapping"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("h.yaml:2:1: expected a key name, found a mapping"), std::string::npos)
+      << r.err;
 
   const std::string missing_design = write("e.yaml", "design: nowhere.yaml\n");
   r = run("form " + missing_design);
@@ -99,19 +105,23 @@ TEST_F(SimCli, ScenarioErrorsNameTheFileLineAndKey) {
 }
 
 TEST_F(SimCli, TwoIterationsRunTheWholeChainAndHeatThePlateTowardsTheDesign) {
-  const std::string scenario = write("s.yaml", "design: " + plate_ +
-                                                   "\nthickness_mm: 29\nplant: {angle_gain: 1.2, shrink_gain: 0.85, "
-                                                   "scatter: 0.05, mesh_edge_mm: 30}\nscanner: {spacing_mm: 20}\n"
-                                                   "nodes: [16, 16]\nseed: 4\n");
-  const SimRun r = run("form " + scenario + " --iterations 2 --json --report " + (dir_ / "report").string());
+  const std::string scenario =
+      write("s.yaml", "design: " + plate_ +
+                          "\nthickness_mm: 29\nplant: {angle_gain: 1.2, shrink_gain: 0.85, "
+                          "scatter: 0.05, mesh_edge_mm: 30}\nscanner: {spacing_mm: 20}\n"
+                          "nodes: [16, 16]\nseed: 4\n");
+  const SimRun r =
+      run("form " + scenario + " --iterations 2 --json --report " + (dir_ / "report").string());
   ASSERT_TRUE(r.status == 0 || r.status == 3) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   ASSERT_GE(j["iterations"].size(), 2u);
   const auto& first = j["iterations"][0];
   const auto& last = j["iterations"][j["iterations"].size() - 1];
-  EXPECT_GT(first["passes"].get<int>() + (first["turn_over"].get<bool>() ? 1 : 0), 0) << "a flat plate needs work";
+  EXPECT_GT(first["passes"].get<int>() + (first["turn_over"].get<bool>() ? 1 : 0), 0)
+      << "a flat plate needs work";
   EXPECT_GT(first["rms_mm"].get<double>(), 5.0) << "the developed plate is far from the design";
-  EXPECT_LT(last["rms_mm"].get<double>(), 0.8 * first["rms_mm"].get<double>()) << "the jobs bring it closer";
+  EXPECT_LT(last["rms_mm"].get<double>(), 0.8 * first["rms_mm"].get<double>())
+      << "the jobs bring it closer";
   EXPECT_EQ(j["within_tolerance"].get<bool>(), r.status == 0);
   EXPECT_TRUE(fs::exists(dir_ / "report" / "iteration-0" / "index.html"));
   EXPECT_TRUE(fs::exists(dir_ / "report" / "iteration-0" / "map.csv"));
@@ -125,7 +135,8 @@ TEST_F(SimCli, TwoIterationsRunTheWholeChainAndHeatThePlateTowardsTheDesign) {
 class ShippedScenario : public SimCli, public ::testing::WithParamInterface<const char*> {};
 
 TEST_P(ShippedScenario, ReachesToleranceWithinFiveHeatingsWithFallingRms) {
-  const std::string scenario = std::string(HULLFORM_DATA_DIR) + "/../scenarios/" + GetParam() + ".yaml";
+  const std::string scenario =
+      std::string(HULLFORM_DATA_DIR) + "/../scenarios/" + GetParam() + ".yaml";
   const SimRun r = run("form " + scenario + " --json");
   ASSERT_EQ(r.status, 0) << r.out << r.err;
   const auto j = nlohmann::json::parse(r.out);
@@ -140,22 +151,28 @@ TEST_P(ShippedScenario, ReachesToleranceWithinFiveHeatingsWithFallingRms) {
   if (last["accepted_at"] == "least squares") {
     EXPECT_EQ(last["accepted_max_mm"], last["max_mm"]);
   } else {
-    EXPECT_GT(last["max_mm"].get<double>(), 10.0) << "the minimax placement is tried only when least squares is out";
+    EXPECT_GT(last["max_mm"].get<double>(), 10.0)
+        << "the minimax placement is tried only when least squares is out";
   }
   for (std::size_t k = 0; k + 1 < rows.size(); ++k) {
-    EXPECT_FALSE(rows[k]["within_tolerance"].get<bool>()) << "scan " << k << " was within: no job after it";
+    EXPECT_FALSE(rows[k]["within_tolerance"].get<bool>())
+        << "scan " << k << " was within: no job after it";
   }
   for (std::size_t k = 2; k < rows.size(); ++k) {
-    EXPECT_LE(rows[k]["rms_mm"].get<double>(), rows[k - 1]["rms_mm"].get<double>() + 0.1) << "scan " << k;
+    EXPECT_LE(rows[k]["rms_mm"].get<double>(), rows[k - 1]["rms_mm"].get<double>() + 0.1)
+        << "scan " << k;
   }
-  EXPECT_GT(rows[0]["max_mm"].get<double>(), 30.0) << "the flat plate as delivered is far from its design";
+  EXPECT_GT(rows[0]["max_mm"].get<double>(), 30.0)
+      << "the flat plate as delivered is far from its design";
 }
 
 INSTANTIATE_TEST_SUITE_P(Scenarios, ShippedScenario,
-                         ::testing::Values("sample-plate", "saddle", "pillow", "twisted", "series60-stern"),
+                         ::testing::Values("sample-plate", "saddle", "pillow", "twisted",
+                                           "series60-stern"),
                          [](const ::testing::TestParamInfo<const char*>& param_info) {
                            std::string name = param_info.param;
-                           for (char& c : name) if (c == '-') c = '_';
+                           for (char& c : name)
+                             if (c == '-') c = '_';
                            return name;
                          });
 

@@ -1,9 +1,8 @@
 #include "form_loop.hpp"
 
 #include <cstdint>
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "hullform/core/units.hpp"
 #include "hullform/cycle/plate.hpp"
@@ -102,10 +101,12 @@ Result<void> write_iteration_report(const std::filesystem::path& report_dir, con
   const auto dir = report_dir / ("iteration-" + std::to_string(k));
   if (auto written = io::write_compare_report(dir, report); !written) return written;
   if (step.mapping) {
-    if (auto written = io::write_mapping_csv(step.mapping->grid, dir / "map.csv"); !written) return written;
+    if (auto written = io::write_mapping_csv(step.mapping->grid, dir / "map.csv"); !written)
+      return written;
   }
   if (step.plan) {
-    if (auto written = io::write_job_file(step.plan->job, dir / "job.json"); !written) return written;
+    if (auto written = io::write_job_file(step.plan->job, dir / "job.json"); !written)
+      return written;
   }
   return {};
 }
@@ -121,7 +122,8 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
   plate_options.node_cols = s.nodes_cols;
   auto prepared = cycle::prepare_plate(loaded->surface, plate_options);
   if (!prepared) {
-    return make_error(prepared.error().code, s.design_file.string() + ": " + prepared.error().message);
+    return make_error(prepared.error().code,
+                      s.design_file.string() + ": " + prepared.error().message);
   }
   const cycle::PreparedPlate& design_side = *prepared;
 
@@ -133,7 +135,8 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
 
   LoopResult result;
   result.plant_angle_coefficient = plate.options().constants.angle_coeff * s.angle_gain;
-  result.plant_shrink_coefficient = plate.options().constants.transverse_shrink_coeff * s.shrink_gain;
+  result.plant_shrink_coefficient =
+      plate.options().constants.transverse_shrink_coeff * s.shrink_gain;
   plant::ScannerOptions scanner;
   scanner.spacing_mm = s.spacing_mm;
   scanner.noise_mm = s.noise_mm;
@@ -145,12 +148,15 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
   cycle::CycleState state;
   for (int k = 0; k <= iterations; ++k) {
     auto scan = plate.scan(scanner, s.seed * 1000 + static_cast<std::uint64_t>(k));
-    if (!scan) return make_error(scan.error().code, "scan " + std::to_string(k) + ": " + scan.error().message);
+    if (!scan)
+      return make_error(scan.error().code,
+                        "scan " + std::to_string(k) + ": " + scan.error().message);
     auto stepped = cycle::step(design_side, state, scan->points_cell_mm, cycle_opts);
     if (!stepped) return tl::unexpected(stepped.error());
     const IterationRow row = row_of(*stepped, scan->points_cell_mm.size());
     if (!options.report_dir.empty()) {
-      if (auto written = write_iteration_report(options.report_dir, s, design_side, *stepped, row); !written) {
+      if (auto written = write_iteration_report(options.report_dir, s, design_side, *stepped, row);
+          !written) {
         return tl::unexpected(written.error());
       }
     }
@@ -165,7 +171,9 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
     const forming::HeatingJob& job = stepped->plan->job;
     if (!job.passes.empty()) {
       auto heated = plate.heat(job);
-      if (!heated) return make_error(heated.error().code, "heating job " + std::to_string(k) + ": " + heated.error().message);
+      if (!heated)
+        return make_error(heated.error().code,
+                          "heating job " + std::to_string(k) + ": " + heated.error().message);
     }
     if (job.turn_over_after) {
       plate.turn_over();

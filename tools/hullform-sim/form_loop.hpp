@@ -20,10 +20,10 @@ namespace hullform::sim {
 /// `iteration` (iteration 0 is the plate as delivered).
 struct IterationRow {
   int iteration = 0;
-  double max_mm = 0;       ///< largest |deviation| from the design over the plate's points
+  double max_mm = 0;  ///< largest |deviation| from the design over the plate's points
   double rms_mm = 0;
   double scan_points = 0;
-  double outliers = 0;     ///< points rejected as scanner outliers (off the fitted plate)
+  double outliers = 0;  ///< points rejected as scanner outliers (off the fitted plate)
   /// The same at the minimax placement (the smallest largest deviation), tried when the
   /// least-squares placement leaves the plate just outside tolerance; NaN when not tried.
   double minimax_max_mm = std::numeric_limits<double>::quiet_NaN();
@@ -35,12 +35,12 @@ struct IterationRow {
   double accepted_max_mm = std::numeric_limits<double>::quiet_NaN();
   double accepted_rms_mm = std::numeric_limits<double>::quiet_NaN();
   std::string accepted_at;  ///< "least squares", "minimax" or "between"; empty when not within
-  int passes = 0;          ///< of the job planned from this scan (0 when done)
-  double heating_min = 0;  ///< at the planned speeds
-  bool turn_over = false;  ///< the job asks for a turn-over after its passes
-  double compute_s = 0;    ///< compare + fit + align + map + calibrate + plan
+  int passes = 0;           ///< of the job planned from this scan (0 when done)
+  double heating_min = 0;   ///< at the planned speeds
+  bool turn_over = false;   ///< the job asks for a turn-over after its passes
+  double compute_s = 0;     ///< compare + fit + align + map + calibrate + plan
   double compare_s = 0, fit_s = 0, map_s = 0, plan_s = 0;  ///< the main steps of compute_s
-  int dual_iterations = 0;  ///< of the paper's dual alignment (Eq. 1)
+  int dual_iterations = 0;              ///< of the paper's dual alignment (Eq. 1)
   double model_angle_coefficient = 0;   ///< C_theta the planner used for this job
   double model_shrink_coefficient = 0;  ///< C_T
   std::string note;
@@ -55,14 +55,15 @@ struct LoopResult {
 };
 
 struct LoopOptions {
-  std::optional<int> max_iterations;       ///< overrides the scenario's
-  std::filesystem::path report_dir;        ///< empty: no report
+  std::optional<int> max_iterations;                ///< overrides the scenario's
+  std::filesystem::path report_dir;                 ///< empty: no report
   std::function<void(const IterationRow&)> on_row;  ///< called as each row completes
   int threads = 0;
 };
 
 /// Runs the loop. Errors: the design cannot be read or developed, the plant cannot be built,
 /// or a step fails in a way that leaves nothing to heat (the message says which step).
-[[nodiscard]] Result<LoopResult> run_form_loop(const Scenario& scenario, const LoopOptions& options);
+[[nodiscard]] Result<LoopResult> run_form_loop(const Scenario& scenario,
+                                               const LoopOptions& options);
 
 }  // namespace hullform::sim

@@ -1,16 +1,15 @@
 // hullform-sim: the cell without hardware. `form` runs the paper's whole loop offline against
 // the plate plant.
 
+#include <CLI/CLI.hpp>
 #include <cstdio>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 
-#include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
-
 #include "form_loop.hpp"
-#include "serve.hpp"
 #include "scenario.hpp"
+#include "serve.hpp"
 
 namespace {
 
@@ -20,18 +19,19 @@ constexpr int kExitUsage = 2;
 constexpr int kExitNotWithin = 3;  // ran, but the plate did not reach the tolerance
 
 void print_header(const hullform::sim::LoopResult&, const hullform::sim::Scenario& s) {
-  std::printf("# %s: design %s, %.1f mm plate; plant angle x%.2f, shrink x%.2f, scatter %.0f %%; "
-              "scanner sigma %.2f mm every %.0f mm\n",
-              s.name.c_str(), s.design_file.filename().c_str(), s.thickness_mm, s.angle_gain,
-              s.shrink_gain, 100 * s.scatter, s.noise_mm, s.spacing_mm);
+  std::printf(
+      "# %s: design %s, %.1f mm plate; plant angle x%.2f, shrink x%.2f, scatter %.0f %%; "
+      "scanner sigma %.2f mm every %.0f mm\n",
+      s.name.c_str(), s.design_file.filename().c_str(), s.thickness_mm, s.angle_gain, s.shrink_gain,
+      100 * s.scatter, s.noise_mm, s.spacing_mm);
   std::printf("%4s %9s %9s %7s %8s %6s %9s %9s %9s  %s\n", "iter", "rms_mm", "max_mm", "passes",
               "heat_min", "turn", "compute_s", "C_theta", "C_T", "note");
   std::fflush(stdout);
 }
 
 void print_row(const hullform::sim::IterationRow& r) {
-  std::printf("%4d %9.2f %9.2f %7d %8.1f %6s %9.2f %9.4f %9.4f  %s\n", r.iteration, r.rms_mm, r.max_mm,
-              r.passes, r.heating_min, r.turn_over ? "yes" : "-", r.compute_s,
+  std::printf("%4d %9.2f %9.2f %7d %8.1f %6s %9.2f %9.4f %9.4f  %s\n", r.iteration, r.rms_mm,
+              r.max_mm, r.passes, r.heating_min, r.turn_over ? "yes" : "-", r.compute_s,
               r.model_angle_coefficient, r.model_shrink_coefficient, r.note.c_str());
   std::fflush(stdout);
 }
@@ -45,29 +45,58 @@ int main(int argc, char** argv) {
   std::optional<int> iterations;
   bool json = false;
   int threads = 0;
-  auto* form = app.add_subcommand("form", "Run the whole forming loop offline: plant, scan, compare, map, plan, heat, ...");
-  form->add_option("SCENARIO", scenario_file, "scenario YAML (design, plant truth, scanner, tolerance)")->required();
-  form->add_option("--iterations", iterations, "heating iterations at most (default: the scenario's max_iterations)")->check(CLI::Range(0, 100));
-  form->add_option("--report", report_dir, "write per-iteration deviation maps, maps and the table here");
+  auto* form = app.add_subcommand(
+      "form", "Run the whole forming loop offline: plant, scan, compare, map, plan, heat, ...");
+  form->add_option("SCENARIO", scenario_file,
+                   "scenario YAML (design, plant truth, scanner, tolerance)")
+      ->required();
+  form->add_option("--iterations", iterations,
+                   "heating iterations at most (default: the scenario's max_iterations)")
+      ->check(CLI::Range(0, 100));
+  form->add_option("--report", report_dir,
+                   "write per-iteration deviation maps, maps and the table here");
   form->add_flag("--json", json, "print one JSON object instead of the table");
-  form->add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  form->add_option("--threads", threads, "worker threads (0: all cores)")
+      ->check(CLI::NonNegativeNumber);
   hullform::sim::ServeOptions serve_options;
   std::uint64_t serve_seed = 0;
-  auto* serve = app.add_subcommand("serve", "Serve the scenario's plant behind the simulated gantry and heating head (Modbus TCP) until SIGTERM/SIGINT");
-  serve->add_option("SCENARIO", serve_options.scenario_file, "scenario YAML (design, plant truth, scanner, placement, cell)")->required();
+  auto* serve = app.add_subcommand("serve",
+                                   "Serve the scenario's plant behind the simulated gantry and "
+                                   "heating head (Modbus TCP) until SIGTERM/SIGINT");
+  serve
+      ->add_option("SCENARIO", serve_options.scenario_file,
+                   "scenario YAML (design, plant truth, scanner, placement, cell)")
+      ->required();
   serve->add_option("--host", serve_options.host, "address to listen on (default 127.0.0.1)");
-  serve->add_option("--gantry-port", serve_options.gantry_port, "gantry's TCP port (0: a free one)")->check(CLI::Range(0, 65535));
-  serve->add_option("--head-port", serve_options.head_port, "heating head's TCP port (0: a free one)")->check(CLI::Range(0, 65535));
-  serve->add_option("--time-scale", serve_options.time_scale, "simulated seconds per wall second (default 1)")->check(CLI::Range(0.001, 1e6));
+  serve->add_option("--gantry-port", serve_options.gantry_port, "gantry's TCP port (0: a free one)")
+      ->check(CLI::Range(0, 65535));
+  serve
+      ->add_option("--head-port", serve_options.head_port,
+                   "heating head's TCP port (0: a free one)")
+      ->check(CLI::Range(0, 65535));
+  serve
+      ->add_option("--time-scale", serve_options.time_scale,
+                   "simulated seconds per wall second (default 1)")
+      ->check(CLI::Range(0.001, 1e6));
   serve->add_option("--events", serve_options.events_file, "write the event log here (JSON Lines)");
-  serve->add_option("--state-dir", serve_options.state_dir, "write plate.ply and state.json here after every job and on exit");
-  serve->add_option("--gantry-serial", serve_options.gantry_serial, "serve the gantry as Modbus RTU on this serial device instead of TCP");
-  serve->add_option("--head-serial", serve_options.head_serial, "serve the heating head as Modbus RTU on this serial device instead of TCP");
-  serve->add_option("--baud", serve_options.baud, "RTU baud rate (default 19200)")->check(CLI::Range(300, 4000000));
-  serve->add_option("--parity", serve_options.parity, "RTU parity: N, E or O (default N)")->check(CLI::IsMember({'N', 'E', 'O'}));
-  serve->add_option("--unit", serve_options.unit, "RTU unit id (default 1)")->check(CLI::Range(1, 247));
-  serve->add_option("--plc", serve_options.plc, "also run the cell PLC and crane as a client of hullformd's PLC server at HOST:PORT");
-  serve->add_option("--faults", serve_options.faults_file, "fault script YAML: [{at: {sim_s: S} | {event: NAME, ...}, device: D, action: A, ...}]");
+  serve->add_option("--state-dir", serve_options.state_dir,
+                    "write plate.ply and state.json here after every job and on exit");
+  serve->add_option("--gantry-serial", serve_options.gantry_serial,
+                    "serve the gantry as Modbus RTU on this serial device instead of TCP");
+  serve->add_option("--head-serial", serve_options.head_serial,
+                    "serve the heating head as Modbus RTU on this serial device instead of TCP");
+  serve->add_option("--baud", serve_options.baud, "RTU baud rate (default 19200)")
+      ->check(CLI::Range(300, 4000000));
+  serve->add_option("--parity", serve_options.parity, "RTU parity: N, E or O (default N)")
+      ->check(CLI::IsMember({'N', 'E', 'O'}));
+  serve->add_option("--unit", serve_options.unit, "RTU unit id (default 1)")
+      ->check(CLI::Range(1, 247));
+  serve->add_option(
+      "--plc", serve_options.plc,
+      "also run the cell PLC and crane as a client of hullformd's PLC server at HOST:PORT");
+  serve->add_option(
+      "--faults", serve_options.faults_file,
+      "fault script YAML: [{at: {sim_s: S} | {event: NAME, ...}, device: D, action: A, ...}]");
   auto* seed_option = serve->add_option("--seed", serve_seed, "seed (default: the scenario's)");
   try {
     app.parse(argc, argv);
@@ -103,15 +132,24 @@ int main(int argc, char** argv) {
   out["iterations"] = nlohmann::ordered_json::array();
   for (const auto& r : result->rows) {
     // The minimax placement's figures are null where it was not tried (NaN dumps as null).
-    out["iterations"].push_back({{"iteration", r.iteration}, {"max_mm", r.max_mm}, {"rms_mm", r.rms_mm},
-                                 {"minimax_max_mm", r.minimax_max_mm}, {"minimax_rms_mm", r.minimax_rms_mm},
+    out["iterations"].push_back({{"iteration", r.iteration},
+                                 {"max_mm", r.max_mm},
+                                 {"rms_mm", r.rms_mm},
+                                 {"minimax_max_mm", r.minimax_max_mm},
+                                 {"minimax_rms_mm", r.minimax_rms_mm},
                                  {"within_tolerance", r.within_tolerance},
-                                 {"accepted_max_mm", r.accepted_max_mm}, {"accepted_rms_mm", r.accepted_rms_mm},
+                                 {"accepted_max_mm", r.accepted_max_mm},
+                                 {"accepted_rms_mm", r.accepted_rms_mm},
                                  {"accepted_at", r.accepted_at},
-                                 {"passes", r.passes}, {"heating_min", r.heating_min},
-                                 {"turn_over", r.turn_over}, {"compute_s", r.compute_s},
-                                 {"compare_s", r.compare_s}, {"fit_s", r.fit_s}, {"map_s", r.map_s},
-                                 {"plan_s", r.plan_s}, {"dual_iterations", r.dual_iterations},
+                                 {"passes", r.passes},
+                                 {"heating_min", r.heating_min},
+                                 {"turn_over", r.turn_over},
+                                 {"compute_s", r.compute_s},
+                                 {"compare_s", r.compare_s},
+                                 {"fit_s", r.fit_s},
+                                 {"map_s", r.map_s},
+                                 {"plan_s", r.plan_s},
+                                 {"dual_iterations", r.dual_iterations},
                                  {"model_angle_coefficient", r.model_angle_coefficient},
                                  {"model_shrink_coefficient", r.model_shrink_coefficient}});
   }
@@ -124,7 +162,8 @@ int main(int argc, char** argv) {
   } else {
     std::printf("# %s after %zu scans; plant's true C_theta %.4f, C_T %.4f\n",
                 result->within_tolerance ? "within tolerance" : "NOT within tolerance",
-                result->rows.size(), result->plant_angle_coefficient, result->plant_shrink_coefficient);
+                result->rows.size(), result->plant_angle_coefficient,
+                result->plant_shrink_coefficient);
   }
   if (!report_dir.empty()) {
     std::FILE* f = std::fopen((report_dir + "/summary.json").c_str(), "wb");
@@ -132,7 +171,9 @@ int main(int argc, char** argv) {
       std::fputs(out.dump(2).c_str(), f);
       std::fclose(f);
     }
-    std::fprintf(stderr, "hullform-sim form: report in %s/ (iteration-N/index.html, summary.json)\n", report_dir.c_str());
+    std::fprintf(stderr,
+                 "hullform-sim form: report in %s/ (iteration-N/index.html, summary.json)\n",
+                 report_dir.c_str());
   }
   return result->within_tolerance ? kExitOk : kExitNotWithin;
 }

@@ -74,11 +74,11 @@ Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::pa
     return make_error(ErrorCode::InvalidConfig,
                       file.string() + ":1:1: a scenario is a mapping with at least 'design'");
   }
-  auto fields = reader.fields(root,
-                              {"name", "design", "surface", "thickness_mm", "plant", "scanner",
-                               "placement", "max_iterations", "tolerance", "nodes", "fit_ctrl",
-                               "seed", "cell", "plc", "crane"},
-                              "the scenario");
+  auto fields = reader.fields(
+      root,
+      {"name", "design", "surface", "thickness_mm", "plant", "scanner", "placement",
+       "max_iterations", "tolerance", "nodes", "fit_ctrl", "seed", "cell", "plc", "crane"},
+      "the scenario");
   if (!fields) return tl::unexpected(fields.error());
   if (const auto name = fields->get("name")) {
     auto text_value = reader.text(*name, "name");
@@ -168,8 +168,9 @@ Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::pa
         !r) {
       return tl::unexpected(r.error());
     }
-    for (auto [key, target] : {std::pair{"gantry_map", &s.gantry_map}, std::pair{"head_map", &s.head_map},
-                               std::pair{"plc_map", &s.plc_map}}) {
+    for (auto [key, target] :
+         {std::pair{"gantry_map", &s.gantry_map}, std::pair{"head_map", &s.head_map},
+          std::pair{"plc_map", &s.plc_map}}) {
       if (const auto node = (*cell)->get(key)) {
         auto path = reader.text(*node, key);
         if (!path) return tl::unexpected(path.error());
@@ -194,11 +195,13 @@ Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::pa
       return tl::unexpected(r.error());
     }
   }
-  auto plc = section(reader, *fields, "plc", {"host_heartbeat_timeout_ms", "heater_permission", "script"});
+  auto plc =
+      section(reader, *fields, "plc", {"host_heartbeat_timeout_ms", "heater_permission", "script"});
   if (!plc) return tl::unexpected(plc.error());
   if (*plc) {
     const SectionReader in(reader, **plc);
-    if (auto r = in.whole("host_heartbeat_timeout_ms", s.plc_host_heartbeat_timeout_ms, 100, 60000); !r)
+    if (auto r = in.whole("host_heartbeat_timeout_ms", s.plc_host_heartbeat_timeout_ms, 100, 60000);
+        !r)
       return tl::unexpected(r.error());
     if (const auto node = (*plc)->get("heater_permission")) {
       auto value = reader.boolean(*node, "heater_permission");
@@ -208,7 +211,8 @@ Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::pa
     if (const auto node = (*plc)->get("script")) {
       auto steps = reader.list(*node, "script");
       if (!steps) return tl::unexpected(steps.error());
-      const std::vector<std::string_view> names = {"reset", "start", "stop", "hold", "unhold", "abort", "clear"};
+      const std::vector<std::string_view> names = {"reset",  "start", "stop", "hold",
+                                                   "unhold", "abort", "clear"};
       const int codes[] = {1, 2, 3, 4, 5, 8, 9};
       for (const auto& item : *steps) {
         auto step_fields = reader.fields(item, {"at_s", "command", "plate"}, "a PLC script step");
@@ -216,7 +220,8 @@ Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::pa
         Scenario::PlcStep step;
         const auto at = step_fields->get("at_s");
         const auto command = step_fields->get("command");
-        if (!at || !command) return reader.fail(item, "a PLC script step needs 'at_s' and 'command'");
+        if (!at || !command)
+          return reader.fail(item, "a PLC script step needs 'at_s' and 'command'");
         auto at_value = reader.number(*at, "at_s", 0, 1e9);
         if (!at_value) return tl::unexpected(at_value.error());
         auto name = reader.choice(*command, "command", names);

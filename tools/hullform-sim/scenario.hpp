@@ -23,7 +23,7 @@ struct Scenario {
   // `plant`: the truth as multipliers on the planner's nominal constants.
   double angle_gain = 1.0;
   double shrink_gain = 1.0;
-  double scatter = 0.0;          ///< sigma of ln(multiplier) per pass
+  double scatter = 0.0;  ///< sigma of ln(multiplier) per pass
   double drift_per_pass = 0.0;
   double mesh_edge_mm = 20.0;
 
@@ -38,27 +38,27 @@ struct Scenario {
   double placement_y_mm = 0.0;
   double placement_yaw_deg = 0.0;
 
-  int max_iterations = 5;        ///< heating iterations at most
+  int max_iterations = 5;  ///< heating iterations at most
   double tolerance_max_mm = 10.0;
   double tolerance_rms_mm = 3.0;
-  int nodes_rows = 30;           ///< `nodes: [rows, cols]` of the mapping grid
+  int nodes_rows = 30;  ///< `nodes: [rows, cols]` of the mapping grid
   int nodes_cols = 30;
-  int fit_ctrl = 10;             ///< RD's control net, fit_ctrl x fit_ctrl cubic
+  int fit_ctrl = 10;  ///< RD's control net, fit_ctrl x fit_ctrl cubic
   std::uint64_t seed = 1;
 
   // `cell` (hullform-sim serve): the simulated devices.
   std::filesystem::path gantry_map;  ///< `gantry_map`, default the shipped config/registers map
   std::filesystem::path head_map;
-  int watchdog_timeout_ms = 1000;    ///< the devices' comms watchdog at power-on (wall time)
-  bool heater_permission = true;     ///< the PLC's hard-wired permission to the head
-  double scan_speed_mm_s = 225.0;    ///< along a profile: the sample plate takes ~10 minutes
+  int watchdog_timeout_ms = 1000;  ///< the devices' comms watchdog at power-on (wall time)
+  bool heater_permission = true;   ///< the PLC's hard-wired permission to the head
+  double scan_speed_mm_s = 225.0;  ///< along a profile: the sample plate takes ~10 minutes
   std::filesystem::path plc_map;
 
   // `plc` and `crane` (hullform-sim serve --plc): the cell PLC peer and its crane.
   struct PlcStep {
-    double at_s = 0;       ///< simulated seconds
-    int command = 0;       ///< plc.yaml's code
-    std::string plate;     ///< for start
+    double at_s = 0;    ///< simulated seconds
+    int command = 0;    ///< plc.yaml's code
+    std::string plate;  ///< for start
   };
   std::vector<PlcStep> plc_script;
   int plc_host_heartbeat_timeout_ms = 1000;

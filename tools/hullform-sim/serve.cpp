@@ -3,9 +3,8 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
-#include <numbers>
-
 #include <nlohmann/json.hpp>
+#include <numbers>
 
 #include "hullform/drivers/register_map.hpp"
 #include "hullform/geometry/development.hpp"
@@ -27,15 +26,22 @@ Result<plant::Plant> build_plant(const Scenario& s) {
   o.rows = s.nodes_rows;
   o.cols = s.nodes_cols;
   auto of_face = geometry::develop(loaded->surface, o);
-  if (!of_face) return make_error(of_face.error().code, "developing " + s.design_file.string() + ": " + of_face.error().message);
+  if (!of_face)
+    return make_error(of_face.error().code,
+                      "developing " + s.design_file.string() + ": " + of_face.error().message);
   const Vec3 up_design = of_face->reference_from_design.linear().transpose() * Vec3::UnitZ();
   geometry::SurfaceFitOptions layout;
   layout.ctrl_u = std::max(loaded->surface.count_u(), 12);
   layout.ctrl_v = std::max(loaded->surface.count_v(), 12);
   auto mid = geometry::mid_surface(loaded->surface, up_design, s.thickness_mm, layout);
-  if (!mid) return make_error(mid.error().code, "mid-surface of " + s.design_file.string() + ": " + mid.error().message);
+  if (!mid)
+    return make_error(mid.error().code,
+                      "mid-surface of " + s.design_file.string() + ": " + mid.error().message);
   auto developed = geometry::develop(*mid, o);
-  if (!developed) return make_error(developed.error().code, "developing the mid-surface of " + s.design_file.string() + ": " + developed.error().message);
+  if (!developed)
+    return make_error(developed.error().code, "developing the mid-surface of " +
+                                                  s.design_file.string() + ": " +
+                                                  developed.error().message);
   plant::PlantOptions p;
   p.thickness_mm = s.thickness_mm;
   p.target_edge_mm = s.mesh_edge_mm;
@@ -45,7 +51,8 @@ Result<plant::Plant> build_plant(const Scenario& s) {
   p.truth.drift_per_pass = s.drift_per_pass;
   p.truth.seed = s.seed * 7919 + 17;
   Eigen::Isometry3d bed = Eigen::Isometry3d::Identity();
-  bed.linear() = Eigen::AngleAxisd(s.placement_yaw_deg * std::numbers::pi / 180.0, Vec3::UnitZ()).toRotationMatrix();
+  bed.linear() = Eigen::AngleAxisd(s.placement_yaw_deg * std::numbers::pi / 180.0, Vec3::UnitZ())
+                     .toRotationMatrix();
   bed.translation() = Vec3(s.placement_x_mm, s.placement_y_mm, 0.0);
   auto made = plant::Plant::create(developed->developed_surface, bed, p);
   if (!made) return make_error(made.error().code, "building the plant: " + made.error().message);
@@ -130,7 +137,8 @@ int run_serve(const ServeOptions& options) {
     plc.turn_over_s = scenario->crane_turn_over_s;
     plc.placement_jitter_mm = scenario->crane_jitter_mm;
     plc.placement_jitter_deg = scenario->crane_jitter_deg;
-    for (const auto& step : scenario->plc_script) plc.script.push_back({step.at_s, step.command, step.plate});
+    for (const auto& step : scenario->plc_script)
+      plc.script.push_back({step.at_s, step.command, step.plate});
     if (auto r = (*made)->run_plc(std::move(plc)); !r) return fail(r.error().message);
   }
   (*made)->start();

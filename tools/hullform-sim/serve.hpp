@@ -22,7 +22,7 @@ struct ServeOptions {
   double time_scale = 1.0;
   std::filesystem::path events_file;
   std::filesystem::path state_dir;
-  std::string plc;  ///< HOST:PORT of hullformd's PLC server; empty: no PLC peer
+  std::string plc;                    ///< HOST:PORT of hullformd's PLC server; empty: no PLC peer
   std::filesystem::path faults_file;  ///< empty: no faults
   std::optional<std::uint64_t> seed;  ///< overrides the scenario's
 };

@@ -2,24 +2,23 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
-#include <cstring>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <memory>
-#include <chrono>
-#include <span>
-
 #include <nlohmann/json.hpp>
+#include <span>
 
 #include "hullform/core/units.hpp"
 #include "hullform/geometry/deviation.hpp"
 #include "hullform/geometry/footpoint.hpp"
 #include "hullform/geometry/registration.hpp"
-#include "hullform/io/compare_report.hpp"
 #include "hullform/geometry/sampling.hpp"
+#include "hullform/io/compare_report.hpp"
 #include "hullform/io/point_file.hpp"
 #include "hullform/io/surface_file.hpp"
 #include "output.hpp"
@@ -63,9 +62,9 @@ std::vector<double> grid_parameters(const std::vector<double>& breaks) {
   std::vector<double> out;
   for (int s = 0; s < spans; ++s) {
     for (int k = 0; k < per_span; ++k) {
-      out.push_back(breaks[static_cast<std::size_t>(s)] +
-                    (breaks[static_cast<std::size_t>(s + 1)] - breaks[static_cast<std::size_t>(s)]) *
-                        k / per_span);
+      out.push_back(breaks[static_cast<std::size_t>(s)] + (breaks[static_cast<std::size_t>(s + 1)] -
+                                                           breaks[static_cast<std::size_t>(s)]) *
+                                                              k / per_span);
     }
   }
   out.push_back(breaks.back());
@@ -124,9 +123,10 @@ int run_info(const InfoOptions& options) {
   std::printf("control net    %d x %d, %zu x %zu Bezier spans\n", s.count_u(), s.count_v(),
               s.breakpoints_u().size() - 1, s.breakpoints_v().size() - 1);
   std::printf("domain         u [%g, %g]  v [%g, %g]\n", d.u_min, d.u_max, d.v_min, d.v_max);
-  std::printf("bounding box   %.3f x %.3f x %.3f mm  from (%.3f, %.3f, %.3f) to (%.3f, %.3f, %.3f)\n",
-              size.x(), size.y(), size.z(), box.min.x(), box.min.y(), box.min.z(), box.max.x(),
-              box.max.y(), box.max.z());
+  std::printf(
+      "bounding box   %.3f x %.3f x %.3f mm  from (%.3f, %.3f, %.3f) to (%.3f, %.3f, %.3f)\n",
+      size.x(), size.y(), size.z(), box.min.x(), box.min.y(), box.min.z(), box.max.x(), box.max.y(),
+      box.max.z());
   std::printf("area           %.1f mm^2 (%.4f m^2)\n", s.area_mm2(), s.area_mm2() * 1e-6);
   std::printf("Gaussian K     %.4g .. %.4g 1/mm^2\n", gaussian.min, gaussian.max);
   std::printf("mean H         %.4g .. %.4g 1/mm\n", mean.min, mean.max);
@@ -257,11 +257,10 @@ int run_sample(const SampleCommandOptions& options) {
   if (!loaded) return report_error("sample", loaded.error());
   // scan = Rz * Ry * Rx * design + t: rotations about the design frame's fixed axes, X first.
   Eigen::Isometry3d scan_from_design = Eigen::Isometry3d::Identity();
-  scan_from_design.linear() =
-      (Eigen::AngleAxisd(deg_to_rad(options.rotate_deg[2]), Vec3::UnitZ()) *
-       Eigen::AngleAxisd(deg_to_rad(options.rotate_deg[1]), Vec3::UnitY()) *
-       Eigen::AngleAxisd(deg_to_rad(options.rotate_deg[0]), Vec3::UnitX()))
-          .toRotationMatrix();
+  scan_from_design.linear() = (Eigen::AngleAxisd(deg_to_rad(options.rotate_deg[2]), Vec3::UnitZ()) *
+                               Eigen::AngleAxisd(deg_to_rad(options.rotate_deg[1]), Vec3::UnitY()) *
+                               Eigen::AngleAxisd(deg_to_rad(options.rotate_deg[0]), Vec3::UnitX()))
+                                  .toRotationMatrix();
   scan_from_design.translation() =
       Vec3(options.translate_mm[0], options.translate_mm[1], options.translate_mm[2]);
   geometry::SampleOptions sample;
@@ -333,8 +332,8 @@ void print_compare_text(const geometry::RegistrationResult& r, double tolerance_
                         double elapsed_ms) {
   const auto& s = r.stats;
   std::printf("points          %zu (%.1f %% used by the fit)\n", s.count, 100 * r.inlier_fraction);
-  std::printf("method          %s, %d iterations, %s\n", geometry::to_string(r.method), r.iterations,
-              r.converged ? "converged" : "NOT converged");
+  std::printf("method          %s, %d iterations, %s\n", geometry::to_string(r.method),
+              r.iterations, r.converged ? "converged" : "NOT converged");
   std::printf("max deviation   %.3f mm   (tolerance %.3f mm: %s)\n", s.max_mm, tolerance_mm,
               s.max_mm <= tolerance_mm ? "WITHIN TOLERANCE" : "out of tolerance");
   std::printf("RMS             %.3f mm\n", s.rms_mm);
@@ -343,9 +342,9 @@ void print_compare_text(const geometry::RegistrationResult& r, double tolerance_
   std::printf("pose 1-sigma    %.3f mm, %.4f deg (noise %.3f mm)%s\n", r.pose_sigma_mm,
               r.pose_sigma_deg, r.noise_sigma_mm, r.flipped ? "; plate lies upside down" : "");
   if (r.basin_margin) {
-    std::printf("basin margin    %.3f over the next placement%s\n", *r.basin_margin,
-                r.ambiguous ? ": AMBIGUOUS, another placement fits about as well (give --hint)"
-                            : "");
+    std::printf(
+        "basin margin    %.3f over the next placement%s\n", *r.basin_margin,
+        r.ambiguous ? ": AMBIGUOUS, another placement fits about as well (give --hint)" : "");
   }
   const Eigen::Matrix4d m = r.design_from_scan.matrix();
   std::printf("design_from_scan\n");
@@ -394,8 +393,8 @@ int run_compare(const CompareOptions& options) {
   const double elapsed_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   if (!result) {
-    return report_error("compare", Error{result.error().code, options.scan_file + ": " +
-                                                                  result.error().message});
+    return report_error(
+        "compare", Error{result.error().code, options.scan_file + ": " + result.error().message});
   }
   const ordered_json summary = compare_json(*result, options.tolerance_mm, elapsed_ms);
   if (!options.report_dir.empty()) {

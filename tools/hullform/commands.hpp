@@ -70,8 +70,8 @@ struct CompareOptions {
   double edge_weight = 1.0;
   double edge_band_mm = 50.0;
   double tolerance_mm = 10.0;
-  double noise_mm = 0.0;        ///< 0: estimate from the residuals
-  std::string hint_file;        ///< JSON with a 4x4 row-major cell_from_design (optional)
+  double noise_mm = 0.0;  ///< 0: estimate from the residuals
+  std::string hint_file;  ///< JSON with a 4x4 row-major cell_from_design (optional)
   std::string report_dir;
   std::vector<double> frame_lines;
   int frame_line_count = 5;
@@ -123,11 +123,11 @@ struct PlanCommandOptions {
   std::string model_file;      ///< empty: the research note's starting constants
   std::string placement_file;  ///< empty: the plate frame is the cell frame
   std::string out_file;
-  std::string plate_id;        ///< empty: the design file's stem
+  std::string plate_id;  ///< empty: the design file's stem
   int surface_index = 0;
   double thickness_mm = 29.0;  ///< the paper's sample plate
   double gain = 0.9;
-  double power_kw = 0.0;       ///< 0: the machine's maximum
+  double power_kw = 0.0;  ///< 0: the machine's maximum
   /// Which face the scan saw: "auto" (the placement's: the design's bottom face when the
   /// plate's Z points down in the cell), "top" (the face the design describes) or "bottom".
   std::string scanned_face = "auto";

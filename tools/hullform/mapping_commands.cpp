@@ -3,13 +3,12 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cstdio>
 #include <cmath>
+#include <cstdio>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
-
-#include <nlohmann/json.hpp>
 
 #include "commands.hpp"
 #include "hullform/geometry/correspondence.hpp"
@@ -42,7 +41,8 @@ Result<BSplineSurface> load(const char* command, const std::string& file, int in
 }
 
 double elapsed_ms(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
 }
 
 std::string development_csv(const geometry::Development& d) {
@@ -103,8 +103,10 @@ Result<BSplineSurface> mid_surface_of(const BSplineSurface& design, double thick
   geometry::SurfaceFitOptions layout;
   layout.ctrl_u = std::max(design.count_u(), 12);
   layout.ctrl_v = std::max(design.count_v(), 12);
-  layout.knots_u = geometry::uniform_clamped_knots(layout.degree_u, layout.ctrl_u, d.u_min, d.u_max);
-  layout.knots_v = geometry::uniform_clamped_knots(layout.degree_v, layout.ctrl_v, d.v_min, d.v_max);
+  layout.knots_u =
+      geometry::uniform_clamped_knots(layout.degree_u, layout.ctrl_u, d.u_min, d.u_max);
+  layout.knots_v =
+      geometry::uniform_clamped_knots(layout.degree_v, layout.ctrl_v, d.v_min, d.v_max);
   layout.parameterization = geometry::Parameterization::BaseSurface;
   layout.threads = o.threads;
   return geometry::mid_surface(design, up, thickness_mm, layout);
@@ -121,13 +123,15 @@ int run_develop(const DevelopOptions& options) {
   std::optional<BSplineSurface> mid;
   if (options.thickness_mm > 0.0) {
     auto made = mid_surface_of(*design, options.thickness_mm, o);
-    if (!made) return fail("develop", options.design_file + ": mid-surface: " + made.error().message);
+    if (!made)
+      return fail("develop", options.design_file + ": mid-surface: " + made.error().message);
     mid = std::move(*made);
   }
   const auto developed = geometry::develop(mid ? *mid : *design, o);
   if (!developed) return fail("develop", developed.error().message);
   const double ms = elapsed_ms(start);
-  if (auto written = io::write_surface_yaml(developed->developed_surface, options.out_file); !written) {
+  if (auto written = io::write_surface_yaml(developed->developed_surface, options.out_file);
+      !written) {
     return fail("develop", written.error().message);
   }
   std::fprintf(stderr, "hullform develop: developed plate RB in %s\n", options.out_file.c_str());
@@ -160,7 +164,8 @@ int run_fit(const FitOptions& options) {
   if (!points) return fail("fit", points.error().message);
   const auto parameterization = parse_parameterization(options.parameterization);
   if (!parameterization) {
-    std::fprintf(stderr, "hullform fit: --parameterization must be auto, chordal or base-surface\n");
+    std::fprintf(stderr,
+                 "hullform fit: --parameterization must be auto, chordal or base-surface\n");
     return kExitUsage;
   }
   geometry::SurfaceFitOptions o;
@@ -257,8 +262,9 @@ int run_map(const MapOptions& options) {
   const geometry::FootpointSolver developed_solver(*developed);
   geometry::DualAlignmentOptions dual;
   dual.threads = options.threads;
-  const auto aligned = geometry::align_dual(design_ref_solver, developed_solver, *scan,
-                                            reference_from_design * registered->design_from_scan, dual);
+  const auto aligned =
+      geometry::align_dual(design_ref_solver, developed_solver, *scan,
+                           reference_from_design * registered->design_from_scan, dual);
   if (!aligned) return fail("map", aligned.error().message);
   std::vector<Vec3> scan_reference;
   scan_reference.reserve(scan->size());
@@ -286,14 +292,16 @@ int run_map(const MapOptions& options) {
     const auto fitted = geometry::fit_surface(scan_reference, fit);
     if (!fitted) return fail("map", options.scan_file + ": fitting RD: " + fitted.error().message);
     measured = fitted->surface;
-    fit_json = {{"max_mm", fitted->max_mm}, {"rms_mm", fitted->rms_mm},
+    fit_json = {{"max_mm", fitted->max_mm},
+                {"rms_mm", fitted->rms_mm},
                 {"iterations", fitted->iterations},
                 {"parameterization", geometry::to_string(fitted->used)}};
   }
   const geometry::FootpointSolver measured_solver(*measured);
   geometry::CorrespondenceOptions correspondence;
   correspondence.threads = options.threads;
-  const auto grid = geometry::map_correspondences(measured_solver, rows, cols, a, b, correspondence);
+  const auto grid =
+      geometry::map_correspondences(measured_solver, rows, cols, a, b, correspondence);
   if (!grid) return fail("map", grid.error().message);
   const double ms = elapsed_ms(start);
   if (auto written = io::write_mapping_csv(*grid, options.out_file); !written) {
@@ -307,7 +315,8 @@ int run_map(const MapOptions& options) {
     inside += n.kind == geometry::CorrespondenceCase::Inside;
     margin += n.kind == geometry::CorrespondenceCase::Margin;
     none += n.kind == geometry::CorrespondenceCase::None;
-    if (n.kind != geometry::CorrespondenceCase::None) max_line_mm = std::max(max_line_mm, n.line_distance_mm);
+    if (n.kind != geometry::CorrespondenceCase::None)
+      max_line_mm = std::max(max_line_mm, n.line_distance_mm);
   }
   ordered_json out;
   out["nodes"] = {rows, cols};

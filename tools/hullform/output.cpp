@@ -43,7 +43,8 @@ std::optional<Eigen::Isometry3d> rigid_from_json(const nlohmann::json& rows) {
   }
   const Eigen::Matrix3d rot = m.topLeftCorner<3, 3>();
   if ((rot * rot.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6 ||
-      rot.determinant() < 0 || (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-12) {
+      rot.determinant() < 0 ||
+      (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-12) {
     return std::nullopt;
   }
   return Eigen::Isometry3d(m);
@@ -61,9 +62,10 @@ Result<KeyedTransform> read_transform_file(const std::string& file,
     if (j.is_discarded() || !j.is_object() || !j.contains(key)) continue;
     const auto t = rigid_from_json(j[key]);
     if (!t) {
-      return make_error(ErrorCode::InvalidInput,
-                        file + ": " + key +
-                            " is not a 4x4 rigid transform (orthonormal rotation, last row 0 0 0 1)");
+      return make_error(
+          ErrorCode::InvalidInput,
+          file + ": " + key +
+              " is not a 4x4 rigid transform (orthonormal rotation, last row 0 0 0 1)");
     }
     return KeyedTransform{key, *t};
   }

@@ -1,13 +1,12 @@
 #pragma once
 // Text output helpers of the command line: exact numbers, buffered CSV, transforms.
 
+#include <Eigen/Geometry>
 #include <cstdio>
 #include <initializer_list>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
-
-#include <Eigen/Geometry>
-#include <nlohmann/json.hpp>
 
 #include "hullform/core/result.hpp"
 

@@ -6,10 +6,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "commands.hpp"
 #include "hullform/forming/planner.hpp"
@@ -58,8 +57,8 @@ double design_mismatch_rms_mm(const geometry::BSplineSurface& design,
 // Where the plate lies in the cell: {"cell_from_plate": 4x4} or hullform map's output
 // {"reference_from_scan": 4x4, ...} (the scan is taken in the cell frame).
 Result<Eigen::Isometry3d> read_placement(const std::string& file) {
-  auto placement = read_transform_file(file, {"cell_from_plate", "reference_from_scan"},
-                                       "the placement file");
+  auto placement =
+      read_transform_file(file, {"cell_from_plate", "reference_from_scan"}, "the placement file");
   if (!placement) return tl::unexpected(placement.error());
   return placement->key == "cell_from_plate" ? placement->transform
                                              : placement->transform.inverse();
@@ -98,7 +97,8 @@ ordered_json summary_json(const forming::PlanResult& plan, const PlanCommandOpti
 int run_plan(const PlanCommandOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   if (!(options.thickness_mm > 0.0) || !std::isfinite(options.thickness_mm)) {
-    std::fprintf(stderr, "hullform plan: --thickness-mm must be a positive number of millimetres\n");
+    std::fprintf(stderr,
+                 "hullform plan: --thickness-mm must be a positive number of millimetres\n");
     return kExitUsage;
   }
   if (!(options.gain > 0.0 && options.gain <= 1.0)) {
@@ -112,8 +112,8 @@ int run_plan(const PlanCommandOptions& options) {
   const double mismatch_mm = design_mismatch_rms_mm(design->surface, *grid);
   if (!(mismatch_mm <= kDesignMismatchRmsMm)) {
     return fail(options.map_file + ": its design points are " + exact(mismatch_mm) +
-                " mm RMS off " + options.design_file + " at a " + std::to_string(grid->rows) +
-                "x" + std::to_string(grid->cols) +
+                " mm RMS off " + options.design_file + " at a " + std::to_string(grid->rows) + "x" +
+                std::to_string(grid->cols) +
                 " node grid: the map was made from another design or another node layout");
   }
 
@@ -137,8 +137,8 @@ int run_plan(const PlanCommandOptions& options) {
   // The scanner sees the face that is up; when that is the design's bottom face, it lies a
   // thickness off the design's (the convention of hullform-sim's loop).
   const bool turned_over = (plan.cell_from_plate.linear() * Vec3::UnitZ()).z() < 0.0;
-  const bool bottom_scanned = options.scanned_face == "bottom" ||
-                              (options.scanned_face == "auto" && turned_over);
+  const bool bottom_scanned =
+      options.scanned_face == "bottom" || (options.scanned_face == "auto" && turned_over);
   plan.strain.measured_offset_mm = bottom_scanned ? options.thickness_mm : 0.0;
   auto planned = forming::plan_heating(*grid, plan);
   if (!planned) return fail(options.map_file + ": " + planned.error().message);

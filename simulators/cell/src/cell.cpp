@@ -12,8 +12,8 @@
 #include <fstream>
 #include <functional>
 #include <list>
-#include <random>
 #include <mutex>
+#include <random>
 #include <thread>
 
 #include "devices.hpp"
@@ -92,10 +92,10 @@ struct Cell::Impl {
   std::vector<std::function<void()>> pending;  // servers to start with the clock
   // The PLC and crane peer.
   std::optional<PlcOptions> plc;
-  std::uint16_t turn_over_asked = 0;   // the request the crane works on (0 = none)
-  double turn_over_ready_s = 0;        // simulated time it puts the plate down
+  std::uint16_t turn_over_asked = 0;  // the request the crane works on (0 = none)
+  double turn_over_ready_s = 0;       // simulated time it puts the plate down
   std::uint16_t turn_over_finished = 0;
-  bool turn_over_due = false;          // for plant_work
+  bool turn_over_due = false;  // for plant_work
   std::mt19937_64 crane_rng{1};
   void plc_loop();
   bool plc_session(modbus_t* ctx);
@@ -130,7 +130,9 @@ void Cell::Impl::fire(const Fault& f) {
     return now + std::chrono::duration_cast<WallClock::duration>(std::chrono::duration<double>(s));
   };
   switch (f.action) {
-    case FaultAction::drop_connection: ++device->link.generation; break;
+    case FaultAction::drop_connection:
+      ++device->link.generation;
+      break;
     case FaultAction::freeze:
       device->link.frozen_until = lasting(f.for_s);
       fields["for_s"] = f.for_s;
@@ -151,9 +153,14 @@ void Cell::Impl::fire(const Fault& f) {
       device->link.corrupt_left = f.count;
       fields["count"] = f.count;
       break;
-    case FaultAction::alarm: fields["code"] = f.code; break;
-    case FaultAction::estop: fields["for_s"] = f.for_s; break;
-    case FaultAction::power_cycle: break;
+    case FaultAction::alarm:
+      fields["code"] = f.code;
+      break;
+    case FaultAction::estop:
+      fields["for_s"] = f.for_s;
+      break;
+    case FaultAction::power_cycle:
+      break;
     case FaultAction::move_plate:
       fields["dx_mm"] = f.dx_mm;
       fields["dy_mm"] = f.dy_mm;
@@ -163,14 +170,21 @@ void Cell::Impl::fire(const Fault& f) {
   events.emit(context.sim_s, f.device.c_str(), "fault", fields);
   // The device's own reaction follows the fault's event.
   switch (f.action) {
-    case FaultAction::alarm: device->raise_alarm(f.code); break;
-    case FaultAction::estop: device->estop(f.for_s, now); break;
+    case FaultAction::alarm:
+      device->raise_alarm(f.code);
+      break;
+    case FaultAction::estop:
+      device->estop(f.for_s, now);
+      break;
     case FaultAction::power_cycle:
       device->power_cycle();
       ++device->link.generation;
       break;
-    case FaultAction::move_plate: plate_move = f; break;
-    default: break;
+    case FaultAction::move_plate:
+      plate_move = f;
+      break;
+    default:
+      break;
   }
 }
 
@@ -218,8 +232,9 @@ void Cell::Impl::plant_work() {
     }
     if (!heated) {
       std::lock_guard lock(mutex);
-      head->emit("plant_error", {{"job_id", h.job_id}, {"pass", h.pass.index},
-                                 {"message", heated.error().message}});
+      head->emit(
+          "plant_error",
+          {{"job_id", h.job_id}, {"pass", h.pass.index}, {"message", heated.error().message}});
     }
   }
   if (scan) {
@@ -235,7 +250,8 @@ void Cell::Impl::plant_work() {
         bool any = false;
         for (std::size_t i = result->profile_offsets[r]; i < result->profile_offsets[r + 1]; ++i) {
           const Vec3& p = result->points_cell_mm[i];
-          if (p.x() < scan->x0_mm || p.x() > scan->x1_mm || p.y() < scan->y0_mm || p.y() > scan->y1_mm)
+          if (p.x() < scan->x0_mm || p.x() > scan->x1_mm || p.y() < scan->y0_mm ||
+              p.y() > scan->y1_mm)
             continue;
           if (!any) {
             any = true;
@@ -279,8 +295,8 @@ void Cell::Impl::run_ticker() {
         firing.swap(due);
       }
       for (std::size_t i : firing) fire(faults[i]);
-      if (turn_over_asked != turn_over_finished && !turn_over_due && context.sim_s >= turn_over_ready_s &&
-          turn_over_ready_s > 0) {
+      if (turn_over_asked != turn_over_finished && !turn_over_due &&
+          context.sim_s >= turn_over_ready_s && turn_over_ready_s > 0) {
         turn_over_due = true;
         turn_over_ready_s = 0;
       }
@@ -322,7 +338,8 @@ void Cell::Impl::write_state() {
   {
     std::ofstream ply(options.state_dir / "plate.ply.tmp");
     ply << "ply\nformat ascii 1.0\ncomment the design face, cell frame, mm\nelement vertex "
-        << points.size() << "\nproperty double x\nproperty double y\nproperty double z\nend_header\n";
+        << points.size()
+        << "\nproperty double x\nproperty double y\nproperty double z\nend_header\n";
     ply.precision(12);
     for (const auto& p : points) ply << p.x() << ' ' << p.y() << ' ' << p.z() << '\n';
   }
@@ -344,11 +361,12 @@ void Cell::Impl::write_state() {
     std::ofstream out(options.state_dir / "state.json.tmp");
     out << state.dump(2) << '\n';
   }
-  std::filesystem::rename(options.state_dir / "state.json.tmp", options.state_dir / "state.json", ec);
+  std::filesystem::rename(options.state_dir / "state.json.tmp", options.state_dir / "state.json",
+                          ec);
 }
 
 void Cell::Impl::answer(Device& device, modbus_t* ctx, std::uint8_t* query, int length,
-                          int header) {
+                        int header) {
   const std::span<const std::uint8_t> pdu(query + header,
                                           static_cast<std::size_t>(length - header));
   LinkFaults faults_now;
@@ -479,9 +497,10 @@ void Cell::Impl::accept_loop(Device& device, int listen_fd) {
       port = ntohs(in->sin6_port);
     }
     std::lock_guard lock(connections_mutex);
-    connections.emplace_back([this, &device, fd, peer = std::string(text) + ":" + std::to_string(port)] {
-      serve_connection(device, fd, peer);
-    });
+    connections.emplace_back(
+        [this, &device, fd, peer = std::string(text) + ":" + std::to_string(port)] {
+          serve_connection(device, fd, peer);
+        });
   }
 }
 
@@ -518,7 +537,8 @@ bool Cell::Impl::plc_session(modbus_t* ctx) {
         events.emit(context.sim_s, "plc", "heartbeat_fresh");
       }
       host_fresh = true;
-    } else if (host_fresh && now - last_host_change > std::chrono::milliseconds(plc->host_heartbeat_timeout_ms)) {
+    } else if (host_fresh &&
+               now - last_host_change > std::chrono::milliseconds(plc->host_heartbeat_timeout_ms)) {
       host_fresh = false;
       std::lock_guard lock(mutex);
       events.emit(context.sim_s, "plc", "heartbeat_lost");
@@ -545,7 +565,8 @@ bool Cell::Impl::plc_session(modbus_t* ctx) {
       const PlcStep& step = plc->script[next_step++];
       if (!step.plate_id.empty()) {
         auto words = drivers::encode_text(*plate_id, step.plate_id);
-        if (words && modbus_write_registers(ctx, plate_id->address, static_cast<int>(words->size()), words->data()) < 0)
+        if (words && modbus_write_registers(ctx, plate_id->address, static_cast<int>(words->size()),
+                                            words->data()) < 0)
           return false;
       }
       if (++seq == 0) seq = 1;
@@ -554,7 +575,8 @@ bool Cell::Impl::plc_session(modbus_t* ctx) {
           modbus_write_registers(ctx, command->address, 2, words) != 2)
         return false;
       std::lock_guard lock(mutex);
-      events.emit(context.sim_s, "plc", "command", {{"code", step.command}, {"seq", seq}, {"plate_id", step.plate_id}});
+      events.emit(context.sim_s, "plc", "command",
+                  {{"code", step.command}, {"seq", seq}, {"plate_id", step.plate_id}});
     }
     // The crane: a new turn-over request is worked on, then confirmed.
     std::uint16_t asked = 0, confirmed = 0;
@@ -592,7 +614,8 @@ void Cell::Impl::plc_loop() {
       const int saved = errno;
       std::lock_guard lock(mutex);
       events.emit(context.sim_s, "plc", "disconnected",
-                  {{"peer", plc->host + ":" + port}, {"reason", done ? "shutdown" : modbus_strerror(saved)}});
+                  {{"peer", plc->host + ":" + port},
+                   {"reason", done ? "shutdown" : modbus_strerror(saved)}});
     }
     modbus_close(ctx);
     modbus_free(ctx);
@@ -604,9 +627,9 @@ void Cell::Impl::plc_loop() {
 }
 
 Result<void> Cell::run_plc(PlcOptions options) {
-  for (const char* name : {"plc_heartbeat", "host_heartbeat", "turn_over_request", "turn_over_done",
-                           "heater_permission", "estop_ok", "plate_present", "command",
-                           "command_seq", "plate_id"}) {
+  for (const char* name :
+       {"plc_heartbeat", "host_heartbeat", "turn_over_request", "turn_over_done",
+        "heater_permission", "estop_ok", "plate_present", "command", "command_seq", "plate_id"}) {
     if (auto r = options.map.get(name); !r) return tl::unexpected(r.error());
   }
   Impl& m = *impl_;
@@ -627,7 +650,8 @@ Result<std::unique_ptr<Cell>> Cell::create(plant::Plant plant, CellOptions optio
   }
   impl->context.events = &impl->events;
   impl->faults = impl->options.faults;
-  impl->events.set_listener([m = impl.get()](const nlohmann::ordered_json& line) { m->match_event(line); });
+  impl->events.set_listener(
+      [m = impl.get()](const nlohmann::ordered_json& line) { m->match_event(line); });
   impl->context.time_scale = impl->options.time_scale;
   // The devices read their registers by name: a map without one is refused here.
   try {
@@ -663,7 +687,9 @@ Result<Endpoint> Cell::listen_tcp(CellDevice which, const std::string& host, int
   m.listen_fds.push_back(fd);
   Device* device = which == CellDevice::gantry ? static_cast<Device*>(m.gantry.get())
                                                : static_cast<Device*>(m.head.get());
-  m.pending.push_back([&m, device, fd] { m.listeners.emplace_back([&m, device, fd] { m.accept_loop(*device, fd); }); });
+  m.pending.push_back([&m, device, fd] {
+    m.listeners.emplace_back([&m, device, fd] { m.accept_loop(*device, fd); });
+  });
   return Endpoint{host, bound, "", 1};
 }
 
@@ -671,8 +697,8 @@ Result<Endpoint> Cell::open_serial(CellDevice which, const SerialLine& line) {
   Impl& m = *impl_;
   modbus_t* ctx = modbus_new_rtu(line.path.c_str(), line.baud, line.parity, 8, 1);
   if (ctx == nullptr) {
-    return make_error(ErrorCode::InvalidConfig, "serial line " + line.path + ": " +
-                                                    modbus_strerror(errno));
+    return make_error(ErrorCode::InvalidConfig,
+                      "serial line " + line.path + ": " + modbus_strerror(errno));
   }
   modbus_set_slave(ctx, line.unit);
   if (modbus_connect(ctx) != 0) {

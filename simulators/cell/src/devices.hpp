@@ -9,9 +9,9 @@
 #include <vector>
 
 #include "events.hpp"
-#include "hullform/sim_cell/cell.hpp"
 #include "hullform/forming/job.hpp"
 #include "hullform/plant/plant.hpp"
+#include "hullform/sim_cell/cell.hpp"
 #include "register_bank.hpp"
 
 namespace hullform::sim_cell {
@@ -70,7 +70,8 @@ class Device {
   LinkFaults link;
   /// The name of a command code, for the event log.
   [[nodiscard]] virtual const char* command_name(int code) const = 0;
-  void emit(const char* event, const nlohmann::ordered_json& fields = nlohmann::ordered_json::object()) {
+  void emit(const char* event,
+            const nlohmann::ordered_json& fields = nlohmann::ordered_json::object()) {
     context_.events->emit(context_.sim_s, name_, event, fields);
   }
 
@@ -121,8 +122,16 @@ class Gantry final : public Device {
   void scan_computed(ScanPoints points);
 
  private:
-  enum State : int { not_homed = 0, idle = 1, homing = 2, moving = 3, scanning = 4, stopping = 5,
-                     alarm = 6, estopped = 7 };
+  enum State : int {
+    not_homed = 0,
+    idle = 1,
+    homing = 2,
+    moving = 3,
+    scanning = 4,
+    stopping = 5,
+    alarm = 6,
+    estopped = 7
+  };
   void act(int command, std::uint16_t seq);
   void finish(int result, int reason);
   void load_page(int page);
@@ -173,8 +182,15 @@ class Head final : public Device {
   bool take_job_ended();
 
  private:
-  enum State : int { idle = 0, loading = 1, ready = 2, heating = 3, stopping = 4, alarm = 5,
-                     estopped = 6 };
+  enum State : int {
+    idle = 0,
+    loading = 1,
+    ready = 2,
+    heating = 3,
+    stopping = 4,
+    alarm = 5,
+    estopped = 6
+  };
   struct StoredPass {
     std::vector<std::uint16_t> record;
     std::uint32_t crc = 0;

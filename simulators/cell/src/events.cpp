@@ -21,9 +21,8 @@ Result<void> EventLog::open(const std::filesystem::path& file) {
 
 void EventLog::emit(double sim_s, const char* device, const char* event,
                     const nlohmann::ordered_json& fields) {
-  const double wall_s = std::chrono::duration<double>(
-                            std::chrono::system_clock::now().time_since_epoch())
-                            .count();
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
   nlohmann::ordered_json line;
   line["wall_s"] = wall_s;
   line["sim_s"] = sim_s;

@@ -6,9 +6,8 @@
 #include <filesystem>
 #include <functional>
 #include <mutex>
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "hullform/core/result.hpp"
 

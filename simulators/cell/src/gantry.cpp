@@ -39,13 +39,20 @@ Gantry::Gantry(drivers::RegisterMap map, CellContext& context, const CellOptions
 
 const char* Gantry::command_name(int code) const {
   switch (code) {
-    case kReset: return "reset";
-    case kHome: return "home";
-    case kMove: return "move";
-    case kScan: return "scan";
-    case kStop: return "stop";
-    case kPark: return "park";
-    default: return "unknown";
+    case kReset:
+      return "reset";
+    case kHome:
+      return "home";
+    case kMove:
+      return "move";
+    case kScan:
+      return "scan";
+    case kStop:
+      return "stop";
+    case kPark:
+      return "park";
+    default:
+      return "unknown";
   }
 }
 
@@ -71,7 +78,8 @@ void Gantry::publish_status() {
   const bool busy = state_ == homing || state_ == moving || state_ == scanning;
   const bool ready = scans_done_ > 0 && state_ != scanning;
   const bool alarm_on = bank_.raw("alarm_word") != 0;
-  const bool fresh = watchdog_.fresh(WallClock::now(), static_cast<int>(bank_.raw("watchdog_timeout_ms")));
+  const bool fresh =
+      watchdog_.fresh(WallClock::now(), static_cast<int>(bank_.raw("watchdog_timeout_ms")));
   std::uint32_t status = 0;
   if (homed_) status |= 1u << 0;
   if (busy) status |= 1u << 1;
@@ -93,21 +101,24 @@ void Gantry::after_write(const RequestRange& range, WallClock::time_point now) {
   heartbeat_written(range, now);
   if (bank_.touches("scan_page", range.address, range.count))
     load_page(static_cast<int>(bank_.raw("scan_page")));
-  if (new_command(range)) act(static_cast<int>(bank_.raw("command")),
-                              static_cast<std::uint16_t>(bank_.raw("command_seq")));
+  if (new_command(range))
+    act(static_cast<int>(bank_.raw("command")),
+        static_cast<std::uint16_t>(bank_.raw("command_seq")));
   publish_status();
 }
 
 void Gantry::act(int command, std::uint16_t seq) {
   auto refuse = [&](int reason) {
     acknowledge(seq, kRefused, reason);
-    emit("command", {{"name", command_name(command)}, {"seq", seq}, {"outcome", "refused"},
+    emit("command", {{"name", command_name(command)},
+                     {"seq", seq},
+                     {"outcome", "refused"},
                      {"reason", reason_text(reason)}});
   };
   auto accept = [&](int result) {
     acknowledge(seq, result, 0);
-    emit("command", {{"name", command_name(command)}, {"seq", seq}, {"outcome", "accepted"},
-                     {"reason", ""}});
+    emit("command",
+         {{"name", command_name(command)}, {"seq", seq}, {"outcome", "accepted"}, {"reason", ""}});
   };
   const bool busy = state_ == homing || state_ == moving || state_ == scanning;
   if (command < kReset || command > kPark) return refuse(kUnknown);
@@ -143,7 +154,8 @@ void Gantry::act(int command, std::uint16_t seq) {
       return refuse(kOutOfRange);
     target_x_mm_ = x;
     target_y_mm_ = y;
-    speed_mm_s_ = speed > 0 ? std::min(speed, options_.rapid_speed_mm_s) : options_.rapid_speed_mm_s;
+    speed_mm_s_ =
+        speed > 0 ? std::min(speed, options_.rapid_speed_mm_s) : options_.rapid_speed_mm_s;
     state_ = moving;
     return accept(kBusy);
   }
@@ -158,8 +170,8 @@ void Gantry::act(int command, std::uint16_t seq) {
   const bool ok = std::isfinite(r.x0_mm) && std::isfinite(r.x1_mm) && std::isfinite(r.y0_mm) &&
                   std::isfinite(r.y1_mm) && r.x1_mm > r.x0_mm && r.y1_mm > r.y0_mm &&
                   in_travel(r.x0_mm, r.y0_mm) && in_travel(r.x1_mm, r.y1_mm) &&
-                  r.line_spacing_mm >= 1 && r.line_spacing_mm <= 200 &&
-                  r.point_spacing_mm >= 1 && r.point_spacing_mm <= 200;
+                  r.line_spacing_mm >= 1 && r.line_spacing_mm <= 200 && r.point_spacing_mm >= 1 &&
+                  r.point_spacing_mm <= 200;
   if (!ok) return refuse(kOutOfRange);
   r.seed = options_.seed * 1000 + static_cast<std::uint64_t>(scans_started_);
   ++scans_started_;
@@ -172,8 +184,11 @@ void Gantry::act(int command, std::uint16_t seq) {
   state_ = scanning;
   bank_.set_number("scan_progress", 0.0);
   accept(kBusy);
-  emit("scan_started", {{"x0_mm", r.x0_mm}, {"y0_mm", r.y0_mm}, {"x1_mm", r.x1_mm},
-                        {"y1_mm", r.y1_mm}, {"line_spacing_mm", r.line_spacing_mm},
+  emit("scan_started", {{"x0_mm", r.x0_mm},
+                        {"y0_mm", r.y0_mm},
+                        {"x1_mm", r.x1_mm},
+                        {"y1_mm", r.y1_mm},
+                        {"line_spacing_mm", r.line_spacing_mm},
                         {"point_spacing_mm", r.point_spacing_mm},
                         {"duration_sim_s", scan_duration_s_}});
 }
@@ -193,7 +208,8 @@ void Gantry::estop(double for_s, WallClock::time_point now) {
   if (busy) stop_motion(4, "e-stop");
   latch_alarm(0, "e-stop");
   state_ = estopped;
-  estop_until_ = now + std::chrono::duration_cast<WallClock::duration>(std::chrono::duration<double>(for_s));
+  estop_until_ =
+      now + std::chrono::duration_cast<WallClock::duration>(std::chrono::duration<double>(for_s));
   publish_status();
 }
 
@@ -276,7 +292,8 @@ void Gantry::tick(double dt_sim_s, WallClock::time_point now) {
       scan_records_.assign(scan_.points.size() * 7, 0);
       for (std::size_t i = 0; i < scan_.points.size(); ++i) {
         std::uint16_t* rec = &scan_records_[i * 7];
-        for (int k = 0; k < 3; ++k) float_words(order, static_cast<float>(scan_.points[i][k]), rec + 2 * k);
+        for (int k = 0; k < 3; ++k)
+          float_words(order, static_cast<float>(scan_.points[i][k]), rec + 2 * k);
         rec[6] = static_cast<std::uint16_t>(scan_.profile[i]);
       }
       ++scans_done_;
@@ -314,11 +331,10 @@ void Gantry::load_page(int page) {
   bank_.set_words("scan_page_xyz_mm", coords);
   bank_.set_words("scan_page_profile", profiles);
   bank_.set_raw("scan_page_points", static_cast<std::uint32_t>(n));
-  bank_.set_raw("scan_page_crc32",
-                n == 0 ? 0u
-                       : drivers::crc32_registers(std::span(
-                             &scan_records_[static_cast<std::size_t>(first) * 7],
-                             static_cast<std::size_t>(n) * 7)));
+  bank_.set_raw("scan_page_crc32", n == 0 ? 0u
+                                          : drivers::crc32_registers(std::span(
+                                                &scan_records_[static_cast<std::size_t>(first) * 7],
+                                                static_cast<std::size_t>(n) * 7)));
   bank_.set_raw("scan_page_echo", static_cast<std::uint32_t>(page));
 }
 

@@ -24,14 +24,22 @@ Head::Head(drivers::RegisterMap map, CellContext& context, const CellOptions& op
 
 const char* Head::command_name(int code) const {
   switch (code) {
-    case kReset: return "reset";
-    case kBegin: return "begin_job";
-    case kStore: return "store_pass";
-    case kVerify: return "verify";
-    case kStart: return "start";
-    case kStop: return "stop";
-    case kAbort: return "abort";
-    default: return "unknown";
+    case kReset:
+      return "reset";
+    case kBegin:
+      return "begin_job";
+    case kStore:
+      return "store_pass";
+    case kVerify:
+      return "verify";
+    case kStart:
+      return "start";
+    case kStop:
+      return "stop";
+    case kAbort:
+      return "abort";
+    default:
+      return "unknown";
   }
 }
 
@@ -73,7 +81,8 @@ void Head::publish_status(WallClock::time_point now) {
   bank_.set_bit("estop_ok", !estop_until_);
   bank_.set_bit("job_verified", verified_);
   bank_.set_bit("alarm_active", alarm_on);
-  bank_.set_number("heater_power_kw", heater_on_ && run_pass_ >= 0 ? passes_[run_pass_].pass.power_kw : 0.0);
+  bank_.set_number("heater_power_kw",
+                   heater_on_ && run_pass_ >= 0 ? passes_[run_pass_].pass.power_kw : 0.0);
   bank_.set_raw("stored_job_id", job_id_);
   bank_.set_raw("stored_pass_count", static_cast<std::uint32_t>(passes_.size()));
   bank_.set_raw("stored_job_crc32", job_crc());
@@ -88,20 +97,23 @@ std::uint32_t Head::job_crc() const {
 void Head::after_write(const RequestRange& range, WallClock::time_point now) {
   heartbeat_written(range, now);
   if (new_command(range))
-    act(static_cast<int>(bank_.raw("command")), static_cast<std::uint16_t>(bank_.raw("command_seq")), now);
+    act(static_cast<int>(bank_.raw("command")),
+        static_cast<std::uint16_t>(bank_.raw("command_seq")), now);
   publish_status(now);
 }
 
 void Head::act(int command, std::uint16_t seq, WallClock::time_point now) {
   auto refuse = [&](int reason) {
     acknowledge(seq, kRefused, reason);
-    emit("command", {{"name", command_name(command)}, {"seq", seq}, {"outcome", "refused"},
+    emit("command", {{"name", command_name(command)},
+                     {"seq", seq},
+                     {"outcome", "refused"},
                      {"reason", reason_text(reason)}});
   };
   auto accept = [&](int result) {
     acknowledge(seq, result, 0);
-    emit("command", {{"name", command_name(command)}, {"seq", seq}, {"outcome", "accepted"},
-                     {"reason", ""}});
+    emit("command",
+         {{"name", command_name(command)}, {"seq", seq}, {"outcome", "accepted"}, {"reason", ""}});
   };
   const bool running = run_pass_ >= 0;
   const int timeout = static_cast<int>(bank_.raw("watchdog_timeout_ms"));
@@ -111,7 +123,8 @@ void Head::act(int command, std::uint16_t seq, WallClock::time_point now) {
       if (!watchdog_.fresh(now, timeout)) keep |= 1u << kAlarmHeartbeat;
       if (estop_until_) keep |= 1u;
       clear_alarms(keep);
-      if (bank_.raw("alarm_word") == 0 && state_ == alarm) state_ = verified_ ? ready : (job_id_ ? loading : idle);
+      if (bank_.raw("alarm_word") == 0 && state_ == alarm)
+        state_ = verified_ ? ready : (job_id_ ? loading : idle);
       return accept(kDone);
     }
     case kStop:
@@ -174,7 +187,8 @@ void Head::act(int command, std::uint16_t seq, WallClock::time_point now) {
       stored.record.push_back(static_cast<std::uint16_t>(side));
       for (auto w : bank_.words("pass_power_kw")) stored.record.push_back(w);
       const auto path_words = bank_.words("pass_path_mm");
-      stored.record.insert(stored.record.end(), path_words.begin(), path_words.begin() + points * 6);
+      stored.record.insert(stored.record.end(), path_words.begin(),
+                           path_words.begin() + points * 6);
       const auto speed_words = bank_.words("pass_speed_mm_s");
       stored.record.insert(stored.record.end(), speed_words.begin(),
                            speed_words.begin() + (points - 1) * 2);
@@ -239,11 +253,12 @@ void Head::start_pass(int index) {
 }
 
 void Head::interrupt(const char* reason, int alarm_bit, int command_reason) {
-  const double fraction = run_length_mm_ > 0 ? std::min(1.0, run_distance_mm_ / run_length_mm_) : 0.0;
+  const double fraction =
+      run_length_mm_ > 0 ? std::min(1.0, run_distance_mm_ / run_length_mm_) : 0.0;
   heater_on_ = false;
   emit("heater_off", {{"reason", reason}});
-  emit("pass_interrupted", {{"job_id", job_id_}, {"pass", run_pass_}, {"fraction", fraction},
-                            {"reason", reason}});
+  emit("pass_interrupted",
+       {{"job_id", job_id_}, {"pass", run_pass_}, {"fraction", fraction}, {"reason", reason}});
   // The run ends here: the plant ends its job even when nothing of this pass was heated.
   heat_requests_.push_back({passes_[run_pass_].pass, fraction, job_id_, true});
   bank_.set_raw("interrupted_pass", static_cast<std::uint32_t>(run_pass_));
@@ -284,7 +299,8 @@ void Head::estop(double for_s, WallClock::time_point now) {
     latch_alarm(0, "e-stop");
   }
   state_ = estopped;
-  estop_until_ = now + std::chrono::duration_cast<WallClock::duration>(std::chrono::duration<double>(for_s));
+  estop_until_ =
+      now + std::chrono::duration_cast<WallClock::duration>(std::chrono::duration<double>(for_s));
   publish_status(now);
 }
 
@@ -349,7 +365,8 @@ void Head::tick(double dt_sim_s, WallClock::time_point now) {
         time_left = 0;
       }
     }
-    const double fraction = run_length_mm_ > 0 ? std::min(1.0, run_distance_mm_ / run_length_mm_) : 1.0;
+    const double fraction =
+        run_length_mm_ > 0 ? std::min(1.0, run_distance_mm_ / run_length_mm_) : 1.0;
     bank_.set_number("run_fraction", fraction);
     const auto& path = pass.path_cell_mm;
     const double along = run_distance_mm_;

@@ -57,16 +57,40 @@ std::optional<int> RegisterBank::check(std::span<const std::uint8_t> pdu,
   range.function = pdu[0];
   auto need = [&](std::size_t bytes) { return pdu.size() >= bytes; };
   switch (range.function) {
-    case 0x01: range.table = Table::coil; break;
-    case 0x02: range.table = Table::discrete; break;
-    case 0x03: range.table = Table::holding; break;
-    case 0x04: range.table = Table::input; break;
-    case 0x05: range.table = Table::coil; range.write = true; break;
-    case 0x06: range.table = Table::holding; range.write = true; break;
-    case 0x0F: range.table = Table::coil; range.write = true; break;
-    case 0x10: range.table = Table::holding; range.write = true; break;
-    case 0x17: range.table = Table::holding; range.write = true; break;
-    default: return MODBUS_EXCEPTION_ILLEGAL_FUNCTION;
+    case 0x01:
+      range.table = Table::coil;
+      break;
+    case 0x02:
+      range.table = Table::discrete;
+      break;
+    case 0x03:
+      range.table = Table::holding;
+      break;
+    case 0x04:
+      range.table = Table::input;
+      break;
+    case 0x05:
+      range.table = Table::coil;
+      range.write = true;
+      break;
+    case 0x06:
+      range.table = Table::holding;
+      range.write = true;
+      break;
+    case 0x0F:
+      range.table = Table::coil;
+      range.write = true;
+      break;
+    case 0x10:
+      range.table = Table::holding;
+      range.write = true;
+      break;
+    case 0x17:
+      range.table = Table::holding;
+      range.write = true;
+      break;
+    default:
+      return MODBUS_EXCEPTION_ILLEGAL_FUNCTION;
   }
   if (!need(5)) return MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
   range.address = read_u16(pdu, 1);
@@ -152,8 +176,8 @@ double RegisterBank::number(std::string_view name, int index) const {
   const std::uint16_t* base = table_words(r.table) + r.address + index * element;
   drivers::Register one = r;
   one.count = 1;
-  auto values = drivers::decode_numbers(map_, one, std::span(base, static_cast<std::size_t>(element)),
-                                        one.address);
+  auto values = drivers::decode_numbers(
+      map_, one, std::span(base, static_cast<std::size_t>(element)), one.address);
   if (!values) throw std::logic_error(values.error().message);
   return values->front();
 }

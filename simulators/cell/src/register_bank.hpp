@@ -3,6 +3,8 @@
 // read and written by name, and the checks a request passes before libmodbus answers it
 // (every address inside an entry of the map, writes only to rw entries).
 
+#include <modbus/modbus.h>
+
 #include <cstdint>
 #include <optional>
 #include <span>
@@ -10,8 +12,6 @@
 #include <string_view>
 #include <unordered_map>
 #include <vector>
-
-#include <modbus/modbus.h>
 
 #include "hullform/drivers/register_map.hpp"
 

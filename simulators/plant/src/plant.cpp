@@ -306,9 +306,10 @@ void Plant::move_on_bed(double dx_mm, double dy_mm, double yaw_deg) {
   Eigen::AlignedBox3d box;
   for (const Vec3& p : shell_.positions()) box.extend(p);
   const Vec3 middle(box.center().x(), box.center().y(), 0.0);
-  const Eigen::Isometry3d move = Eigen::Translation3d(middle + Vec3(dx_mm, dy_mm, 0.0)) *
-                                 Eigen::AngleAxisd(yaw_deg * std::numbers::pi / 180.0, Vec3::UnitZ()) *
-                                 Eigen::Translation3d(-middle);
+  const Eigen::Isometry3d move =
+      Eigen::Translation3d(middle + Vec3(dx_mm, dy_mm, 0.0)) *
+      Eigen::AngleAxisd(yaw_deg * std::numbers::pi / 180.0, Vec3::UnitZ()) *
+      Eigen::Translation3d(-middle);
   shell_.transform(move);
   cell_from_plate_ = move * cell_from_plate_;
   level_normal_ = move.linear() * level_normal_;
@@ -544,9 +545,8 @@ PassResponse Plant::apply_pass(const forming::HeatingPass& pass,
     double ramp = 1.0;
     if (options_.end_ramp_mm > 0) {
       const double from_end = std::min(s - s_first, s_last - s);
-      ramp =
-          options_.end_start_factor + (1.0 - options_.end_start_factor) *
-                                           std::clamp(from_end / options_.end_ramp_mm, 0.0, 1.0);
+      ramp = options_.end_start_factor + (1.0 - options_.end_start_factor) *
+                                             std::clamp(from_end / options_.end_ramp_mm, 0.0, 1.0);
     }
     const double overlap =
         1.0 - (1.0 - options_.overlap_angle_factor) * std::min(1.0, heated_share[t]);

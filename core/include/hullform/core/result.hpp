@@ -4,9 +4,8 @@
 /// a config key, a socket message). Programmer errors use HF_EXPECTS instead.
 
 #include <string>
-#include <utility>
-
 #include <tl/expected.hpp>
+#include <utility>
 
 namespace hullform {
 
@@ -42,16 +41,26 @@ inline tl::unexpected<Error> make_error(ErrorCode code, std::string message) {
 /// Short name of a code, for messages and logs.
 inline const char* to_string(ErrorCode code) {
   switch (code) {
-    case ErrorCode::InvalidInput: return "invalid input";
-    case ErrorCode::NotFound: return "not found";
-    case ErrorCode::Unsupported: return "unsupported";
-    case ErrorCode::IoError: return "I/O error";
-    case ErrorCode::InvalidConfig: return "invalid config";
-    case ErrorCode::Unavailable: return "unavailable";
-    case ErrorCode::Timeout: return "timeout";
-    case ErrorCode::DeviceFault: return "device fault";
-    case ErrorCode::WrongState: return "wrong state";
-    case ErrorCode::Internal: return "internal error";
+    case ErrorCode::InvalidInput:
+      return "invalid input";
+    case ErrorCode::NotFound:
+      return "not found";
+    case ErrorCode::Unsupported:
+      return "unsupported";
+    case ErrorCode::IoError:
+      return "I/O error";
+    case ErrorCode::InvalidConfig:
+      return "invalid config";
+    case ErrorCode::Unavailable:
+      return "unavailable";
+    case ErrorCode::Timeout:
+      return "timeout";
+    case ErrorCode::DeviceFault:
+      return "device fault";
+    case ErrorCode::WrongState:
+      return "wrong state";
+    case ErrorCode::Internal:
+      return "internal error";
   }
   return "error";
 }

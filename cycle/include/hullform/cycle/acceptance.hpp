@@ -56,7 +56,7 @@ enum class AcceptedAt {
 inline constexpr double kMinimaxReach = 1.5;
 
 struct Acceptance {
-  ShapeFigures least_squares;          ///< the figures of the paper's Table 1
+  ShapeFigures least_squares;           ///< the figures of the paper's Table 1
   std::optional<ShapeFigures> minimax;  ///< when it was tried (least squares just missed)
   AcceptedAt at = AcceptedAt::None;
   std::optional<ShapeFigures> accepted;  ///< the figures at `at`; empty when None

@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// One iteration of the forming loop (DESIGN.md §1), whoever scans and heats:
+/// One iteration of the forming loop (docs/architecture.md, "The loop"), whoever scans and heats:
 ///
 ///   scan C (cell frame) ──▶ compare: register C on RA from any placement ──▶ fit RD
 ///     ──▶ acceptance (least squares, else minimax or between) ── within? ──▶ done
@@ -123,7 +123,8 @@ struct StepResult {
   /// job with passes ran since the last planned scan, or the step does not plan); an error
   /// when calibrate() refused, and then the constants are left as they were.
   std::optional<Result<forming::CalibrationResult>> calibration = std::nullopt;
-  std::optional<forming::PlanResult> plan = std::nullopt;  ///< JobPlanned: `plan->job` is the next job
+  std::optional<forming::PlanResult> plan =
+      std::nullopt;  ///< JobPlanned: `plan->job` is the next job
   /// The constants the job was planned with (after calibration); the state's when no job.
   forming::ProcessConstants model;
   StepTimes times;
@@ -132,9 +133,7 @@ struct StepResult {
   /// iteration index.
   CycleState next;
 
-  [[nodiscard]] bool within_tolerance() const {
-    return outcome == StepOutcome::WithinTolerance;
-  }
+  [[nodiscard]] bool within_tolerance() const { return outcome == StepOutcome::WithinTolerance; }
 };
 
 /// One iteration on `scan_cell_mm`, the scan of the plate `plate` describes, with the state
@@ -150,8 +149,8 @@ struct StepResult {
 /// Errors: InvalidConfig naming the option that is out of range (a tolerance that is not a
 /// positive length, a negative budget or noise, fit_ctrl below 4); InvalidInput for a negative
 /// state.iteration or a scan point that is not finite ("scan 2: point 17 is not finite").
-/// Past those, errors name the step and the scan's index ("compare 2: ...", "fit 2: ...", "compare 2
-/// (minimax): ...", "align 2: ...", "map 2: ...", "plan 2: ...") with the geometry's or the
+/// Past those, errors name the step and the scan's index ("compare 2: ...", "fit 2: ...", "compare
+/// 2 (minimax): ...", "align 2: ...", "map 2: ...", "plan 2: ...") with the geometry's or the
 /// planner's code: fewer points than a registration needs, a scan that is not this plate, a
 /// fit the points do not determine, a plan the machine cannot run. A failed calibration is not
 /// an error (see StepResult::calibration).

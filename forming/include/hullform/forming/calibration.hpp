@@ -117,8 +117,7 @@ struct CalibrationResult {
 /// Calibrates from two strain fields of the same node grid, both analysed with the job's up
 /// face. InvalidInput when the grids differ in size, the fields were analysed with different
 /// up faces, the job has no thickness, or `constants` is invalid.
-[[nodiscard]] Result<CalibrationResult> calibrate(const HeatingJob& job,
-                                                  const StrainField& before,
+[[nodiscard]] Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& before,
                                                   const StrainField& after,
                                                   const ProcessConstants& constants,
                                                   const CalibrationOptions& options = {});

@@ -5,16 +5,17 @@
 ///
 /// 1. Strain analysis (strain.hpp); the required curvature change and membrane strain are
 ///    both scaled by the gain (0.9 < 1, so a pass sequence never overshoots by design).
-/// 2. Bending lines (after step 4's shrink lines), per face: the top face takes the positive principal curvature changes,
+/// 2. Bending lines (after step 4's shrink lines), per face: the top face takes the positive
+/// principal curvature changes,
 ///    the bottom face the negative ones. Each face has a primary family (its largest need)
 ///    and, where the other principal value needs the same face by at least k_min, a
 ///    secondary one. Lines run perpendicular to the direction that must bend and are traced
 ///    as evenly spaced streamlines at s = clamp(θ_ref / k, s_min, s_max) (θ_ref the angle at
 ///    the reference speed), clipped to the analysed nodes, to where the need falls below
 ///    k_min = θ(v_max) / s_max, and to the edge margin max(30 mm, 1.5 h); bending lines under
-///    80 mm (shrink lines under 150 mm) are dropped. A line within 20 mm of its chord becomes straight; others become
-///    polylines with segments of at least 100 mm and turns of at most 15° (split where
-///    sharper).
+///    80 mm (shrink lines under 150 mm) are dropped. A line within 20 mm of its chord becomes
+///    straight; others become polylines with segments of at least 100 mm and turns of at most 15°
+///    (split where sharper).
 /// 3. Speeds: each segment must give θ = k · s_loc (s_loc the width it serves), inverted on
 ///    the rising branch and clamped to the machine's speeds; at most five speed runs per
 ///    pass. A request beyond the slowest speed is capped (the rest is left for the next
@@ -39,11 +40,11 @@
 ///    now up has at least twice the other's work, so a job is never deferred twice in a
 ///    row, provided the up face in the plate frame is right after the turn-over: on a still
 ///    flat plate the registration cannot tell the faces apart, so the loop must give
-///    cell_from_plate the face its own turn count says is up. Passes run bending before shrink, each group from the middle outward, each pass
-///    at least 2 s from the one before when the plate allows. No track is heated twice in one
-///    job: of two passes of a face on one track (within a coil length, parallel, for over
-///    30% of the length), the bending pass is dropped, since the bending lines were planned
-///    counting on the shrink pass's bending.
+///    cell_from_plate the face its own turn count says is up. Passes run bending before shrink,
+///    each group from the middle outward, each pass at least 2 s from the one before when the plate
+///    allows. No track is heated twice in one job: of two passes of a face on one track (within a
+///    coil length, parallel, for over 30% of the length), the bending pass is dropped, since the
+///    bending lines were planned counting on the shrink pass's bending.
 /// 6. Compensation for the plate's own answer (structural_compensation): a plate answers a
 ///    band of heating with less than the free plate's θ/s where the job changes its Gaussian
 ///    curvature, near a line's ends and where lines stop short of the edge. The first plan's
@@ -53,10 +54,9 @@
 /// 7. Every pass is checked against the machine limits and the bed envelope (cell frame)
 ///    before it is emitted; a violation is an error naming the pass, never a clipped job.
 
+#include <Eigen/Geometry>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "hullform/core/result.hpp"
 #include "hullform/forming/job.hpp"
@@ -72,7 +72,7 @@ struct LineOptions {
   double max_spacing_mm = 400.0;
   double reference_speed_mm_s = 15.0;  ///< θ_ref is the angle at this speed
   double edge_margin_mm = 0.0;         ///< 0: max(30 mm, 1.5 h)
-  double min_length_mm = 150.0;  ///< shrink lines (the research note's recipe, §5(a)3d)
+  double min_length_mm = 150.0;        ///< shrink lines (the research note's recipe, §5(a)3d)
   /// Bending lines may be shorter: at 150 mm the corners of a twisted plate, where the lines
   /// across a diagonal are short, stayed unformed (12-15 mm off after five jobs, the rest
   /// of the plate within 2 mm RMS, nothing left to plan). Shrink lines keep 150 mm: shorter
@@ -131,10 +131,10 @@ struct PlanSummary {
   int other_face_passes = 0;  ///< planned for the other face (after the turn-over)
   double up_face_heating_s = 0.0;
   double other_face_heating_s = 0.0;
-  bool deferred = false;  ///< the job asks for the turn-over before any heating
-  int bending_passes = 0;  ///< in the job
-  int shrink_passes = 0;   ///< in the job
-  int capped_passes = 0;   ///< in the job
+  bool deferred = false;      ///< the job asks for the turn-over before any heating
+  int bending_passes = 0;     ///< in the job
+  int shrink_passes = 0;      ///< in the job
+  int capped_passes = 0;      ///< in the job
   int close_successions = 0;  ///< consecutive passes closer than separation_factor spacings
   int dropped_same_track = 0;
   /// The plate model's share of the free plate's bending for the first plan's job (1: not

@@ -26,15 +26,15 @@ namespace hullform::forming {
 /// The constants of one cell's process response: what calibration learns and the caller
 /// persists (io/process_model_file.hpp). Defaults are the research note's starting values.
 struct ProcessConstants {
-  double efficiency = 0.6;         ///< η: share of the head's power that enters the plate
-  double angle_coefficient = 0.3;  ///< C_θ: share of the thermal expansion locked in as bending
+  double efficiency = 0.6;          ///< η: share of the head's power that enters the plate
+  double angle_coefficient = 0.3;   ///< C_θ: share of the thermal expansion locked in as bending
   double shrink_coefficient = 0.3;  ///< C_T: share locked in as transverse shrinkage
   /// k_L: longitudinal shrinkage (tendon) force per unit heat input, kN per J/mm.
   double longitudinal_shrink_kn_per_j_mm = 0.1;
   double thermal_diffusivity_mm2_s = 8.0;  ///< κ_th of hot steel
   double coil_length_mm = 50.0;  ///< w_c: heated length of the coil along the path (and its width)
   double expansion_per_heat_mm3_j = 1.4e-5 / 5.1e-3;  ///< α / (ρc), mm³/J
-  double youngs_modulus_mpa = 206000.0;                ///< E, N/mm²
+  double youngs_modulus_mpa = 206000.0;               ///< E, N/mm²
   int calibration_rounds = 0;  ///< how many calibration updates these constants carry
 };
 
@@ -64,11 +64,11 @@ struct MachineLimits {
 /// d = 2 √(κ_th w_c / v) in mm.
 [[nodiscard]] double heated_depth_mm(const ProcessConstants& c, double speed_mm_s);
 /// θ in radians: the fold angle one pass gives (positive: the heated face ends concave).
-[[nodiscard]] double pass_angle_rad(const ProcessConstants& c, double thickness_mm,
-                                    double power_kw, double speed_mm_s);
+[[nodiscard]] double pass_angle_rad(const ProcessConstants& c, double thickness_mm, double power_kw,
+                                    double speed_mm_s);
 /// δ_T in mm: the width one pass takes out across its path.
-[[nodiscard]] double pass_shrink_mm(const ProcessConstants& c, double thickness_mm,
-                                    double power_kw, double speed_mm_s);
+[[nodiscard]] double pass_shrink_mm(const ProcessConstants& c, double thickness_mm, double power_kw,
+                                    double speed_mm_s);
 /// Longitudinal shrinkage force k_L Q along the path, in newtons.
 [[nodiscard]] double longitudinal_shrink_force_n(const ProcessConstants& c, double power_kw,
                                                  double speed_mm_s);
@@ -84,7 +84,7 @@ struct SpeedRange {
 /// One pass's speed for a required angle or shrinkage.
 struct SpeedChoice {
   double speed_mm_s = 0.0;
-  double angle_rad = 0.0;   ///< what the pass gives at that speed
+  double angle_rad = 0.0;  ///< what the pass gives at that speed
   double shrink_mm = 0.0;
   bool capped = false;   ///< the request exceeded what the slowest speed gives
   bool floored = false;  ///< the request was below what the fastest speed gives

@@ -27,9 +27,8 @@
 /// solved for the node positions by Levenberg-Marquardt (normals held per step), so large
 /// deflection — the cause of the coupling — is in the model.
 
-#include <vector>
-
 #include <Eigen/Core>
+#include <vector>
 
 #include "hullform/core/result.hpp"
 #include "hullform/forming/strain.hpp"
@@ -66,8 +65,7 @@ struct PlateResponse {
 /// InvalidInput when the load's size differs from the grid's, the thickness is not positive,
 /// or fewer than 9 nodes are valid.
 [[nodiscard]] Result<PlateResponse> predict_response(const StrainField& current,
-                                                     double thickness_mm,
-                                                     const InherentLoad& load,
+                                                     double thickness_mm, const InherentLoad& load,
                                                      const ResponseOptions& options = {});
 
 }  // namespace hullform::forming

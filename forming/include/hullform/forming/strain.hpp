@@ -23,11 +23,10 @@
 /// Nodes of case `none` take no part: they are not smoothed into their neighbours and no
 /// difference uses them; a node left with no usable neighbour in a direction is not analysed.
 
-#include <string>
-#include <vector>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <string>
+#include <vector>
 
 #include "hullform/core/result.hpp"
 #include "hullform/geometry/mapping_grid.hpp"

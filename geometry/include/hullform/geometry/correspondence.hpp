@@ -4,9 +4,9 @@
 /// developed plate RB) is assumed to move along the straight line a_i b_i while the plate is
 /// formed, so the current position of node i is where that line meets the measured surface RD.
 /// The paper writes the objective as |RD - a|^2 + |RD - b|^2, which is least at the point of
-/// RD nearest the midpoint, not at the intersection (DESIGN.md §4); this module minimises the
-/// distance from RD to the line itself, and never fails: with no intersection it answers RD's
-/// point nearest the line and says so.
+/// RD nearest the midpoint, not at the intersection (docs/architecture.md, "Contracts"); this
+/// module minimises the distance from RD to the line itself, and never fails: with no intersection
+/// it answers RD's point nearest the line and says so.
 
 #include <span>
 
@@ -30,9 +30,9 @@ struct LineCorrespondence {
   double u = 0;
   double v = 0;
   Vec3 point = Vec3::Zero();
-  double line_distance_mm = 0;    ///< distance from `point` to the line
-  double line_parameter = 0;      ///< where along the line: a + t (b - a)
-  bool intersects = false;        ///< line_distance_mm <= intersection_tolerance_mm
+  double line_distance_mm = 0;      ///< distance from `point` to the line
+  double line_parameter = 0;        ///< where along the line: a + t (b - a)
+  bool intersects = false;          ///< line_distance_mm <= intersection_tolerance_mm
   double boundary_distance_mm = 0;  ///< from (u, v) to RD's nearest edge, along RD
 };
 

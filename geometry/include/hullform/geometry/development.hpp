@@ -61,9 +61,9 @@ struct Development {
   /// rows x cols, row-major: node (i, j) at index i * cols + j, u_i = u_min + i * du.
   std::vector<DevelopmentNode> nodes;
 
-  double max_strain = 0.0;   ///< largest |principal strain| over the nodes
-  double mean_strain = 0.0;  ///< mean over the nodes of each node's largest |principal strain|
-  double area_design_mm2 = 0.0;     ///< RA's area (exact quadrature)
+  double max_strain = 0.0;       ///< largest |principal strain| over the nodes
+  double mean_strain = 0.0;      ///< mean over the nodes of each node's largest |principal strain|
+  double area_design_mm2 = 0.0;  ///< RA's area (exact quadrature)
   /// RB's area: RA's area times the developed-to-rest area ratio of the node mesh (the
   /// boundary chords of both meshes cancel).
   double area_developed_mm2 = 0.0;

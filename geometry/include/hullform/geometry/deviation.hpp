@@ -33,7 +33,7 @@ struct DeviationStats {
   double p90_mm = 0;
   double p95_mm = 0;
   double p99_mm = 0;
-  Histogram histogram;        ///< of signed distance
+  Histogram histogram;  ///< of signed distance
 };
 
 /// Percentile q in [0, 100] of values (linear interpolation between order statistics);
@@ -56,8 +56,8 @@ struct DeviationStats {
 
 /// Tuning of local_outliers.
 struct LocalOutlierOptions {
-  int neighbours = 12;     ///< nearest scan points (by footpoint) a point is judged against
-  double sigmas = 6.0;     ///< gate, in robust sigmas of every point's difference from its own
+  int neighbours = 12;  ///< nearest scan points (by footpoint) a point is judged against
+  double sigmas = 6.0;  ///< gate, in robust sigmas of every point's difference from its own
   /// The gate is never narrower than this: below it a deviation field's own bending across a
   /// neighbourhood (about 1 mm on a plate 50-100 mm off its design) would pass for a stray
   /// return, and a return within 2 mm of its neighbours cannot move a 10 mm acceptance.

@@ -4,9 +4,8 @@
 /// between the design RA and the developed plate RB, where the correspondences between the
 /// three are read. Lengths in mm.
 
-#include <span>
-
 #include <Eigen/Geometry>
+#include <span>
 
 #include "hullform/core/result.hpp"
 #include "hullform/geometry/footpoint.hpp"

@@ -71,8 +71,7 @@ class FootpointSolver {
                                                    int threads = 0) const;
   /// Warm batch: uv_hints[i] seeds points[i] (sizes must match); tolerance as for project.
   [[nodiscard]] std::vector<Footpoint> project_all(std::span<const Vec3> points,
-                                                   std::span<const Vec2> uv_hints,
-                                                   int threads = 0,
+                                                   std::span<const Vec2> uv_hints, int threads = 0,
                                                    double step_tolerance_mm = 0.0) const;
 
   /// Warm batch into the caller's buffer (out.size() == points.size()): the same answers as

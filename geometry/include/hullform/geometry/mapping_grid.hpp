@@ -20,9 +20,12 @@ enum class CorrespondenceCase {
 
 inline const char* to_string(CorrespondenceCase kind) {
   switch (kind) {
-    case CorrespondenceCase::Inside: return "inside";
-    case CorrespondenceCase::Margin: return "margin";
-    case CorrespondenceCase::None: return "none";
+    case CorrespondenceCase::Inside:
+      return "inside";
+    case CorrespondenceCase::Margin:
+      return "margin";
+    case CorrespondenceCase::None:
+      return "none";
   }
   return "none";
 }

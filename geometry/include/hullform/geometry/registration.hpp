@@ -31,7 +31,7 @@ enum class RegistrationMethod {
 
 /// Weighting of scanner outliers.
 enum class RobustLoss {
-  None,   ///< plain least squares
+  None,  ///< plain least squares
   /// Keep the best `trim_fraction` of the points (trimmed ICP, least trimmed squares), then
   /// reweight: keep every point within `reweight_sigmas` of the noise and refine by plain least
   /// squares on those (RegistrationOptions::reweight_sigmas)
@@ -49,7 +49,7 @@ std::optional<RobustLoss> parse_robust_loss(std::string_view text);
 struct RegistrationOptions {
   RegistrationMethod method = RegistrationMethod::PointToPlane;
   RobustLoss robust = RobustLoss::Trim;
-  double trim_fraction = 0.95;        ///< share of points kept by RobustLoss::Trim, in [0.1, 1]
+  double trim_fraction = 0.95;  ///< share of points kept by RobustLoss::Trim, in [0.1, 1]
   /// RobustLoss::Trim's reweighting step (Rousseeuw & Leroy's reweighted least trimmed squares):
   /// once the trimmed fit has settled, the noise is estimated from its kept residuals and every
   /// point whose height off the design is within this many of those sigmas is kept, the rest
@@ -58,7 +58,7 @@ struct RegistrationOptions {
   /// its points (at 3) and loses almost nothing to the trim's 5 %; gross outliers stay out.
   /// 0 = no reweighting: the trimmed fit is the answer.
   double reweight_sigmas = 3.0;
-  double robust_scale_mm = 0.0;       ///< Huber/Tukey scale; 0 = 1.4826 MAD of the residuals
+  double robust_scale_mm = 0.0;  ///< Huber/Tukey scale; 0 = 1.4826 MAD of the residuals
   /// Weight of points whose footpoint lies within `edge_band_mm` of the plate's boundary
   /// (paper §7.3: the edges are what templates and the next assembly step see). 1 = none.
   double edge_weight = 1.0;
@@ -97,7 +97,7 @@ struct RegistrationResult {
   /// largest translation (mm, rotation taken about the scan centroid) and rotation (deg).
   double pose_sigma_mm = 0.0;
   double pose_sigma_deg = 0.0;
-  double noise_sigma_mm = 0.0;   ///< the noise used for the uncertainty (given or estimated)
+  double noise_sigma_mm = 0.0;  ///< the noise used for the uncertainty (given or estimated)
   /// Covariance of the small-motion error (rotation vector in rad, then translation in mm) of
   /// design_from_scan, rotation about `covariance_centre` (design frame, the inliers' centroid).
   Eigen::Matrix<double, 6, 6> pose_covariance = Eigen::Matrix<double, 6, 6>::Zero();
@@ -124,8 +124,8 @@ struct RegistrationResult {
 /// Corner-based initial poses (paper §5.1.4): the scan's outline corners matched to the
 /// design's four corners under all 8 correspondences (4 cyclic orders x both sides up).
 /// Returns the 8 candidate design_from_scan transforms; fewer than 8 points → empty.
-[[nodiscard]] std::vector<Eigen::Isometry3d> corner_pose_candidates(
-    const BSplineSurface& design, std::span<const Vec3> scan);
+[[nodiscard]] std::vector<Eigen::Isometry3d> corner_pose_candidates(const BSplineSurface& design,
+                                                                    std::span<const Vec3> scan);
 
 /// The full compare: pose search (unless a hint is given), refinement by the chosen method,
 /// deviation statistics and pose uncertainty. Errors (InvalidInput): an option outside its range
@@ -135,8 +135,8 @@ struct RegistrationResult {
 /// than 6 points, or a scan that is not a plate (its points lie along a line, or its size is
 /// nothing like the design's).
 [[nodiscard]] Result<RegistrationResult> register_scan(const FootpointSolver& design,
-                                               std::span<const Vec3> scan,
-                                               const RegistrationOptions& options = {});
+                                                       std::span<const Vec3> scan,
+                                                       const RegistrationOptions& options = {});
 
 /// Horn's closed-form absolute orientation (quaternion method; paper Eqs. 8-11): the rigid
 /// transform minimising sum w_i |to_i - T from_i|^2. Weights empty = all 1.

@@ -11,18 +11,18 @@
 namespace hullform::geometry {
 
 struct SampleOptions {
-  std::size_t count = 1433;       ///< number of points (grid: rounded to rows x cols)
-  bool grid = false;              ///< profiles: rows of points at even parameter steps
-  double noise_sigma_mm = 0.0;    ///< Gaussian noise along the surface normal
+  std::size_t count = 1433;     ///< number of points (grid: rounded to rows x cols)
+  bool grid = false;            ///< profiles: rows of points at even parameter steps
+  double noise_sigma_mm = 0.0;  ///< Gaussian noise along the surface normal
   std::uint64_t seed = 1;
 };
 
 /// One sampled point with where it came from.
 struct SurfaceSample {
-  Vec3 point = Vec3::Zero();       ///< in the sampled frame (after placement)
+  Vec3 point = Vec3::Zero();  ///< in the sampled frame (after placement)
   double u = 0;
   double v = 0;
-  double noise_mm = 0;             ///< signed offset applied along the normal
+  double noise_mm = 0;  ///< signed offset applied along the normal
 };
 
 /// Samples the surface: random points uniform in area, or a grid of profiles (rows along v at

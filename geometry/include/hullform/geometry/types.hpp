@@ -2,10 +2,9 @@
 /// \file
 /// Small value types of the geometry kernel. Lengths are millimetres, angles radians.
 
-#include <limits>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <limits>
 
 namespace hullform::geometry {
 

@@ -32,11 +32,10 @@
 /// point). Rejected points do not set the scale: one 200 mm outlier must not wash out the map.
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <span>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "hullform/core/result.hpp"
 #include "hullform/geometry/bspline_surface.hpp"
@@ -51,13 +50,13 @@ inline constexpr double kJsqsLimitMm = 5.0;
 
 /// Everything the report shows. Pointers and the span are borrowed for the call.
 struct CompareReportInput {
-  const geometry::BSplineSurface* design = nullptr;     ///< RA, design frame, mm
+  const geometry::BSplineSurface* design = nullptr;      ///< RA, design frame, mm
   std::span<const geometry::Vec3> scan_in_design;        ///< aligned scan points, design frame
   const geometry::RegistrationResult* result = nullptr;  ///< footpoints[i] belongs to point i
   double tolerance_mm = 10.0;
   /// Normalised u positions in (0, 1) of the virtual templates; empty = evenly spaced.
   std::vector<double> frame_lines;
-  int frame_line_count = 5;  ///< when frame_lines is empty: positions i / (count + 1)
+  int frame_line_count = 5;            ///< when frame_lines is empty: positions i / (count + 1)
   std::string design_name, scan_name;  ///< file names for titles
   nlohmann::ordered_json summary;      ///< what `hullform compare --json` prints
 };
@@ -78,16 +77,16 @@ const char* to_string(TemplateVerdict verdict);
 /// line (or to the plate's edge), 15 mm). Only points the fit kept (weight > 0) count: a
 /// rejected outlier is not the plate.
 struct TemplateGap {
-  int line = 0;                 ///< 1-based, in order of u
-  double u_normalised = 0;      ///< in (0, 1)
-  double u = 0;                 ///< surface parameter
-  double position_mm = 0;       ///< arc length from the u_min edge, along the middle v
-  double band_mm = 0;           ///< half-width of the band
-  double length_mm = 0;         ///< arc length of the cut from v_min to v_max
+  int line = 0;             ///< 1-based, in order of u
+  double u_normalised = 0;  ///< in (0, 1)
+  double u = 0;             ///< surface parameter
+  double position_mm = 0;   ///< arc length from the u_min edge, along the middle v
+  double band_mm = 0;       ///< half-width of the band
+  double length_mm = 0;     ///< arc length of the cut from v_min to v_max
   std::size_t points = 0;
-  double max_gap_mm = 0;        ///< signed deviation of largest magnitude (+ = above design)
-  double at_v = 0;              ///< where: surface parameter v ...
-  double at_mm = 0;             ///< ... and arc length along the cut from the v_min edge
+  double max_gap_mm = 0;  ///< signed deviation of largest magnitude (+ = above design)
+  double at_v = 0;        ///< where: surface parameter v ...
+  double at_mm = 0;       ///< ... and arc length along the cut from the v_min edge
   TemplateVerdict verdict = TemplateVerdict::NoData;
   /// The line's profile: (mm along the cut, signed deviation mm) of its points, by position.
   std::vector<geometry::Vec2> profile;

@@ -47,10 +47,9 @@
 /// malformed JSON names the line and column.
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
-
-#include <nlohmann/json.hpp>
 
 #include "hullform/core/result.hpp"
 #include "hullform/forming/job.hpp"

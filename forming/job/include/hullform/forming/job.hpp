@@ -2,13 +2,12 @@
 /// \file
 /// The heating job: what the planner emits and the heating head (or the plant simulator) runs.
 /// Plain types only, in a target of their own (hullform::job): simulators/ link it and not the
-/// planner, so no planner header resolves there (DESIGN.md §2).
+/// planner, so no planner header resolves there (docs/architecture.md, "Layout").
 /// Millimetres, seconds, kilowatts.
 
+#include <Eigen/Geometry>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 namespace hullform::forming {
 

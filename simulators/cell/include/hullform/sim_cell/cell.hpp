@@ -27,14 +27,14 @@ namespace hullform::sim_cell {
 struct CellOptions {
   drivers::RegisterMap gantry_map;
   drivers::RegisterMap head_map;
-  double time_scale = 1.0;          ///< simulated seconds per wall second
-  int watchdog_timeout_ms = 1000;   ///< power-on value of both devices' comms watchdogs
-  bool heater_permission = true;    ///< the PLC's hard-wired permission, as wired at start
+  double time_scale = 1.0;         ///< simulated seconds per wall second
+  int watchdog_timeout_ms = 1000;  ///< power-on value of both devices' comms watchdogs
+  bool heater_permission = true;   ///< the PLC's hard-wired permission, as wired at start
   /// Scanner travel along a profile: the sample plate's bed area at 10 mm takes ~10 minutes.
   double scan_speed_mm_s = 225.0;
-  double rapid_speed_mm_s = 500.0;  ///< gantry travel when a move gives no speed
-  plant::ScannerOptions scanner;    ///< noise, dropouts, outliers (spacings come per scan)
-  std::uint64_t seed = 1;           ///< scan k (from 0) uses seed * 1000 + k, as `form` does
+  double rapid_speed_mm_s = 500.0;    ///< gantry travel when a move gives no speed
+  plant::ScannerOptions scanner;      ///< noise, dropouts, outliers (spacings come per scan)
+  std::uint64_t seed = 1;             ///< scan k (from 0) uses seed * 1000 + k, as `form` does
   std::filesystem::path events_file;  ///< JSON Lines; empty: none
   std::filesystem::path state_dir;    ///< plate.ply and state.json; empty: none
   std::vector<Fault> faults;          ///< the fault script, each fired fault an event
@@ -43,7 +43,8 @@ struct CellOptions {
 /// One step of the PLC's script: at sim_s, send a PackML command (with the plate id for Start).
 struct PlcStep {
   double at_sim_s = 0;
-  int command = 0;  ///< plc.yaml's codes: 1 Reset, 2 Start, 3 Stop, 4 Hold, 5 Unhold, 8 Abort, 9 Clear
+  int command =
+      0;  ///< plc.yaml's codes: 1 Reset, 2 Start, 3 Stop, 4 Hold, 5 Unhold, 8 Abort, 9 Clear
   std::string plate_id;
 };
 
@@ -55,14 +56,14 @@ struct PlcOptions {
   int host_heartbeat_timeout_ms = 1000;  ///< stale host_heartbeat: heater permission dropped
   bool heater_permission = true;         ///< what the PLC's own checks allow
   std::vector<PlcStep> script;
-  double turn_over_s = 120;              ///< simulated crane time for a turn-over
-  double placement_jitter_mm = 20;       ///< the crane puts the plate down this far off (sigma)
+  double turn_over_s = 120;         ///< simulated crane time for a turn-over
+  double placement_jitter_mm = 20;  ///< the crane puts the plate down this far off (sigma)
   double placement_jitter_deg = 1;
 };
 
 /// Where a device listens.
 struct Endpoint {
-  std::string host;    ///< TCP
+  std::string host;  ///< TCP
   int port = 0;
   std::string serial;  ///< RTU: the serial device instead of host and port
   int unit = 1;

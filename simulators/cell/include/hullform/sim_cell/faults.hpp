@@ -7,12 +7,11 @@
 /// occurrence: 2}`. Durations (for_s, ms) are wall time, as the clients' timeouts are.
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "hullform/core/result.hpp"
 

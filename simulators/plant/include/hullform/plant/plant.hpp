@@ -71,7 +71,7 @@ struct PlantOptions {
   double poisson_ratio = 0.3;
   ProcessConstants constants;  ///< nominal constants; the truth is these times truth's gains
   PlantTruth truth;
-  double end_ramp_mm = 75.0;     ///< length of the end-of-path ramp; 0 = no edge effect
+  double end_ramp_mm = 75.0;      ///< length of the end-of-path ramp; 0 = no edge effect
   double end_start_factor = 0.5;  ///< effect at the very end of a path, relative to mid-path
   double overlap_angle_factor = 0.7;
   double longitudinal_curvature_ratio = 0.1;  ///< kappa*_par / kappa*_perp
