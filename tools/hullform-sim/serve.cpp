@@ -4,8 +4,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
-#include <numbers>
 
+#include "hullform/core/units.hpp"
 #include "hullform/drivers/register_map.hpp"
 #include "hullform/geometry/development.hpp"
 #include "hullform/io/surface_file.hpp"
@@ -51,8 +51,8 @@ Result<plant::Plant> build_plant(const Scenario& s) {
   p.truth.drift_per_pass = s.drift_per_pass;
   p.truth.seed = s.seed * 7919 + 17;
   Eigen::Isometry3d bed = Eigen::Isometry3d::Identity();
-  bed.linear() = Eigen::AngleAxisd(s.placement_yaw_deg * std::numbers::pi / 180.0, Vec3::UnitZ())
-                     .toRotationMatrix();
+  bed.linear() =
+      Eigen::AngleAxisd(deg_to_rad(s.placement_yaw_deg), Vec3::UnitZ()).toRotationMatrix();
   bed.translation() = Vec3(s.placement_x_mm, s.placement_y_mm, 0.0);
   auto made = plant::Plant::create(developed->developed_surface, bed, p);
   if (!made) return make_error(made.error().code, "building the plant: " + made.error().message);
