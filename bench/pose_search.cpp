@@ -26,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "hullform/core/units.hpp"
 #include "hullform/geometry/registration.hpp"
 #include "hullform/geometry/sampling.hpp"
 #include "hullform/io/surface_file.hpp"
@@ -37,7 +38,6 @@ using hullform::geometry::ParamDomain;
 using hullform::geometry::Vec3;
 using Clock = std::chrono::steady_clock;
 
-constexpr double kRad = std::numbers::pi / 180.0;
 constexpr double kWrongBasinMm = 25.0;
 constexpr double kNoiseMm = 0.5;
 // A plate is "nearly developable" when its largest |Gaussian curvature| is below this
@@ -145,9 +145,9 @@ std::vector<Plate> plates() {
 // Anywhere on the bed: yaw 0-360 deg, tilt up to 10 deg about any axis, either side up.
 Eigen::Isometry3d random_placement(std::mt19937_64& rng) {
   std::uniform_real_distribution<double> unit(0, 1);
-  const double yaw = 360 * unit(rng) * kRad;
-  const double tilt = 10 * unit(rng) * kRad;
-  const double tilt_axis = 360 * unit(rng) * kRad;
+  const double yaw = hullform::deg_to_rad(360 * unit(rng));
+  const double tilt = hullform::deg_to_rad(10 * unit(rng));
+  const double tilt_axis = hullform::deg_to_rad(360 * unit(rng));
   const bool upside_down = unit(rng) < 0.5;
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
   t.linear() = (Eigen::AngleAxisd(tilt, Vec3(std::cos(tilt_axis), std::sin(tilt_axis), 0)) *

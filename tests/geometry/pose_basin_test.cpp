@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "hullform/core/units.hpp"
 #include "hullform/geometry/registration.hpp"
 #include "hullform/geometry/sampling.hpp"
 #include "hullform/io/surface_file.hpp"
@@ -20,7 +21,6 @@
 namespace hullform::geometry {
 namespace {
 
-constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 // A wrong basin puts a corner of the plate about the plate's size away.
 constexpr double kWrongBasinMm = 25.0;
 
@@ -52,8 +52,8 @@ double max_abs_gaussian(const BSplineSurface& s) {
 // Lying on the bed tilted by `tilt_deg`, yawed, either side up.
 Eigen::Isometry3d tilted_placement(double yaw_deg, double tilt_deg, bool upside_down) {
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.linear() = (Eigen::AngleAxisd(tilt_deg * kRadPerDeg, Vec3(0.6, 0.8, 0)) *
-                Eigen::AngleAxisd(yaw_deg * kRadPerDeg, Vec3::UnitZ()) *
+  t.linear() = (Eigen::AngleAxisd(hullform::deg_to_rad(tilt_deg), Vec3(0.6, 0.8, 0)) *
+                Eigen::AngleAxisd(hullform::deg_to_rad(yaw_deg), Vec3::UnitZ()) *
                 Eigen::AngleAxisd(upside_down ? std::numbers::pi : 0.0, Vec3::UnitX()))
                    .toRotationMatrix();
   t.translation() = Vec3(6000, 2000, 150);

@@ -306,10 +306,9 @@ void Plant::move_on_bed(double dx_mm, double dy_mm, double yaw_deg) {
   Eigen::AlignedBox3d box;
   for (const Vec3& p : shell_.positions()) box.extend(p);
   const Vec3 middle(box.center().x(), box.center().y(), 0.0);
-  const Eigen::Isometry3d move =
-      Eigen::Translation3d(middle + Vec3(dx_mm, dy_mm, 0.0)) *
-      Eigen::AngleAxisd(yaw_deg * std::numbers::pi / 180.0, Vec3::UnitZ()) *
-      Eigen::Translation3d(-middle);
+  const Eigen::Isometry3d move = Eigen::Translation3d(middle + Vec3(dx_mm, dy_mm, 0.0)) *
+                                 Eigen::AngleAxisd(deg_to_rad(yaw_deg), Vec3::UnitZ()) *
+                                 Eigen::Translation3d(-middle);
   shell_.transform(move);
   cell_from_plate_ = move * cell_from_plate_;
   level_normal_ = move.linear() * level_normal_;
