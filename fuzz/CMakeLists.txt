@@ -31,3 +31,5 @@ hf_add_fuzzer(fuzz_register_map DEPS hullform::register_map)
 hf_add_fuzzer(fuzz_scenario SRCS ${PROJECT_SOURCE_DIR}/tools/hullform-sim/scenario.cpp
   DEPS hullform::config)
 target_include_directories(fuzz_scenario PRIVATE ${PROJECT_SOURCE_DIR}/tools/hullform-sim)
+# The scenario's default register maps, as hullform-sim has them.
+target_compile_definitions(fuzz_scenario PRIVATE HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}")
