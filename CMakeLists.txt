@@ -47,6 +47,8 @@ add_subdirectory(io)
 # cycle/: one iteration of the loop (above geometry and forming, below tools and the daemon).
 add_subdirectory(cycle)
 add_subdirectory(simulators)
+# daemon/: hullformd's state machine and store (above cycle and the drivers).
+add_subdirectory(daemon)
 add_subdirectory(tools)
 add_subdirectory(tests)
 if(HULLFORM_BENCH)
