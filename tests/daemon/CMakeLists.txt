@@ -2,3 +2,4 @@
 # move, the refusals, and what a kill -9 in the middle of writing leaves behind.
 hf_add_test(NAME daemon_packml SRCS packml_test.cpp DEPS hullform::daemon PkgConfig::SQLITE3 nlohmann_json::nlohmann_json)
 hf_add_test(NAME daemon_store SRCS store_test.cpp DEPS hullform::daemon PkgConfig::SQLITE3 nlohmann_json::nlohmann_json)
+hf_add_test(NAME daemon_reconcile SRCS reconcile_test.cpp DEPS hullform::daemon)
