@@ -7,4 +7,5 @@ hf_add_library(NAME cycle
     src/acceptance.cpp
     src/plate.cpp
     src/step.cpp
+    src/stop_rules.cpp
   PUBLIC_DEPS hullform::core hullform::geometry hullform::forming)

@@ -2,3 +2,4 @@
 # no plant), and the step driven with the plate plant as hullform-sim drives it.
 hf_add_test(NAME cycle_step SRCS step_test.cpp DEPS hullform::cycle)
 hf_add_test(NAME cycle_plant_loop SRCS plant_loop_test.cpp DEPS hullform::cycle hullform::plant)
+hf_add_test(NAME cycle_stop_rules SRCS stop_rules_test.cpp DEPS hullform::cycle)
