@@ -3,3 +3,4 @@
 hf_add_test(NAME daemon_packml SRCS packml_test.cpp DEPS hullform::daemon PkgConfig::SQLITE3 nlohmann_json::nlohmann_json)
 hf_add_test(NAME daemon_store SRCS store_test.cpp DEPS hullform::daemon PkgConfig::SQLITE3 nlohmann_json::nlohmann_json)
 hf_add_test(NAME daemon_reconcile SRCS reconcile_test.cpp DEPS hullform::daemon)
+hf_add_test(NAME daemon_control_server SRCS control_server_test.cpp DEPS hullform::daemon)
