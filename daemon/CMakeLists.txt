@@ -14,3 +14,9 @@ hf_add_library(NAME daemon
     src/store.cpp
   PUBLIC_DEPS hullform::core Boost::headers nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE_DEPS PkgConfig::SQLITE3)
+
+# hullformctl: the operator's command line over the control socket.
+find_package(CLI11 2.1 CONFIG REQUIRED)
+add_executable(hullformctl hullformctl/main.cpp)
+target_link_libraries(hullformctl PRIVATE hullform::daemon CLI11::CLI11)
+hf_project_options(hullformctl)

@@ -4,3 +4,7 @@ hf_add_test(NAME daemon_packml SRCS packml_test.cpp DEPS hullform::daemon PkgCon
 hf_add_test(NAME daemon_store SRCS store_test.cpp DEPS hullform::daemon PkgConfig::SQLITE3 nlohmann_json::nlohmann_json)
 hf_add_test(NAME daemon_reconcile SRCS reconcile_test.cpp DEPS hullform::daemon)
 hf_add_test(NAME daemon_control_server SRCS control_server_test.cpp DEPS hullform::daemon)
+# hullformctl, the real binary, against a control server whose handler records what it asked.
+hf_add_test(NAME daemon_hullformctl SRCS hullformctl_test.cpp DEPS hullform::daemon)
+target_compile_definitions(test_daemon_hullformctl PRIVATE HULLFORMCTL="$<TARGET_FILE:hullformctl>")
+add_dependencies(test_daemon_hullformctl hullformctl)
