@@ -49,6 +49,8 @@ struct Request {
 int main(int argc, char** argv) {
   CLI::App app{"hullformctl: command and read hullformd, the line-heating cell's daemon"};
   app.require_subcommand(1);
+  // `hullformctl status --json` as well as `hullformctl --json status`.
+  app.fallthrough();
   std::string socket = kDefaultSocket;
   bool json = false;
   int timeout_ms = 5000;

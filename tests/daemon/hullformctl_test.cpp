@@ -106,7 +106,7 @@ TEST_F(Hullformctl, StatusPrintsTheDaemonsAnswerAsTextOrJson) {
   EXPECT_EQ(text.status, 0) << text.err;
   EXPECT_NE(text.out.find("state: Execute"), std::string::npos) << text.out;
   EXPECT_NE(text.out.find("phase: heating"), std::string::npos) << text.out;
-  const auto json = run("--json status");
+  const auto json = run("status --json");
   ASSERT_EQ(json.status, 0) << json.err;
   const auto parsed = nlohmann::json::parse(json.out);
   EXPECT_EQ(parsed.at("state"), "Execute");
