@@ -11,6 +11,8 @@ hf_add_library(NAME sim_cell
     src/gantry.cpp
     src/head.cpp
     src/faults.cpp
+    src/pass_buffer.cpp
+    src/plant_state.cpp
     src/cell.cpp
-  PUBLIC_DEPS hullform::plant hullform::register_map
-  PRIVATE_DEPS hullform::config PkgConfig::LIBMODBUS nlohmann_json::nlohmann_json Threads::Threads)
+  PUBLIC_DEPS hullform::plant hullform::register_map nlohmann_json::nlohmann_json
+  PRIVATE_DEPS hullform::config PkgConfig::LIBMODBUS Threads::Threads)

@@ -28,6 +28,8 @@
 #include <vector>
 
 #include "hullform/drivers/register_map.hpp"
+#include "hullform/io/job_file.hpp"
+#include "hullform/sim_cell/pass_buffer.hpp"
 
 namespace {
 
@@ -100,7 +102,10 @@ class Client {
     return *hullform::drivers::encode_numbers(map_, reg(name), values);
   }
   void write(const char* name, std::vector<double> values) {
-    const auto w = encode(name, values);
+    write_words(name, encode(name, values));
+  }
+  // Registers from the entry's first, in writes of at most 123.
+  void write_words(const char* name, const std::vector<std::uint16_t>& w) {
     const auto& r = reg(name);
     for (std::size_t done = 0; done < w.size(); done += 123) {
       const int n = static_cast<int>(std::min<std::size_t>(123, w.size() - done));
@@ -933,6 +938,113 @@ TEST(CellServePlc, ThePlcPeerBeatsGivesPermissionFollowsItsScriptAndTurnsThePlat
   close(listen_fd);
   modbus_free(listener);
   modbus_mapping_free(mapping);
+  if (!::testing::Test::HasFailure()) fs::remove_all(dir);
+}
+
+// === One plant, two drivers: `form` heating a job in process and `serve` running it over Modbus
+
+std::vector<std::array<double, 3>> mesh_vertices(const fs::path& ply) {
+  std::ifstream in(ply);
+  std::string line;
+  std::size_t count = 0;
+  while (std::getline(in, line) && line != "end_header") {
+    if (line.rfind("element vertex ", 0) == 0) count = std::stoul(line.substr(15));
+  }
+  std::vector<std::array<double, 3>> out(count);
+  for (auto& v : out) in >> v[0] >> v[1] >> v[2];
+  return out;
+}
+
+TEST(CellServeAndForm, TheFirstJobRunOverModbusLeavesThePlantAsFormLeavesIt) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("hullform-cell-two-drivers-" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string scenario = std::string("name: two-drivers\ndesign: ") + HULLFORM_DATA_DIR +
+                               "/samples/plate.yaml\nthickness_mm: 29\n"
+                               "plant: {angle_gain: 1.2, shrink_gain: 0.85, scatter: 0.07, "
+                               "mesh_edge_mm: 40}\n"
+                               "placement: {x_mm: 800, y_mm: -300, yaw_deg: 25}\nseed: 5\n";
+  std::ofstream(dir / "scenario.yaml") << scenario;
+  // `form`: scan, plan the first job, heat it, rescan; the state after that job.
+  const std::string form = std::string(HULLFORM_SIM) + " form " + (dir / "scenario.yaml").string() +
+                           " --iterations 1 --json --report " + (dir / "report").string() +
+                           " --state-dir " + (dir / "form-state").string() + " >" +
+                           (dir / "form.json").string() + " 2>" + (dir / "form.err").string();
+  const int status = std::system(form.c_str());
+  ASSERT_TRUE(WIFEXITED(status) && (WEXITSTATUS(status) == 0 || WEXITSTATUS(status) == 3)) << form;
+  auto job = hullform::io::read_job_file(dir / "report" / "iteration-0" / "job.json");
+  ASSERT_TRUE(job) << job.error().message;
+  const auto passes = static_cast<int>(job->passes.size());
+  ASSERT_GT(passes, 0);
+  const auto form_state = nlohmann::json::parse(std::ifstream(dir / "form-state" / "state.json"));
+  ASSERT_EQ(form_state["passes_run"], passes);
+
+  // `serve`: the same job uploaded pass by pass and started with plain libmodbus calls.
+  Server server(dir / "serve", scenario, 2000);
+  const RegisterMap map = load_map("head.yaml");
+  Client head(server.host("head"), server.port("head"), map);
+  std::uint16_t seq = 0, beat = 0;
+  head.write("host_heartbeat", {static_cast<double>(++beat)});
+  head.write("job_id", {1});
+  head.write("job_pass_count", {static_cast<double>(passes)});
+  head.command(2, ++seq);
+  ASSERT_EQ(head.wait_result(seq), 2);
+  std::uint32_t job_crc = 0;
+  for (const auto& pass : job->passes) {
+    auto words = hullform::sim_cell::encode_pass(map, pass);
+    ASSERT_TRUE(words) << words.error().message;
+    head.write("pass_index", {static_cast<double>(words->index)});
+    head.write("pass_point_count", {static_cast<double>(words->point_count)});
+    head.write("pass_side", {static_cast<double>(words->side)});
+    head.write_words("pass_power_kw", words->power_kw);
+    head.write_words("pass_path_mm", words->path_mm);
+    head.write_words("pass_speed_mm_s", words->speed_mm_s);
+    head.command(3, ++seq);
+    ASSERT_EQ(head.wait_result(seq), 2) << "pass " << pass.index;
+    const auto record = hullform::sim_cell::pass_record(*words);
+    ASSERT_EQ(static_cast<std::uint32_t>(head.number("last_stored_pass_crc32")),
+              hullform::drivers::crc32_registers(record));
+    job_crc = hullform::drivers::crc32_registers(record, job_crc);
+  }
+  head.write("job_crc32", {static_cast<double>(job_crc)});
+  head.command(4, ++seq);
+  ASSERT_EQ(head.wait_result(seq), 2);
+  head.write("start_pass", {0});
+  head.write("start_pass_count", {0});
+  head.write("host_heartbeat", {static_cast<double>(++beat)});
+  head.command(5, ++seq);
+  // The host heartbeat goes on while the job runs (the head's watchdog is 1 s of wall time).
+  const auto until = Clock::now() + std::chrono::seconds(120);
+  int done = 0;
+  while (Clock::now() < until && done < passes) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    head.write("host_heartbeat", {static_cast<double>(++beat)});
+    done = static_cast<int>(head.number("passes_done"));
+  }
+  ASSERT_EQ(done, passes);
+  ASSERT_EQ(server.stop().first, 0);
+  int interrupted = 0;
+  for (const auto& e : server.events())
+    if (e["event"] == "pass_interrupted") ++interrupted;
+  EXPECT_EQ(interrupted, 0);
+  const auto serve_state =
+      nlohmann::json::parse(std::ifstream(dir / "serve" / "state" / "state.json"));
+  EXPECT_EQ(serve_state["passes_run"], passes);
+
+  const auto a = mesh_vertices(dir / "form-state" / "mesh.ply");
+  const auto b = mesh_vertices(dir / "serve" / "state" / "mesh.ply");
+  ASSERT_EQ(a.size(), b.size());
+  ASSERT_GT(a.size(), 100u);
+  double worst_mm = 0, z_min_mm = 1e9, z_max_mm = -1e9;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    for (int k = 0; k < 3; ++k) worst_mm = std::max(worst_mm, std::abs(a[i][k] - b[i][k]));
+    z_min_mm = std::min(z_min_mm, b[i][2]);
+    z_max_mm = std::max(z_max_mm, b[i][2]);
+  }
+  EXPECT_LE(worst_mm, 1e-9);
+  // The plate was delivered flat: the job bent it, so the equality says something.
+  EXPECT_GT(z_max_mm - z_min_mm, 1.0);
   if (!::testing::Test::HasFailure()) fs::remove_all(dir);
 }
 

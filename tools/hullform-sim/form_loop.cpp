@@ -4,38 +4,19 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "hullform/core/units.hpp"
 #include "hullform/cycle/plate.hpp"
 #include "hullform/cycle/step.hpp"
+#include "hullform/drivers/register_map.hpp"
 #include "hullform/io/compare_report.hpp"
 #include "hullform/io/job_file.hpp"
 #include "hullform/io/mapping_file.hpp"
-#include "hullform/io/surface_file.hpp"
 #include "hullform/plant/plant.hpp"
+#include "hullform/sim_cell/pass_buffer.hpp"
+#include "hullform/sim_cell/plant_state.hpp"
+#include "plant_setup.hpp"
 
 namespace hullform::sim {
 namespace {
-
-using geometry::Vec3;
-
-plant::PlantOptions plant_options(const Scenario& s) {
-  plant::PlantOptions o;
-  o.thickness_mm = s.thickness_mm;
-  o.target_edge_mm = s.mesh_edge_mm;
-  o.truth.angle_gain = s.angle_gain;
-  o.truth.shrink_gain = s.shrink_gain;
-  o.truth.scatter = s.scatter;
-  o.truth.drift_per_pass = s.drift_per_pass;
-  o.truth.seed = s.seed * 7919 + 17;
-  return o;
-}
-
-Eigen::Isometry3d bed_placement(const Scenario& s) {
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.linear() = Eigen::AngleAxisd(deg_to_rad(s.placement_yaw_deg), Vec3::UnitZ()).toRotationMatrix();
-  t.translation() = Vec3(s.placement_x_mm, s.placement_y_mm, 0.0);
-  return t;
-}
 
 // The controller's side of the scenario: what the cell knows about the plate and its scanner.
 cycle::CycleOptions cycle_options(const Scenario& s, int iterations, int threads) {
@@ -114,24 +95,15 @@ Result<void> write_iteration_report(const std::filesystem::path& report_dir, con
 }  // namespace
 
 Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) {
-  auto loaded = io::read_surface(s.design_file, s.surface_index);
-  if (!loaded) return tl::unexpected(loaded.error());
-  cycle::PlateOptions plate_options;
-  plate_options.thickness_mm = s.thickness_mm;
-  plate_options.node_rows = s.nodes_rows;
-  plate_options.node_cols = s.nodes_cols;
-  auto prepared = cycle::prepare_plate(loaded->surface, plate_options);
-  if (!prepared) {
-    return make_error(prepared.error().code,
-                      s.design_file.string() + ": " + prepared.error().message);
-  }
+  auto prepared = prepare_design(s);
+  if (!prepared) return tl::unexpected(prepared.error());
   const cycle::PreparedPlate& design_side = *prepared;
-
-  // The plate as delivered: the developed plate RB, flat and stress-free, on the bed.
-  auto made = plant::Plant::create(design_side.development().developed_surface, bed_placement(s),
-                                   plant_options(s));
-  if (!made) return make_error(made.error().code, "building the plant: " + made.error().message);
+  auto made = make_plant(s, design_side);
+  if (!made) return tl::unexpected(made.error());
   plant::Plant plate = std::move(*made);
+  // Jobs reach the plant as the heating head would run them: through its pass buffer (f32).
+  auto head_map = drivers::load_register_map(s.head_map);
+  if (!head_map) return tl::unexpected(head_map.error());
 
   LoopResult result;
   result.plant_angle_coefficient = plate.options().constants.angle_coeff * s.angle_gain;
@@ -145,6 +117,12 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
   const int iterations = options.max_iterations.value_or(s.max_iterations);
   const cycle::CycleOptions cycle_opts = cycle_options(s, iterations, options.threads);
 
+  const auto write_state = [&](int iteration) -> Result<void> {
+    if (options.state_dir.empty()) return {};
+    return sim_cell::write_plant_state(
+        options.state_dir, plate, {{"iteration", iteration}, {"turn_overs", result.turn_overs}});
+  };
+  if (auto written = write_state(0); !written) return tl::unexpected(written.error());
   cycle::CycleState state;
   for (int k = 0; k <= iterations; ++k) {
     auto scan = plate.scan(scanner, s.seed * 1000 + static_cast<std::uint64_t>(k));
@@ -170,10 +148,15 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
     // The cell runs the job; the crane turns the plate when asked.
     const forming::HeatingJob& job = stepped->plan->job;
     if (!job.passes.empty()) {
-      auto heated = plate.heat(job);
+      auto uploaded = sim_cell::job_as_uploaded(*head_map, job);
+      if (!uploaded)
+        return make_error(uploaded.error().code,
+                          "heating job " + std::to_string(k) + ": " + uploaded.error().message);
+      auto heated = plate.heat(*uploaded);
       if (!heated)
         return make_error(heated.error().code,
                           "heating job " + std::to_string(k) + ": " + heated.error().message);
+      if (auto written = write_state(k + 1); !written) return tl::unexpected(written.error());
     }
     if (job.turn_over_after) {
       plate.turn_over();

@@ -55,8 +55,11 @@ struct LoopResult {
 };
 
 struct LoopOptions {
-  std::optional<int> max_iterations;                ///< overrides the scenario's
-  std::filesystem::path report_dir;                 ///< empty: no report
+  std::optional<int> max_iterations;  ///< overrides the scenario's
+  std::filesystem::path report_dir;   ///< empty: no report
+  /// plate.ply, mesh.ply and state.json (sim_cell/plant_state.hpp) at the start and after
+  /// every heating job, before any turn-over it asks for; empty: none.
+  std::filesystem::path state_dir;
   std::function<void(const IterationRow&)> on_row;  ///< called as each row completes
   int threads = 0;
 };

@@ -56,6 +56,10 @@ int main(int argc, char** argv) {
   form->add_option("--report", report_dir,
                    "write per-iteration deviation maps, maps and the table here");
   form->add_flag("--json", json, "print one JSON object instead of the table");
+  std::string form_state_dir;
+  form->add_option("--state-dir", form_state_dir,
+                   "write plate.ply, mesh.ply and state.json here at the start and after every "
+                   "heating job");
   form->add_option("--threads", threads, "worker threads (0: all cores)")
       ->check(CLI::NonNegativeNumber);
   hullform::sim::ServeOptions serve_options;
@@ -79,8 +83,9 @@ int main(int argc, char** argv) {
                    "simulated seconds per wall second (default 1)")
       ->check(CLI::Range(0.001, 1e6));
   serve->add_option("--events", serve_options.events_file, "write the event log here (JSON Lines)");
-  serve->add_option("--state-dir", serve_options.state_dir,
-                    "write plate.ply and state.json here after every job and on exit");
+  serve->add_option(
+      "--state-dir", serve_options.state_dir,
+      "write plate.ply, mesh.ply and state.json here at start, after every job and on exit");
   serve->add_option("--gantry-serial", serve_options.gantry_serial,
                     "serve the gantry as Modbus RTU on this serial device instead of TCP");
   serve->add_option("--head-serial", serve_options.head_serial,
@@ -117,6 +122,7 @@ int main(int argc, char** argv) {
   hullform::sim::LoopOptions options;
   options.max_iterations = iterations;
   options.report_dir = report_dir;
+  options.state_dir = form_state_dir;
   options.threads = threads;
   if (!json) {
     print_header({}, *scenario);

@@ -5,59 +5,13 @@
 #include <cstdlib>
 #include <nlohmann/json.hpp>
 
-#include "hullform/core/units.hpp"
 #include "hullform/drivers/register_map.hpp"
-#include "hullform/geometry/development.hpp"
-#include "hullform/io/surface_file.hpp"
 #include "hullform/sim_cell/cell.hpp"
+#include "plant_setup.hpp"
 #include "scenario.hpp"
 
 namespace hullform::sim {
 namespace {
-
-using geometry::Vec3;
-
-// The plate as delivered: the design's mid-surface developed flat, on the bed where the
-// scenario puts it, with the plant's truth, as `form` builds it.
-Result<plant::Plant> build_plant(const Scenario& s) {
-  auto loaded = io::read_surface(s.design_file, s.surface_index);
-  if (!loaded) return tl::unexpected(loaded.error());
-  geometry::DevelopmentOptions o;
-  o.rows = s.nodes_rows;
-  o.cols = s.nodes_cols;
-  auto of_face = geometry::develop(loaded->surface, o);
-  if (!of_face)
-    return make_error(of_face.error().code,
-                      "developing " + s.design_file.string() + ": " + of_face.error().message);
-  const Vec3 up_design = of_face->reference_from_design.linear().transpose() * Vec3::UnitZ();
-  geometry::SurfaceFitOptions layout;
-  layout.ctrl_u = std::max(loaded->surface.count_u(), 12);
-  layout.ctrl_v = std::max(loaded->surface.count_v(), 12);
-  auto mid = geometry::mid_surface(loaded->surface, up_design, s.thickness_mm, layout);
-  if (!mid)
-    return make_error(mid.error().code,
-                      "mid-surface of " + s.design_file.string() + ": " + mid.error().message);
-  auto developed = geometry::develop(*mid, o);
-  if (!developed)
-    return make_error(developed.error().code, "developing the mid-surface of " +
-                                                  s.design_file.string() + ": " +
-                                                  developed.error().message);
-  plant::PlantOptions p;
-  p.thickness_mm = s.thickness_mm;
-  p.target_edge_mm = s.mesh_edge_mm;
-  p.truth.angle_gain = s.angle_gain;
-  p.truth.shrink_gain = s.shrink_gain;
-  p.truth.scatter = s.scatter;
-  p.truth.drift_per_pass = s.drift_per_pass;
-  p.truth.seed = s.seed * 7919 + 17;
-  Eigen::Isometry3d bed = Eigen::Isometry3d::Identity();
-  bed.linear() =
-      Eigen::AngleAxisd(deg_to_rad(s.placement_yaw_deg), Vec3::UnitZ()).toRotationMatrix();
-  bed.translation() = Vec3(s.placement_x_mm, s.placement_y_mm, 0.0);
-  auto made = plant::Plant::create(developed->developed_surface, bed, p);
-  if (!made) return make_error(made.error().code, "building the plant: " + made.error().message);
-  return std::move(*made);
-}
 
 nlohmann::ordered_json endpoint_json(const sim_cell::Endpoint& e) {
   if (!e.serial.empty()) return {{"serial", e.serial}, {"unit", e.unit}};
@@ -92,7 +46,9 @@ int run_serve(const ServeOptions& options) {
     if (!loaded) return fail(loaded.error().message);
     faults = std::move(*loaded);
   }
-  auto plant = build_plant(*scenario);
+  auto design = prepare_design(*scenario);
+  if (!design) return fail(design.error().message);
+  auto plant = make_plant(*scenario, *design);
   if (!plant) return fail(plant.error().message);
 
   sim_cell::CellOptions cell;

@@ -9,7 +9,6 @@
 #include <atomic>
 #include <cerrno>
 #include <cstring>
-#include <fstream>
 #include <functional>
 #include <list>
 #include <mutex>
@@ -17,6 +16,7 @@
 #include <thread>
 
 #include "devices.hpp"
+#include "hullform/sim_cell/plant_state.hpp"
 
 namespace hullform::sim_cell {
 namespace {
@@ -307,62 +307,18 @@ void Cell::Impl::run_ticker() {
 
 void Cell::Impl::write_state() {
   if (options.state_dir.empty()) return;
-  std::error_code ec;
-  std::filesystem::create_directories(options.state_dir, ec);
-  // The face the design describes (the one up at the start), sampled densely enough that a
-  // test can measure against it: every triangle split into n x n, a point at each centroid.
-  const auto& mid = plant.vertices_cell();
-  auto normals = plant.up_normals_cell();
-  const double side = plant.initial_face_up() ? 0.5 : -0.5;
-  std::vector<Vec3> face(mid.size());
-  for (std::size_t i = 0; i < mid.size(); ++i)
-    face[i] = mid[i] + side * plant.options().thickness_mm * normals[i];
-  const auto& tris = plant.triangles();
-  int n = 1;
-  while (static_cast<double>(tris.size()) * n * n + static_cast<double>(face.size()) < 10000) ++n;
-  std::vector<Vec3> points = face;
-  for (const auto& t : tris) {
-    const Vec3 a = face[t[0]], b = face[t[1]], c = face[t[2]];
-    for (int i = 0; i < n; ++i) {
-      for (int j = 0; i + j < n; ++j) {
-        // Upward and downward sub-triangles of the n x n split.
-        const double u = (i + 1.0 / 3.0) / n, v = (j + 1.0 / 3.0) / n;
-        points.push_back(a + u * (b - a) + v * (c - a));
-        if (i + j + 1 < n) {
-          const double u2 = (i + 2.0 / 3.0) / n, v2 = (j + 2.0 / 3.0) / n;
-          points.push_back(a + u2 * (b - a) + v2 * (c - a));
-        }
-      }
-    }
-  }
-  {
-    std::ofstream ply(options.state_dir / "plate.ply.tmp");
-    ply << "ply\nformat ascii 1.0\ncomment the design face, cell frame, mm\nelement vertex "
-        << points.size()
-        << "\nproperty double x\nproperty double y\nproperty double z\nend_header\n";
-    ply.precision(12);
-    for (const auto& p : points) ply << p.x() << ' ' << p.y() << ' ' << p.z() << '\n';
-  }
-  std::filesystem::rename(options.state_dir / "plate.ply.tmp", options.state_dir / "plate.ply", ec);
-  nlohmann::ordered_json state;
+  nlohmann::ordered_json fields;
   {
     std::lock_guard lock(mutex);
-    state["passes_run"] = plant.passes_run();
-    state["passes_done"] = head->passes_done_total();
-    state["heater_on_s"] = head->heater_on_s();
-    state["sim_s"] = context.sim_s;
+    fields["passes_done"] = head->passes_done_total();
+    fields["heater_on_s"] = head->heater_on_s();
+    fields["sim_s"] = context.sim_s;
   }
-  state["turn_overs"] = turn_overs;
-  const Eigen::Matrix4d m = plant.cell_from_plate().matrix();
-  auto rows = nlohmann::ordered_json::array();
-  for (int r = 0; r < 4; ++r) rows.push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
-  state["cell_from_plate"] = rows;
-  {
-    std::ofstream out(options.state_dir / "state.json.tmp");
-    out << state.dump(2) << '\n';
+  fields["turn_overs"] = turn_overs;
+  if (auto written = write_plant_state(options.state_dir, plant, fields); !written) {
+    std::lock_guard lock(mutex);
+    events.emit(context.sim_s, "sim", "plant_error", {{"message", written.error().message}});
   }
-  std::filesystem::rename(options.state_dir / "state.json.tmp", options.state_dir / "state.json",
-                          ec);
 }
 
 void Cell::Impl::answer(Device& device, modbus_t* ctx, std::uint8_t* query, int length,

@@ -2,6 +2,7 @@
 #include <cmath>
 
 #include "devices.hpp"
+#include "hullform/sim_cell/pass_buffer.hpp"
 
 namespace hullform::sim_cell {
 namespace {
@@ -163,37 +164,26 @@ void Head::act(int command, std::uint16_t seq, WallClock::time_point now) {
       if (index >= job_pass_count_ || points < 2 || points > path_entry.count / 3 || side > 1 ||
           !(power >= 0 && power <= 1000))
         return refuse(kOutOfRange);
-      forming::HeatingPass pass;
-      pass.index = index;
-      pass.side = side == 0 ? forming::PlateSide::Top : forming::PlateSide::Bottom;
-      pass.power_kw = power;
-      for (int k = 0; k < points; ++k) {
-        const Vec3 p(bank_.number("pass_path_mm", 3 * k), bank_.number("pass_path_mm", 3 * k + 1),
-                     bank_.number("pass_path_mm", 3 * k + 2));
-        if (!p.allFinite()) return refuse(kOutOfRange);
-        pass.path_cell_mm.push_back(p);
-      }
-      for (int k = 0; k + 1 < points; ++k) {
-        const double v = bank_.number("pass_speed_mm_s", k);
-        if (!(v > 0 && v < 1000)) return refuse(kOutOfRange);
-        pass.speed_mm_s.push_back(v);
-      }
-      pass.path_plate_mm = pass.path_cell_mm;
-      // The record: index, count, side (each one register, then the unused 103), power,
-      // vertices and speeds, as the map's header describes it.
-      StoredPass stored;
-      stored.record.push_back(static_cast<std::uint16_t>(index));
-      stored.record.push_back(static_cast<std::uint16_t>(points));
-      stored.record.push_back(static_cast<std::uint16_t>(side));
-      for (auto w : bank_.words("pass_power_kw")) stored.record.push_back(w);
+      // The buffer as the map's header describes it, decoded by the map's codec.
+      PassRegisters words;
+      words.index = static_cast<std::uint16_t>(index);
+      words.point_count = static_cast<std::uint16_t>(points);
+      words.side = static_cast<std::uint16_t>(side);
+      words.power_kw = bank_.words("pass_power_kw");
       const auto path_words = bank_.words("pass_path_mm");
-      stored.record.insert(stored.record.end(), path_words.begin(),
-                           path_words.begin() + points * 6);
+      words.path_mm.assign(path_words.begin(), path_words.begin() + points * 6);
       const auto speed_words = bank_.words("pass_speed_mm_s");
-      stored.record.insert(stored.record.end(), speed_words.begin(),
-                           speed_words.begin() + (points - 1) * 2);
+      words.speed_mm_s.assign(speed_words.begin(), speed_words.begin() + (points - 1) * 2);
+      auto pass = decode_pass(bank_.map(), words);
+      if (!pass) return refuse(kOutOfRange);
+      for (const Vec3& p : pass->path_cell_mm)
+        if (!p.allFinite()) return refuse(kOutOfRange);
+      for (const double v : pass->speed_mm_s)
+        if (!(v > 0 && v < 1000)) return refuse(kOutOfRange);
+      StoredPass stored;
+      stored.record = pass_record(words);
       stored.crc = drivers::crc32_registers(stored.record);
-      stored.pass = std::move(pass);
+      stored.pass = std::move(*pass);
       bank_.set_raw("last_stored_pass", static_cast<std::uint32_t>(index));
       bank_.set_raw("last_stored_pass_crc32", stored.crc);
       passes_[index] = std::move(stored);
