@@ -85,5 +85,22 @@ target_compile_definitions(bench_pose_search PRIVATE HULLFORM_DATA_DIR="${HULLFO
 hf_project_options(bench_pose_search)
 list(APPEND _hf_benches bench_pose_search)
 
+# bench/sim_cell: one iteration against `hullform-sim serve` over loopback Modbus (scan, plan,
+# upload, heat), in wall seconds. It shares hullform-sim's scenario reader and plant setup.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBMODBUS REQUIRED IMPORTED_TARGET libmodbus)
+set(_hf_sim_dir ${PROJECT_SOURCE_DIR}/tools/hullform-sim)
+add_executable(bench_sim_cell sim_cell.cpp ${_hf_sim_dir}/scenario.cpp ${_hf_sim_dir}/plant_setup.cpp)
+set_target_properties(bench_sim_cell PROPERTIES OUTPUT_NAME sim_cell)
+target_include_directories(bench_sim_cell PRIVATE ${_hf_sim_dir})
+target_link_libraries(bench_sim_cell PRIVATE hullform::cycle hullform::plant hullform::io
+  hullform::config hullform::sim_cell hullform::register_map PkgConfig::LIBMODBUS
+  nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_sim_cell PRIVATE HULLFORM_SIM="$<TARGET_FILE:hullform-sim>"
+  HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}" HULLFORM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(bench_sim_cell hullform-sim)
+hf_project_options(bench_sim_cell)
+list(APPEND _hf_benches bench_sim_cell)
+
 # Every bench program built, for `cmake --build ... --target bench` and scripts/bench.
 add_custom_target(bench DEPENDS ${_hf_benches})

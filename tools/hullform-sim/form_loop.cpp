@@ -18,19 +18,6 @@
 namespace hullform::sim {
 namespace {
 
-// The controller's side of the scenario: what the cell knows about the plate and its scanner.
-cycle::CycleOptions cycle_options(const Scenario& s, int iterations, int threads) {
-  cycle::CycleOptions o;
-  o.tolerance.max_mm = s.tolerance_max_mm;
-  o.tolerance.rms_mm = s.tolerance_rms_mm;
-  o.max_iterations = iterations;
-  o.scanner_noise_mm = s.noise_mm;
-  o.fit_ctrl = s.fit_ctrl;
-  o.plate_id = s.name;
-  o.threads = threads;
-  return o;
-}
-
 IterationRow row_of(const cycle::StepResult& step, std::size_t scan_points) {
   const cycle::Acceptance& acceptance = step.comparison.acceptance;
   IterationRow row;

@@ -51,4 +51,16 @@ Result<plant::Plant> make_plant(const Scenario& s, const cycle::PreparedPlate& d
   return made;
 }
 
+cycle::CycleOptions cycle_options(const Scenario& s, int iterations, int threads) {
+  cycle::CycleOptions o;
+  o.tolerance.max_mm = s.tolerance_max_mm;
+  o.tolerance.rms_mm = s.tolerance_rms_mm;
+  o.max_iterations = iterations;
+  o.scanner_noise_mm = s.noise_mm;
+  o.fit_ctrl = s.fit_ctrl;
+  o.plate_id = s.name;
+  o.threads = threads;
+  return o;
+}
+
 }  // namespace hullform::sim

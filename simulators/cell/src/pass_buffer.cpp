@@ -16,8 +16,9 @@ struct BufferEntries {
 
 Result<BufferEntries> buffer_entries(const RegisterMap& head) {
   BufferEntries e;
-  for (auto [name, slot] : {std::pair{"pass_power_kw", &e.power}, std::pair{"pass_path_mm", &e.path},
-                            std::pair{"pass_speed_mm_s", &e.speed}}) {
+  for (auto [name, slot] :
+       {std::pair{"pass_power_kw", &e.power}, std::pair{"pass_path_mm", &e.path},
+        std::pair{"pass_speed_mm_s", &e.speed}}) {
     auto found = head.get(name);
     if (!found) return tl::unexpected(found.error());
     *slot = *found;
@@ -39,10 +40,10 @@ Result<PassRegisters> encode_pass(const RegisterMap& head, const forming::Heatin
   if (!entries) return tl::unexpected(entries.error());
   const auto points = static_cast<int>(pass.path_cell_mm.size());
   if (points < 2 || points > entries->path->count / 3) {
-    return make_error(ErrorCode::InvalidInput,
-                      "pass " + std::to_string(pass.index) + " has " + std::to_string(points) +
-                          " vertices; the head's buffer takes 2 to " +
-                          std::to_string(entries->path->count / 3));
+    return make_error(ErrorCode::InvalidInput, "pass " + std::to_string(pass.index) + " has " +
+                                                   std::to_string(points) +
+                                                   " vertices; the head's buffer takes 2 to " +
+                                                   std::to_string(entries->path->count / 3));
   }
   if (static_cast<int>(pass.speed_mm_s.size()) != points - 1) {
     return make_error(ErrorCode::InvalidInput, "pass " + std::to_string(pass.index) + " has " +
@@ -78,15 +79,14 @@ Result<forming::HeatingPass> decode_pass(const RegisterMap& head, const PassRegi
   if (points < 1) return make_error(ErrorCode::InvalidInput, "pass_point_count is 0");
   const Register path_entry = first(*entries->path, 3 * points);
   const Register speed_entry = first(*entries->speed, points - 1);
-  auto power = drivers::decode_numbers(head, *entries->power, words.power_kw,
-                                       entries->power->address);
+  auto power =
+      drivers::decode_numbers(head, *entries->power, words.power_kw, entries->power->address);
   if (!power) return tl::unexpected(power.error());
   auto path = drivers::decode_numbers(head, path_entry, words.path_mm, path_entry.address);
   if (!path) return tl::unexpected(path.error());
   forming::HeatingPass pass;
   if (points > 1) {
-    auto speeds =
-        drivers::decode_numbers(head, speed_entry, words.speed_mm_s, speed_entry.address);
+    auto speeds = drivers::decode_numbers(head, speed_entry, words.speed_mm_s, speed_entry.address);
     if (!speeds) return tl::unexpected(speeds.error());
     pass.speed_mm_s = std::move(*speeds);
   }

@@ -90,8 +90,7 @@ Result<void> write_plant_state(const std::filesystem::path& dir, const plant::Pl
   auto rows = nlohmann::ordered_json::array();
   for (int r = 0; r < 4; ++r) rows.push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
   state["cell_from_plate"] = rows;
-  return write_file(dir, "state.json",
-                    [&](std::ofstream& out) { out << state.dump(2) << '\n'; });
+  return write_file(dir, "state.json", [&](std::ofstream& out) { out << state.dump(2) << '\n'; });
 }
 
 }  // namespace hullform::sim_cell
