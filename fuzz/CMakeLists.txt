@@ -33,3 +33,8 @@ hf_add_fuzzer(fuzz_scenario SRCS ${PROJECT_SOURCE_DIR}/tools/hullform-sim/scenar
 target_include_directories(fuzz_scenario PRIVATE ${PROJECT_SOURCE_DIR}/tools/hullform-sim)
 # The scenario's default register maps, as hullform-sim has them.
 target_compile_definitions(fuzz_scenario PRIVATE HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}")
+# The fault-script reader of the simulated cell; its source is compiled in (instrumented),
+# without the cell's servers.
+hf_add_fuzzer(fuzz_fault_script SRCS ${PROJECT_SOURCE_DIR}/simulators/cell/src/faults.cpp
+  DEPS hullform::config nlohmann_json::nlohmann_json)
+target_include_directories(fuzz_fault_script PRIVATE ${PROJECT_SOURCE_DIR}/simulators/cell/include)
