@@ -16,9 +16,9 @@
 #include <algorithm>
 #include <array>
 #include <cerrno>
-#include <csignal>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -85,8 +85,8 @@ class Device {
   double number(const char* name) { return numbers(name).front(); }
   void write_words(const char* name, const std::vector<std::uint16_t>& w) {
     const Register& r = reg(name);
-    auto blocks = hullform::drivers::split_transfer(
-        r.table, hullform::drivers::Transfer::write, r.address, static_cast<int>(w.size()));
+    auto blocks = hullform::drivers::split_transfer(r.table, hullform::drivers::Transfer::write,
+                                                    r.address, static_cast<int>(w.size()));
     for (const auto& b : *blocks) {
       if (modbus_write_registers(ctx_, b.address, b.count, w.data() + (b.address - r.address)) !=
           b.count)
@@ -189,8 +189,8 @@ int run(const std::string& scenario_file, double time_scale) {
   if (!scenario) throw std::runtime_error(scenario.error().message);
   auto design = hullform::sim::prepare_design(*scenario);
   if (!design) throw std::runtime_error(design.error().message);
-  const fs::path dir = fs::temp_directory_path() / ("hullform-bench-sim-cell-" +
-                                                    std::to_string(getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("hullform-bench-sim-cell-" + std::to_string(getpid()));
   fs::create_directories(dir);
   const auto t_launch = Clock::now();
   Server server(scenario_file, time_scale, dir);
@@ -213,8 +213,9 @@ int run(const std::string& scenario_file, double time_scale) {
   gantry.write("scan_line_spacing_mm", scenario->spacing_mm);
   gantry.write("scan_point_spacing_mm", scenario->spacing_mm);
   // As the gantry times it: profiles along X, one every line spacing in Y.
-  const double scan_sim_s = (std::floor((box[3] - box[1] + 2 * margin_mm) / scenario->spacing_mm) + 1) *
-                            (box[2] - box[0] + 2 * margin_mm) / scenario->scan_speed_mm_s;
+  const double scan_sim_s =
+      (std::floor((box[3] - box[1] + 2 * margin_mm) / scenario->spacing_mm) + 1) *
+      (box[2] - box[0] + 2 * margin_mm) / scenario->scan_speed_mm_s;
   const auto t_scan = Clock::now();
   gantry.command(4);
   if (gantry.wait_result(600) != 2) throw std::runtime_error("scan failed");
@@ -226,8 +227,8 @@ int run(const std::string& scenario_file, double time_scale) {
   // Plan the first job from the scan, as hullformd's cycle would.
   const auto t_plan = Clock::now();
   hullform::cycle::CycleState state;
-  auto stepped = hullform::cycle::step(*design, state, points,
-                                       hullform::sim::cycle_options(*scenario, 1, 0));
+  auto stepped =
+      hullform::cycle::step(*design, state, points, hullform::sim::cycle_options(*scenario, 1, 0));
   if (!stepped) throw std::runtime_error(stepped.error().message);
   if (!stepped->plan || stepped->plan->job.passes.empty())
     throw std::runtime_error("the first scan planned no passes");
@@ -275,8 +276,9 @@ int run(const std::string& scenario_file, double time_scale) {
   std::printf("  plan (cycle step) %6.2f s wall (%zu passes, %.1f min of heating)\n", plan_s,
               job.passes.size(), job.heating_time_s() / 60);
   std::printf("  upload + verify   %6.2f s wall\n", upload_s);
-  std::printf("  heating           %6.2f s wall (%.0f simulated s; the plant's solves run beside)\n",
-              heat_s, job.heating_time_s());
+  std::printf(
+      "  heating           %6.2f s wall (%.0f simulated s; the plant's solves run beside)\n",
+      heat_s, job.heating_time_s());
   std::printf("iteration: %.2f s wall (target <= 10 s)\n", total_s);
   fs::remove_all(dir);
   return 0;

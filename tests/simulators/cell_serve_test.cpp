@@ -435,8 +435,10 @@ TEST_F(CellServe, AResentCommandWithTheSameSequenceNumberRunsOnce) {
   for (const auto& e : server_->events()) {
     if (e["event"] == "pass_started" && e["job_id"] == 9 && e["pass"] == 0) ++started;
     if (e["event"] == "pass_done" && e["job_id"] == 9 && e["pass"] == 0) ++done;
-    if (e["event"] == "command" && e["seq"] == start_seq && e["outcome"] == "duplicate")
+    if (e["event"] == "command" && e["seq"] == start_seq && e["outcome"] == "duplicate") {
       ++duplicates;
+      EXPECT_EQ(e["name"], "start");  // the first word of head.yaml's label for code 5
+    }
   }
   EXPECT_EQ(started, 1);
   EXPECT_EQ(done, 1);

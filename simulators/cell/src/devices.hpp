@@ -6,6 +6,7 @@
 #include <chrono>
 #include <map>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "events.hpp"
@@ -51,8 +52,10 @@ struct LinkFaults {
 
 class Device {
  public:
-  Device(drivers::RegisterMap map, CellContext& context, const char* name)
-      : bank_(std::move(map)), context_(context), name_(name) {}
+  /// Command names come from the map's labels of `command` (their first word: "reset",
+  /// "begin", "scan", ...).
+  Device(drivers::RegisterMap map, CellContext& context, const char* name,
+         const CellOptions& options);
   virtual ~Device() = default;
   [[nodiscard]] RegisterBank& bank() { return bank_; }
   [[nodiscard]] const char* name() const { return name_; }
@@ -68,8 +71,8 @@ class Device {
   virtual void estop(double for_s, WallClock::time_point now) = 0;
   virtual void power_cycle() = 0;
   LinkFaults link;
-  /// The name of a command code, for the event log.
-  [[nodiscard]] virtual const char* command_name(int code) const = 0;
+  /// The name of a command code, for the event log; "unknown" for a code the map does not list.
+  [[nodiscard]] const std::string& command_name(int code) const;
   void emit(const char* event,
             const nlohmann::ordered_json& fields = nlohmann::ordered_json::object()) {
     context_.events->emit(context_.sim_s, name_, event, fields);
@@ -80,6 +83,18 @@ class Device {
   /// write covered it); a resend of the acknowledged number is logged as a duplicate.
   bool new_command(const RequestRange& range);
   void acknowledge(std::uint16_t seq, int result, int reason);
+  /// Acknowledges `seq` as refused (result 3) or accepted with `result`, and logs the command.
+  void refuse(int command, std::uint16_t seq, int reason);
+  void accept(int command, std::uint16_t seq, int result);
+  /// Power-on: every register 0, then the identity and the comms watchdog's default.
+  void power_on_identity();
+  /// What every tick does first: the device's own heartbeat every 100 ms of wall time, the
+  /// e-stop chain closing again when its time is up (the alarm stays latched until a reset).
+  /// `state` becomes `alarm_state` then.
+  void tick_heartbeat_and_estop(double dt_sim_s, WallClock::time_point now, int& state,
+                                int alarm_state);
+  /// True once when the host heartbeat went stale (logged as heartbeat_lost).
+  bool heartbeat_just_lost(WallClock::time_point now);
   [[nodiscard]] std::string reason_text(int reason) const;
   void heartbeat_written(const RequestRange& range, WallClock::time_point now);
   void latch_alarm(int bit, const std::string& text);
@@ -89,6 +104,8 @@ class Device {
   RegisterBank bank_;
   CellContext& context_;
   const char* name_;
+  const CellOptions& options_;
+  std::map<int, std::string> command_names_;
   Watchdog watchdog_;
   std::optional<WallClock::time_point> estop_until_;  ///< the e-stop chain is open until then
   std::uint16_t device_heartbeat_ = 0;
@@ -113,7 +130,6 @@ class Gantry final : public Device {
   void power_on();
   void after_write(const RequestRange& range, WallClock::time_point now) override;
   void tick(double dt_sim_s, WallClock::time_point now) override;
-  [[nodiscard]] const char* command_name(int code) const override;
   void raise_alarm(int code) override;
   void estop(double for_s, WallClock::time_point now) override;
   void power_cycle() override;
@@ -138,7 +154,10 @@ class Gantry final : public Device {
   void publish_status();
   void stop_motion(int reason, const char* why);
 
-  const CellOptions& options_;
+  [[nodiscard]] bool busy() const {
+    return state_ == homing || state_ == moving || state_ == scanning;
+  }
+
   int state_ = not_homed;
   bool homed_ = false;
   double x_mm_ = 0, y_mm_ = 0;
@@ -169,7 +188,6 @@ class Head final : public Device {
   void power_on();
   void after_write(const RequestRange& range, WallClock::time_point now) override;
   void tick(double dt_sim_s, WallClock::time_point now) override;
-  [[nodiscard]] const char* command_name(int code) const override;
   void raise_alarm(int code) override;
   void estop(double for_s, WallClock::time_point now) override;
   void power_cycle() override;
@@ -204,7 +222,6 @@ class Head final : public Device {
   void end_run(int result, int reason);
   void publish_status(WallClock::time_point now);
 
-  const CellOptions& options_;
   int state_ = idle;
   bool verified_ = false;
   std::uint32_t job_id_ = 0;

@@ -9,7 +9,7 @@ namespace {
 
 // Command and result codes of gantry.yaml.
 constexpr int kReset = 1, kHome = 2, kMove = 3, kScan = 4, kStop = 5, kPark = 6;
-constexpr int kBusy = 1, kDone = 2, kRefused = 3, kFailed = 4;
+constexpr int kBusy = 1, kDone = 2, kFailed = 4;
 constexpr int kUnknown = 1, kNotAllowed = 2, kOutOfRange = 3, kAlarmLatched = 5, kNotHomed = 6,
               kStoppedByCommand = 11, kHeartbeatLost = 12;
 constexpr int kAlarmHeartbeat = 1;
@@ -33,35 +33,12 @@ bool in_travel(double x, double y) {
 }  // namespace
 
 Gantry::Gantry(drivers::RegisterMap map, CellContext& context, const CellOptions& options)
-    : Device(std::move(map), context, "gantry"), options_(options) {
+    : Device(std::move(map), context, "gantry", options) {
   power_on();
 }
 
-const char* Gantry::command_name(int code) const {
-  switch (code) {
-    case kReset:
-      return "reset";
-    case kHome:
-      return "home";
-    case kMove:
-      return "move";
-    case kScan:
-      return "scan";
-    case kStop:
-      return "stop";
-    case kPark:
-      return "park";
-    default:
-      return "unknown";
-  }
-}
-
 void Gantry::power_on() {
-  bank_.clear();
-  bank_.set_text("device_name", bank_.map().device);
-  bank_.set_raw("map_version", 1);
-  bank_.set_raw("firmware_version", 100);
-  bank_.set_raw("watchdog_timeout_ms", static_cast<std::uint32_t>(options_.watchdog_timeout_ms));
+  power_on_identity();
   bank_.set_raw("scan_points_per_page",
                 static_cast<std::uint32_t>(bank_.entry("scan_page_profile").count));
   state_ = not_homed;
@@ -75,14 +52,13 @@ void Gantry::power_on() {
 
 void Gantry::publish_status() {
   bank_.set_raw("state", static_cast<std::uint32_t>(state_));
-  const bool busy = state_ == homing || state_ == moving || state_ == scanning;
   const bool ready = scans_done_ > 0 && state_ != scanning;
   const bool alarm_on = bank_.raw("alarm_word") != 0;
   const bool fresh =
       watchdog_.fresh(WallClock::now(), static_cast<int>(bank_.raw("watchdog_timeout_ms")));
   std::uint32_t status = 0;
   if (homed_) status |= 1u << 0;
-  if (busy) status |= 1u << 1;
+  if (busy()) status |= 1u << 1;
   if (ready) status |= 1u << 2;
   if (!estop_until_) status |= 1u << 3;  // e-stop chain closed
   if (alarm_on) status |= 1u << 4;
@@ -90,7 +66,7 @@ void Gantry::publish_status() {
   bank_.set_raw("status_word", status);
   bank_.set_bit("estop_ok", !estop_until_);
   bank_.set_bit("homed", homed_);
-  bank_.set_bit("busy", busy);
+  bank_.set_bit("busy", busy());
   bank_.set_bit("scan_ready", ready);
   bank_.set_bit("alarm_active", alarm_on);
   bank_.set_number("position_x_mm", x_mm_);
@@ -108,56 +84,43 @@ void Gantry::after_write(const RequestRange& range, WallClock::time_point now) {
 }
 
 void Gantry::act(int command, std::uint16_t seq) {
-  auto refuse = [&](int reason) {
-    acknowledge(seq, kRefused, reason);
-    emit("command", {{"name", command_name(command)},
-                     {"seq", seq},
-                     {"outcome", "refused"},
-                     {"reason", reason_text(reason)}});
-  };
-  auto accept = [&](int result) {
-    acknowledge(seq, result, 0);
-    emit("command",
-         {{"name", command_name(command)}, {"seq", seq}, {"outcome", "accepted"}, {"reason", ""}});
-  };
-  const bool busy = state_ == homing || state_ == moving || state_ == scanning;
-  if (command < kReset || command > kPark) return refuse(kUnknown);
+  if (command < kReset || command > kPark) return refuse(command, seq, kUnknown);
   if (command == kReset) {
     const int timeout = static_cast<int>(bank_.raw("watchdog_timeout_ms"));
     std::uint16_t keep = watchdog_.fresh(WallClock::now(), timeout) ? 0 : (1u << kAlarmHeartbeat);
     if (estop_until_) keep |= 1u;
     clear_alarms(keep);
     if (bank_.raw("alarm_word") == 0 && state_ == alarm) state_ = homed_ ? idle : not_homed;
-    return accept(kDone);
+    return accept(command, seq, kDone);
   }
   if (command == kStop) {
-    if (busy) stop_motion(kStoppedByCommand, "stopped by command");
-    return accept(kDone);
+    if (busy()) stop_motion(kStoppedByCommand, "stopped by command");
+    return accept(command, seq, kDone);
   }
-  if (estop_until_) return refuse(4);
-  if (bank_.raw("alarm_word") != 0) return refuse(kAlarmLatched);
-  if (busy) return refuse(kNotAllowed);
+  if (estop_until_) return refuse(command, seq, 4);
+  if (bank_.raw("alarm_word") != 0) return refuse(command, seq, kAlarmLatched);
+  if (busy()) return refuse(command, seq, kNotAllowed);
   running_seq_ = seq;
   if (command == kHome) {
     target_x_mm_ = 0;
     target_y_mm_ = 0;
     speed_mm_s_ = options_.rapid_speed_mm_s;
     state_ = homing;
-    return accept(kBusy);
+    return accept(command, seq, kBusy);
   }
-  if (!homed_) return refuse(kNotHomed);
+  if (!homed_) return refuse(command, seq, kNotHomed);
   if (command == kMove || command == kPark) {
     const double x = command == kMove ? bank_.number("move_x_mm") : kParkXMm;
     const double y = command == kMove ? bank_.number("move_y_mm") : kParkYMm;
     const double speed = command == kMove ? bank_.number("move_speed_mm_s") : 0.0;
     if (!std::isfinite(x) || !std::isfinite(y) || !in_travel(x, y) || !(speed >= 0))
-      return refuse(kOutOfRange);
+      return refuse(command, seq, kOutOfRange);
     target_x_mm_ = x;
     target_y_mm_ = y;
     speed_mm_s_ =
         speed > 0 ? std::min(speed, options_.rapid_speed_mm_s) : options_.rapid_speed_mm_s;
     state_ = moving;
-    return accept(kBusy);
+    return accept(command, seq, kBusy);
   }
   // Scan.
   ScanRequest r;
@@ -172,7 +135,7 @@ void Gantry::act(int command, std::uint16_t seq) {
                   in_travel(r.x0_mm, r.y0_mm) && in_travel(r.x1_mm, r.y1_mm) &&
                   r.line_spacing_mm >= 1 && r.line_spacing_mm <= 200 && r.point_spacing_mm >= 1 &&
                   r.point_spacing_mm <= 200;
-  if (!ok) return refuse(kOutOfRange);
+  if (!ok) return refuse(command, seq, kOutOfRange);
   r.seed = options_.seed * 1000 + static_cast<std::uint64_t>(scans_started_);
   ++scans_started_;
   // Profiles run along X, one every line spacing in Y.
@@ -183,7 +146,7 @@ void Gantry::act(int command, std::uint16_t seq) {
   scan_pending_.reset();
   state_ = scanning;
   bank_.set_number("scan_progress", 0.0);
-  accept(kBusy);
+  accept(command, seq, kBusy);
   emit("scan_started", {{"x0_mm", r.x0_mm},
                         {"y0_mm", r.y0_mm},
                         {"x1_mm", r.x1_mm},
@@ -194,18 +157,16 @@ void Gantry::act(int command, std::uint16_t seq) {
 }
 
 void Gantry::raise_alarm(int code) {
-  const bool busy = state_ == homing || state_ == moving || state_ == scanning;
   const std::string text = drivers::label_text(bank_.entry("alarm_first_out"), code);
-  if (busy) stop_motion(kAlarmLatched, text.c_str());
+  if (busy()) stop_motion(kAlarmLatched, text.c_str());
   latch_alarm(code - 1, text);
   if (state_ != estopped) state_ = alarm;
   publish_status();
 }
 
 void Gantry::estop(double for_s, WallClock::time_point now) {
-  const bool busy = state_ == homing || state_ == moving || state_ == scanning;
   emit("estop", {{"for_s", for_s}});
-  if (busy) stop_motion(4, "e-stop");
+  if (busy()) stop_motion(4, "e-stop");
   latch_alarm(0, "e-stop");
   state_ = estopped;
   estop_until_ =
@@ -247,22 +208,9 @@ void Gantry::scan_computed(ScanPoints points) {
 }
 
 void Gantry::tick(double dt_sim_s, WallClock::time_point now) {
-  // The controller's own heartbeat, every 100 ms of wall time.
-  heartbeat_clock_s_ += dt_sim_s / context_.time_scale;
-  if (heartbeat_clock_s_ >= 0.1) {
-    heartbeat_clock_s_ = 0;
-    bank_.set_raw("device_heartbeat", ++device_heartbeat_);
-  }
-  if (estop_until_ && now >= *estop_until_) {
-    estop_until_.reset();
-    state_ = alarm;  // the chain is closed again; the alarm stays latched until a reset
-  }
-  const int timeout = static_cast<int>(bank_.raw("watchdog_timeout_ms"));
-  const bool busy = state_ == homing || state_ == moving || state_ == scanning;
-  if (watchdog_.ever_changed && !watchdog_.fresh(now, timeout) && !watchdog_.lost_reported) {
-    watchdog_.lost_reported = true;
-    emit("heartbeat_lost", {{"timeout_ms", timeout}});
-    if (busy) {
+  tick_heartbeat_and_estop(dt_sim_s, now, state_, alarm);
+  if (heartbeat_just_lost(now)) {
+    if (busy()) {
       stop_motion(kHeartbeatLost, "host heartbeat lost");
       latch_alarm(kAlarmHeartbeat, "host heartbeat lost");
       state_ = alarm;

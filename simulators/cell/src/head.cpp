@@ -9,7 +9,7 @@ namespace {
 
 // Command, result and reason codes of head.yaml.
 constexpr int kReset = 1, kBegin = 2, kStore = 3, kVerify = 4, kStart = 5, kStop = 6, kAbort = 7;
-constexpr int kBusy = 1, kDone = 2, kRefused = 3, kFailed = 4;
+constexpr int kBusy = 1, kDone = 2, kFailed = 4;
 constexpr int kUnknown = 1, kNotAllowed = 2, kOutOfRange = 3, kAlarmLatched = 5, kNotVerified = 7,
               kCrcMismatch = 8, kNoPermission = 9, kIncomplete = 10, kStoppedByCommand = 11,
               kHeartbeatLost = 12;
@@ -19,37 +19,12 @@ constexpr std::uint32_t kNone16 = 65535;
 }  // namespace
 
 Head::Head(drivers::RegisterMap map, CellContext& context, const CellOptions& options)
-    : Device(std::move(map), context, "head"), options_(options) {
+    : Device(std::move(map), context, "head", options) {
   power_on();
 }
 
-const char* Head::command_name(int code) const {
-  switch (code) {
-    case kReset:
-      return "reset";
-    case kBegin:
-      return "begin_job";
-    case kStore:
-      return "store_pass";
-    case kVerify:
-      return "verify";
-    case kStart:
-      return "start";
-    case kStop:
-      return "stop";
-    case kAbort:
-      return "abort";
-    default:
-      return "unknown";
-  }
-}
-
 void Head::power_on() {
-  bank_.clear();
-  bank_.set_text("device_name", bank_.map().device);
-  bank_.set_raw("map_version", 1);
-  bank_.set_raw("firmware_version", 100);
-  bank_.set_raw("watchdog_timeout_ms", static_cast<std::uint32_t>(options_.watchdog_timeout_ms));
+  power_on_identity();
   bank_.set_raw("last_stored_pass", kNone16);
   bank_.set_raw("last_done_pass", kNone16);
   bank_.set_raw("interrupted_pass", kNone16);
@@ -104,18 +79,6 @@ void Head::after_write(const RequestRange& range, WallClock::time_point now) {
 }
 
 void Head::act(int command, std::uint16_t seq, WallClock::time_point now) {
-  auto refuse = [&](int reason) {
-    acknowledge(seq, kRefused, reason);
-    emit("command", {{"name", command_name(command)},
-                     {"seq", seq},
-                     {"outcome", "refused"},
-                     {"reason", reason_text(reason)}});
-  };
-  auto accept = [&](int result) {
-    acknowledge(seq, result, 0);
-    emit("command",
-         {{"name", command_name(command)}, {"seq", seq}, {"outcome", "accepted"}, {"reason", ""}});
-  };
   const bool running = run_pass_ >= 0;
   const int timeout = static_cast<int>(bank_.raw("watchdog_timeout_ms"));
   switch (command) {
@@ -126,24 +89,24 @@ void Head::act(int command, std::uint16_t seq, WallClock::time_point now) {
       clear_alarms(keep);
       if (bank_.raw("alarm_word") == 0 && state_ == alarm)
         state_ = verified_ ? ready : (job_id_ ? loading : idle);
-      return accept(kDone);
+      return accept(command, seq, kDone);
     }
     case kStop:
       if (running) interrupt("stopped by command", -1, kStoppedByCommand);
-      return accept(kDone);
+      return accept(command, seq, kDone);
     case kAbort:
       if (running) interrupt("aborted", -1, kStoppedByCommand);
       passes_.clear();
       job_id_ = 0;
       verified_ = false;
       if (state_ != alarm) state_ = idle;
-      return accept(kDone);
+      return accept(command, seq, kDone);
     case kBegin: {
-      if (running) return refuse(kNotAllowed);
-      if (bank_.raw("alarm_word") != 0) return refuse(kAlarmLatched);
+      if (running) return refuse(command, seq, kNotAllowed);
+      if (bank_.raw("alarm_word") != 0) return refuse(command, seq, kAlarmLatched);
       const std::uint32_t id = bank_.raw("job_id");
       const int count = static_cast<int>(bank_.raw("job_pass_count"));
-      if (id == 0 || count < 1 || count > 500) return refuse(kOutOfRange);
+      if (id == 0 || count < 1 || count > 500) return refuse(command, seq, kOutOfRange);
       job_id_ = id;
       job_pass_count_ = count;
       passes_.clear();
@@ -152,10 +115,10 @@ void Head::act(int command, std::uint16_t seq, WallClock::time_point now) {
       bank_.set_raw("last_stored_pass", kNone16);
       bank_.set_raw("last_stored_pass_crc32", 0);
       state_ = loading;
-      return accept(kDone);
+      return accept(command, seq, kDone);
     }
     case kStore: {
-      if (running || job_id_ == 0) return refuse(kNotAllowed);
+      if (running || job_id_ == 0) return refuse(command, seq, kNotAllowed);
       const auto& path_entry = bank_.entry("pass_path_mm");
       const int index = static_cast<int>(bank_.raw("pass_index"));
       const int points = static_cast<int>(bank_.raw("pass_point_count"));
@@ -163,7 +126,7 @@ void Head::act(int command, std::uint16_t seq, WallClock::time_point now) {
       const double power = bank_.number("pass_power_kw");
       if (index >= job_pass_count_ || points < 2 || points > path_entry.count / 3 || side > 1 ||
           !(power >= 0 && power <= 1000))
-        return refuse(kOutOfRange);
+        return refuse(command, seq, kOutOfRange);
       // The buffer as the map's header describes it, decoded by the map's codec.
       PassRegisters words;
       words.index = static_cast<std::uint16_t>(index);
@@ -175,11 +138,11 @@ void Head::act(int command, std::uint16_t seq, WallClock::time_point now) {
       const auto speed_words = bank_.words("pass_speed_mm_s");
       words.speed_mm_s.assign(speed_words.begin(), speed_words.begin() + (points - 1) * 2);
       auto pass = decode_pass(bank_.map(), words);
-      if (!pass) return refuse(kOutOfRange);
+      if (!pass) return refuse(command, seq, kOutOfRange);
       for (const Vec3& p : pass->path_cell_mm)
-        if (!p.allFinite()) return refuse(kOutOfRange);
+        if (!p.allFinite()) return refuse(command, seq, kOutOfRange);
       for (const double v : pass->speed_mm_s)
-        if (!(v > 0 && v < 1000)) return refuse(kOutOfRange);
+        if (!(v > 0 && v < 1000)) return refuse(command, seq, kOutOfRange);
       StoredPass stored;
       stored.record = pass_record(words);
       stored.crc = drivers::crc32_registers(stored.record);
@@ -189,44 +152,45 @@ void Head::act(int command, std::uint16_t seq, WallClock::time_point now) {
       passes_[index] = std::move(stored);
       verified_ = false;
       state_ = loading;
-      return accept(kDone);
+      return accept(command, seq, kDone);
     }
     case kVerify: {
-      if (running || job_id_ == 0) return refuse(kNotAllowed);
+      if (running || job_id_ == 0) return refuse(command, seq, kNotAllowed);
       if (static_cast<int>(passes_.size()) != job_pass_count_) {
         emit("job_refused", {{"job_id", job_id_}, {"reason", reason_text(kIncomplete)}});
-        return refuse(kIncomplete);
+        return refuse(command, seq, kIncomplete);
       }
       if (bank_.raw("job_crc32") != job_crc()) {
         emit("job_refused", {{"job_id", job_id_}, {"reason", reason_text(kCrcMismatch)}});
-        return refuse(kCrcMismatch);
+        return refuse(command, seq, kCrcMismatch);
       }
       verified_ = true;
       state_ = ready;
-      accept(kDone);
+      accept(command, seq, kDone);
       emit("job_uploaded", {{"job_id", job_id_}, {"passes", job_pass_count_}});
       return;
     }
     case kStart: {
-      if (running) return refuse(kNotAllowed);
-      if (estop_until_) return refuse(4);
-      if (bank_.raw("alarm_word") != 0) return refuse(kAlarmLatched);
-      if (!verified_) return refuse(kNotVerified);
-      if (!bank_.bit("heater_permission")) return refuse(kNoPermission);
-      if (!watchdog_.fresh(now, timeout)) return refuse(kHeartbeatLost);
+      if (running) return refuse(command, seq, kNotAllowed);
+      if (estop_until_) return refuse(command, seq, 4);
+      if (bank_.raw("alarm_word") != 0) return refuse(command, seq, kAlarmLatched);
+      if (!verified_) return refuse(command, seq, kNotVerified);
+      if (!bank_.bit("heater_permission")) return refuse(command, seq, kNoPermission);
+      if (!watchdog_.fresh(now, timeout)) return refuse(command, seq, kHeartbeatLost);
       const int first = static_cast<int>(bank_.raw("start_pass"));
       const int count = static_cast<int>(bank_.raw("start_pass_count"));
-      if (first >= job_pass_count_ || first + count > job_pass_count_) return refuse(kOutOfRange);
+      if (first >= job_pass_count_ || first + count > job_pass_count_)
+        return refuse(command, seq, kOutOfRange);
       run_seq_ = seq;
       run_last_ = count == 0 ? job_pass_count_ - 1 : first + count - 1;
       bank_.set_raw("run_job_id", job_id_);
       passes_done_ = passes_done_;
-      accept(kBusy);
+      accept(command, seq, kBusy);
       start_pass(first);
       return;
     }
     default:
-      return refuse(kUnknown);
+      return refuse(command, seq, kUnknown);
   }
 }
 
@@ -317,21 +281,9 @@ std::vector<HeatRequest> Head::take_heat_requests() {
 }
 
 void Head::tick(double dt_sim_s, WallClock::time_point now) {
-  heartbeat_clock_s_ += dt_sim_s / context_.time_scale;
-  if (heartbeat_clock_s_ >= 0.1) {
-    heartbeat_clock_s_ = 0;
-    bank_.set_raw("device_heartbeat", ++device_heartbeat_);
-  }
-  if (estop_until_ && now >= *estop_until_) {
-    estop_until_.reset();
-    state_ = alarm;  // the chain is closed again; the alarm stays latched until a reset
-  }
-  const int timeout = static_cast<int>(bank_.raw("watchdog_timeout_ms"));
-  if (watchdog_.ever_changed && !watchdog_.fresh(now, timeout) && !watchdog_.lost_reported) {
-    watchdog_.lost_reported = true;
-    emit("heartbeat_lost", {{"timeout_ms", timeout}});
-    if (run_pass_ >= 0) interrupt("host heartbeat lost", kAlarmHeartbeat, kHeartbeatLost);
-  }
+  tick_heartbeat_and_estop(dt_sim_s, now, state_, alarm);
+  if (heartbeat_just_lost(now) && run_pass_ >= 0)
+    interrupt("host heartbeat lost", kAlarmHeartbeat, kHeartbeatLost);
   if (run_pass_ >= 0 && !bank_.bit("heater_permission"))
     interrupt("heater permission lost", kAlarmPermission, kNoPermission);
   if (run_pass_ >= 0) {
