@@ -277,7 +277,7 @@ int run(const std::string& scenario_file, double time_scale) {
               job.passes.size(), job.heating_time_s() / 60);
   std::printf("  upload + verify   %6.2f s wall\n", upload_s);
   std::printf(
-      "  heating           %6.2f s wall (%.0f simulated s; the plant's solves run beside)\n",
+      "  heating           %6.2f s wall (%.0f simulated s; a plant solve after each pass)\n",
       heat_s, job.heating_time_s());
   std::printf("iteration: %.2f s wall (target <= 10 s)\n", total_s);
   fs::remove_all(dir);
