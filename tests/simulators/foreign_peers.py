@@ -2,7 +2,7 @@
 """Foreign Modbus peers against the simulated cell: mbpoll and Debian's pymodbus read every
 register of the gantry and head maps from a running `hullform-sim serve` at the addresses
 `hullform registers MAP --json` gives, and decode the values the devices hold at power-on.
-For plc.yaml (served by hullformd, not by the simulator) a pymodbus server laid out by the map
+The head is read again as an RTU unit over a socat pty pair. For plc.yaml (served by hullformd, not by the simulator) a pymodbus server laid out by the map
 stands in for hullformd, and the two peers read back, at the documented addresses, what the
 simulator's PLC peer (`serve --plc`) writes there.
 
@@ -27,7 +27,7 @@ import threading
 import time
 
 try:
-    from pymodbus.client import ModbusTcpClient
+    from pymodbus.client import ModbusSerialClient, ModbusTcpClient
     from pymodbus.datastore import ModbusSequentialDataBlock, ModbusServerContext, ModbusSlaveContext
     from pymodbus.server import StartAsyncTcpServer
 except ImportError as error:  # pragma: no cover - depends on the machine
@@ -61,18 +61,39 @@ def load_map(hullform, path):
 
 # === The two peers' reads: raw registers (ints) or bits (0/1) of one entry
 
-def pymodbus_read(client, table, address, size):
+class Link:
+    """Where the peers reach a device: Modbus TCP on loopback, or RTU on a serial line."""
+
+    def __init__(self, port=None, serial=None, unit=1, baud=115200):
+        self.port, self.serial, self.unit, self.baud = port, serial, unit, baud
+
+    def pymodbus_client(self):
+        if self.serial:
+            return ModbusSerialClient(port=self.serial, baudrate=self.baud, parity="N", timeout=1)
+        return ModbusTcpClient("127.0.0.1", port=self.port, timeout=2)
+
+    def mbpoll_target(self):
+        if self.serial:
+            return ["-m", "rtu", "-a", str(self.unit), "-b", str(self.baud), "-P", "none",
+                    self.serial]
+        return ["-m", "tcp", "-a", str(self.unit), "-p", str(self.port), "127.0.0.1"]
+
+    def __str__(self):
+        return f"RTU {self.serial} unit {self.unit}" if self.serial else f"TCP port {self.port}"
+
+
+def pymodbus_read(client, table, address, size, unit=1):
     out = []
     for start in range(address, address + size, READ_LIMIT[table]):
         n = min(READ_LIMIT[table], address + size - start)
         if table == "holding":
-            reply = client.read_holding_registers(start, n, slave=1)
+            reply = client.read_holding_registers(start, n, slave=unit)
         elif table == "input":
-            reply = client.read_input_registers(start, n, slave=1)
+            reply = client.read_input_registers(start, n, slave=unit)
         elif table == "coil":
-            reply = client.read_coils(start, n, slave=1)
+            reply = client.read_coils(start, n, slave=unit)
         else:
-            reply = client.read_discrete_inputs(start, n, slave=1)
+            reply = client.read_discrete_inputs(start, n, slave=unit)
         if reply.isError():
             raise RuntimeError(f"pymodbus {table} {start}+{n}: {reply}")
         out += [int(v) for v in (reply.registers if table in ("holding", "input")
@@ -80,9 +101,10 @@ def pymodbus_read(client, table, address, size):
     return out
 
 
-def mbpoll(port, table, address, n, kind=""):
-    command = ["mbpoll", "-m", "tcp", "-a", "1", "-p", str(port), "-t", MBPOLL_TYPE[table] + kind,
-               "-0", "-r", str(address), "-c", str(n), "-1", "-o", "2", "127.0.0.1"]
+def mbpoll(link, table, address, n, kind=""):
+    target = link.mbpoll_target()
+    command = ["mbpoll", *target[:-1], "-t", MBPOLL_TYPE[table] + kind, "-0", "-r", str(address),
+               "-c", str(n), "-1", "-o", "2", target[-1]]
     if kind:
         command.insert(-1, "-B")
     out = subprocess.run(command, capture_output=True, text=True, timeout=20)
@@ -97,11 +119,11 @@ def mbpoll(port, table, address, n, kind=""):
     return values
 
 
-def mbpoll_read(port, table, address, size):
+def mbpoll_read(link, table, address, size):
     out = []
     for start in range(address, address + size, READ_LIMIT[table]):
         n = min(READ_LIMIT[table], address + size - start)
-        values = mbpoll(port, table, start, n)
+        values = mbpoll(link, table, start, n)
         out += [int(values[a].split()[0]) for a in range(start, start + n)]  # "65535 (-1)"
     return out
 
@@ -173,40 +195,41 @@ def stop(process):
     check(process.wait(10) == 0, "hullform-sim serve exits 0 on SIGTERM")
 
 
-def read_device(device_map, port):
+def read_device(device_map, link):
     """Every entry with both peers; the values decoded."""
-    client = ModbusTcpClient("127.0.0.1", port=port, timeout=2)
-    check(client.connect(), f"pymodbus connects to {device_map['device']}")
+    client = link.pymodbus_client()
+    check(client.connect(), f"pymodbus connects to {device_map['device']} ({link})")
     order = device_map["word_order"]
     power_on = power_on_values(device_map)
     for entry in device_map["registers"]:
         where = f"{device_map['device']} {entry['name']} ({entry['table']} {entry['address']}" \
-                f"+{entry['size']})"
+                f"+{entry['size']}, {link})"
         if entry["name"] == "device_heartbeat":
-            first = pymodbus_read(client, entry["table"], entry["address"], 1)[0]
+            first = pymodbus_read(client, entry["table"], entry["address"], 1, link.unit)[0]
             time.sleep(0.35)
-            second = mbpoll_read(port, entry["table"], entry["address"], 1)[0]
+            second = mbpoll_read(link, entry["table"], entry["address"], 1)[0]
             check(first != second, f"{where}: changes (read {first}, then {second})")
             continue
-        by_pymodbus = pymodbus_read(client, entry["table"], entry["address"], entry["size"])
-        by_mbpoll = mbpoll_read(port, entry["table"], entry["address"], entry["size"])
+        by_pymodbus = pymodbus_read(client, entry["table"], entry["address"], entry["size"],
+                                    link.unit)
+        by_mbpoll = mbpoll_read(link, entry["table"], entry["address"], entry["size"])
         check(by_pymodbus == by_mbpoll, f"{where}: pymodbus and mbpoll read the same registers")
         value = decode(entry, by_pymodbus, order)
         check(value == expected_of(entry, power_on),
               f"{where}: power-on value {value!r:.80}, expected {expected_of(entry, power_on)!r:.80}")
         if entry["type"] == "f32" and order == "big":
-            floats = mbpoll(port, entry["table"], entry["address"], min(entry["count"], 62), ":float")
+            floats = mbpoll(link, entry["table"], entry["address"], min(entry["count"], 62), ":float")
             check([float(floats[entry["address"] + 2 * i]) for i in range(min(entry["count"], 62))]
                   == value[:62], f"{where}: mbpoll's own big-endian float decoding agrees")
     # One register past the device's last entry of a table is outside the map: exception 02.
     last_input = max(e["address"] + e["size"] for e in device_map["registers"]
                      if e["table"] == "input")
-    reply = client.read_input_registers(last_input, 1, slave=1)
+    reply = client.read_input_registers(last_input, 1, slave=link.unit)
     check(reply.isError() and getattr(reply, "exception_code", None) == 2,
           f"{device_map['device']}: input {last_input}, past the map, answers exception 02")
     client.close()
-    print(f"foreign_peers: {device_map['device']}: {len(device_map['registers'])} entries read "
-          f"by pymodbus and mbpoll")
+    print(f"foreign_peers: {device_map['device']} ({link}): {len(device_map['registers'])} entries "
+          "read by pymodbus and mbpoll")
 
 
 # === plc.yaml: a pymodbus server laid out by the map, as hullformd will serve it
@@ -262,7 +285,7 @@ def check_plc(args, work):
         return decode(entry, words, plc_map["word_order"])
 
     by_pymodbus = lambda e: values(e, lambda t, a, n: pymodbus_read(client, t, a, n))
-    by_mbpoll = lambda e: values(e, lambda t, a, n: mbpoll_read(port, t, a, n))
+    by_mbpoll = lambda e: values(e, lambda t, a, n: mbpoll_read(Link(port), t, a, n))
     until = time.time() + 10
     while time.time() < until and any(by_pymodbus(regs[n]) != v for n, v in expected.items()):
         time.sleep(0.1)
@@ -280,7 +303,7 @@ def check_plc(args, work):
         if entry["name"] in ("plc_heartbeat", "host_heartbeat"):
             continue
         a = pymodbus_read(client, entry["table"], entry["address"], entry["size"])
-        b = mbpoll_read(port, entry["table"], entry["address"], entry["size"])
+        b = mbpoll_read(Link(port), entry["table"], entry["address"], entry["size"])
         check(a == b, f"cell-plc {entry['name']}: pymodbus and mbpoll read the same registers")
     client.close()
     stop(process)
@@ -289,6 +312,31 @@ def check_plc(args, work):
     print(f"foreign_peers: cell-plc: {len(plc_map['registers'])} entries read by pymodbus and "
           "mbpoll from a pymodbus server laid out by plc.yaml; what the simulator's PLC writes "
           "lies at the documented addresses")
+
+
+def check_rtu(args, work, scenario):
+    """The head as RTU unit 7 on one end of a socat pty pair, the peers on the other."""
+    if shutil.which("socat") is None:
+        print("foreign_peers: socat is not installed; the RTU pass is skipped")
+        return
+    a, b = os.path.join(work, "ttyV0"), os.path.join(work, "ttyV1")
+    socat = subprocess.Popen(["socat", f"pty,raw,echo=0,link={a}", f"pty,raw,echo=0,link={b}"])
+    try:
+        for _ in range(200):
+            if os.path.exists(a) and os.path.exists(b):
+                break
+            time.sleep(0.01)
+        process, endpoints = start_serve(args.sim, scenario, work,
+                                         ["--head-serial", a, "--baud", "115200", "--unit", "7"])
+        try:
+            check(endpoints["head"].get("serial") == a, "serve says the head's serial line")
+            read_device(load_map(args.hullform, os.path.join(args.maps, "head.yaml")),
+                        Link(serial=b, unit=7))
+        finally:
+            stop(process)
+    finally:
+        socat.terminate()
+        socat.wait(10)
 
 
 def scenario_text(design):
@@ -314,9 +362,10 @@ def main():
     try:
         for device, file in (("gantry", "gantry.yaml"), ("head", "head.yaml")):
             read_device(load_map(args.hullform, os.path.join(args.maps, file)),
-                        endpoints[device]["port"])
+                        Link(endpoints[device]["port"]))
     finally:
         stop(process)
+    check_rtu(args, work, scenario)
     check_plc(args, work)
     if failures:
         print(f"foreign_peers: {len(failures)} checks failed")
