@@ -702,7 +702,10 @@ TEST_F(CellServe, FaultEstopOpensTheChainAndStopsHeating) {
 TEST_F(CellServe, FaultPowerCycleBringsBackPowerOnValues) {
   start(100, "", "- at: {event: job_uploaded}\n  device: head\n  action: power_cycle\n");
   beat();
-  upload(14, 400, 10);
+  // Verify without waiting for its result: the power cycle it triggers drops this connection.
+  upload(14, 400, 10, false);
+  head_->write("job_crc32", {static_cast<double>(job_crc_)});
+  head_->command(4, next_seq());
   ASSERT_TRUE(wait_for([&] { return count("head", "fault") == 1; }, 5));
   Client again(server_->host("head"), server_->port("head"), load_map("head.yaml"));
   EXPECT_FALSE(again.bit("job_verified"));

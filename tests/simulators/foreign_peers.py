@@ -2,9 +2,10 @@
 """Foreign Modbus peers against the simulated cell: mbpoll and Debian's pymodbus read every
 register of the gantry and head maps from a running `hullform-sim serve` at the addresses
 `hullform registers MAP --json` gives, and decode the values the devices hold at power-on.
-The head is read again as an RTU unit over a socat pty pair. For plc.yaml (served by hullformd, not by the simulator) a pymodbus server laid out by the map
-stands in for hullformd, and the two peers read back, at the documented addresses, what the
-simulator's PLC peer (`serve --plc`) writes there.
+The head is read again as an RTU unit over a socat pty pair. For plc.yaml (served by
+hullformd, not by the simulator) a pymodbus server laid out by the map stands in for
+hullformd, and the two peers read back, at the documented addresses, what the simulator's PLC
+peer (`serve --plc`) writes there.
 
 Run with Debian's /usr/bin/python3 (python3-pymodbus). Exit 0 when every check passed, 1 on a
 failure (each one printed), 77 when a peer is not installed (ctest's skip code).
