@@ -5,4 +5,5 @@ hf_add_library(NAME config
   SRCS
     src/text.cpp
     src/yaml.cpp
+    src/cell.cpp
   PUBLIC_DEPS hullform::core yaml-cpp)
