@@ -19,6 +19,17 @@ Result<const Register*> writable(const RegisterMap& map, std::string_view name) 
   return *reg;
 }
 
+// True when every address of [first, last] of `table` belongs to an entry of the map.
+bool fully_mapped(const RegisterMap& map, Table table, int first, int last) {
+  std::vector<bool> owned(static_cast<std::size_t>(last - first + 1), false);
+  for (const Register& r : map.registers) {
+    if (r.table != table) continue;
+    for (int a = std::max<int>(first, r.address); a <= std::min(last, r.last_address()); ++a)
+      owned[static_cast<std::size_t>(a - first)] = true;
+  }
+  return std::all_of(owned.begin(), owned.end(), [](bool b) { return b; });
+}
+
 Error prefixed(const Error& e, const std::string& what) {
   return Error{e.code, what + ": " + e.message};
 }
@@ -65,22 +76,29 @@ Result<std::map<std::string, std::vector<double>>> DeviceIo::numbers_of(
       return make_error(ErrorCode::Internal, "numbers(): registers of one register table only");
     regs.push_back(*reg);
   }
-  const auto [first, last] = std::minmax_element(
-      regs.begin(), regs.end(),
-      [](const Register* a, const Register* b) { return a->address < b->address; });
-  const Register* lo = *first;
-  const Register* hi = *std::max_element(regs.begin(), regs.end(), [](auto* a, auto* b) {
-    return a->last_address() < b->last_address();
-  });
-  (void)last;
-  const Block block = span_of(*lo, *hi);
-  auto words = session_.read_registers(unit_, lo->table, block.address, block.count);
-  if (!words) return tl::unexpected(words.error());
+  // One read per gapless run: a device refuses a read that touches an address outside its
+  // map.
+  std::sort(regs.begin(), regs.end(),
+            [](const Register* a, const Register* b) { return a->address < b->address; });
   std::map<std::string, std::vector<double>> out;
-  for (const Register* r : regs) {
-    auto values = decode_numbers(map_, *r, *words, block.address);
-    if (!values) return tl::unexpected(values.error());
-    out[r->name] = std::move(*values);
+  for (std::size_t begin = 0; begin < regs.size();) {
+    std::size_t end = begin + 1;
+    int last = regs[begin]->last_address();
+    while (end < regs.size() &&
+           fully_mapped(map_, regs[begin]->table, last + 1,
+                        std::max(last + 1, regs[end]->last_address()))) {
+      last = std::max(last, regs[end]->last_address());
+      ++end;
+    }
+    const int first = regs[begin]->address;
+    auto words = session_.read_registers(unit_, regs[begin]->table, first, last - first + 1);
+    if (!words) return tl::unexpected(words.error());
+    for (std::size_t k = begin; k < end; ++k) {
+      auto values = decode_numbers(map_, *regs[k], *words, static_cast<std::uint16_t>(first));
+      if (!values) return tl::unexpected(values.error());
+      out[regs[k]->name] = std::move(*values);
+    }
+    begin = end;
   }
   return out;
 }
@@ -143,14 +161,20 @@ Result<int> code_of(const RegisterMap& map, std::string_view reg_name, std::stri
 
 namespace {
 
-// The one write of a command: from the lowest argument (or `command`) to command_seq, over
-// the current holding values, so arguments of other commands keep what they hold.
+// The write of a command. When the arguments, `command` and `command_seq` lie in one gapless
+// range, one write from the lowest argument to command_seq, over the current holding values
+// (arguments of other commands keep what they hold). A device refuses writes that touch an
+// address outside its map, so across a gap the arguments go first, each in its own write,
+// then `command` and `command_seq` together.
 Result<void> write_command(DeviceIo& io, const Command& c) {
   const RegisterMap& map = io.map();
   auto cmd = writable(map, "command");
   if (!cmd) return tl::unexpected(cmd.error());
   auto seq = writable(map, "command_seq");
   if (!seq) return tl::unexpected(seq.error());
+  if ((*seq)->address != (*cmd)->last_address() + 1)
+    return make_error(ErrorCode::InvalidConfig,
+                      map.source + ": command_seq must follow command, for one write of both");
   int first = (*cmd)->address;
   std::vector<std::pair<const Register*, std::vector<std::uint16_t>>> encoded;
   for (const auto& [name, values] : c.arguments) {
@@ -162,18 +186,28 @@ Result<void> write_command(DeviceIo& io, const Command& c) {
     encoded.emplace_back(*reg, std::move(*words));
   }
   const int last = (*seq)->last_address();
-  if ((*cmd)->last_address() > last)
-    return make_error(ErrorCode::InvalidConfig, map.source + ": command_seq must follow command");
-  auto block = io.session().read_registers(io.unit(), Table::holding, first, last - first + 1);
-  if (!block) return tl::unexpected(block.error());
+  const bool one_write =
+      fully_mapped(map, Table::holding, first, last) && last - first + 1 <= kMaxWriteRegisters;
+  std::vector<std::uint16_t> block;
+  if (one_write) {
+    auto current =
+        io.session().read_registers(io.unit(), Table::holding, first, last - first + 1);
+    if (!current) return tl::unexpected(current.error());
+    block = std::move(*current);
+  } else {
+    for (const auto& [reg, words] : encoded) {
+      if (auto w = io.session().write_registers(io.unit(), reg->address, words); !w)
+        return tl::unexpected(prefixed(w.error(), reg->name));
+    }
+    first = (*cmd)->address;
+    block.assign(static_cast<std::size_t>(last - first + 1), 0);
+    encoded.clear();
+  }
   for (const auto& [reg, words] : encoded)
-    std::copy(words.begin(), words.end(), block->begin() + (reg->address - first));
-  (*block)[static_cast<std::size_t>((*cmd)->address - first)] = static_cast<std::uint16_t>(c.code);
-  (*block)[static_cast<std::size_t>((*seq)->address - first)] = c.seq;
-  if (block->size() > static_cast<std::size_t>(kMaxWriteRegisters))
-    return make_error(ErrorCode::InvalidConfig,
-                      map.source + ": a command's arguments span more than one write");
-  return io.session().write_registers(io.unit(), first, *block);
+    std::copy(words.begin(), words.end(), block.begin() + (reg->address - first));
+  block[static_cast<std::size_t>((*cmd)->address - first)] = static_cast<std::uint16_t>(c.code);
+  block[static_cast<std::size_t>((*seq)->address - first)] = c.seq;
+  return io.session().write_registers(io.unit(), first, block);
 }
 
 }  // namespace
@@ -387,14 +421,21 @@ Result<ScanResult> gantry_collect(DeviceIo& io, int page_attempts) {
 namespace {
 
 struct PassWords {
-  std::vector<std::uint16_t> head;  // pass_index .. pass_power_kw, one write
-  int head_address = 0;
-  std::vector<std::uint16_t> path;
-  int path_address = 0;
-  std::vector<std::uint16_t> speed;
-  int speed_address = 0;
+  // Writes of gapless runs of entries (a device refuses a write across a gap of its map).
+  std::vector<std::pair<int, std::vector<std::uint16_t>>> writes;
   std::vector<std::uint16_t> record;  // the CRC-32 record of the map's header
 };
+
+void add_write(PassWords& w, const Register& reg, std::span<const std::uint16_t> words) {
+  if (!w.writes.empty()) {
+    auto& [address, last] = w.writes.back();
+    if (address + static_cast<int>(last.size()) == reg.address) {
+      last.insert(last.end(), words.begin(), words.end());
+      return;
+    }
+  }
+  w.writes.emplace_back(reg.address, std::vector<std::uint16_t>(words.begin(), words.end()));
+}
 
 Result<PassWords> encode_pass(const RegisterMap& map, const HeadPass& pass) {
   auto reg = [&](const char* name) { return map.get(name); };
@@ -432,23 +473,20 @@ Result<PassWords> encode_pass(const RegisterMap& map, const HeadPass& pass) {
   auto v = enc(speed, pass.speed_mm_s);
   for (auto* r : {&i, &c, &s, &p, &xyz, &v})
     if (!*r) return tl::unexpected(r->error());
-  const Block head = span_of(index, power);
-  w.head_address = head.address;
-  w.head.assign(static_cast<std::size_t>(head.count), 0);
-  auto put = [&](const Register& r, const std::vector<std::uint16_t>& words) {
-    std::copy(words.begin(), words.end(), w.head.begin() + (r.address - head.address));
-  };
-  put(index, *i);
-  put(count, *c);
-  put(side, *s);
-  put(power, *p);
-  w.path_address = path.address;
-  w.path.assign(xyz->begin(), xyz->begin() + n * 3 * path.element_size());
-  w.speed_address = speed.address;
-  w.speed.assign(v->begin(), v->begin() + (n - 1) * speed.element_size());
-  for (const auto* words : {&*i, &*c, &*s, &*p}) w.record.insert(w.record.end(), words->begin(), words->end());
-  w.record.insert(w.record.end(), w.path.begin(), w.path.end());
-  w.record.insert(w.record.end(), w.speed.begin(), w.speed.end());
+  const std::span<const std::uint16_t> path_words(xyz->data(),
+                                                   static_cast<std::size_t>(n * 3 * path.element_size()));
+  const std::span<const std::uint16_t> speed_words(
+      v->data(), static_cast<std::size_t>((n - 1) * speed.element_size()));
+  add_write(w, index, *i);
+  add_write(w, count, *c);
+  add_write(w, side, *s);
+  add_write(w, power, *p);
+  add_write(w, path, path_words);
+  add_write(w, speed, speed_words);
+  for (const auto* words : {&*i, &*c, &*s, &*p})
+    w.record.insert(w.record.end(), words->begin(), words->end());
+  w.record.insert(w.record.end(), path_words.begin(), path_words.end());
+  w.record.insert(w.record.end(), speed_words.begin(), speed_words.end());
   return w;
 }
 
@@ -485,10 +523,8 @@ Result<void> head_upload(DeviceIo& io, const HeadJob& job, std::chrono::millisec
     const std::uint32_t crc = crc32_registers(w->record);
     bool stored = false;
     for (int attempt = 0; attempt < 3 && !stored; ++attempt) {
-      for (const auto& [address, words] :
-           {std::pair{w->head_address, &w->head}, std::pair{w->path_address, &w->path},
-            std::pair{w->speed_address, &w->speed}}) {
-        if (auto r = io.session().write_registers(io.unit(), address, *words); !r)
+      for (const auto& [address, words] : w->writes) {
+        if (auto r = io.session().write_registers(io.unit(), address, words); !r)
           return tl::unexpected(prefixed(r.error(), "pass " + std::to_string(pass.index)));
       }
       auto done = run_command(io, "store pass", {}, timeout);

@@ -443,7 +443,9 @@ struct Link::Impl final : Session {
         std::unique_lock lock(mutex);
         const auto ready = [&] { return stopping || !queue.empty(); };
         if (heartbeats.empty()) {
-          wake.wait(lock, ready);
+          // Until a job, a stop or a first heartbeat arrives.
+          wake.wait(lock, [&] { return ready() || !heartbeats.empty(); });
+          if (!ready()) continue;
         } else {
           auto next = heartbeats.front().due;
           for (const Heartbeat& h : heartbeats) next = std::min(next, h.due);

@@ -4,3 +4,13 @@ hf_add_test(NAME drivers_register_map SRCS register_map_test.cpp register_codec_
   DEPS hullform::register_map)
 target_compile_definitions(test_drivers_register_map PRIVATE
   HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}")
+# The link layer and the devices against the real `hullform-sim serve` (TCP, RTU over a socat
+# pty pair) and a Debian python3-pymodbus server as a foreign device.
+if(TARGET hullform-sim)
+  hf_add_test(NAME drivers_link SRCS link_test.cpp
+    DEPS hullform::drivers nlohmann_json::nlohmann_json)
+  target_compile_definitions(test_drivers_link PRIVATE
+    HULLFORM_SIM="$<TARGET_FILE:hullform-sim>"
+    HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}")
+  add_dependencies(test_drivers_link hullform-sim)
+endif()
