@@ -142,3 +142,33 @@ struct RegistersOptions {
 int run_registers(const RegistersOptions& options);
 
 }  // namespace hullform::tools
+
+namespace hullform::tools {
+
+struct DeviceReadOptions {
+  std::string cell_file;
+  std::string device;  ///< gantry | head
+  std::vector<std::string> overrides;
+  bool json = false;
+};
+int run_device_read(const DeviceReadOptions& options);
+
+struct DeviceScanOptions {
+  std::string cell_file;
+  std::vector<std::string> overrides;
+  std::string out_file;
+  std::array<double, 4> area{0, -1500, 3000, 1500};  ///< X0, Y0, X1, Y1 in the cell frame
+  double spacing_mm = 20;
+};
+int run_device_scan(const DeviceScanOptions& options);
+
+struct DeviceRunJobOptions {
+  std::string cell_file;
+  std::string job_file;
+  std::vector<std::string> overrides;
+  std::uint32_t job_id = 1;
+  bool confirm = false;
+};
+int run_device_run_job(const DeviceRunJobOptions& options);
+
+}  // namespace hullform::tools

@@ -263,6 +263,49 @@ int main(int argc, char** argv) {
       ->add_flag("--json", registers.json, "one JSON object: device, word_order, registers")
       ->excludes(markdown_flag);
 
+  auto* device_cmd = app.add_subcommand(
+      "device", "Commissioning: read a device, scan, run a job, over the cell file's links");
+  device_cmd->require_subcommand(1);
+  DeviceReadOptions device_read;
+  auto* device_read_cmd =
+      device_cmd->add_subcommand("read", "Every register of a device's map, decoded, with quality");
+  device_read_cmd->add_option("CELL", device_read.cell_file, "cell configuration YAML")
+      ->required();
+  device_read_cmd->add_option("DEVICE", device_read.device, "gantry | head")
+      ->required()
+      ->check(CLI::IsMember({"gantry", "head"}));
+  device_read_cmd->add_flag("--json", device_read.json, "one JSON object");
+  device_read_cmd->add_option("--set", device_read.overrides,
+                              "override a cell file key: dotted.key=value (repeatable)");
+  DeviceScanOptions device_scan;
+  auto* device_scan_cmd = device_cmd->add_subcommand(
+      "scan", "Home the gantry, scan an area and write the points (cell frame) to a file");
+  device_scan_cmd->add_option("CELL", device_scan.cell_file, "cell configuration YAML")
+      ->required();
+  device_scan_cmd->add_option("--out", device_scan.out_file, "point file to write (PLY)")
+      ->required();
+  device_scan_cmd
+      ->add_option("--area", device_scan.area,
+                   "X0,Y0,X1,Y1 in the cell frame, mm (default 0,-1500,3000,1500)")
+      ->delimiter(',');
+  device_scan_cmd
+      ->add_option("--spacing-mm", device_scan.spacing_mm,
+                   "distance between profiles and between points (default 20)")
+      ->check(CLI::PositiveNumber);
+  device_scan_cmd->add_option("--set", device_scan.overrides,
+                              "override a cell file key: dotted.key=value (repeatable)");
+  DeviceRunJobOptions device_job;
+  auto* device_job_cmd = device_cmd->add_subcommand(
+      "run-job", "Upload, verify and run a heating job on the head; Ctrl-C aborts it");
+  device_job_cmd->add_option("CELL", device_job.cell_file, "cell configuration YAML")->required();
+  device_job_cmd->add_option("JOB", device_job.job_file, "heating job JSON (hullform plan)")
+      ->required();
+  device_job_cmd->add_flag("--confirm", device_job.confirm, "really heat the plate");
+  device_job_cmd->add_option("--job-id", device_job.job_id, "the job's id on the head (default 1)")
+      ->check(CLI::Range(1u, 0xFFFFFFFFu));
+  device_job_cmd->add_option("--set", device_job.overrides,
+                             "override a cell file key: dotted.key=value (repeatable)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -279,5 +322,8 @@ int main(int argc, char** argv) {
   if (*map_cmd) return run_map(map);
   if (*plan_cmd) return run_plan(plan);
   if (*registers_cmd) return run_registers(registers);
+  if (*device_read_cmd) return run_device_read(device_read);
+  if (*device_scan_cmd) return run_device_scan(device_scan);
+  if (*device_job_cmd) return run_device_run_job(device_job);
   return kExitUsage;
 }
