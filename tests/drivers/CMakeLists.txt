@@ -14,3 +14,14 @@ if(TARGET hullform-sim)
     HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}")
   add_dependencies(test_drivers_link hullform-sim)
 endif()
+# `hullform device` against the simulator.
+if(TARGET hullform-sim AND TARGET hullform)
+  hf_add_test(NAME drivers_device_cli SRCS device_cli_test.cpp
+    DEPS hullform::register_map hullform::io nlohmann_json::nlohmann_json)
+  target_compile_definitions(test_drivers_device_cli PRIVATE
+    HULLFORM_SIM="$<TARGET_FILE:hullform-sim>"
+    HULLFORM_CLI="$<TARGET_FILE:hullform>"
+    HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}"
+    HULLFORM_CONFIG_DIR="${CMAKE_SOURCE_DIR}/config")
+  add_dependencies(test_drivers_device_cli hullform-sim hullform)
+endif()

@@ -83,14 +83,17 @@ class Child {
   void signal(int sig) const {
     if (pid_ > 0) kill(pid_, sig);
   }
+  // Signals (unless sig is 0) and waits; the pipe is closed after the exit, so a last line
+  // written on the way out does not meet a closed pipe.
   int stop(int sig) {
+    int status = 0;
+    if (pid_ > 0) {
+      if (sig != 0) kill(pid_, sig);
+      waitpid(pid_, &status, 0);
+      pid_ = -1;
+    }
     if (out_ >= 0) close(out_);
     out_ = -1;
-    if (pid_ <= 0) return 0;
-    kill(pid_, sig);
-    int status = 0;
-    waitpid(pid_, &status, 0);
-    pid_ = -1;
     return status;
   }
   pid_t pid() const { return pid_; }
@@ -100,10 +103,11 @@ class Child {
   int out_ = -1;
 };
 
-inline std::string scenario_text() {
+inline std::string scenario_text(const std::string& scanner = "") {
   return std::string("name: driver-test\ndesign: ") + HULLFORM_DATA_DIR +
-         "/samples/plate.yaml\nthickness_mm: 29\nplant: {mesh_edge_mm: 60}\n"
-         "scanner: {noise_mm: 0, dropout_fraction: 0, outlier_fraction: 0}\n"
+         "/samples/plate.yaml\nthickness_mm: 29\nplant: {mesh_edge_mm: 60}\n" +
+         (scanner.empty() ? "scanner: {noise_mm: 0, dropout_fraction: 0, outlier_fraction: 0}\n"
+                          : scanner) +
          "placement: {x_mm: 800, y_mm: -300, yaw_deg: 25}\nseed: 5\n";
 }
 
@@ -111,11 +115,11 @@ inline std::string scenario_text() {
 class Sim {
  public:
   Sim(fs::path dir, double time_scale, const std::string& faults = "",
-      std::vector<std::string> extra = {})
+      std::vector<std::string> extra = {}, const std::string& scanner = "")
       : dir_(std::move(dir)), time_scale_(time_scale), extra_(std::move(extra)) {
     fs::remove_all(dir_);
     fs::create_directories(dir_);
-    std::ofstream(dir_ / "scenario.yaml") << scenario_text();
+    std::ofstream(dir_ / "scenario.yaml") << scenario_text(scanner);
     std::ofstream(dir_ / "faults.yaml") << faults;
     start();
   }

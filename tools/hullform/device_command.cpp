@@ -197,6 +197,8 @@ int run_device_run_job(const DeviceRunJobOptions& options) {
                  "hullform device run-job: the job heats the plate; add --confirm to run it\n");
     return kExitUsage;
   }
+  // Progress is for a person watching (or a pipe): one line at a time.
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);
   auto job = io::read_job_file(options.job_file);
   if (!job) return fail("run-job", job.error().message);
   boost::asio::io_context io;
@@ -213,7 +215,16 @@ int run_device_run_job(const DeviceRunJobOptions& options) {
   if (!uploaded) return fail("run-job", uploaded.error().message);
   std::printf("uploaded and verified job %u: %zu passes\n", head->job_id, head->passes.size());
   g_interrupted = false;
-  std::signal(SIGINT, on_sigint);
+  // Ctrl-C aborts the job: a handler that only sets a flag, and SIGINT unblocked in case the
+  // parent left it blocked.
+  struct sigaction action {};
+  action.sa_handler = on_sigint;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, nullptr);
+  sigset_t interrupt;
+  sigemptyset(&interrupt);
+  sigaddset(&interrupt, SIGINT);
+  pthread_sigmask(SIG_UNBLOCK, &interrupt, nullptr);
   auto start = on_device<drivers::Command>(
       io, *c, [](drivers::DeviceIo& d) { return drivers::head_start(d, 0, 0); });
   if (!start) return fail("run-job", start.error().message);
