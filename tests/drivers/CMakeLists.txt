@@ -25,3 +25,13 @@ if(TARGET hullform-sim AND TARGET hullform)
     HULLFORM_CONFIG_DIR="${CMAKE_SOURCE_DIR}/config")
   add_dependencies(test_drivers_device_cli hullform-sim hullform)
 endif()
+# Foreign peers: RTU through a socat pty pair, and python3-pymodbus (Debian's /usr/bin/python3).
+if(TARGET hullform-sim)
+  hf_add_test(NAME drivers_foreign SRCS foreign_test.cpp
+    DEPS hullform::drivers nlohmann_json::nlohmann_json)
+  target_compile_definitions(test_drivers_foreign PRIVATE
+    HULLFORM_SIM="$<TARGET_FILE:hullform-sim>"
+    HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}"
+    HULLFORM_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+  add_dependencies(test_drivers_foreign hullform-sim)
+endif()
