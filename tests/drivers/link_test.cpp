@@ -1,7 +1,10 @@
 // The link layer and the devices against the real `hullform-sim serve` over TCP: what the
 // driver does is judged by what the simulator saw (its --events log) wherever it logs it.
 
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 
 #include <boost/asio/steady_timer.hpp>
 #include <cmath>
@@ -25,6 +28,105 @@ RegisterMap map_of(const char* name) {
   if (!map) throw std::runtime_error(map.error().message);
   return *map;
 }
+
+// A Modbus TCP proxy in front of the gantry that loses one reply: the first read of the scan
+// page buffer while page `drop_page` is selected. It tallies the buffer reads per page, so the
+// test sees on the wire which pages the driver read again.
+class PageDroppingProxy {
+ public:
+  PageDroppingProxy(int upstream_port, int page_select_address, int buffer_address, int drop_page)
+      : upstream_(upstream_port),
+        select_(page_select_address),
+        buffer_(buffer_address),
+        drop_page_(drop_page) {
+    listen_ = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    bind(listen_, reinterpret_cast<sockaddr*>(&a), sizeof a);
+    socklen_t n = sizeof a;
+    getsockname(listen_, reinterpret_cast<sockaddr*>(&a), &n);
+    port_ = ntohs(a.sin_port);
+    listen(listen_, 4);
+    thread_ = std::thread([this] { accept_loop(); });
+  }
+  ~PageDroppingProxy() {
+    shutdown(listen_, SHUT_RDWR);
+    close(listen_);
+    thread_.join();
+    for (auto& t : connections_) t.join();
+  }
+  int port() const { return port_; }
+  std::map<int, int> buffer_reads() {
+    std::lock_guard lock(mutex_);
+    return reads_;
+  }
+
+ private:
+  static bool read_all(int fd, std::uint8_t* p, std::size_t n) {
+    while (n > 0) {
+      const ssize_t got = ::read(fd, p, n);
+      if (got <= 0) return false;
+      p += got;
+      n -= static_cast<std::size_t>(got);
+    }
+    return true;
+  }
+  // One MBAP frame: the 7-byte header, then length - 1 bytes of PDU.
+  static bool frame(int fd, std::vector<std::uint8_t>& out) {
+    out.resize(7);
+    if (!read_all(fd, out.data(), 7)) return false;
+    const int length = (out[4] << 8) | out[5];
+    if (length < 1 || length > 254) return false;
+    out.resize(static_cast<std::size_t>(6 + length));
+    return read_all(fd, out.data() + 7, static_cast<std::size_t>(length - 1));
+  }
+  void accept_loop() {
+    while (true) {
+      const int client = accept(listen_, nullptr, nullptr);
+      if (client < 0) return;
+      connections_.emplace_back([this, client] { serve(client); });
+    }
+  }
+  void serve(int client) {
+    const int server = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(upstream_));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (connect(server, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0) {
+      std::vector<std::uint8_t> request, reply;
+      while (frame(client, request)) {
+        const int function = request[7];
+        const int address = (request[8] << 8) | request[9];
+        bool drop = false;
+        {
+          std::lock_guard lock(mutex_);
+          if (function == 0x10 && address == select_) page_ = (request[13] << 8) | request[14];
+          if (function == 0x04 && address == buffer_) {
+            ++reads_[page_];
+            drop = page_ == drop_page_ && !dropped_;
+            dropped_ = dropped_ || drop;
+          }
+        }
+        if (::write(server, request.data(), request.size()) < 0 || !frame(server, reply)) break;
+        if (drop) continue;  // the reply is lost on the way
+        if (::write(client, reply.data(), reply.size()) < 0) break;
+      }
+    }
+    close(server);
+    close(client);
+  }
+
+  int upstream_, select_, buffer_, drop_page_;
+  int listen_ = -1, port_ = 0;
+  std::thread thread_;
+  std::vector<std::thread> connections_;
+  std::mutex mutex_;
+  int page_ = -1;
+  bool dropped_ = false;
+  std::map<int, int> reads_;
+};
 
 class Links : public ::testing::Test {
  protected:
@@ -359,6 +461,32 @@ TEST_F(Links, AScanComesBackThroughThePagesWithCountAndCrcChecked) {
     if (e["event"] == "scan_done") {
       EXPECT_EQ(e["points"], scan->points_mm.size());
     }
+}
+
+TEST_F(Links, ALostScanPageIsReadAgainAloneNotTheWholeScan) {
+  sim_ = std::make_unique<Sim>(hullform::test::test_dir(""), 2000);
+  PageDroppingProxy proxy(sim_->port("gantry"), (*gantry_map_.get("scan_page"))->address,
+                          (*gantry_map_.get("scan_page_echo"))->address, 1);
+  Link link(io_, tcp(proxy.port(), 200));
+  ASSERT_TRUE(attach_heartbeat(link, gantry_map_, 1, milliseconds(100)));
+  auto scan = run<ScanResult>(link, gantry_map_, [](DeviceIo& d) -> Result<ScanResult> {
+    if (auto h = gantry_home(d, milliseconds(5000)); !h) return tl::unexpected(h.error());
+    ScanArea a{600, -600, 1700, 600, 25, 25};
+    return gantry_scan(d, a, milliseconds(10000));
+  });
+  ASSERT_TRUE(scan) << scan.error().message;
+  ASSERT_GT(scan->pages, 3);
+  EXPECT_EQ(scan->pages_reread, 1);
+  const auto reads = proxy.buffer_reads();
+  for (int page = 0; page < scan->pages; ++page) {
+    EXPECT_EQ(reads.count(page) ? reads.at(page) : 0, page == 1 ? 2 : 1) << "page " << page;
+  }
+  EXPECT_EQ(link.counters().timeouts, 1u);
+  for (const auto& e : sim_->events()) {
+    if (e["event"] == "scan_done") {
+      EXPECT_EQ(e["points"], scan->points_mm.size());
+    }
+  }
 }
 
 }  // namespace
