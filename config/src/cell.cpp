@@ -11,10 +11,17 @@ namespace {
 const std::vector<std::string_view> kTopKeys = {"cell", "devices"};
 const std::vector<std::string_view> kCellKeys = {"name"};
 const std::vector<std::string_view> kDeviceNames = {"gantry", "head"};
-const std::vector<std::string_view> kDeviceKeys = {
-    "transport", "host",      "port",      "unit", "serial",
-    "baud",      "parity",    "data_bits", "stop_bits", "map",
-    "response_timeout_ms"};
+const std::vector<std::string_view> kDeviceKeys = {"transport",
+                                                   "host",
+                                                   "port",
+                                                   "unit",
+                                                   "serial",
+                                                   "baud",
+                                                   "parity",
+                                                   "data_bits",
+                                                   "stop_bits",
+                                                   "map",
+                                                   "response_timeout_ms"};
 const std::vector<std::string_view> kTcpOnly = {"host", "port"};
 const std::vector<std::string_view> kRtuOnly = {"serial", "baud", "parity", "data_bits",
                                                 "stop_bits"};
@@ -143,9 +150,9 @@ class CellReader {
     const bool tcp = d.transport == Transport::tcp;
     for (const std::string_view k : tcp ? kRtuOnly : kTcpOnly) {
       if (const auto n = fields->key_node(k)) {
-        return relabel(Result<DeviceConfig>(r_.fail(
-                           *n, key(k) + ": only for transport " + (tcp ? "rtu" : "tcp") +
-                                   " (this device is " + (tcp ? "tcp" : "rtu") + ")")),
+        return relabel(Result<DeviceConfig>(
+                           r_.fail(*n, key(k) + ": only for transport " + (tcp ? "rtu" : "tcp") +
+                                           " (this device is " + (tcp ? "tcp" : "rtu") + ")")),
                        key(k));
       }
     }
@@ -193,8 +200,7 @@ class CellReader {
     std::string map;
     if (ok) ok = text("map", map);
     if (!ok) return tl::unexpected(ok.error());
-    d.map = std::filesystem::path(map).is_absolute() ? std::filesystem::path(map)
-                                                      : base_dir_ / map;
+    d.map = std::filesystem::path(map).is_absolute() ? std::filesystem::path(map) : base_dir_ / map;
     std::error_code ec;
     if (!std::filesystem::is_regular_file(d.map, ec)) {
       return relabel(Result<DeviceConfig>(

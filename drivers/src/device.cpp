@@ -84,9 +84,8 @@ Result<std::map<std::string, std::vector<double>>> DeviceIo::numbers_of(
   for (std::size_t begin = 0; begin < regs.size();) {
     std::size_t end = begin + 1;
     int last = regs[begin]->last_address();
-    while (end < regs.size() &&
-           fully_mapped(map_, regs[begin]->table, last + 1,
-                        std::max(last + 1, regs[end]->last_address()))) {
+    while (end < regs.size() && fully_mapped(map_, regs[begin]->table, last + 1,
+                                             std::max(last + 1, regs[end]->last_address()))) {
       last = std::max(last, regs[end]->last_address());
       ++end;
     }
@@ -121,8 +120,10 @@ std::vector<RegisterValue> DeviceIo::read_all() {
       auto words = session_.read_registers(unit_, r.table, r.address, r.size());
       if (words) {
         auto text = decode_text(r, *words, r.address);
-        if (text) v.text = *text;
-        else ok = tl::unexpected(text.error());
+        if (text)
+          v.text = *text;
+        else
+          ok = tl::unexpected(text.error());
       } else {
         ok = tl::unexpected(words.error());
       }
@@ -151,7 +152,8 @@ Result<int> code_of(const RegisterMap& map, std::string_view reg_name, std::stri
   if (!reg) return tl::unexpected(reg.error());
   for (const Label& l : labels(**reg)) {
     if (l.text.rfind(text, 0) == 0 &&
-        (l.text.size() == text.size() || !std::isalpha(static_cast<unsigned char>(l.text[text.size()]))))
+        (l.text.size() == text.size() ||
+         !std::isalpha(static_cast<unsigned char>(l.text[text.size()]))))
       return l.value;
   }
   return make_error(ErrorCode::InvalidConfig, map.source + ":" + std::to_string((*reg)->line) +
@@ -190,8 +192,7 @@ Result<void> write_command(DeviceIo& io, const Command& c) {
       fully_mapped(map, Table::holding, first, last) && last - first + 1 <= kMaxWriteRegisters;
   std::vector<std::uint16_t> block;
   if (one_write) {
-    auto current =
-        io.session().read_registers(io.unit(), Table::holding, first, last - first + 1);
+    auto current = io.session().read_registers(io.unit(), Table::holding, first, last - first + 1);
     if (!current) return tl::unexpected(current.error());
     block = std::move(*current);
   } else {
@@ -304,8 +305,8 @@ Result<CommandOutcome> gantry_home(DeviceIo& io, std::chrono::milliseconds timeo
 Result<CommandOutcome> gantry_move(DeviceIo& io, double x_mm, double y_mm, double speed_mm_s,
                                    std::chrono::milliseconds timeout) {
   return run_command(
-      io, "move",
-      {{"move_x_mm", {x_mm}}, {"move_y_mm", {y_mm}}, {"move_speed_mm_s", {speed_mm_s}}}, timeout);
+      io, "move", {{"move_x_mm", {x_mm}}, {"move_y_mm", {y_mm}}, {"move_speed_mm_s", {speed_mm_s}}},
+      timeout);
 }
 
 Result<ScanResult> gantry_scan(DeviceIo& io, const ScanArea& a, std::chrono::milliseconds timeout) {
@@ -343,11 +344,9 @@ Result<Page> read_page(DeviceIo& io, int page, int per_page) {
     return decode_numbers(map, **map.get(name), *words, block.address)->front();
   };
   if (static_cast<int>(number("scan_page_echo")) != page)
-    return make_error(ErrorCode::Unavailable, io.where() + ": scan page " + std::to_string(page) +
-                                                  ": stale page (echo " +
-                                                  std::to_string(static_cast<int>(
-                                                      number("scan_page_echo"))) +
-                                                  ")");
+    return make_error(ErrorCode::Unavailable,
+                      io.where() + ": scan page " + std::to_string(page) + ": stale page (echo " +
+                          std::to_string(static_cast<int>(number("scan_page_echo"))) + ")");
   Page out;
   out.points = static_cast<int>(number("scan_page_points"));
   if (out.points > per_page || out.points > profile.count)
@@ -372,7 +371,7 @@ Result<Page> read_page(DeviceIo& io, int page, int per_page) {
 Result<ScanResult> gantry_collect(DeviceIo& io, int page_attempts) {
   const RegisterMap& map = io.map();
   auto header = io.numbers_of({"scan_point_count", "scan_profile_count", "scan_page_count",
-                            "scan_points_per_page", "scan_crc32"});
+                               "scan_points_per_page", "scan_crc32"});
   if (!header) return tl::unexpected(prefixed(header.error(), "scan header"));
   const auto count = static_cast<std::size_t>(header->at("scan_point_count").front());
   const int pages = static_cast<int>(header->at("scan_page_count").front());
@@ -457,7 +456,8 @@ Result<PassWords> encode_pass(const RegisterMap& map, const HeadPass& pass) {
                           " speeds do not fit the head (2.." + std::to_string(path.count / 3) +
                           " vertices, one speed a segment)");
   PassWords w;
-  auto enc = [&](const Register& r, std::vector<double> values) -> Result<std::vector<std::uint16_t>> {
+  auto enc = [&](const Register& r,
+                 std::vector<double> values) -> Result<std::vector<std::uint16_t>> {
     values.resize(static_cast<std::size_t>(r.count), 0.0);
     auto e = encode_numbers(map, r, values);
     if (!e) return tl::unexpected(prefixed(e.error(), "pass " + std::to_string(pass.index)));
@@ -473,8 +473,8 @@ Result<PassWords> encode_pass(const RegisterMap& map, const HeadPass& pass) {
   auto v = enc(speed, pass.speed_mm_s);
   for (auto* r : {&i, &c, &s, &p, &xyz, &v})
     if (!*r) return tl::unexpected(r->error());
-  const std::span<const std::uint16_t> path_words(xyz->data(),
-                                                   static_cast<std::size_t>(n * 3 * path.element_size()));
+  const std::span<const std::uint16_t> path_words(
+      xyz->data(), static_cast<std::size_t>(n * 3 * path.element_size()));
   const std::span<const std::uint16_t> speed_words(
       v->data(), static_cast<std::size_t>((n - 1) * speed.element_size()));
   add_write(w, index, *i);
@@ -512,10 +512,9 @@ Result<void> head_upload(DeviceIo& io, const HeadJob& job, std::chrono::millisec
   const RegisterMap& map = io.map();
   auto total = job_crc32(map, job);
   if (!total) return tl::unexpected(total.error());
-  auto begun = run_command(io, "begin job",
-                           {{"job_id", {double(job.job_id)}},
-                            {"job_pass_count", {double(job.passes.size())}}},
-                           timeout);
+  auto begun = run_command(
+      io, "begin job",
+      {{"job_id", {double(job.job_id)}}, {"job_pass_count", {double(job.passes.size())}}}, timeout);
   if (!begun) return tl::unexpected(begun.error());
   for (const HeadPass& pass : job.passes) {
     auto w = encode_pass(map, pass);
@@ -535,7 +534,8 @@ Result<void> head_upload(DeviceIo& io, const HeadJob& job, std::chrono::millisec
                static_cast<std::uint32_t>(echo->at("last_stored_pass_crc32").front()) == crc;
     }
     if (!stored)
-      return make_error(ErrorCode::DeviceFault, io.where() + ": pass " + std::to_string(pass.index) +
+      return make_error(ErrorCode::DeviceFault, io.where() + ": pass " +
+                                                    std::to_string(pass.index) +
                                                     " stored three times with a wrong CRC-32");
   }
   auto back = io.numbers_of({"stored_job_id", "stored_pass_count", "stored_job_crc32"});
@@ -552,8 +552,8 @@ Result<void> head_upload(DeviceIo& io, const HeadJob& job, std::chrono::millisec
 }
 
 Result<Command> head_start(DeviceIo& io, int start_pass, int count) {
-  return send_command(io, "start",
-                      {{"start_pass", {double(start_pass)}}, {"start_pass_count", {double(count)}}});
+  return send_command(
+      io, "start", {{"start_pass", {double(start_pass)}}, {"start_pass_count", {double(count)}}});
 }
 
 Result<CommandOutcome> head_abort(DeviceIo& io, std::chrono::milliseconds timeout) {
@@ -562,7 +562,7 @@ Result<CommandOutcome> head_abort(DeviceIo& io, std::chrono::milliseconds timeou
 
 Result<HeadProgress> head_progress(DeviceIo& io) {
   auto p = io.numbers_of({"state", "alarm_word", "run_job_id", "run_pass_index", "run_fraction",
-                       "last_done_pass", "passes_done"});
+                          "last_done_pass", "passes_done"});
   if (!p) return tl::unexpected(p.error());
   auto heater = io.bit("heater_on");
   if (!heater) return tl::unexpected(heater.error());

@@ -125,8 +125,8 @@ struct Link::Impl final : Session {
   explicit Impl(LinkOptions o) : options(std::move(o)), random(std::random_device{}()) {
     if (options.transport == config::Transport::tcp) {
       const bool v6 = options.host.find(':') != std::string::npos;
-      endpoint_text = (v6 ? "[" + options.host + "]" : options.host) + ":" +
-                      std::to_string(options.port);
+      endpoint_text =
+          (v6 ? "[" + options.host + "]" : options.host) + ":" + std::to_string(options.port);
       // The t3.5 gap of the serial line does not apply to TCP.
     } else {
       endpoint_text = options.serial;
@@ -150,10 +150,14 @@ struct Link::Impl final : Session {
     std::vector<std::uint16_t> words(static_cast<std::size_t>(count));
     for (const Block& b : *blocks) {
       std::uint16_t* out = words.data() + (b.address - address);
-      auto r = transact(unit, [&](modbus_t* c) {
-        return table == Table::holding ? modbus_read_registers(c, b.address, b.count, out)
-                                       : modbus_read_input_registers(c, b.address, b.count, out);
-      }, b.count, describe("read", table, b));
+      auto r = transact(
+          unit,
+          [&](modbus_t* c) {
+            return table == Table::holding
+                       ? modbus_read_registers(c, b.address, b.count, out)
+                       : modbus_read_input_registers(c, b.address, b.count, out);
+          },
+          b.count, describe("read", table, b));
       if (!r) return tl::unexpected(r.error());
     }
     return words;
@@ -161,14 +165,14 @@ struct Link::Impl final : Session {
 
   Result<void> write_registers(int unit, int address,
                                std::span<const std::uint16_t> words) override {
-    auto blocks = split_transfer(Table::holding, Transfer::write, address,
-                                 static_cast<int>(words.size()));
+    auto blocks =
+        split_transfer(Table::holding, Transfer::write, address, static_cast<int>(words.size()));
     if (!blocks) return tl::unexpected(blocks.error());
     for (const Block& b : *blocks) {
       const std::uint16_t* in = words.data() + (b.address - address);
-      auto r = transact(unit, [&](modbus_t* c) {
-        return modbus_write_registers(c, b.address, b.count, in);
-      }, b.count, describe("write", Table::holding, b));
+      auto r = transact(
+          unit, [&](modbus_t* c) { return modbus_write_registers(c, b.address, b.count, in); },
+          b.count, describe("write", Table::holding, b));
       if (!r) return tl::unexpected(r.error());
     }
     return {};
@@ -181,10 +185,13 @@ struct Link::Impl final : Session {
     std::vector<std::uint8_t> bits(static_cast<std::size_t>(count));
     for (const Block& b : *blocks) {
       std::uint8_t* out = bits.data() + (b.address - address);
-      auto r = transact(unit, [&](modbus_t* c) {
-        return table == Table::coil ? modbus_read_bits(c, b.address, b.count, out)
-                                    : modbus_read_input_bits(c, b.address, b.count, out);
-      }, b.count, describe("read", table, b));
+      auto r = transact(
+          unit,
+          [&](modbus_t* c) {
+            return table == Table::coil ? modbus_read_bits(c, b.address, b.count, out)
+                                        : modbus_read_input_bits(c, b.address, b.count, out);
+          },
+          b.count, describe("read", table, b));
       if (!r) return tl::unexpected(r.error());
     }
     return bits;
@@ -246,8 +253,7 @@ struct Link::Impl final : Session {
       char buffer[32];
       std::snprintf(buffer, sizeof buffer, "%.2f", in_s);
       return make_error(ErrorCode::Unavailable, endpoint_text + ": link down (" + last_error +
-                                                    "); next connect attempt in " + buffer +
-                                                    " s");
+                                                    "); next connect attempt in " + buffer + " s");
     }
     ctx = options.transport == config::Transport::tcp
               ? modbus_new_tcp_pi(options.host.c_str(), std::to_string(options.port).c_str())
@@ -304,8 +310,7 @@ struct Link::Impl final : Session {
       UnitState& u = units[unit];
       const auto now = SteadyClock::now();
       if (rtu && u.timeouts_in_row >= options.timeouts_before_down && now < u.next_probe) {
-        return make_error(ErrorCode::Unavailable, endpoint_text + " unit " +
-                                                      std::to_string(unit) +
+        return make_error(ErrorCode::Unavailable, endpoint_text + " unit " + std::to_string(unit) +
                                                       ": not answering (" + what + ")");
       }
       if (rtu) std::this_thread::sleep_until(last_frame_end + frame_gap);
@@ -335,8 +340,8 @@ struct Link::Impl final : Session {
         case FailureClass::device: {
           count(counters.device_errors);
           const int code = err - MODBUS_ENOBASE;
-          const bool retry = code == MODBUS_EXCEPTION_SLAVE_OR_SERVER_BUSY ||
-                             code == MODBUS_EXCEPTION_ACKNOWLEDGE;
+          const bool retry =
+              code == MODBUS_EXCEPTION_SLAVE_OR_SERVER_BUSY || code == MODBUS_EXCEPTION_ACKNOWLEDGE;
           if (retry && attempt < options.busy_retries) {
             if (!wait(options.busy_retry_delay * (attempt + 1)))
               return make_error(ErrorCode::Unavailable, "link stopped");
@@ -354,9 +359,9 @@ struct Link::Impl final : Session {
           if (rtu) {
             modbus_flush(ctx);
             if (down) {
-              u.next_probe = SteadyClock::now() + std::chrono::duration_cast<SteadyClock::duration>(
-                                                      std::chrono::duration<double>(
-                                                          options.backoff_min_s));
+              u.next_probe =
+                  SteadyClock::now() + std::chrono::duration_cast<SteadyClock::duration>(
+                                           std::chrono::duration<double>(options.backoff_min_s));
             }
           } else {
             // Only a reconnect reliably drops the late reply on TCP.
@@ -419,9 +424,9 @@ struct Link::Impl final : Session {
     in_heartbeat = true;
     for (Heartbeat* h : due) {
       const std::uint16_t next = static_cast<std::uint16_t>(h->value + 1);
-      const auto written = transact(h->unit, [&](modbus_t* c) {
-        return modbus_write_register(c, h->address, next);
-      }, 1, "heartbeat " + std::to_string(h->address));
+      const auto written = transact(
+          h->unit, [&](modbus_t* c) { return modbus_write_register(c, h->address, next); }, 1,
+          "heartbeat " + std::to_string(h->address));
       if (written) h->value = next;
       // Fixed rate: the next beat is due a period after this one was due, not after it ended.
       h->due = std::max(h->due + h->period, SteadyClock::now());
@@ -527,9 +532,9 @@ void Link::enqueue(Task task, std::function<void(const Error&)> refuse) {
     }
     if (impl_->queue.size() >= impl_->options.queue_capacity) {
       ++impl_->counters.rejected;
-      refuse(Error{ErrorCode::Unavailable,
-                   impl_->endpoint_text + ": request queue full (" +
-                       std::to_string(impl_->options.queue_capacity) + " waiting)"});
+      refuse(Error{ErrorCode::Unavailable, impl_->endpoint_text + ": request queue full (" +
+                                               std::to_string(impl_->options.queue_capacity) +
+                                               " waiting)"});
       return;
     }
     impl_->queue.push_back(std::move(task));

@@ -172,9 +172,8 @@ TEST(CellConfig, AMissingMapIsNotFoundNamingThePathAndTheKey) {
   auto cell = parse(text);
   ASSERT_FALSE(cell);
   EXPECT_EQ(cell.error().code, ErrorCode::NotFound);
-  EXPECT_EQ(cell.error().message.rfind("cell.yaml:8:10: devices.gantry.map: no register map at ",
-                                       0),
-            0u)
+  EXPECT_EQ(
+      cell.error().message.rfind("cell.yaml:8:10: devices.gantry.map: no register map at ", 0), 0u)
       << cell.error().message;
   EXPECT_NE(cell.error().message.find("nothing.yaml"), std::string::npos);
 }

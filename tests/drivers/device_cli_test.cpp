@@ -113,9 +113,9 @@ TEST_F(DeviceCli, ADeviceThatDoesNotAnswerIsExitOneNamingTheEndpoint) {
   start(50);
   const int port = sim_->port("head");
   sim_->stop();
-  const CliRun r = run_cli("device read " + kCell + " head --set devices.head.port=" +
-                            std::to_string(port),
-                        sim_->dir());
+  const CliRun r =
+      run_cli("device read " + kCell + " head --set devices.head.port=" + std::to_string(port),
+              sim_->dir());
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("tcp 127.0.0.1:" + std::to_string(port) + " unit 1"), std::string::npos)
       << r.err;
@@ -130,8 +130,8 @@ TEST_F(DeviceCli, ScanReturnsThePlantsTopFaceWithinTheScannersNoise) {
   std::snprintf(area, sizeof area, "%.1f,%.1f,%.1f,%.1f", b.x0 - 50, b.y0 - 50, b.x1 + 50,
                 b.y1 + 50);
   const CliRun r = run_cli("device scan " + kCell + " --out " + out.string() + " --area " + area +
-                            " --spacing-mm 25" + set_ports(),
-                        sim_->dir());
+                               " --spacing-mm 25" + set_ports(),
+                           sim_->dir());
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("points "), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("profiles "), std::string::npos) << r.out;
@@ -172,24 +172,26 @@ TEST_F(DeviceCli, RunJobNeedsConfirmThenUploadsVerifiesAndRunsTheJobOnce) {
 TEST_F(DeviceCli, CtrlCDuringRunJobAbortsTheJobAndLeavesTheHeaterOff) {
   start(5);
   const std::string job = write_job(600, 20);
-  hullform::test::Child cli({HULLFORM_CLI, "device", "run-job", kCell, job, "--confirm",
-                             "--set", "devices.head.port=" + std::to_string(sim_->port("head"))},
+  hullform::test::Child cli({HULLFORM_CLI, "device", "run-job", kCell, job, "--confirm", "--set",
+                             "devices.head.port=" + std::to_string(sim_->port("head"))},
                             sim_->dir() / "cli-err.txt", true);
   ASSERT_NE(cli.first_line(20).find("uploaded and verified"), std::string::npos);
-  ASSERT_TRUE(hullform::test::wait_until(
-      [&] { return sim_->count("head", "heater_on") == 1; }, 20));
+  ASSERT_TRUE(
+      hullform::test::wait_until([&] { return sim_->count("head", "heater_on") == 1; }, 20));
   cli.signal(SIGINT);
   std::this_thread::sleep_for(std::chrono::milliseconds(10));
   const int status = cli.stop(0);  // already signalled: waits for its exit
   EXPECT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 1);
-  ASSERT_TRUE(hullform::test::wait_until(
-      [&] { return sim_->count("head", "pass_interrupted") == 1; }, 5));
+  ASSERT_TRUE(
+      hullform::test::wait_until([&] { return sim_->count("head", "pass_interrupted") == 1; }, 5));
   EXPECT_EQ(sim_->count("head", "heater_off"), 1);
   EXPECT_EQ(sim_->count("head", "pass_done"), 0);
-  EXPECT_EQ(sim_->count("head", "command", [](const nlohmann::json& e) {
-    return e["name"] == "abort" && e["outcome"] == "accepted";
-  }), 1);
+  EXPECT_EQ(sim_->count("head", "command",
+                        [](const nlohmann::json& e) {
+                          return e["name"] == "abort" && e["outcome"] == "accepted";
+                        }),
+            1);
 }
 
 }  // namespace

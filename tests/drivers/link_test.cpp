@@ -153,9 +153,8 @@ class Links : public ::testing::Test {
   // The fault scripts fire at the head's reset: the reset is only sent (nothing polls it, so
   // the first request after the fault is the test's own).
   void trigger_fault(Link& link) {
-    ASSERT_TRUE(run<Command>(link, head_map_, [](DeviceIo& d) {
-      return send_command(d, "reset", {});
-    }));
+    ASSERT_TRUE(
+        run<Command>(link, head_map_, [](DeviceIo& d) { return send_command(d, "reset", {}); }));
     ASSERT_TRUE(wait_until([&] { return sim_->count("head", "fault") == 1; }, 5));
   }
   void TearDown() override {
@@ -239,10 +238,11 @@ TEST_F(Links, ABlockTransferIsSplitAtTheProtocolsLimits) {
   // pass_path_mm is 600 registers: 5 writes of <= 123 and 5 reads of <= 125.
   std::vector<double> path(300);
   for (std::size_t i = 0; i < path.size(); ++i) path[i] = 0.5 * static_cast<double>(i);
-  auto back = run<std::vector<double>>(link, head_map_, [&](DeviceIo& d) -> Result<std::vector<double>> {
-    if (auto w = d.write("pass_path_mm", path); !w) return tl::unexpected(w.error());
-    return d.numbers("pass_path_mm");
-  });
+  auto back =
+      run<std::vector<double>>(link, head_map_, [&](DeviceIo& d) -> Result<std::vector<double>> {
+        if (auto w = d.write("pass_path_mm", path); !w) return tl::unexpected(w.error());
+        return d.numbers("pass_path_mm");
+      });
   ASSERT_TRUE(back) << back.error().message;
   EXPECT_EQ(*back, path);
   EXPECT_EQ(link.counters().requests, 10u);
@@ -354,7 +354,7 @@ TEST_F(Links, AnExceptionReplyIsOneTypedErrorWithoutARetryStorm) {
   EXPECT_EQ(after.requests - before.requests, 1u);
   EXPECT_EQ(after.device_errors - before.device_errors, 1u);
   EXPECT_EQ(after.connect_attempts, before.connect_attempts);  // no reconnect for a refusal
-  EXPECT_TRUE(after.up);  // the device answered
+  EXPECT_TRUE(after.up);                                       // the device answered
 }
 
 TEST_F(Links, ABusyReplyIsRetriedABoundedNumberOfTimes) {

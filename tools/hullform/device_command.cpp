@@ -68,8 +68,8 @@ Result<T> on_device(boost::asio::io_context& io, Connected& c,
   });
   if (!r && r.error().message.find(c.device.endpoint()) == std::string::npos &&
       r.error().message.find(c.link->endpoint()) == std::string::npos)
-    return make_error(r.error().code, c.device.name + " at " + c.device.endpoint() + ": " +
-                                          r.error().message);
+    return make_error(r.error().code,
+                      c.device.name + " at " + c.device.endpoint() + ": " + r.error().message);
   return r;
 }
 
@@ -147,8 +147,8 @@ int run_device_scan(const DeviceScanOptions& options) {
   boost::asio::io_context io;
   auto c = connect(io, options.cell_file, options.overrides, "gantry", true);
   if (!c) return fail("scan", c.error().message);
-  drivers::ScanArea area{options.area[0], options.area[1], options.area[2], options.area[3],
-                         options.spacing_mm, options.spacing_mm};
+  drivers::ScanArea area{options.area[0], options.area[1],    options.area[2],
+                         options.area[3], options.spacing_mm, options.spacing_mm};
   if (!(area.x1_mm > area.x0_mm && area.y1_mm > area.y0_mm))
     return fail("scan", "--area: expected X0,Y0,X1,Y1 with X1 > X0 and Y1 > Y0");
   auto scan = on_device<drivers::ScanResult>(
@@ -163,9 +163,8 @@ int run_device_scan(const DeviceScanOptions& options) {
   if (auto w = io::write_points_ply(points, options.out_file); !w)
     return fail("scan", w.error().message);
   const double seconds = std::chrono::duration<double>(Clock::now() - started).count();
-  std::printf("points %zu, profiles %d, pages %d (re-read %d), seconds %.2f -> %s\n",
-              points.size(), scan->profiles, scan->pages, scan->pages_reread, seconds,
-              options.out_file.c_str());
+  std::printf("points %zu, profiles %d, pages %d (re-read %d), seconds %.2f -> %s\n", points.size(),
+              scan->profiles, scan->pages, scan->pages_reread, seconds, options.out_file.c_str());
   return kExitOk;
 }
 
@@ -249,11 +248,11 @@ int run_device_run_job(const DeviceRunJobOptions& options) {
       const auto result = static_cast<long long>(r->at("command_result").front());
       std::string text = drivers::label_text(**m.get("command_result"), result);
       if (text == "refused" || text == "failed")
-        return make_error(ErrorCode::DeviceFault,
-                          "start " + text + ": " +
-                              drivers::label_text(**m.get("command_reason"),
-                                                  static_cast<long long>(
-                                                      r->at("command_reason").front())));
+        return make_error(
+            ErrorCode::DeviceFault,
+            "start " + text + ": " +
+                drivers::label_text(**m.get("command_reason"),
+                                    static_cast<long long>(r->at("command_reason").front())));
       return text;
     });
     if (p) {

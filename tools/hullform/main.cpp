@@ -269,8 +269,7 @@ int main(int argc, char** argv) {
   DeviceReadOptions device_read;
   auto* device_read_cmd =
       device_cmd->add_subcommand("read", "Every register of a device's map, decoded, with quality");
-  device_read_cmd->add_option("CELL", device_read.cell_file, "cell configuration YAML")
-      ->required();
+  device_read_cmd->add_option("CELL", device_read.cell_file, "cell configuration YAML")->required();
   device_read_cmd->add_option("DEVICE", device_read.device, "gantry | head")
       ->required()
       ->check(CLI::IsMember({"gantry", "head"}));
@@ -280,8 +279,7 @@ int main(int argc, char** argv) {
   DeviceScanOptions device_scan;
   auto* device_scan_cmd = device_cmd->add_subcommand(
       "scan", "Home the gantry, scan an area and write the points (cell frame) to a file");
-  device_scan_cmd->add_option("CELL", device_scan.cell_file, "cell configuration YAML")
-      ->required();
+  device_scan_cmd->add_option("CELL", device_scan.cell_file, "cell configuration YAML")->required();
   device_scan_cmd->add_option("--out", device_scan.out_file, "point file to write (PLY)")
       ->required();
   device_scan_cmd

@@ -37,9 +37,9 @@ enum class Transport { tcp, rtu };
 struct DeviceConfig {
   std::string name;  ///< its key under devices: gantry, head
   Transport transport = Transport::tcp;
-  std::string host;  ///< tcp: hostname, IPv4 or IPv6
-  int port = 502;    ///< tcp
-  int unit = 1;      ///< Modbus unit (slave) id
+  std::string host;    ///< tcp: hostname, IPv4 or IPv6
+  int port = 502;      ///< tcp
+  int unit = 1;        ///< Modbus unit (slave) id
   std::string serial;  ///< rtu: the serial device
   int baud = 19200;
   char parity = 'N';  ///< N, E or O

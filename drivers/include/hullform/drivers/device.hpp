@@ -78,8 +78,8 @@ struct Command {
 /// How a command ended: done, or refused/failed with the map's reason text.
 struct CommandOutcome {
   std::uint16_t seq = 0;
-  std::string result;  ///< label of command_result: done, busy, refused, failed
-  std::string reason;  ///< label of command_reason when refused or failed
+  std::string result;   ///< label of command_result: done, busy, refused, failed
+  std::string reason;   ///< label of command_reason when refused or failed
   bool written = true;  ///< false when resend() found the device had already taken it
 };
 
@@ -92,10 +92,9 @@ struct CommandOutcome {
 /// Waits until command_ack_seq shows `seq` and the result is no longer busy (polling every
 /// `poll`; transient link failures are waited out until `timeout`). A refused or failed
 /// command is DeviceFault with the map's reason text.
-[[nodiscard]] Result<CommandOutcome> wait_command(DeviceIo& io, std::uint16_t seq,
-                                                  std::chrono::milliseconds timeout,
-                                                  std::chrono::milliseconds poll =
-                                                      std::chrono::milliseconds(20));
+[[nodiscard]] Result<CommandOutcome> wait_command(
+    DeviceIo& io, std::uint16_t seq, std::chrono::milliseconds timeout,
+    std::chrono::milliseconds poll = std::chrono::milliseconds(20));
 /// send_command then wait_command.
 [[nodiscard]] Result<CommandOutcome> run_command(
     DeviceIo& io, std::string_view name, std::map<std::string, std::vector<double>> arguments,

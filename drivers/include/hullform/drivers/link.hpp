@@ -15,8 +15,8 @@
 /// The link is up only after a successful transaction: a frozen peer still accepts connects.
 /// MODBUS_ERROR_RECOVERY_LINK is never used (it can block forever in 3.1.6).
 
-#include <boost/asio/io_context.hpp>
 #include <boost/asio/executor_work_guard.hpp>
+#include <boost/asio/io_context.hpp>
 #include <boost/asio/post.hpp>
 #include <chrono>
 #include <cstdint>
@@ -137,7 +137,9 @@ class Link {
                                  : Result<T>(make_error(ErrorCode::Unavailable, "link stopped"));
           boost::asio::post(io, [done, r = std::move(result)]() mutable { done(std::move(r)); });
         },
-        [done, &io](const Error& e) { boost::asio::post(io, [done, e] { done(tl::unexpected(e)); }); });
+        [done, &io](const Error& e) {
+          boost::asio::post(io, [done, e] { done(tl::unexpected(e)); });
+        });
   }
 
   /// Writes an incrementing u16 to `address` of `unit` every `period`, from the link thread
