@@ -20,6 +20,12 @@ function(hf_sanitize target)
                                              -fno-sanitize-recover=undefined)
     target_link_options(${target} PRIVATE -fsanitize=address,undefined)
   endif()
+  if(HULLFORM_TSAN)
+    # GCC warns that TSan does not model std::atomic_thread_fence (Boost.Asio's handler
+    # recycling uses one); the fence pairs with atomics TSan does see.
+    target_compile_options(${target} PRIVATE -fsanitize=thread -fno-omit-frame-pointer -Wno-tsan)
+    target_link_options(${target} PRIVATE -fsanitize=thread)
+  endif()
 endfunction()
 
 # hf_add_library(NAME geometry SRCS ... PUBLIC_DEPS ... PRIVATE_DEPS ...)

@@ -271,11 +271,11 @@ struct Link::Impl final : Session {
                                 static_cast<std::uint32_t>((ms % 1000) * 1000));
     modbus_set_byte_timeout(ctx, 0, 0);
     modbus_set_error_recovery(ctx, MODBUS_ERROR_RECOVERY_NONE);
-    ++counters.connect_attempts;
+    count(counters.connect_attempts);
     if (modbus_connect(ctx) != 0) {
       // 3.1.6 may leave errno stale on a connect timeout (#736): any failure is transport.
       last_error = "connect: " + errno_text(errno);
-      ++counters.transport_errors;
+      count(counters.transport_errors);
       disconnect(true);
       return make_error(ErrorCode::Unavailable, endpoint_text + ": " + last_error);
     }
@@ -283,7 +283,7 @@ struct Link::Impl final : Session {
       // Adapters with automatic direction answer ENOTTY: harmless (research §1).
       (void)modbus_rtu_set_serial_mode(ctx, MODBUS_RTU_RS485);
     }
-    if (ever_connected) ++counters.reconnects;
+    if (ever_connected) count(counters.reconnects);
     ever_connected = true;
     connected = true;
     return {};

@@ -4,14 +4,22 @@ hf_add_test(NAME drivers_register_map SRCS register_map_test.cpp register_codec_
   DEPS hullform::register_map)
 target_compile_definitions(test_drivers_register_map PRIVATE
   HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}")
-# The link layer and the devices against the real `hullform-sim serve` (TCP, RTU over a socat
-# pty pair) and a Debian python3-pymodbus server as a foreign device.
+# The peer of the link tests: the hullform-sim of this build, or one built elsewhere (the
+# ThreadSanitizer build makes only the drivers and their tests).
 if(TARGET hullform-sim)
+  set(HULLFORM_TEST_SIM "$<TARGET_FILE:hullform-sim>")
+elseif(HULLFORM_SIM_BINARY)
+  set(HULLFORM_TEST_SIM "${HULLFORM_SIM_BINARY}")
+endif()
+# The link layer and the devices against the real `hullform-sim serve`.
+if(HULLFORM_TEST_SIM)
   hf_add_test(NAME drivers_link SRCS link_test.cpp
     DEPS hullform::drivers nlohmann_json::nlohmann_json)
   target_compile_definitions(test_drivers_link PRIVATE
-    HULLFORM_SIM="$<TARGET_FILE:hullform-sim>"
+    HULLFORM_SIM="${HULLFORM_TEST_SIM}"
     HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}")
+endif()
+if(TARGET hullform-sim)
   add_dependencies(test_drivers_link hullform-sim)
 endif()
 # `hullform device` against the simulator.
@@ -26,12 +34,14 @@ if(TARGET hullform-sim AND TARGET hullform)
   add_dependencies(test_drivers_device_cli hullform-sim hullform)
 endif()
 # Foreign peers: RTU through a socat pty pair, and python3-pymodbus (Debian's /usr/bin/python3).
-if(TARGET hullform-sim)
+if(HULLFORM_TEST_SIM)
   hf_add_test(NAME drivers_foreign SRCS foreign_test.cpp
     DEPS hullform::drivers nlohmann_json::nlohmann_json)
   target_compile_definitions(test_drivers_foreign PRIVATE
-    HULLFORM_SIM="$<TARGET_FILE:hullform-sim>"
+    HULLFORM_SIM="${HULLFORM_TEST_SIM}"
     HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}"
     HULLFORM_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+endif()
+if(TARGET hullform-sim)
   add_dependencies(test_drivers_foreign hullform-sim)
 endif()
