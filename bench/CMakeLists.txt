@@ -85,5 +85,14 @@ target_compile_definitions(bench_pose_search PRIVATE HULLFORM_DATA_DIR="${HULLFO
 hf_project_options(bench_pose_search)
 list(APPEND _hf_benches bench_pose_search)
 
+# bench/links: the drivers' link against a plain libmodbus loop over loopback TCP.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBMODBUS REQUIRED IMPORTED_TARGET libmodbus)
+add_executable(bench_links links.cpp)
+set_target_properties(bench_links PROPERTIES OUTPUT_NAME links)
+target_link_libraries(bench_links PRIVATE hullform::drivers PkgConfig::LIBMODBUS)
+hf_project_options(bench_links)
+list(APPEND _hf_benches bench_links)
+
 # Every bench program built, for `cmake --build ... --target bench` and scripts/bench.
 add_custom_target(bench DEPENDS ${_hf_benches})
