@@ -35,8 +35,8 @@ using hullform::Result;
 using namespace hullform::drivers;
 
 constexpr int kPointsPerPage = 160;
-constexpr int kPageSelect = 40;     // gantry.yaml: scan_page (holding)
-constexpr int kPageBuffer = 1000;   // gantry.yaml: scan_page_echo .. scan_page_profile (input)
+constexpr int kPageSelect = 40;    // gantry.yaml: scan_page (holding)
+constexpr int kPageBuffer = 1000;  // gantry.yaml: scan_page_echo .. scan_page_profile (input)
 constexpr int kPageRegisters = 1124;
 
 int free_port() {
@@ -184,9 +184,10 @@ Figures driver(int port, int points, bool per_page) {
 
 void print(const char* name, const Figures& f, double plain_rate) {
   const double rate = static_cast<double>(f.registers) / f.seconds;
-  std::printf("  %-28s %8.3f s  %7zu requests  %9.0f registers/s  %5.1f %% of plain  "
-              "p50 %.3f ms  p99 %.3f ms\n",
-              name, f.seconds, f.requests, rate, 100 * rate / plain_rate, f.p50_ms, f.p99_ms);
+  std::printf(
+      "  %-28s %8.3f s  %7zu requests  %9.0f registers/s  %5.1f %% of plain  "
+      "p50 %.3f ms  p99 %.3f ms\n",
+      name, f.seconds, f.requests, rate, 100 * rate / plain_rate, f.p50_ms, f.p99_ms);
 }
 
 Figures median(std::vector<Figures> runs) {

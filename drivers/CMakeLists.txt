@@ -11,6 +11,6 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBMODBUS REQUIRED IMPORTED_TARGET libmodbus)
 find_package(Boost 1.74 REQUIRED)
 hf_add_library(NAME drivers
-  SRCS src/link.cpp src/device.cpp
+  SRCS src/link.cpp src/device.cpp src/drop_folder.cpp
   PUBLIC_DEPS hullform::register_map hullform::config Boost::headers Threads::Threads
   PRIVATE_DEPS PkgConfig::LIBMODBUS)

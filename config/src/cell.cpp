@@ -11,20 +11,12 @@ namespace {
 const std::vector<std::string_view> kTopKeys = {"cell", "devices"};
 const std::vector<std::string_view> kCellKeys = {"name"};
 const std::vector<std::string_view> kDeviceNames = {"gantry", "head"};
-const std::vector<std::string_view> kDeviceKeys = {"transport",
-                                                   "host",
-                                                   "port",
-                                                   "unit",
-                                                   "serial",
-                                                   "baud",
-                                                   "parity",
-                                                   "data_bits",
-                                                   "stop_bits",
-                                                   "map",
-                                                   "response_timeout_ms"};
+const std::vector<std::string_view> kDeviceKeys = {
+    "transport", "host",      "port",      "unit",  "serial", "baud",
+    "parity",    "data_bits", "stop_bits", "rs485", "map",    "response_timeout_ms"};
 const std::vector<std::string_view> kTcpOnly = {"host", "port"};
-const std::vector<std::string_view> kRtuOnly = {"serial", "baud", "parity", "data_bits",
-                                                "stop_bits"};
+const std::vector<std::string_view> kRtuOnly = {"serial",    "baud",      "parity",
+                                                "data_bits", "stop_bits", "rs485"};
 
 std::string join(const std::vector<std::string_view>& words) {
   std::string out;
@@ -193,6 +185,11 @@ class CellReader {
           auto p = relabel(r_.choice(*n, key("parity"), {"N", "E", "O"}), key("parity"));
           if (!p) return tl::unexpected(p.error());
           d.parity = (*p)[0];
+        }
+        if (const auto n = get("rs485")) {
+          auto b = relabel(r_.boolean(*n, key("rs485")), key("rs485"));
+          if (!b) return tl::unexpected(b.error());
+          d.rs485 = *b;
         }
       }
     }

@@ -1,6 +1,8 @@
 #include "hullform/drivers/link.hpp"
 
+#include <linux/serial.h>
 #include <modbus/modbus.h>
+#include <sys/ioctl.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -53,6 +55,7 @@ LinkOptions link_options(const config::DeviceConfig& device) {
   o.parity = device.parity;
   o.data_bits = device.data_bits;
   o.stop_bits = device.stop_bits;
+  o.rs485 = device.rs485;
   o.response_timeout = std::chrono::milliseconds(device.response_timeout_ms);
   return o;
 }
@@ -279,9 +282,17 @@ struct Link::Impl final : Session {
       disconnect(true);
       return make_error(ErrorCode::Unavailable, endpoint_text + ": " + last_error);
     }
-    if (options.transport == config::Transport::rtu) {
-      // Adapters with automatic direction answer ENOTTY: harmless (research §1).
-      (void)modbus_rtu_set_serial_mode(ctx, MODBUS_RTU_RS485);
+    if (options.transport == config::Transport::rtu && options.rs485) {
+      // libmodbus 3.1.6's modbus_rtu_set_serial_mode sets only SER_RS485_ENABLED, which
+      // drivers needing RTS on send refuse: set the flags here. ENOTTY (an auto-direction
+      // adapter, a pty) is harmless.
+      serial_rs485 rs{};
+      rs.flags = SER_RS485_ENABLED | SER_RS485_RTS_ON_SEND;
+      if (ioctl(modbus_get_socket(ctx), TIOCSRS485, &rs) != 0 && errno != ENOTTY) {
+        last_error = "RS-485 direction control (TIOCSRS485): " + errno_text(errno);
+        disconnect(true);
+        return make_error(ErrorCode::InvalidConfig, endpoint_text + ": " + last_error);
+      }
     }
     if (ever_connected) count(counters.reconnects);
     ever_connected = true;

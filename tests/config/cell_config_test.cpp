@@ -73,6 +73,10 @@ TEST(CellConfig, EveryKeyOfTcpAndRtuDevicesIsRead) {
   EXPECT_EQ(h.parity, 'E');
   EXPECT_EQ(h.unit, 2);
   EXPECT_EQ(h.endpoint(), "rtu /dev/ttyUSB0 unit 2");
+  EXPECT_FALSE(h.rs485);
+  auto rs485 = parse(kTwoDevices, {"devices.head.rs485=true"});
+  ASSERT_TRUE(rs485) << rs485.error().message;
+  EXPECT_TRUE(rs485->find("head")->rs485);
 }
 
 TEST(CellConfig, SetOverridesAValueAndAddsAMissingOne) {
@@ -106,7 +110,7 @@ TEST(CellConfig, AnUnknownSetKeyListsTheKnownOnes) {
   ASSERT_FALSE(cell);
   EXPECT_EQ(cell.error().message,
             "--set devices.head.prot=1: unknown key 'prot' in devices.head (known: transport, "
-            "host, port, unit, serial, baud, parity, data_bits, stop_bits, map, "
+            "host, port, unit, serial, baud, parity, data_bits, stop_bits, rs485, map, "
             "response_timeout_ms; did you mean 'port'?)");
   auto device = parse(kTwoDevices, {"devices.plc.port=1"});
   ASSERT_FALSE(device);

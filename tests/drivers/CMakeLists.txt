@@ -45,3 +45,5 @@ endif()
 if(TARGET hullform-sim)
   add_dependencies(test_drivers_foreign hullform-sim)
 endif()
+# The scanner's drop folder and value quality (no peer needed).
+hf_add_test(NAME drivers_drop SRCS drop_folder_test.cpp DEPS hullform::drivers)

@@ -158,7 +158,9 @@ TEST_F(Foreign, TheSimulatedHeadIsReadOverRtu) {
              "--events", (dir_ / "events.jsonl").string(), "--time-scale", "50"},
             dir_ / "sim.txt", true);
   ASSERT_FALSE(sim.first_line().empty());
-  Link link(io_, rtu(115200));
+  LinkOptions o = rtu(115200);
+  o.rs485 = true;  // a pty has no RS-485 control (ENOTTY): set up anyway, harmlessly
+  Link link(io_, o);
   auto map = load_register_map(fs::path(HULLFORM_REGISTERS_DIR) / "head.yaml");
   auto name = run_job<std::string>(io_, link, [&](Session& s) -> Result<std::string> {
     auto words = s.read_registers(7, Table::input, 0, 8);

@@ -45,6 +45,9 @@ struct DeviceConfig {
   char parity = 'N';  ///< N, E or O
   int data_bits = 8;
   int stop_bits = 1;
+  /// rtu: set the RS-485 direction control (TIOCSRS485, RTS on send) on the port, for
+  /// adapters that need it; auto-direction adapters do not (optional key `rs485`).
+  bool rs485 = false;
   std::filesystem::path map;  ///< the register map, resolved against the cell file's folder
   int response_timeout_ms = 300;
 

@@ -68,6 +68,7 @@ struct LinkOptions {
   char parity = 'N';
   int data_bits = 8;
   int stop_bits = 1;
+  bool rs485 = false;  ///< set RS-485 direction control (TIOCSRS485) after opening the port
   std::chrono::milliseconds response_timeout{300};
   double backoff_min_s = 0.2;
   double backoff_max_s = 5.0;
