@@ -45,5 +45,6 @@ endif()
 if(TARGET hullform-sim)
   add_dependencies(test_drivers_foreign hullform-sim)
 endif()
-# The scanner's drop folder and value quality (no peer needed).
-hf_add_test(NAME drivers_drop SRCS drop_folder_test.cpp DEPS hullform::drivers)
+# No peer needed: the scanner's drop folder, value quality, the link's bounded queue.
+hf_add_test(NAME drivers_local SRCS drop_folder_test.cpp link_queue_test.cpp
+  DEPS hullform::drivers)

@@ -1,6 +1,8 @@
 // The scanner's drop folder: a point file is handed out only once complete (closed after
 // writing, or renamed into place), never while it is still being written.
 
+#include "hullform/drivers/drop_folder.hpp"
+
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -9,7 +11,6 @@
 #include <fstream>
 #include <string>
 
-#include "hullform/drivers/drop_folder.hpp"
 #include "hullform/drivers/link.hpp"
 
 namespace {
@@ -22,8 +23,9 @@ using std::chrono::milliseconds;
 class Drop : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("hullform-drop-" + std::to_string(getpid()) + "-" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    dir_ = fs::temp_directory_path() /
+           ("hullform-drop-" + std::to_string(getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
