@@ -229,6 +229,7 @@ int run_device_run_job(const DeviceRunJobOptions& options) {
   if (!start) return fail("run-job", start.error().message);
   const int total = static_cast<int>(head->passes.size());
   std::string last_line;
+  auto last_good = Clock::now();
   while (true) {
     if (g_interrupted) {
       auto aborted = on_device<drivers::CommandOutcome>(
@@ -264,7 +265,17 @@ int run_device_run_job(const DeviceRunJobOptions& options) {
       last_line = line;
       if (!p->alarms.empty()) return fail("run-job", "the head latched an alarm: " + p->alarms);
     }
-    if (!outcome) return fail("run-job", outcome.error().message);
+    if (!outcome) {
+      // A link that drops is reconnected by the driver; the start is not resent (the head
+      // keeps running it or stops it by its own watchdog), only its progress is read again.
+      const bool transient = outcome.error().code == ErrorCode::Unavailable ||
+                             outcome.error().code == ErrorCode::Timeout;
+      if (!transient || Clock::now() - last_good > kCommandTimeout)
+        return fail("run-job", outcome.error().message);
+      std::this_thread::sleep_for(milliseconds(200));
+      continue;
+    }
+    last_good = Clock::now();
     if (*outcome == "done") break;
     std::this_thread::sleep_for(milliseconds(200));
   }
