@@ -12,6 +12,11 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(HULLFORM_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(HULLFORM_TSAN "Build with ThreadSanitizer (scripts/test runs the drivers' tests so)" OFF)
+option(HULLFORM_DRIVERS_ONLY
+  "Configure only core, config, drivers and their tests (the small ThreadSanitizer build)" OFF)
+set(HULLFORM_SIM_BINARY "" CACHE FILEPATH
+  "hullform-sim for the drivers' tests when this build does not make it (HULLFORM_DRIVERS_ONLY)")
 option(HULLFORM_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(HULLFORM_BENCH "Build bench/ programs (one whose peer library is missing is skipped)" ON)
 option(HULLFORM_WERROR "Treat warnings on project code as errors" ON)
@@ -41,17 +46,19 @@ add_subdirectory(core)
 # before io/ and tools/, which read YAML and maps through them.
 add_subdirectory(config)
 add_subdirectory(drivers)
-add_subdirectory(geometry)
-add_subdirectory(forming)
-add_subdirectory(io)
-# cycle/: one iteration of the loop (above geometry and forming, below tools and the daemon).
-add_subdirectory(cycle)
-add_subdirectory(simulators)
-# daemon/: hullformd's state machine and store (above cycle and the drivers).
-add_subdirectory(daemon)
-add_subdirectory(tools)
+if(NOT HULLFORM_DRIVERS_ONLY)
+  add_subdirectory(geometry)
+  add_subdirectory(forming)
+  add_subdirectory(io)
+  # cycle/: one iteration of the loop (above geometry and forming, below tools and the daemon).
+  add_subdirectory(cycle)
+  add_subdirectory(simulators)
+  # daemon/: hullformd's state machine, store and control socket (above cycle and the drivers).
+  add_subdirectory(daemon)
+  add_subdirectory(tools)
+endif()
 add_subdirectory(tests)
-if(HULLFORM_BENCH)
+if(HULLFORM_BENCH AND NOT HULLFORM_DRIVERS_ONLY)
   add_subdirectory(bench)
 endif()
 if(HULLFORM_FUZZ)

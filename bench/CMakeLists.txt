@@ -101,6 +101,12 @@ target_compile_definitions(bench_sim_cell PRIVATE HULLFORM_SIM="$<TARGET_FILE:hu
 add_dependencies(bench_sim_cell hullform-sim)
 hf_project_options(bench_sim_cell)
 list(APPEND _hf_benches bench_sim_cell)
+# bench/links: the drivers' link against a plain libmodbus loop over loopback TCP.
+add_executable(bench_links links.cpp)
+set_target_properties(bench_links PROPERTIES OUTPUT_NAME links)
+target_link_libraries(bench_links PRIVATE hullform::drivers PkgConfig::LIBMODBUS)
+hf_project_options(bench_links)
+list(APPEND _hf_benches bench_links)
 
 # Every bench program built, for `cmake --build ... --target bench` and scripts/bench.
 add_custom_target(bench DEPENDS ${_hf_benches})
