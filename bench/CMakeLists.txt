@@ -44,7 +44,7 @@ set(HULLFORM_PEER_PYTHON ${_hf_peer_python} CACHE STRING
 add_executable(bench_registration registration.cpp peers/open3d_icp.cpp)
 set_target_properties(bench_registration PROPERTIES OUTPUT_NAME registration)
 target_link_libraries(bench_registration PRIVATE hullform::geometry hullform::io
-  nlohmann_json::nlohmann_json)
+  hullform::scan_support nlohmann_json::nlohmann_json)
 target_compile_definitions(bench_registration PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}"
   HULLFORM_PEERS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/peers"
   HULLFORM_PEER_PYTHON="${HULLFORM_PEER_PYTHON}")
@@ -80,7 +80,8 @@ hf_project_options(bench_mapping)
 # bench/pose_search: wrong basins and ambiguous compares over hull strips and sample shapes.
 add_executable(bench_pose_search pose_search.cpp)
 set_target_properties(bench_pose_search PROPERTIES OUTPUT_NAME pose_search)
-target_link_libraries(bench_pose_search PRIVATE hullform::geometry hullform::io)
+target_link_libraries(bench_pose_search PRIVATE hullform::geometry hullform::io
+  hullform::scan_support)
 target_compile_definitions(bench_pose_search PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}")
 hf_project_options(bench_pose_search)
 list(APPEND _hf_benches bench_pose_search)

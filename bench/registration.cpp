@@ -26,6 +26,7 @@
 #include "hullform/core/units.hpp"
 #include "hullform/geometry/sampling.hpp"
 #include "hullform/io/surface_file.hpp"
+#include "hullform/testing/scans.hpp"
 #include "peers/peer_icp.hpp"
 
 namespace {
@@ -38,6 +39,7 @@ using hullform::geometry::Vec3;
 using Clock = std::chrono::steady_clock;
 using hullform::deg_to_rad;
 using hullform::rad_to_deg;
+using hullform::testing::corner_error_mm;
 
 constexpr std::size_t kTargetCount = 250'000;
 constexpr double kPerturbationDeg = 10.0;
@@ -57,18 +59,6 @@ Eigen::Isometry3d bed_placement() {
                    .toRotationMatrix();
   t.translation() = Vec3(6200, 1800, 350);
   return t;
-}
-
-double corner_error_mm(const BSplineSurface& s, const Eigen::Isometry3d& design_from_scan,
-                       const Eigen::Isometry3d& scan_from_design) {
-  const auto d = s.domain();
-  double worst = 0;
-  for (double u : {d.u_min, d.u_max})
-    for (double v : {d.v_min, d.v_max}) {
-      const Vec3 c = s.point(u, v);
-      worst = std::max(worst, (design_from_scan * (scan_from_design * c) - c).norm());
-    }
-  return worst;
 }
 
 double rotation_error_deg(const Eigen::Isometry3d& design_from_scan,
@@ -210,15 +200,8 @@ void report_peer(const char* method, const BSplineSurface& plate, std::size_t po
 void run_size(const BSplineSurface& plate, const DesignSampling& design, std::size_t count,
               double target_ms, const hullform::geometry::RegistrationOptions& options,
               std::vector<std::string>& notes) {
-  hullform::geometry::SampleOptions sample;
-  sample.count = count;
-  sample.noise_sigma_mm = 0.5;
-  sample.seed = 2007;
   const Eigen::Isometry3d placement = bed_placement();
-  std::vector<Vec3> scan;
-  for (const auto& s : hullform::geometry::sample_surface(plate, sample, placement)) {
-    scan.push_back(s.point);
-  }
+  const std::vector<Vec3> scan = hullform::testing::scan_of(plate, placement, count, 0.5, 2007);
   run_hullform(plate, scan, placement, target_ms, options);
 
   const Eigen::Isometry3d guess = perturbed(placement.inverse(), design.centroid);
@@ -278,14 +261,8 @@ int run_accuracy_sweep(const BSplineSurface& plate, int seeds, int placements, s
   for (int k = 0; k < placements; ++k) {
     const Eigen::Isometry3d placement = sweep_placement(k);
     for (int seed = 0; seed < seeds; ++seed) {
-      hullform::geometry::SampleOptions sample;
-      sample.count = count;
-      sample.noise_sigma_mm = 0.5;
-      sample.seed = 2007 + static_cast<std::uint64_t>(k * seeds + seed);
-      std::vector<Vec3> scan;
-      for (const auto& s : hullform::geometry::sample_surface(plate, sample, placement)) {
-        scan.push_back(s.point);
-      }
+      const std::vector<Vec3> scan = hullform::testing::scan_of(
+          plate, placement, count, 0.5, 2007 + static_cast<std::uint64_t>(k * seeds + seed));
       const auto start = Clock::now();
       const std::clock_t cpu_start = std::clock();
       const hullform::geometry::FootpointSolver solver(plate);

@@ -1,4 +1,5 @@
 include(GoogleTest)
+add_subdirectory(support)
 add_subdirectory(config)
 add_subdirectory(drivers)
 add_subdirectory(geometry)

@@ -56,6 +56,7 @@ const std::vector<Footpoint>& Aligner::project(const Eigen::Isometry3d& design_f
   for_points(scan_.size(), options_.threads, [&](std::size_t begin, std::size_t end) {
     for (std::size_t i = begin; i < end; ++i) describe(i);
   });
+  projected_at_.emplace(design_from_scan.matrix(), footpoint_tolerance_mm_);
   return footpoints_;
 }
 

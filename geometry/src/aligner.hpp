@@ -11,6 +11,7 @@
 #include <limits>
 #include <optional>
 #include <span>
+#include <utility>
 #include <vector>
 
 #include "hint_corrector.hpp"
@@ -203,13 +204,22 @@ class Aligner {
   void set_hints(std::vector<Vec2> hints) {
     HF_EXPECTS(hints.size() == scan_.size());
     hints_ = std::move(hints);
+    projected_at_.reset();
   }
 
   [[nodiscard]] const std::vector<Footpoint>& footpoints() const { return footpoints_; }
   // The points' heights off the design along their footpoints' normals.
   [[nodiscard]] const std::vector<double>& heights() const { return heights_; }
   // The footpoints, moved out: the aligner keeps everything else (weights() still answers).
-  [[nodiscard]] std::vector<Footpoint> take_footpoints() { return std::move(footpoints_); }
+  [[nodiscard]] std::vector<Footpoint> take_footpoints() {
+    projected_at_.reset();
+    return std::move(footpoints_);
+  }
+  // The footpoints are those of the scan moved by T, at the current footpoint tolerance.
+  [[nodiscard]] bool projected_at(const Eigen::Isometry3d& design_from_scan) const {
+    return projected_at_ && projected_at_->first == design_from_scan.matrix() &&
+           projected_at_->second == footpoint_tolerance_mm_;
+  }
   [[nodiscard]] const std::vector<double>& residuals() const { return residuals_; }
 
  private:
@@ -346,6 +356,9 @@ class Aligner {
   double radius_mm_ = 0;
   int max_attempts_ = 12;
   double converged_cap_mm_ = std::numeric_limits<double>::infinity();
+  double converged_fraction_ = kConvergedSigmaFraction;  // of the pose sigma, for convergence
+  // The pose and footpoint tolerance of the last projection (none: no footpoints yet).
+  std::optional<std::pair<Eigen::Matrix4d, double>> projected_at_;
   double footpoint_tolerance_mm_ = 0.0;
   const HintCorrector* corrector_ = nullptr;
   double gate_mm_ = 0;      // > 0: gated (reweighted) fit, with this half-width

@@ -22,7 +22,7 @@ Aligner::StepReport Aligner::lm_step(const Eigen::Isometry3d& t, const std::vect
   report.pose = t;
   report.sigma_mm = pose_sigma_scale_mm(ne, w);
   const double small_mm =
-      std::min(std::max(1e-7, kConvergedSigmaFraction * report.sigma_mm), converged_cap_mm_);
+      std::min(std::max(1e-7, converged_fraction_ * report.sigma_mm), converged_cap_mm_);
   const double before = weighted_squares(w);
   double growth = 2.0;
   for (int attempt = 0; attempt < max_attempts_; ++attempt) {
@@ -80,7 +80,7 @@ Refinement Aligner::refine_plane(Eigen::Isometry3d t, int max_iterations) {
   Refinement fit;
   double lambda = 1e-9;
   previous_moved_mm_ = 0;
-  project(t);
+  if (!projected_at(t)) project(t);
   while (fit.iterations < max_iterations) {
     const StepReport report = lm_step(t, weights(), lambda);
     t = report.pose;
@@ -100,8 +100,13 @@ Refinement Aligner::refine_point_to_plane(const Eigen::Isometry3d& t, int max_it
   if (scan_.size() > kCoarseToFineAbove) {
     if (auto banded = refine_banded(t, max_iterations, gate_sigmas)) return *banded;
   }
-  Refinement fit = refine_plane(t, max_iterations);
-  if (gate_sigmas <= 0 || gated()) return fit;
+  if (gate_sigmas <= 0 || gated()) return refine_plane(t, max_iterations);
+  // The trimmed optimum is only a waypoint: within the pose's 1-sigma of it, the gate's edge
+  // moves by a small share of the noise (as in the banded refinement), and the gated fit that
+  // follows converges fully from there.
+  converged_fraction_ = 1.0;
+  const Refinement fit = refine_plane(t, max_iterations);
+  converged_fraction_ = kConvergedSigmaFraction;
   gate_from_trimmed(gate_sigmas);
   const Refinement gated_fit = refine_plane(fit.pose, max_iterations);
   return {gated_fit.pose, fit.iterations + gated_fit.iterations, gated_fit.converged};

@@ -19,20 +19,30 @@ constexpr std::size_t kOutlinePoints = 20000;
 
 // === Pose search: basins and how sure the choice is
 
-// The pose search's stages. Every corner candidate is settled on a small subset (a wrong
+// The pose search's stages. Every corner candidate is settled on a few points (a wrong
 // correspondence and a turned plate look alike after a few steps on a long, gently curved strip;
 // settled, the true pose fits to the noise and the turned one does not), the settled poses are
-// grouped into basins and judged on that subset; when a second basin could compete, the best
-// two are settled again on a larger set and judged there.
-constexpr std::size_t kSettlePoints = 90;
+// grouped into basins and judged there. A basin judged clearly worse than the best, settled, is
+// told apart; the best and any that could compete are settled again on more points (from where
+// they stand: a few steps) and judged there, and when a second basin still competes, the best
+// few once more on a larger set.
+constexpr std::size_t kFirstPoints = 40;
+constexpr std::size_t kSettlePoints = 96;
 // A candidate has settled when its step moves the scan by less than this.
 constexpr double kSettledStep_mm = 0.05;
 constexpr int kSettleIterations = 25;
+constexpr int kFirstIterations = 10;
+// Footpoints of the search to this Newton step: a footpoint off by e along the surface changes
+// its distance by about e^2 x curvature (or e^2 / 2d beyond an edge), nothing at this size.
+constexpr double kSettleFootpointTolerance_mm = 1e-2;
 constexpr std::size_t kJudgePoints = 400;
 constexpr int kJudgeIterations = 30;
 // The search's trimmed fit keeps this share: a scan with up to 20 % stray returns (spatter,
-// clamps, the bed) still settles on the plate.
+// clamps, the bed) still settles on the plate. On the first few points it keeps less: the stray
+// share of two dozen points scatters widely about the scan's (10 % of the scan puts 5 or more of
+// 24 astray about one time in ten; 8 or more, which a 70 % trim would keep, one in 250).
 constexpr double kSearchTrim = 0.8;
+constexpr double kFirstTrim = 0.8;
 // Basins are judged by their points' distances in noise sigmas, capped at this many: the noise
 // as the best basin's residuals show it (1.4826 MAD), never below the floor (a noise-free scan's
 // residuals are rounding).
@@ -57,14 +67,14 @@ struct Basin {
 
 // Settles `basin.pose` on `points`: refined until a step moves the scan by less than
 // kSettledStep_mm (or the noise's share, if smaller), or for `iterations` steps of at most
-// `attempts` damping trials each — a candidate is judged only once it has settled in its basin,
-// never on where a few steps happened to leave it; then the points' distances there and their
-// robust sigma.
+// `attempts` damping trials each; then the points' distances there and their robust sigma. A
+// candidate still moving after the first stage's steps is judged where it stands only to drop it
+// when even there it fits far worse than the best: one that might compete is settled on.
 void settle(const FootpointSolver& design, std::span<const Vec3> points,
             const RegistrationOptions& brief, int iterations, int attempts, Basin& basin) {
   Aligner aligner(design, points, brief);
   aligner.set_max_attempts(attempts);
-  aligner.set_footpoint_tolerance(kStartingPointTolerance_mm);
+  aligner.set_footpoint_tolerance(kSettleFootpointTolerance_mm);
   aligner.set_converged_cap(kSettledStep_mm);
   basin.pose = aligner.refine_plane(basin.pose, iterations).pose;
   basin.distance_mm.clear();
@@ -155,6 +165,29 @@ void judge_basins(std::vector<Basin>& basins) {
             [](const Basin& a, const Basin& b) { return a.misfit < b.misfit; });
 }
 
+// Keeps the best basin and those within kContenderMisfit of it (at most kMaxContenders); returns
+// the margin of the best one dropped (or, when none is, over a placement that fits no point).
+double select_contenders(std::vector<Basin>& basins) {
+  std::size_t contenders = 1;
+  while (contenders < std::min(basins.size(), kMaxContenders) &&
+         basins[contenders].misfit < basins[0].misfit + kContenderMisfit) {
+    ++contenders;
+  }
+  const double margin = basins.size() > contenders ? basins[contenders].misfit - basins[0].misfit
+                                                   : 1.0 - basins[0].misfit;
+  basins.resize(contenders);
+  return margin;
+}
+
+// Basins that settled on the same pose merged, then judged (best first).
+void merge_and_judge(std::vector<Basin>& basins, const std::array<Vec3, 4>& corners,
+                     double same_basin_mm) {
+  std::vector<Basin> merged;
+  for (Basin& basin : basins) add_basin(merged, std::move(basin), corners, same_basin_mm);
+  basins = std::move(merged);
+  judge_basins(basins);
+}
+
 }  // namespace
 
 std::vector<Vec3> subsample(std::span<const Vec3> scan, std::size_t count) {
@@ -178,7 +211,9 @@ PoseSearch search_pose(const FootpointSolver& design, std::span<const Vec3> scan
   brief.robust = RobustLoss::Trim;
   brief.trim_fraction = std::min(options.trim_fraction, kSearchTrim);
   brief.edge_weight = 1.0;
-  const std::vector<Vec3> settle_points = subsample(scan, kSettlePoints);
+  RegistrationOptions first_brief = brief;
+  first_brief.trim_fraction = std::min(options.trim_fraction, kFirstTrim);
+  const std::vector<Vec3> first_points = subsample(scan, kFirstPoints);
   const std::array<Vec3, 4> corners = design_corners(design.surface());
   const ParamDomain d = design.surface().domain();
   const double diagonal_mm =
@@ -196,7 +231,7 @@ PoseSearch search_pose(const FootpointSolver& design, std::span<const Vec3> scan
     Basin basin;
     basin.candidate = static_cast<int>(k);
     basin.pose = candidates[k];
-    settle(design, settle_points, brief, kSettleIterations, 6, basin);
+    settle(design, first_points, first_brief, kFirstIterations, 6, basin);
     add_basin(basins, std::move(basin), corners, same_basin_mm);
   }
   PoseSearch found;
@@ -215,27 +250,22 @@ PoseSearch search_pose(const FootpointSolver& design, std::span<const Vec3> scan
     });
     if (known) continue;
     twin.candidate = nearest_candidate(candidates, corners, twin.pose);
-    settle(design, settle_points, brief, kSettleIterations, 6, twin);
+    settle(design, first_points, first_brief, kFirstIterations, 6, twin);
     add_basin(basins, std::move(twin), corners, same_basin_mm);
   }
   if (basins.size() > before) judge_basins(basins);
+  // The best basin and those that could compete with it, settled again on more points; the rest
+  // keep their margin over the best as the first points measured it.
+  double rest_margin = select_contenders(basins);
+  const std::vector<Vec3> settle_points = subsample(scan, kSettlePoints);
+  for (Basin& basin : basins) settle(design, settle_points, brief, kSettleIterations, 6, basin);
+  merge_and_judge(basins, corners, same_basin_mm);
   // Contenders: settled again on the larger set, merged where they now meet, and judged there.
-  // The rest keep their margin over the chosen basin as the small set measured it.
-  std::size_t contenders = 1;
-  while (contenders < std::min(basins.size(), kMaxContenders) &&
-         basins[contenders].misfit < basins[0].misfit + kContenderMisfit) {
-    ++contenders;
-  }
-  double rest_margin = basins.size() > contenders ? basins[contenders].misfit - basins[0].misfit
-                                                  : 1.0 - basins[0].misfit;
-  if (contenders > 1) {
-    basins.resize(contenders);
+  rest_margin = std::min(rest_margin, select_contenders(basins));
+  if (basins.size() > 1) {
     const std::vector<Vec3> judge_points = subsample(scan, kJudgePoints);
     for (Basin& basin : basins) settle(design, judge_points, brief, kJudgeIterations, 12, basin);
-    std::vector<Basin> merged;
-    for (Basin& basin : basins) add_basin(merged, std::move(basin), corners, same_basin_mm);
-    basins = std::move(merged);
-    judge_basins(basins);
+    merge_and_judge(basins, corners, same_basin_mm);
   }
   const double contender_margin =
       basins.size() > 1 ? basins[1].misfit - basins[0].misfit : 1.0 - basins[0].misfit;
