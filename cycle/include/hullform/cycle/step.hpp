@@ -27,6 +27,7 @@
 #include "hullform/forming/job.hpp"
 #include "hullform/forming/planner.hpp"
 #include "hullform/forming/process_model.hpp"
+#include "hullform/geometry/dual_alignment.hpp"
 #include "hullform/geometry/mapping_grid.hpp"
 #include "hullform/geometry/registration.hpp"
 #include "hullform/geometry/surface_fit.hpp"

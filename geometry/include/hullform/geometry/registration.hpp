@@ -5,16 +5,16 @@
 /// side up), refine it to the scanner's accuracy, and report the deviation and the pose's own
 /// uncertainty. Lengths in mm, angles in radians inside, degrees in the result's *_deg fields.
 
+#include <Eigen/Geometry>
 #include <optional>
 #include <span>
-#include <string>
+#include <string_view>
 #include <vector>
 
 #include "hullform/core/result.hpp"
 #include "hullform/geometry/deviation.hpp"
-// The dual alignment starts from this registration's pose; its callers mostly use both.
-#include "hullform/geometry/dual_alignment.hpp"
 #include "hullform/geometry/footpoint.hpp"
+#include "hullform/geometry/types.hpp"
 
 namespace hullform::geometry {
 
