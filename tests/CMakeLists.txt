@@ -2,6 +2,8 @@ include(GoogleTest)
 add_subdirectory(config)
 add_subdirectory(drivers)
 if(NOT HULLFORM_DRIVERS_ONLY)
+  # Scan helpers shared with bench/ (placements, outliers, hull strips).
+  add_subdirectory(support)
   add_subdirectory(geometry)
   add_subdirectory(forming)
   add_subdirectory(simulators)
