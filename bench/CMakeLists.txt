@@ -85,5 +85,17 @@ target_compile_definitions(bench_pose_search PRIVATE HULLFORM_DATA_DIR="${HULLFO
 hf_project_options(bench_pose_search)
 list(APPEND _hf_benches bench_pose_search)
 
+# bench/forming: the offline loop (`hullform-sim form`'s driver, compiled in from tools/) over a
+# seeded family of plates.
+add_executable(bench_forming forming.cpp ${PROJECT_SOURCE_DIR}/tools/hullform-sim/form_loop.cpp
+  ${PROJECT_SOURCE_DIR}/tools/hullform-sim/scenario.cpp)
+set_target_properties(bench_forming PROPERTIES OUTPUT_NAME forming)
+target_link_libraries(bench_forming PRIVATE hullform::cycle hullform::plant hullform::io
+  hullform::config nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_forming PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}"
+  HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}")
+hf_project_options(bench_forming)
+list(APPEND _hf_benches bench_forming)
+
 # Every bench program built, for `cmake --build ... --target bench` and scripts/bench.
 add_custom_target(bench DEPENDS ${_hf_benches})

@@ -1,5 +1,6 @@
 #include "form_loop.hpp"
 
+#include <algorithm>
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -111,16 +112,32 @@ Result<void> write_iteration_report(const std::filesystem::path& report_dir, con
   return {};
 }
 
+// The gantry runs every profile across the plate's extent along X at the scan speed.
+double scan_minutes(const plant::PlantScan& scan, double scan_speed_mm_s) {
+  if (scan.points_cell_mm.empty()) return 0.0;
+  double x_min = scan.points_cell_mm.front().x(), x_max = x_min;
+  for (const Vec3& p : scan.points_cell_mm) {
+    x_min = std::min(x_min, p.x());
+    x_max = std::max(x_max, p.x());
+  }
+  return static_cast<double>(scan.profile_count()) * (x_max - x_min) / scan_speed_mm_s / 60.0;
+}
+
 }  // namespace
 
 Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) {
   auto loaded = io::read_surface(s.design_file, s.surface_index);
   if (!loaded) return tl::unexpected(loaded.error());
+  return run_form_loop(s, loaded->surface, options);
+}
+
+Result<LoopResult> run_form_loop(const Scenario& s, const geometry::BSplineSurface& design,
+                                 const LoopOptions& options) {
   cycle::PlateOptions plate_options;
   plate_options.thickness_mm = s.thickness_mm;
   plate_options.node_rows = s.nodes_rows;
   plate_options.node_cols = s.nodes_cols;
-  auto prepared = cycle::prepare_plate(loaded->surface, plate_options);
+  auto prepared = cycle::prepare_plate(design, plate_options);
   if (!prepared) {
     return make_error(prepared.error().code,
                       s.design_file.string() + ": " + prepared.error().message);
@@ -153,7 +170,8 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
                         "scan " + std::to_string(k) + ": " + scan.error().message);
     auto stepped = cycle::step(design_side, state, scan->points_cell_mm, cycle_opts);
     if (!stepped) return tl::unexpected(stepped.error());
-    const IterationRow row = row_of(*stepped, scan->points_cell_mm.size());
+    IterationRow row = row_of(*stepped, scan->points_cell_mm.size());
+    row.scan_min = scan_minutes(*scan, s.scan_speed_mm_s);
     if (!options.report_dir.empty()) {
       if (auto written = write_iteration_report(options.report_dir, s, design_side, *stepped, row);
           !written) {

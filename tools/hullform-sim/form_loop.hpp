@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "hullform/core/result.hpp"
+#include "hullform/geometry/bspline_surface.hpp"
 #include "scenario.hpp"
 
 namespace hullform::sim {
@@ -35,6 +36,9 @@ struct IterationRow {
   double accepted_max_mm = std::numeric_limits<double>::quiet_NaN();
   double accepted_rms_mm = std::numeric_limits<double>::quiet_NaN();
   std::string accepted_at;  ///< "least squares", "minimax" or "between"; empty when not within
+  /// The gantry's time for this scan: its profiles at the scenario's scan_speed_mm_s over the
+  /// plate's extent along X (the simulated cell's gantry takes as long).
+  double scan_min = 0;
   int passes = 0;           ///< of the job planned from this scan (0 when done)
   double heating_min = 0;   ///< at the planned speeds
   bool turn_over = false;   ///< the job asks for a turn-over after its passes
@@ -64,6 +68,12 @@ struct LoopOptions {
 /// Runs the loop. Errors: the design cannot be read or developed, the plant cannot be built,
 /// or a step fails in a way that leaves nothing to heat (the message says which step).
 [[nodiscard]] Result<LoopResult> run_form_loop(const Scenario& scenario,
+                                               const LoopOptions& options);
+
+/// The same on a design surface in memory (millimetres); the scenario's design file is only
+/// named in reports, not read.
+[[nodiscard]] Result<LoopResult> run_form_loop(const Scenario& scenario,
+                                               const geometry::BSplineSurface& design,
                                                const LoopOptions& options);
 
 }  // namespace hullform::sim

@@ -141,6 +141,7 @@ int main(int argc, char** argv) {
                                  {"accepted_max_mm", r.accepted_max_mm},
                                  {"accepted_rms_mm", r.accepted_rms_mm},
                                  {"accepted_at", r.accepted_at},
+                                 {"scan_min", r.scan_min},
                                  {"passes", r.passes},
                                  {"heating_min", r.heating_min},
                                  {"turn_over", r.turn_over},
