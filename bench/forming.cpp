@@ -62,8 +62,8 @@ double depth_over_plane(const BSplineSurface& s) {
   std::vector<Vec3> pts;
   for (int i = 0; i <= 12; ++i)
     for (int j = 0; j <= 12; ++j)
-      pts.push_back(s.point(d.u_min + (d.u_max - d.u_min) * i / 12,
-                            d.v_min + (d.v_max - d.v_min) * j / 12));
+      pts.push_back(
+          s.point(d.u_min + (d.u_max - d.u_min) * i / 12, d.v_min + (d.v_max - d.v_min) * j / 12));
   Vec3 mean = Vec3::Zero();
   for (const Vec3& p : pts) mean += p;
   mean /= static_cast<double>(pts.size());
@@ -90,7 +90,9 @@ BSplineSurface plate_with(double length_mm, double width_mm, Height z) {
     k.insert(k.end(), 4, 1.0);
     return k;
   };
-  auto greville = [](const std::vector<double>& k, int i) { return (k[i + 1] + k[i + 2] + k[i + 3]) / 3; };
+  auto greville = [](const std::vector<double>& k, int i) {
+    return (k[i + 1] + k[i + 2] + k[i + 3]) / 3;
+  };
   const std::vector<double> ku = knots(nu), kv = knots(6);
   std::vector<Vec3> pts;
   for (int i = 0; i < nu; ++i)
@@ -248,11 +250,11 @@ Outcome form(const Plate& plate, int budget, double mesh_mm, bool verbose) {
   hullform::sim::LoopOptions options;
   if (verbose) {
     options.on_row = [](const hullform::sim::IterationRow& r) {
-      std::printf("    scan %d: %7.2f / %5.2f mm, %2d passes, %5.1f min heat%s, C_theta %.3f C_T "
-                  "%.3f, %.2f s  %s\n",
-                  r.iteration, r.max_mm, r.rms_mm, r.passes, r.heating_min,
-                  r.turn_over ? ", turn" : "", r.model_angle_coefficient,
-                  r.model_shrink_coefficient, r.compute_s, r.note.c_str());
+      std::printf(
+          "    scan %d: %7.2f / %5.2f mm, %2d passes, %5.1f min heat%s, C_theta %.3f C_T "
+          "%.3f, %.2f s  %s\n",
+          r.iteration, r.max_mm, r.rms_mm, r.passes, r.heating_min, r.turn_over ? ", turn" : "",
+          r.model_angle_coefficient, r.model_shrink_coefficient, r.compute_s, r.note.c_str());
       std::fflush(stdout);
     };
   }
@@ -332,22 +334,24 @@ int main(int argc, char** argv) {
   const std::vector<Plate> plates = family(count, seed);
   if (list) {
     for (const Plate& p : plates) {
-      std::printf("%-32s %6s %4.1f x %3.1f m, %2.0f mm, %5.1f mm deep, plant angle x%.2f, "
-                  "shrink x%.2f\n",
-                  p.name.c_str(), p.kind.c_str(), p.length_mm / 1000, p.width_mm / 1000,
-                  p.thickness_mm, p.depth_mm, p.angle_gain, p.shrink_gain);
+      std::printf(
+          "%-32s %6s %4.1f x %3.1f m, %2.0f mm, %5.1f mm deep, plant angle x%.2f, "
+          "shrink x%.2f\n",
+          p.name.c_str(), p.kind.c_str(), p.length_mm / 1000, p.width_mm / 1000, p.thickness_mm,
+          p.depth_mm, p.angle_gain, p.shrink_gain);
     }
     return 0;
   }
-  std::printf("# bench/forming: %zu plates (seed %llu), budget %d heating jobs, tolerance 10 mm "
-              "max / 3 mm RMS; plant 10-30 %% off, scatter 7 %%, scanner 0.5 mm every 20 mm, "
-              "plant mesh %.0f mm\n",
-              plates.size(), static_cast<unsigned long long>(seed), budget, mesh_mm);
-  std::printf("%-32s %6s %5s %3s %6s %5s %5s  %13s %13s %4s %5s %4s %7s  %5s %5s %5s  %5s/%5s "
-              "%5s/%5s %6s\n",
-              "plate", "kind", "LxW_m", "h", "depth", "a_g", "s_g", "start_mm", "end_mm", "jobs",
-              "scans", "bare", "mach_min", "scan", "heat", "turn", "Cth", "plant", "CT", "plant",
-              "max_s");
+  std::printf(
+      "# bench/forming: %zu plates (seed %llu), budget %d heating jobs, tolerance 10 mm "
+      "max / 3 mm RMS; plant 10-30 %% off, scatter 7 %%, scanner 0.5 mm every 20 mm, "
+      "plant mesh %.0f mm\n",
+      plates.size(), static_cast<unsigned long long>(seed), budget, mesh_mm);
+  std::printf(
+      "%-32s %6s %5s %3s %6s %5s %5s  %13s %13s %4s %5s %4s %7s  %5s %5s %5s  %5s/%5s "
+      "%5s/%5s %6s\n",
+      "plate", "kind", "LxW_m", "h", "depth", "a_g", "s_g", "start_mm", "end_mm", "jobs", "scans",
+      "bare", "mach_min", "scan", "heat", "turn", "Cth", "plant", "CT", "plant", "max_s");
   std::vector<double> machine;
   int ran = 0, within5 = 0, shallow = 0, shallow_within5 = 0;
   for (const Plate& plate : plates) {
@@ -374,22 +378,25 @@ int main(int argc, char** argv) {
       std::snprintf(jobs, sizeof jobs, "%d", o.jobs_to_tolerance);
     else
       std::snprintf(jobs, sizeof jobs, ">%d", budget);
-    std::printf("%-32s %6s %5s %3.0f %6.1f %5.2f %5.2f  %6.1f/%5.1f %6.1f/%5.1f %4s %5d %4d %7.0f  "
-                "%5.0f %5.0f %5.0f  %5.3f/%5.3f %5.3f/%5.3f %6.2f\n",
-                plate.name.c_str(), plate.kind.c_str(), size, plate.thickness_mm, plate.depth_mm,
-                plate.angle_gain, plate.shrink_gain, o.start_max, o.start_rms, o.end_max, o.end_rms,
-                jobs, o.scans, o.bare_turn_overs, o.machine_min(), o.scan_min, o.heat_min,
-                o.turn_min, o.c_theta, o.plant_c_theta, o.c_t, o.plant_c_t, o.worst_compute_s);
+    std::printf(
+        "%-32s %6s %5s %3.0f %6.1f %5.2f %5.2f  %6.1f/%5.1f %6.1f/%5.1f %4s %5d %4d %7.0f  "
+        "%5.0f %5.0f %5.0f  %5.3f/%5.3f %5.3f/%5.3f %6.2f\n",
+        plate.name.c_str(), plate.kind.c_str(), size, plate.thickness_mm, plate.depth_mm,
+        plate.angle_gain, plate.shrink_gain, o.start_max, o.start_rms, o.end_max, o.end_rms, jobs,
+        o.scans, o.bare_turn_overs, o.machine_min(), o.scan_min, o.heat_min, o.turn_min, o.c_theta,
+        o.plant_c_theta, o.c_t, o.plant_c_t, o.worst_compute_s);
     std::fflush(stdout);
   }
   const double wall_s = std::chrono::duration<double>(Clock::now() - started).count();
-  std::printf("# within tolerance after %d heating jobs: %d of %d plates (%.0f %%); up to %.0f mm "
-              "deep: %d of %d\n",
-              kJobsTarget, within5, ran, ran ? 100.0 * within5 / ran : 0.0, kDeepLimitMm,
-              shallow_within5, shallow);
-  std::printf("# median machine time %.0f min (scans + heating + turn-overs, to tolerance or the "
-              "budget) against the paper's 5 x 70 = %.0f min (target below %.0f)\n",
-              median(machine), kPaperMachineMin, kPaperMachineMin / 2);
+  std::printf(
+      "# within tolerance after %d heating jobs: %d of %d plates (%.0f %%); up to %.0f mm "
+      "deep: %d of %d\n",
+      kJobsTarget, within5, ran, ran ? 100.0 * within5 / ran : 0.0, kDeepLimitMm, shallow_within5,
+      shallow);
+  std::printf(
+      "# median machine time %.0f min (scans + heating + turn-overs, to tolerance or the "
+      "budget) against the paper's 5 x 70 = %.0f min (target below %.0f)\n",
+      median(machine), kPaperMachineMin, kPaperMachineMin / 2);
   std::printf("# wall time %.0f s\n", wall_s);
   return 0;
 }

@@ -129,12 +129,14 @@ Result<Mapping> map(const PreparedPlate& plate, const CycleState& state, std::sp
 // turn-over the face now scanned lies a thickness below the job's top face).
 std::optional<Result<forming::CalibrationResult>> calibrate(const PreparedPlate& plate,
                                                             const CycleState& state,
-                                                            const Mapping& mapping) {
+                                                            const Mapping& mapping,
+                                                            const CycleOptions& options) {
   if (!state.last || state.last->job.passes.empty()) return std::nullopt;
   const LastJob& last = *state.last;
   const double last_offset_mm = last.flipped ? plate.thickness_mm() : 0.0;
   const bool turned_since = last.flipped != state.flipped;
   forming::CalibrationOptions calibration;
+  calibration.shrink_from_shape = options.shrink_from_shape;
   calibration.before.measured_offset_mm = last_offset_mm;
   calibration.after.measured_offset_mm =
       turned_since ? -mapping.scanned_offset_mm : mapping.scanned_offset_mm;
@@ -206,7 +208,7 @@ Result<StepResult> step(const PreparedPlate& plate, const CycleState& state,
   if (!mapped) return tl::unexpected(mapped.error());
   out.times.map_s = seconds_since(start) - map_start_s;
 
-  out.calibration = calibrate(plate, state, *mapped);
+  out.calibration = calibrate(plate, state, *mapped, options);
   if (out.calibration && *out.calibration) out.model = (*out.calibration)->constants;
 
   // Plan the next job for the face that is up.

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <optional>
 #include <string>
 
 namespace hullform::forming {
@@ -21,6 +22,12 @@ struct Sums {
 };
 
 constexpr double kParallelCos = 0.866;  // passes within 30° of each other are neighbours
+
+std::string number(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g", x);
+  return buf;
+}
 
 struct Band {
   std::size_t pass;
@@ -259,17 +266,16 @@ InherentLoad inherent_load(const HeatingJob& job, const StrainField& field,
 struct ExpectedChange {
   std::vector<Eigen::Matrix3d> change;  // per node, plate frame
   std::string note;
+  bool converged = true;
 };
 
-// The model's after-shape, analysed like a scan of the face the job was planned from: the
-// curvature it expects the scans to show, filter and all.
-Result<ExpectedChange> expected_curvature_change(const HeatingJob& job, const StrainField& before,
-                                                 const MappingGrid& before_grid,
-                                                 const std::vector<std::vector<NodeBand>>& bands,
-                                                 const CalibrationOptions& options) {
-  auto response = predict_response(before, job.thickness_mm,
-                                   inherent_load(job, before, bands, options.overlap_angle_factor),
-                                   options.response);
+// The model's after-shape under `load`, analysed like a scan of the face the job was planned
+// from: the curvature it expects the scans to show, filter and all.
+Result<ExpectedChange> expected_change_under(const InherentLoad& load, double thickness_mm,
+                                             const StrainField& before,
+                                             const MappingGrid& before_grid,
+                                             const CalibrationOptions& options) {
+  auto response = predict_response(before, thickness_mm, load, options.response);
   if (!response) return tl::unexpected(response.error());
   MappingGrid predicted = before_grid;
   for (std::size_t k = 0; k < predicted.nodes.size(); ++k) {
@@ -286,8 +292,112 @@ Result<ExpectedChange> expected_curvature_change(const HeatingJob& job, const St
       out.change[k] = b.to_plate(b.curvature_change_per_mm) - p.to_plate(p.curvature_change_per_mm);
     }
   }
-  if (!response->converged) out.note = "plate response did not converge; ";
+  if (!response->converged) {
+    out.note = "plate response did not converge; ";
+    out.converged = false;
+  }
   return out;
+}
+
+Result<ExpectedChange> expected_curvature_change(const HeatingJob& job, const StrainField& before,
+                                                 const MappingGrid& before_grid,
+                                                 const std::vector<std::vector<NodeBand>>& bands,
+                                                 const CalibrationOptions& options) {
+  return expected_change_under(inherent_load(job, before, bands, options.overlap_angle_factor),
+                               job.thickness_mm, before, before_grid, options);
+}
+
+// The membrane part of the job's load alone: what the shrinkage (across and along the lines)
+// does to the shape.
+InherentLoad membrane_part(InherentLoad load) {
+  for (Eigen::Matrix3d& c : load.curvature_per_mm) c.setZero();
+  return load;
+}
+
+double frobenius(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
+  return (a.array() * b.array()).sum();
+}
+
+// The shape's answer to the membrane load told apart from its answer to the bending load:
+// the observed curvature change over the heated bands fitted as r_θ (bending part) + r_T
+// (membrane part), both parts the plate model's, by least squares over the tensors.
+struct ShapeSplit {
+  double bending_ratio = 1.0;
+  double membrane_ratio = 1.0;
+  double membrane_sigma = 0.0;  // the 1σ of membrane_ratio from the fit's residual
+  double correlation = 0.0;     // of the two parts over the bands
+  double membrane_share = 0.0;  // RMS of the membrane part over the whole prediction's
+  bool supported = false;
+  std::string why;  // when not supported
+};
+
+ShapeSplit split_by_shape(const std::vector<std::vector<NodeBand>>& bands,
+                          const std::vector<char>& valid,
+                          const std::vector<Eigen::Matrix3d>& observed,
+                          const std::vector<Eigen::Matrix3d>& total,
+                          const std::vector<Eigen::Matrix3d>& membrane,
+                          const CalibrationOptions& options) {
+  Eigen::Matrix2d normal = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d rhs = Eigen::Vector2d::Zero();
+  double oo = 0.0, total2 = 0.0;
+  int nodes = 0;
+  for (std::size_t k = 0; k < bands.size(); ++k) {
+    // Over every analysed node: the membrane load's answer spreads over the plate, not only
+    // its bands.
+    if (!valid[k]) continue;
+    const double w = 1.0;
+    const Eigen::Matrix3d bend = total[k] - membrane[k];
+    const Eigen::Matrix3d& mem = membrane[k];
+    normal(0, 0) += w * frobenius(bend, bend);
+    normal(0, 1) += w * frobenius(bend, mem);
+    normal(1, 1) += w * frobenius(mem, mem);
+    rhs(0) += w * frobenius(bend, observed[k]);
+    rhs(1) += w * frobenius(mem, observed[k]);
+    oo += w * frobenius(observed[k], observed[k]);
+    total2 += w * frobenius(total[k], total[k]);
+    ++nodes;
+  }
+  normal(1, 0) = normal(0, 1);
+  ShapeSplit out;
+  if (nodes < 9 || !(normal(0, 0) > 0.0) || !(normal(1, 1) > 0.0)) {
+    out.why = "no membrane signal over the bands";
+    return out;
+  }
+  out.correlation = normal(0, 1) / std::sqrt(normal(0, 0) * normal(1, 1));
+  out.membrane_share = std::sqrt(normal(1, 1) / total2);
+  if (std::abs(out.correlation) > options.max_shape_correlation) {
+    out.why = "shrinkage's effect on the shape not told from bending's (correlation " +
+              number(out.correlation) + ")";
+    return out;
+  }
+  const Eigen::Vector2d r = normal.ldlt().solve(rhs);
+  // The residual after the fit, per node: the scale of what the two parts do not explain.
+  const double residual = std::max(0.0, oo - r.dot(rhs));
+  const Eigen::Matrix2d inverse = normal.inverse();
+  out.bending_ratio = r(0);
+  out.membrane_ratio = r(1);
+  out.membrane_sigma =
+      std::sqrt(residual / std::max(1, nodes - 2) * inverse(1, 1) * options.shape_correlated_nodes);
+  if (!(out.membrane_sigma <= options.max_membrane_sigma)) {
+    out.why = "shrinkage's effect uncertain (ratio " + number(out.membrane_ratio) + " +- " +
+              number(out.membrane_sigma) + ")";
+    return out;
+  }
+  if (!(out.membrane_ratio > 0.0)) {
+    out.why =
+        "shrinkage's effect opposite to the prediction (ratio " + number(out.membrane_ratio) + ")";
+    return out;
+  }
+  out.supported = true;
+  return out;
+}
+
+// C <- C (1 - λ + λ r), r clamped, and the step itself bounded.
+double stepped(double constant, double ratio, const CalibrationOptions& options) {
+  if (!std::isfinite(ratio)) return constant;
+  const double r = std::clamp(ratio, 1.0 / options.max_ratio, options.max_ratio);
+  const double factor = 1.0 - options.learning_rate + options.learning_rate * r;
+  return constant * std::clamp(factor, 1.0 / (1.0 + options.max_step), 1.0 + options.max_step);
 }
 
 // The least-squares share of the free plate's θ/s that a predicted curvature change shows
@@ -342,17 +452,6 @@ double pooled_fold_ratio(const std::vector<Sums>& passes, const std::vector<char
   return predicted != 0.0 ? observed / predicted : 1.0;
 }
 
-double clamp_ratio(double r, double max_ratio) {
-  if (!std::isfinite(r)) return 1.0;
-  return std::clamp(r, 1.0 / max_ratio, max_ratio);
-}
-
-std::string number(double x) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.3g", x);
-  return buf;
-}
-
 Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainField& before,
                                            const StrainField& after,
                                            const ProcessConstants& constants,
@@ -390,25 +489,38 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
   // The plate's own answer to the job's inherent deformation, read off the predicted shape
   // with the same analysis as the scans; else the free plate's θ/s.
   std::vector<Eigen::Matrix3d> expected_change;
+  std::vector<Eigen::Matrix3d> membrane_change;  // the membrane load's part of it
+  bool prediction_converged = true;
   if (options.structural_prediction && before_grid != nullptr) {
-    auto expected = expected_curvature_change(job, before, *before_grid, bands, options);
+    const InherentLoad load = inherent_load(job, before, bands, options.overlap_angle_factor);
+    auto expected = expected_change_under(load, job.thickness_mm, before, *before_grid, options);
     if (expected) {
       expected_change = std::move(expected->change);
       result.note += expected->note;
+      prediction_converged = expected->converged;
+      if (options.shrink_from_shape) {
+        auto membrane = expected_change_under(membrane_part(load), job.thickness_mm, before,
+                                              *before_grid, options);
+        if (membrane) membrane_change = std::move(membrane->change);
+      }
     } else {
       result.note += expected.error().message + ": free-plate prediction; ";
     }
   }
+  std::vector<Eigen::Matrix3d> observed_change(before.nodes.size(), Eigen::Matrix3d::Zero());
+  std::vector<Sums> membrane_fold(job.passes.size());
   // Per pass, then over the passes that are used.
   std::vector<Sums> curvature(job.passes.size());
   std::vector<Sums> strain(job.passes.size());
   std::vector<int> band_nodes(job.passes.size(), 0);
   for (std::size_t k = 0; k < before.nodes.size(); ++k) {
-    if (bands[k].empty()) continue;
     const NodeStrain& b = before.nodes[k];
     const NodeStrain& a = after.nodes[k];
+    if (!b.valid || !a.valid) continue;
     const Eigen::Matrix3d curvature_made =
         b.to_plate(b.curvature_change_per_mm) - a.to_plate(a.curvature_change_per_mm);
+    observed_change[k] = curvature_made;
+    if (bands[k].empty()) continue;
     const Eigen::Matrix3d strain_made =
         b.to_plate(b.membrane_strain) - a.to_plate(a.membrane_strain);
     for (const NodeBand& band : bands[k]) {
@@ -431,6 +543,9 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
       ce.observed += w * obs_e;
       ce.predicted += w * pred_e;
       ce.weight += w;
+      if (!membrane_change.empty()) {
+        membrane_fold[band.pass].predicted += w * band.across.dot(membrane_change[k] * band.across);
+      }
       ++band_nodes[band.pass];
     }
   }
@@ -459,18 +574,53 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
     total_e.pred2 += strain[p].pred2;
     total_e.weight += strain[p].weight;
   }
-  const double lambda = options.learning_rate;
   if (!(total_k.weight > 0.0)) {
     result.note = "no pass had enough band nodes; constants unchanged";
     return result;
   }
   const double rms_k = 1000.0 * std::sqrt(total_k.pred2 / total_k.weight);
+  // The membrane load's share of the shape change, when the scan tells it from the bending's.
+  std::optional<ShapeSplit> split;
+  if (!membrane_change.empty() && rms_k >= options.min_curvature_signal_per_m) {
+    std::vector<char> valid(before.nodes.size(), 0);
+    for (std::size_t k = 0; k < valid.size(); ++k) {
+      valid[k] = before.nodes[k].valid && after.nodes[k].valid;
+    }
+    split =
+        split_by_shape(bands, valid, observed_change, expected_change, membrane_change, options);
+  }
   if (rms_k >= options.min_curvature_signal_per_m) {
     result.angle_ratio = expected_change.empty() ? median_ratio(curvature, used)
                                                  : pooled_fold_ratio(curvature, used);
-    if (result.angle_ratio > 0.0) {
-      result.constants.angle_coefficient *=
-          1.0 - lambda + lambda * clamp_ratio(result.angle_ratio, options.max_ratio);
+    if (split && split->supported) {
+      // The fold the bending part made: the observed fold less the membrane part's at the
+      // ratio the shape showed, over the bending part's predicted fold.
+      double observed = 0.0, predicted = 0.0, membrane = 0.0;
+      for (std::size_t p = 0; p < job.passes.size(); ++p) {
+        if (!used[p]) continue;
+        observed += curvature[p].observed;
+        predicted += curvature[p].predicted;
+        membrane += membrane_fold[p].predicted;
+      }
+      const double bending = predicted - membrane;
+      if (std::abs(bending) > 0.25 * std::abs(predicted)) {
+        result.angle_ratio = (observed - split->membrane_ratio * membrane) / bending;
+      }
+    }
+    const double r = result.angle_ratio;
+    if (!prediction_converged) {
+      // A prediction the plate model did not settle on says nothing about the constants (on
+      // a long strip it read 0.18 of the bending and drove C_theta from 0.30 to 0.16 against
+      // a plant at 0.225).
+      result.note += "C_theta unchanged; ";
+    } else if (r > 0.0 && (r < 1.0 / options.max_ratio || r > options.max_ratio)) {
+      // Outside what a process constant off by the plant's worst can give: the scans and the
+      // model disagree about something else (a fold smoothed across an edge, a pose).
+      result.note += "ratio " + number(r) + " beyond [" + number(1.0 / options.max_ratio) + ", " +
+                     number(options.max_ratio) + "]: C_theta unchanged; ";
+    } else if (r > 0.0) {
+      result.constants.angle_coefficient =
+          stepped(result.constants.angle_coefficient, result.angle_ratio, options);
       result.angle_updated = true;
     } else {
       // No plant bends the wrong way, and no change at all says nothing about the constants:
@@ -482,13 +632,27 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
     result.note += "curvature signal " + number(rms_k) + " 1/m below the floor; ";
   }
   const double rms_e = std::sqrt(total_e.pred2 / total_e.weight);
-  if (!options.update_shrink) {
+  if (split && split->supported) {
+    // C_T and k_L together: the shape answers the whole membrane load.
+    result.shrink_ratio = split->membrane_ratio;
+    const double before_c = result.constants.shrink_coefficient;
+    result.constants.shrink_coefficient = stepped(before_c, split->membrane_ratio, options);
+    result.constants.longitudinal_shrink_kn_per_j_mm *=
+        result.constants.shrink_coefficient / before_c;
+    result.shrink_updated = true;
+  } else if (split) {
+    result.note += split->why + ": C_T unchanged; ";
+  } else if (!options.update_shrink) {
     result.note += "shrink update off; ";
   } else if (rms_e >= options.min_strain_signal) {
     result.shrink_ratio = median_ratio(strain, used);
-    if (result.shrink_ratio > 0.0) {
-      result.constants.shrink_coefficient *=
-          1.0 - lambda + lambda * clamp_ratio(result.shrink_ratio, options.max_ratio);
+    const double r = result.shrink_ratio;
+    if (r > 0.0 && (r < 1.0 / options.max_ratio || r > options.max_ratio)) {
+      result.note += "shrink ratio " + number(r) + " beyond [" + number(1.0 / options.max_ratio) +
+                     ", " + number(options.max_ratio) + "]: C_T unchanged; ";
+    } else if (r > 0.0) {
+      result.constants.shrink_coefficient =
+          stepped(result.constants.shrink_coefficient, result.shrink_ratio, options);
       result.shrink_updated = true;
     } else {
       result.note += "no strain change, or one opposite to the prediction (ratio " +

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -82,6 +83,65 @@ TEST(CycleWithThePlant, TheCalibrationAStepMakesIsPlannedWithAndCarriedIntoTheNe
   EXPECT_TRUE(calibrated) << "a job with passes ran and was rescanned within the budget";
   ASSERT_GE(rms_mm.size(), 2u);
   EXPECT_LT(rms_mm.back(), 0.8 * rms_mm.front()) << "the jobs bring the plate toward its design";
+}
+
+// A plant whose only error is its membrane response (shrinkage 0.75 of the planner's C_T and
+// k_L, the bending as modelled, no scatter), calibrated with the shape-based C_T update on:
+// an update is made only when the rescans tell the membrane load's answer from the bending
+// load's, and then toward the plant; C_T never moves away from the plant's and C_theta, which
+// is right, stays near it.
+TEST(CycleWithThePlant, OnlyShrinkageOffNeverDrivesEitherConstantAway) {
+  PlateOptions plate_options;
+  plate_options.thickness_mm = 20.0;
+  plate_options.node_rows = plate_options.node_cols = 20;
+  auto prepared = prepare_plate(test::sample_plate(), plate_options);
+  ASSERT_TRUE(prepared) << prepared.error().message;
+
+  plant::PlantOptions plant_options;
+  plant_options.thickness_mm = 20.0;
+  plant_options.target_edge_mm = 25.0;
+  plant_options.truth.shrink_gain = 0.75;
+  plant_options.truth.seed = 5;
+  auto made = plant::Plant::create(prepared->development().developed_surface,
+                                   Eigen::Isometry3d::Identity(), plant_options);
+  ASSERT_TRUE(made) << made.error().message;
+  plant::Plant plate = std::move(*made);
+  const double plant_shrink = plate.options().constants.transverse_shrink_coeff * 0.75;
+  plant::ScannerOptions scanner;
+  scanner.spacing_mm = 15.0;
+  scanner.noise_mm = 0.3;
+
+  CycleOptions options;
+  options.scanner_noise_mm = 0.3;
+  options.max_iterations = 3;
+  options.shrink_from_shape = true;
+  CycleState state;
+  const double start_shrink = state.model.shrink_coefficient;
+  int calibrations = 0;
+  for (int k = 0; k <= options.max_iterations; ++k) {
+    auto scan = plate.scan(scanner, 200 + static_cast<std::uint64_t>(k));
+    ASSERT_TRUE(scan) << scan.error().message;
+    const auto stepped = step(*prepared, state, scan->points_cell_mm, options);
+    ASSERT_TRUE(stepped) << stepped.error().message;
+    if (stepped->calibration && *stepped->calibration) {
+      ++calibrations;
+      const forming::CalibrationResult& c = **stepped->calibration;
+      if (!c.shrink_updated) {
+        EXPECT_EQ(c.constants.shrink_coefficient, state.model.shrink_coefficient) << c.note;
+      }
+    }
+    EXPECT_LE(std::abs(stepped->model.shrink_coefficient - plant_shrink),
+              std::abs(start_shrink - plant_shrink) + 1e-12);
+    if (!stepped->plan) break;
+    const forming::HeatingJob& job = stepped->plan->job;
+    if (!job.passes.empty()) {
+      ASSERT_TRUE(plate.heat(job));
+    }
+    if (job.turn_over_after) plate.turn_over();
+    state = stepped->next;
+  }
+  EXPECT_GE(calibrations, 1) << "a job with passes ran and was rescanned";
+  EXPECT_NEAR(state.model.angle_coefficient, plate.options().constants.angle_coeff, 0.06);
 }
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <memory>
 #include <numbers>
+#include <string>
 #include <vector>
 
 #include "grids.hpp"
@@ -144,7 +145,7 @@ TEST(Calibration, PullsTheConstantsTowardThePlantsOverRounds) {
   EXPECT_LT(shrink_error, 0.25 * shrink_error_0);
 }
 
-TEST(Calibration, AWeakResponseMovesTheConstantsByTheBoundedStepOnly) {
+TEST(Calibration, AResponseNoPlantGivesLeavesTheConstantsAlone) {
   const ProcessConstants model;
   ProcessConstants truth;
   truth.angle_coefficient = 0.03;  // a tenth of the model
@@ -160,9 +161,34 @@ TEST(Calibration, AWeakResponseMovesTheConstantsByTheBoundedStepOnly) {
   auto calibrated = calibrate(planned->job, before, after, model, o);
   ASSERT_TRUE(calibrated) << calibrated.error().message;
   EXPECT_NEAR(calibrated->angle_ratio, 0.1, 0.02);
-  // r is clamped to 1/2: C ← C (1 − λ + λ/2) = 0.75 C.
-  EXPECT_NEAR(calibrated->constants.angle_coefficient, 0.75 * model.angle_coefficient, 1e-15);
-  EXPECT_NEAR(calibrated->constants.shrink_coefficient, 0.75 * model.shrink_coefficient, 1e-15);
+  // A tenth is beyond [1 / max_ratio, max_ratio]: the scans disagree with the model about
+  // something other than the constants, and neither moves.
+  EXPECT_FALSE(calibrated->angle_updated);
+  EXPECT_FALSE(calibrated->shrink_updated);
+  EXPECT_EQ(calibrated->constants.angle_coefficient, model.angle_coefficient);
+  EXPECT_EQ(calibrated->constants.shrink_coefficient, model.shrink_coefficient);
+  EXPECT_NE(calibrated->note.find("beyond"), std::string::npos) << calibrated->note;
+}
+
+TEST(Calibration, AStrongButPossibleResponseMovesTheConstantsByTheBoundedStepOnly) {
+  const ProcessConstants model;
+  ProcessConstants truth;
+  truth.angle_coefficient = 0.3 * 1.5;  // within max_ratio, above what one step may take
+  truth.shrink_coefficient = 0.3;
+  const auto before = flat_start();
+  auto planned = plan_heating(before, options(model));
+  ASSERT_TRUE(planned);
+  const auto after = make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(kRadius),
+                               plant_response(planned->job, truth));
+  CalibrationOptions o;
+  o.structural_prediction = false;
+  o.learning_rate = 1.0;
+  o.max_step = 0.2;
+  auto calibrated = calibrate(planned->job, before, after, model, o);
+  ASSERT_TRUE(calibrated) << calibrated.error().message;
+  ASSERT_TRUE(calibrated->angle_updated) << calibrated->note;
+  EXPECT_NEAR(calibrated->angle_ratio, 1.5, 0.1);
+  EXPECT_NEAR(calibrated->constants.angle_coefficient, 1.2 * model.angle_coefficient, 1e-12);
 }
 
 TEST(Calibration, NoChangeAtAllIsNoEvidence) {

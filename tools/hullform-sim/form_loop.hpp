@@ -39,10 +39,10 @@ struct IterationRow {
   /// The gantry's time for this scan: its profiles at the scenario's scan_speed_mm_s over the
   /// plate's extent along X (the simulated cell's gantry takes as long).
   double scan_min = 0;
-  int passes = 0;           ///< of the job planned from this scan (0 when done)
-  double heating_min = 0;   ///< at the planned speeds
-  bool turn_over = false;   ///< the job asks for a turn-over after its passes
-  double compute_s = 0;     ///< compare + fit + align + map + calibrate + plan
+  int passes = 0;          ///< of the job planned from this scan (0 when done)
+  double heating_min = 0;  ///< at the planned speeds
+  bool turn_over = false;  ///< the job asks for a turn-over after its passes
+  double compute_s = 0;    ///< compare + fit + align + map + calibrate + plan
   double compare_s = 0, fit_s = 0, map_s = 0, plan_s = 0;  ///< the main steps of compute_s
   int dual_iterations = 0;              ///< of the paper's dual alignment (Eq. 1)
   double model_angle_coefficient = 0;   ///< C_theta the planner used for this job

@@ -45,6 +45,10 @@ struct CycleOptions {
   int fit_ctrl = 10;     ///< RD's control net: fit_ctrl x fit_ctrl, cubic
   std::string plate_id;  ///< written into the jobs
   int threads = 0;       ///< 0: all cores; no result depends on it
+  /// Calibrate C_T from the shape change the rescans show (forming::CalibrationOptions::
+  /// shrink_from_shape); off by default: on the sample plate with only the shrinkage off, the
+  /// split read -35 +- 10 and was rejected.
+  bool shrink_from_shape = false;
 };
 
 /// The job a step planned, as the cell ran it, and what it was planned from: the next step

@@ -55,8 +55,11 @@ namespace hullform::forming {
 
 struct CalibrationOptions {
   double learning_rate = 0.5;  ///< λ
-  double max_ratio = 2.0;      ///< r is clamped to [1 / max_ratio, max_ratio]
-  int min_band_nodes = 3;      ///< a pass with fewer band nodes is not used
+  /// A ratio outside [1 / max_ratio, max_ratio] is rejected (the constant is left alone), not
+  /// clamped: no plant is that far off its model, so the scans disagree with the model about
+  /// something else. 1.6: the offline runs' plants are 10-30 % off.
+  double max_ratio = 1.6;
+  int min_band_nodes = 3;  ///< a pass with fewer band nodes is not used
   /// No C_θ update when the predicted curvature change over the bands is smaller (RMS).
   double min_curvature_signal_per_m = 0.01;
   /// No C_T update when the predicted strain over the bands is smaller (RMS).
@@ -67,6 +70,22 @@ struct CalibrationOptions {
   /// against a plant 0.8 times the model. Turn it on when d follows the material (markers,
   /// or a mapping that tracks it), as in the synthetic tests.
   bool update_shrink = false;
+  /// Learn C_T from the shape instead (structural_prediction only): the plate model answers
+  /// the job's membrane load (shrinkage across and along the lines) with a change of shape of
+  /// its own, which the scans see as curvature change. The observed change over the bands is
+  /// fitted as r_θ × the bending load's answer + r_T × the membrane load's; C_T and k_L move
+  /// by r_T together (the shape answers their sum), and C_θ by the fold the bending part made.
+  /// The fit is used only when the scan can support it: the two answers are not alike
+  /// (|correlation| ≤ max_shape_correlation) and r_T's 1σ from the residual is at most
+  /// max_membrane_sigma; else C_T is left alone and the note says why.
+  bool shrink_from_shape = false;
+  double max_shape_correlation = 0.9;
+  double max_membrane_sigma = 0.25;
+  /// Neighbouring nodes' curvatures share their errors (the analysis smooths over about two
+  /// node spacings each way): the residual's variance is counted this many times over.
+  double shape_correlated_nodes = 4.0;
+  /// A constant moves by at most this share per update (after λ and the clamp on r).
+  double max_step = 0.3;
   /// Predict each band's curvature change with the plate's own stiffness (response.hpp: the
   /// model's after-shape analysed like a scan, compared fold for fold over each band) rather
   /// than the free plate's θ/s. Where a job changes the Gaussian curvature a plate answers
