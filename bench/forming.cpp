@@ -251,10 +251,12 @@ Outcome form(const Plate& plate, int budget, double mesh_mm, bool verbose) {
   if (verbose) {
     options.on_row = [](const hullform::sim::IterationRow& r) {
       std::printf(
-          "    scan %d: %7.2f / %5.2f mm, %2d passes, %5.1f min heat%s, C_theta %.3f C_T "
-          "%.3f, %.2f s  %s\n",
-          r.iteration, r.max_mm, r.rms_mm, r.passes, r.heating_min, r.turn_over ? ", turn" : "",
-          r.model_angle_coefficient, r.model_shrink_coefficient, r.compute_s, r.note.c_str());
+          "    scan %d: %7.2f / %5.2f mm (largest %.0f mm from the edge, %.0f %% of the points "
+          "over within 100 mm of it), %2d passes, %5.1f min heat%s, C_theta %.3f C_T %.3f, "
+          "%.2f s  %s\n",
+          r.iteration, r.max_mm, r.rms_mm, r.max_from_edge_mm, 100 * r.over_tolerance_near_edge,
+          r.passes, r.heating_min, r.turn_over ? ", turn" : "", r.model_angle_coefficient,
+          r.model_shrink_coefficient, r.compute_s, r.note.c_str());
       std::fflush(stdout);
     };
   }

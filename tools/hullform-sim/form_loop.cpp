@@ -1,13 +1,16 @@
 #include "form_loop.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "hullform/core/units.hpp"
 #include "hullform/cycle/plate.hpp"
 #include "hullform/cycle/step.hpp"
+#include "hullform/geometry/deviation.hpp"
 #include "hullform/io/compare_report.hpp"
 #include "hullform/io/job_file.hpp"
 #include "hullform/io/mapping_file.hpp"
@@ -49,6 +52,52 @@ cycle::CycleOptions cycle_options(const Scenario& s, int iterations, int threads
   o.plate_id = s.name;
   o.threads = threads;
   return o;
+}
+
+// The outline of the design, sampled: where on the plate the deviation is.
+std::vector<Vec3> outline_of(const geometry::BSplineSurface& design) {
+  const geometry::ParamDomain d = design.domain();
+  std::vector<Vec3> out;
+  constexpr int kSamples = 200;
+  for (int i = 0; i <= kSamples; ++i) {
+    const double t = static_cast<double>(i) / kSamples;
+    const double u = d.u_min + t * (d.u_max - d.u_min), v = d.v_min + t * (d.v_max - d.v_min);
+    out.push_back(design.point(u, d.v_min));
+    out.push_back(design.point(u, d.v_max));
+    out.push_back(design.point(d.u_min, v));
+    out.push_back(design.point(d.u_max, v));
+  }
+  return out;
+}
+
+double from_outline_mm(const std::vector<Vec3>& outline, const Vec3& p) {
+  double best = std::numeric_limits<double>::infinity();
+  for (const Vec3& q : outline) best = std::min(best, (q - p).squaredNorm());
+  return std::sqrt(best);
+}
+
+void locate_deviation(const cycle::StepResult& step, const std::vector<Vec3>& outline,
+                      double tolerance_mm, IterationRow& row) {
+  const auto& footpoints = step.comparison.registration.footpoints;
+  const auto& points = step.comparison.scan_in_design;
+  if (footpoints.size() != points.size()) return;
+  double worst = -1.0;
+  std::size_t over = 0, over_near = 0;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    if (i < step.comparison.outlier.size() && step.comparison.outlier[i]) continue;
+    const double deviation = geometry::shape_deviation_mm(footpoints[i], points[i]);
+    if (deviation <= tolerance_mm && deviation <= worst) continue;
+    const double edge_mm = from_outline_mm(outline, footpoints[i].point);
+    if (deviation > worst) {
+      worst = deviation;
+      row.max_from_edge_mm = edge_mm;
+    }
+    if (deviation > tolerance_mm) {
+      ++over;
+      over_near += edge_mm <= 100.0 ? 1 : 0;
+    }
+  }
+  row.over_tolerance_near_edge = over > 0 ? static_cast<double>(over_near) / over : 0.0;
 }
 
 IterationRow row_of(const cycle::StepResult& step, std::size_t scan_points) {
@@ -162,6 +211,7 @@ Result<LoopResult> run_form_loop(const Scenario& s, const geometry::BSplineSurfa
   const int iterations = options.max_iterations.value_or(s.max_iterations);
   const cycle::CycleOptions cycle_opts = cycle_options(s, iterations, options.threads);
 
+  const std::vector<Vec3> outline = outline_of(design_side.design());
   cycle::CycleState state;
   for (int k = 0; k <= iterations; ++k) {
     auto scan = plate.scan(scanner, s.seed * 1000 + static_cast<std::uint64_t>(k));
@@ -171,6 +221,7 @@ Result<LoopResult> run_form_loop(const Scenario& s, const geometry::BSplineSurfa
     auto stepped = cycle::step(design_side, state, scan->points_cell_mm, cycle_opts);
     if (!stepped) return tl::unexpected(stepped.error());
     IterationRow row = row_of(*stepped, scan->points_cell_mm.size());
+    locate_deviation(*stepped, outline, s.tolerance_max_mm, row);
     row.scan_min = scan_minutes(*scan, s.scan_speed_mm_s);
     if (!options.report_dir.empty()) {
       if (auto written = write_iteration_report(options.report_dir, s, design_side, *stepped, row);

@@ -39,6 +39,11 @@ struct IterationRow {
   /// The gantry's time for this scan: its profiles at the scenario's scan_speed_mm_s over the
   /// plate's extent along X (the simulated cell's gantry takes as long).
   double scan_min = 0;
+  /// Where the shape is off (least-squares placement): the largest deviation's distance from
+  /// the design's outline, and the share of the points off by more than the tolerance that
+  /// lie within 100 mm of it.
+  double max_from_edge_mm = 0;
+  double over_tolerance_near_edge = 0;
   int passes = 0;          ///< of the job planned from this scan (0 when done)
   double heating_min = 0;  ///< at the planned speeds
   bool turn_over = false;  ///< the job asks for a turn-over after its passes

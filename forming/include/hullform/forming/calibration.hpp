@@ -30,7 +30,10 @@
 /// slightly different poses move fold between neighbouring bands (per pass the twisted
 /// plate's first job read 0.42-2.7, pooled 1.06; over five scenarios and five seeds the
 /// median of the passes left 15 of 20 learning runs nearer the plant than they started, the
-/// pooled fold 20 of 20). C ← C (1 − λ + λ r), with λ = 0.5 and r clamped to [1/2, 2]; passes
+/// pooled fold 20 of 20). C ← C (1 − λ + λ r), with λ = 0.5, the step bounded to ±30 %; a
+/// ratio outside [1/1.6, 1.6] (no plant 10-30 % off gives it: in bench/forming a 2.7 m bowl
+/// read 0.36 and a 3.1 m hull strip 3.95, which drove C_θ away from the plant) or a plate
+/// prediction that did not settle leaves the constant alone; passes
 /// with fewer than three band nodes, and updates whose predicted signal is below a floor,
 /// are left out; a ratio ≤ 0 (no change at all, or the plate changed the other way: the
 /// heater did not fire, or the scans are inconsistent, e.g. a turn-over registered with the
