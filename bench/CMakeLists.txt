@@ -86,12 +86,16 @@ hf_project_options(bench_pose_search)
 list(APPEND _hf_benches bench_pose_search)
 
 # bench/forming: the offline loop (`hullform-sim form`'s driver, compiled in from tools/) over a
-# seeded family of plates.
-add_executable(bench_forming forming.cpp ${PROJECT_SOURCE_DIR}/tools/hullform-sim/form_loop.cpp
-  ${PROJECT_SOURCE_DIR}/tools/hullform-sim/scenario.cpp)
+# seeded family of plates. It links what hullform-sim's form path links.
+set(_hf_form_loop ${PROJECT_SOURCE_DIR}/tools/hullform-sim)
+set(_hf_form_loop_sources ${_hf_form_loop}/form_loop.cpp ${_hf_form_loop}/scenario.cpp)
+if(EXISTS ${_hf_form_loop}/plant_setup.cpp)
+  list(APPEND _hf_form_loop_sources ${_hf_form_loop}/plant_setup.cpp)
+endif()
+add_executable(bench_forming forming.cpp ${_hf_form_loop_sources})
 set_target_properties(bench_forming PROPERTIES OUTPUT_NAME forming)
 target_link_libraries(bench_forming PRIVATE hullform::cycle hullform::plant hullform::io
-  hullform::config nlohmann_json::nlohmann_json)
+  hullform::config hullform::sim_cell hullform::register_map nlohmann_json::nlohmann_json)
 target_compile_definitions(bench_forming PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}"
   HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}")
 hf_project_options(bench_forming)
