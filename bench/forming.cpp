@@ -33,6 +33,7 @@
 #include <vector>
 
 #include "../tools/hullform-sim/form_loop.hpp"
+#include "hullform/cycle/plate.hpp"
 #include "hullform/io/surface_file.hpp"
 
 namespace {
@@ -336,11 +337,16 @@ int main(int argc, char** argv) {
   const std::vector<Plate> plates = family(count, seed);
   if (list) {
     for (const Plate& p : plates) {
+      // The membrane strain the forming must make: the development's (of the mid-surface).
+      hullform::cycle::PlateOptions plate_options;
+      plate_options.thickness_mm = p.thickness_mm;
+      auto prepared = hullform::cycle::prepare_plate(*p.surface, plate_options);
+      const double strain = prepared ? prepared->development().max_strain : -1.0;
       std::printf(
-          "%-32s %6s %4.1f x %3.1f m, %2.0f mm, %5.1f mm deep, plant angle x%.2f, "
-          "shrink x%.2f\n",
+          "%-32s %6s %4.1f x %3.1f m, %2.0f mm, %5.1f mm deep, development strain "
+          "%.2e, plant angle x%.2f, shrink x%.2f\n",
           p.name.c_str(), p.kind.c_str(), p.length_mm / 1000, p.width_mm / 1000, p.thickness_mm,
-          p.depth_mm, p.angle_gain, p.shrink_gain);
+          p.depth_mm, strain, p.angle_gain, p.shrink_gain);
     }
     return 0;
   }
