@@ -108,6 +108,19 @@ set_target_properties(bench_links PROPERTIES OUTPUT_NAME links)
 target_link_libraries(bench_links PRIVATE hullform::drivers PkgConfig::LIBMODBUS)
 hf_project_options(bench_links)
 list(APPEND _hf_benches bench_links)
+# bench/forming: the offline loop (`hullform-sim form`'s driver, compiled in from tools/) over a
+# seeded family of plates. It links what hullform-sim's form path links.
+set(_hf_form_loop ${PROJECT_SOURCE_DIR}/tools/hullform-sim)
+set(_hf_form_loop_sources ${_hf_form_loop}/form_loop.cpp ${_hf_form_loop}/scenario.cpp
+  ${_hf_form_loop}/plant_setup.cpp)
+add_executable(bench_forming forming.cpp ${_hf_form_loop_sources})
+set_target_properties(bench_forming PROPERTIES OUTPUT_NAME forming)
+target_link_libraries(bench_forming PRIVATE hullform::cycle hullform::plant hullform::io
+  hullform::config hullform::sim_cell hullform::register_map nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_forming PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}"
+  HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}")
+hf_project_options(bench_forming)
+list(APPEND _hf_benches bench_forming)
 
 # Every bench program built, for `cmake --build ... --target bench` and scripts/bench.
 add_custom_target(bench DEPENDS ${_hf_benches})

@@ -1,15 +1,20 @@
 #include "form_loop.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "hullform/cycle/plate.hpp"
 #include "hullform/cycle/step.hpp"
 #include "hullform/drivers/register_map.hpp"
+#include "hullform/geometry/deviation.hpp"
 #include "hullform/io/compare_report.hpp"
 #include "hullform/io/job_file.hpp"
 #include "hullform/io/mapping_file.hpp"
+#include "hullform/io/surface_file.hpp"
 #include "hullform/plant/plant.hpp"
 #include "hullform/sim_cell/pass_buffer.hpp"
 #include "hullform/sim_cell/plant_state.hpp"
@@ -17,6 +22,54 @@
 
 namespace hullform::sim {
 namespace {
+
+using geometry::Vec3;
+
+// The outline of the design, sampled: where on the plate the deviation is.
+std::vector<Vec3> outline_of(const geometry::BSplineSurface& design) {
+  const geometry::ParamDomain d = design.domain();
+  std::vector<Vec3> out;
+  constexpr int kSamples = 200;
+  for (int i = 0; i <= kSamples; ++i) {
+    const double t = static_cast<double>(i) / kSamples;
+    const double u = d.u_min + t * (d.u_max - d.u_min), v = d.v_min + t * (d.v_max - d.v_min);
+    out.push_back(design.point(u, d.v_min));
+    out.push_back(design.point(u, d.v_max));
+    out.push_back(design.point(d.u_min, v));
+    out.push_back(design.point(d.u_max, v));
+  }
+  return out;
+}
+
+double from_outline_mm(const std::vector<Vec3>& outline, const Vec3& p) {
+  double best = std::numeric_limits<double>::infinity();
+  for (const Vec3& q : outline) best = std::min(best, (q - p).squaredNorm());
+  return std::sqrt(best);
+}
+
+void locate_deviation(const cycle::StepResult& step, const std::vector<Vec3>& outline,
+                      double tolerance_mm, IterationRow& row) {
+  const auto& footpoints = step.comparison.registration.footpoints;
+  const auto& points = step.comparison.scan_in_design;
+  if (footpoints.size() != points.size()) return;
+  double worst = -1.0;
+  std::size_t over = 0, over_near = 0;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    if (i < step.comparison.outlier.size() && step.comparison.outlier[i]) continue;
+    const double deviation = geometry::shape_deviation_mm(footpoints[i], points[i]);
+    if (deviation <= tolerance_mm && deviation <= worst) continue;
+    const double edge_mm = from_outline_mm(outline, footpoints[i].point);
+    if (deviation > worst) {
+      worst = deviation;
+      row.max_from_edge_mm = edge_mm;
+    }
+    if (deviation > tolerance_mm) {
+      ++over;
+      over_near += edge_mm <= 100.0 ? 1 : 0;
+    }
+  }
+  row.over_tolerance_near_edge = over > 0 ? static_cast<double>(over_near) / over : 0.0;
+}
 
 IterationRow row_of(const cycle::StepResult& step, std::size_t scan_points) {
   const cycle::Acceptance& acceptance = step.comparison.acceptance;
@@ -79,10 +132,28 @@ Result<void> write_iteration_report(const std::filesystem::path& report_dir, con
   return {};
 }
 
+// The gantry runs every profile across the plate's extent along X at the scan speed.
+double scan_minutes(const plant::PlantScan& scan, double scan_speed_mm_s) {
+  if (scan.points_cell_mm.empty()) return 0.0;
+  double x_min = scan.points_cell_mm.front().x(), x_max = x_min;
+  for (const Vec3& p : scan.points_cell_mm) {
+    x_min = std::min(x_min, p.x());
+    x_max = std::max(x_max, p.x());
+  }
+  return static_cast<double>(scan.profile_count()) * (x_max - x_min) / scan_speed_mm_s / 60.0;
+}
+
 }  // namespace
 
 Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) {
-  auto prepared = prepare_design(s);
+  auto loaded = io::read_surface(s.design_file, s.surface_index);
+  if (!loaded) return tl::unexpected(loaded.error());
+  return run_form_loop(s, loaded->surface, options);
+}
+
+Result<LoopResult> run_form_loop(const Scenario& s, const geometry::BSplineSurface& design,
+                                 const LoopOptions& options) {
+  auto prepared = prepare_design(s, design);
   if (!prepared) return tl::unexpected(prepared.error());
   const cycle::PreparedPlate& design_side = *prepared;
   auto made = make_plant(s, design_side);
@@ -110,6 +181,7 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
         options.state_dir, plate, {{"iteration", iteration}, {"turn_overs", result.turn_overs}});
   };
   if (auto written = write_state(0); !written) return tl::unexpected(written.error());
+  const std::vector<Vec3> outline = outline_of(design_side.design());
   cycle::CycleState state;
   for (int k = 0; k <= iterations; ++k) {
     auto scan = plate.scan(scanner, s.seed * 1000 + static_cast<std::uint64_t>(k));
@@ -118,7 +190,9 @@ Result<LoopResult> run_form_loop(const Scenario& s, const LoopOptions& options) 
                         "scan " + std::to_string(k) + ": " + scan.error().message);
     auto stepped = cycle::step(design_side, state, scan->points_cell_mm, cycle_opts);
     if (!stepped) return tl::unexpected(stepped.error());
-    const IterationRow row = row_of(*stepped, scan->points_cell_mm.size());
+    IterationRow row = row_of(*stepped, scan->points_cell_mm.size());
+    locate_deviation(*stepped, outline, s.tolerance_max_mm, row);
+    row.scan_min = scan_minutes(*scan, s.scan_speed_mm_s);
     if (!options.report_dir.empty()) {
       if (auto written = write_iteration_report(options.report_dir, s, design_side, *stepped, row);
           !written) {

@@ -32,11 +32,16 @@ Eigen::Isometry3d bed_placement(const Scenario& s) {
 Result<cycle::PreparedPlate> prepare_design(const Scenario& s) {
   auto loaded = io::read_surface(s.design_file, s.surface_index);
   if (!loaded) return tl::unexpected(loaded.error());
+  return prepare_design(s, loaded->surface);
+}
+
+Result<cycle::PreparedPlate> prepare_design(const Scenario& s,
+                                            const geometry::BSplineSurface& design) {
   cycle::PlateOptions plate_options;
   plate_options.thickness_mm = s.thickness_mm;
   plate_options.node_rows = s.nodes_rows;
   plate_options.node_cols = s.nodes_cols;
-  auto prepared = cycle::prepare_plate(loaded->surface, plate_options);
+  auto prepared = cycle::prepare_plate(design, plate_options);
   if (!prepared) {
     return make_error(prepared.error().code,
                       s.design_file.string() + ": " + prepared.error().message);

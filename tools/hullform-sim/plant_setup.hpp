@@ -13,6 +13,9 @@ namespace hullform::sim {
 
 /// The scenario's design read and prepared (cycle::prepare_plate). Errors name the file.
 [[nodiscard]] Result<cycle::PreparedPlate> prepare_design(const Scenario& s);
+/// `design` prepared as the scenario's plate (a surface made in memory, as bench/forming's).
+[[nodiscard]] Result<cycle::PreparedPlate> prepare_design(const Scenario& s,
+                                                          const geometry::BSplineSurface& design);
 
 /// The plate as delivered: the developed plate RB, flat and stress-free, on the bed.
 [[nodiscard]] Result<plant::Plant> make_plant(const Scenario& s,
