@@ -3,12 +3,20 @@
 #include <algorithm>
 #include <cmath>
 #include <optional>
+#include <cstdio>
+#include <cstdlib>
 
 #include "hullform/geometry/footpoint.hpp"
 #include "parallel.hpp"
 
 namespace hullform::geometry::detail {
 namespace {
+
+// The smallest weight of the tangential residual (see correct()): Gauss-Newton but for a
+// trace that keeps the system definite where the distances alone do not fix the net.
+constexpr double kMinMu = 1e-9;
+// An RMS residual below this is exact data fitted to rounding (mm, on plates of metres).
+constexpr double kExactMm = 1e-9;
 
 // The footpoint of p on the boundary curve of `solver`'s surface where `pin` holds u or v (or
 // the corner, when it holds both): Newton along the free parameter from `uv`.
@@ -185,6 +193,60 @@ Result<Corrected> correct_on_subset(const Correction& c, std::span<const Vec3> p
   return Corrected{std::move(*surface), {}, coarse->noise_variance_mm2, coarse->fits + 1};
 }
 
+// The weight of each point's residual in a correction fit at `mu` (see correct()): along the
+// normal at its footpoint on `surface` 1, along the surface mu. A point held on an edge, or
+// whose footpoint is on one (it lies beyond the surface's edge: its residual is not along the
+// normal, and what it asks is that the surface reach further), is weighed mu along that edge
+// only; one in a corner fully.
+std::vector<Eigen::Matrix3d> residual_weights(const BSplineSurface& surface,
+                                              const Parameters& params, double mu, int threads) {
+  const FootpointSolver solver(surface);
+  const ParamDomain d = surface.domain();
+  std::vector<Eigen::Matrix3d> weights(params.uv.size());
+  parallel_for_chunks(params.uv.size(), threads, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+      const Vec2& uv = params.uv[i];
+      const std::uint8_t pin = params.pin(i);
+      const bool free_u = (pin & (kUMin | kUMax)) == 0 && uv.x() > d.u_min && uv.x() < d.u_max;
+      const bool free_v = (pin & (kVMin | kVMax)) == 0 && uv.y() > d.v_min && uv.y() < d.v_max;
+      Eigen::Matrix3d& w = weights[i];
+      w.setIdentity();
+      if (!free_u && !free_v) continue;
+      const SurfaceDerivatives sd = solver.derivatives(uv.x(), uv.y());
+      if (free_u && free_v) {
+        const Vec3 normal = sd.du.cross(sd.dv);
+        if (!(normal.norm() > 0)) continue;
+        const Vec3 n = normal.normalized();
+        w = mu * Eigen::Matrix3d::Identity() + (1 - mu) * n * n.transpose();
+      } else {
+        const Vec3& along = free_u ? sd.du : sd.dv;
+        if (!(along.norm() > 0)) continue;
+        const Vec3 t = along.normalized();
+        w -= (1 - mu) * t * t.transpose();
+      }
+    }
+  });
+  return weights;
+}
+
+// The energies' weight at `mu`: full on the plate's height (along its plane's normal), mu in
+// the plane, as the data are weighed (the energy would otherwise slide the net along the
+// plate where the data hardly hold it).
+Eigen::Matrix3d energy_weight(const Vec3& plane_normal, double mu) {
+  const Vec3 n = plane_normal.normalized();
+  return mu * Eigen::Matrix3d::Identity() + (1 - mu) * n * n.transpose();
+}
+
+// The largest distance a point's parameters moved from `from` to `to`, in mm along the plate.
+double largest_move_mm(std::span<const Vec2> from, std::span<const Vec2> to,
+                       const Vec2& mm_per_unit) {
+  double largest = 0;
+  for (std::size_t i = 0; i < from.size(); ++i) {
+    largest = std::max(largest, (to[i] - from[i]).cwiseAbs().cwiseProduct(mm_per_unit).maxCoeff());
+  }
+  return largest;
+}
+
 }  // namespace
 
 std::vector<double> project_parameters(const BSplineSurface& surface, std::span<const Vec3> points,
@@ -217,22 +279,58 @@ Residual residual_of(const std::vector<double>& distance_mm) {
 Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Parameters& params) {
   const double unknowns = static_cast<double>(c.least_squares->unknowns());
   const double dof = std::max(1.0, static_cast<double>(points.size()) - unknowns);
-  std::optional<Corrected> last;
+  const double n = static_cast<double>(points.size());
+  const bool weighted = c.least_squares->unknowns() <= kMaxWeightedUnknowns;
+  auto first = c.least_squares->fit(points, params.uv, c.smoothing, 0.0, c.threads);
+  if (!first) return tl::unexpected(first.error());
+  Residual residual =
+      residual_of(project_parameters(*first, points, params, c.threads, kStepToleranceMm));
+  Corrected last{std::move(*first), residual, residual.sum_sq_mm2 / dof, 1};
+  double mu = 1;
+  // Fits since the fairing came in (0: not yet; it waits for the corrections to settle, so
+  // that sigma is the noise, not the parameters' error).
+  int faired = c.fairing > 0 ? 0 : -1;
   double fairing_mm4 = 0;
-  for (int fit = 1; fit <= c.max_fits; ++fit) {
-    auto surface = c.least_squares->fit(points, params.uv, c.smoothing, fairing_mm4, c.threads);
-    if (!surface) return tl::unexpected(surface.error());
-    const Residual residual =
-        residual_of(project_parameters(*surface, points, params, c.threads, kStepToleranceMm));
+  for (int fit = 2; fit <= c.max_fits; ++fit) {
+    if (!(std::sqrt(last.residual.sum_sq_mm2 / n) > kExactMm)) break;
+    if (weighted) mu = std::min(1.0, std::max(kMinMu, 0.1 * mu));
+    if (faired > 0) fairing_mm4 = c.fairing * last.noise_variance_mm2 * c.area_mm2;
+    Parameters trial = params;
+    auto surface =
+        mu < 1 ? c.least_squares->fit_weighted(points, trial.uv,
+                                                residual_weights(last.surface, trial, mu, c.threads),
+                                                energy_weight(c.plane_normal, mu), c.smoothing,
+                                                fairing_mm4, c.threads)
+               : c.least_squares->fit(points, trial.uv, c.smoothing, fairing_mm4, c.threads);
+    if (!surface && mu == 1) return tl::unexpected(surface.error());
+    if (surface) {
+      // Footpoints to well below the residual: near exact data, 1e-5 mm would be all that is left.
+      const double tolerance_mm =
+          std::min(kStepToleranceMm, 1e-3 * std::sqrt(last.residual.sum_sq_mm2 / n));
+      residual = residual_of(project_parameters(*surface, points, trial, c.threads, tolerance_mm));
+    }
+    const bool first_faired = faired == 1;
+    if (!surface ||
+        (mu < 1 && !first_faired && !(residual.sum_sq_mm2 < last.residual.sum_sq_mm2))) {
+      mu *= 100;  // undone; the next fit is at 10 mu
+      last.fits = fit;
+      continue;
+    }
+    const double moved_mm = largest_move_mm(params.uv, trial.uv, c.mm_per_unit);
     const double noise_variance = residual.sum_sq_mm2 / dof;
     const bool settled =
-        last && fit > 2 &&
-        last->residual.sum_sq_mm2 - residual.sum_sq_mm2 < c.tolerance * noise_variance * unknowns;
+        !first_faired && ((fit > 2 && last.residual.sum_sq_mm2 - residual.sum_sq_mm2 <
+                                          c.tolerance * noise_variance * unknowns) ||
+                          (mu < 1e-3 && moved_mm < kStillMm));
+    params = std::move(trial);
     last = Corrected{std::move(*surface), residual, noise_variance, fit};
-    if (settled) break;
-    fairing_mm4 = c.fairing * noise_variance * c.area_mm2;
+    if (faired > 0) ++faired;
+    if (!settled) continue;
+    if (faired != 0) break;
+    faired = 1;  // settled without the fairing: now with it, at this sigma
+    mu = 1;
   }
-  return std::move(*last);
+  return last;
 }
 
 Result<std::pair<Corrected, std::vector<double>>> fit_large_scan(const Correction& c,

@@ -8,6 +8,10 @@ namespace hullform::geometry::detail {
 
 // Footpoint precision of the correction steps (see project_parameters()).
 constexpr double kStepToleranceMm = 1e-5;
+// The parameters have stopped moving when no point's moved by this much (mm along the plate).
+constexpr double kStillMm = 1e-9;
+// The largest net whose parameter correction weighs the residuals (see correct()).
+constexpr std::size_t kMaxWeightedUnknowns = 4096;
 
 // Footpoints of all points on `surface`, warm from their current parameters, which they
 // replace; returns the distances. Points with a pin get their footpoint on the edge that holds
@@ -34,6 +38,8 @@ struct Correction {
   int max_fits = 1;
   bool newton_shortcut = true;  // SurfaceFitOptions::newton_shortcut
   int threads = 0;
+  Vec2 mm_per_unit = Vec2::Ones();  // of u and v: how far a parameter step moves a point
+  Vec3 plane_normal = Vec3::UnitZ();  // C's best-fit plane's: the energies' "height"
 };
 
 struct Corrected {
@@ -46,9 +52,23 @@ struct Corrected {
 // Parameter correction: fit, re-project the points on the fit (warm from their last
 // parameters), refit, until a fit lowers the sum of squared residuals by less than
 // `tolerance` times the noise the fit itself carries (sigma^2 x control points: what is left
-// is well below the fit's own noise) or after max_fits fits. The first fit has no fairing; its
-// residuals give sigma, and every later fit weighs the fairing with the sigma of the fit
-// before. Leaves `params` at the footpoints on the returned surface.
+// is well below the fit's own noise), the parameters stop moving (less than kStillMm), or
+// after max_fits fits. The first fit has no fairing; its residuals give sigma, and every later
+// fit weighs the fairing with the sigma of the fit before.
+//
+// Refitting at the footpoints alone (each point's whole residual against the surface) stalls
+// where the parameters are off by a smooth reparameterisation: the surface the fit gives for
+// them fits as well as the true one, and the footpoints on it hardly move. Each point's
+// residual is along the normal at its footpoint, so what pins the surface there is the
+// tangential part of the residual, which the true surface does not need to be zero at the
+// wrong parameters; weighing the tangential part by mu < 1 lets the surface slide along itself
+// to where the normal distances vanish (mu -> 0 is Gauss-Newton on the distances, whose
+// convergence is quadratic where the data fit exactly). mu goes down by 10 after a fit that
+// lowers the sum of squared distances and up by 10 after one that does not, which is then
+// undone (Levenberg-Marquardt); mu = 1 is the plain refit. Points held on an edge weigh the
+// residual along the edge only by mu. Nets of more than kMaxWeightedUnknowns control points
+// refit plainly (the weighted system couples x, y and z: 27 times the factorisation).
+// Leaves `params` at the footpoints on the returned surface.
 Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Parameters& params);
 
 // A scan of more than 2 x subset_size points: corrected on a subset and fitted whole

@@ -159,9 +159,136 @@ std::size_t LeastSquares::cell_at(const Vec2& uv) const {
 Result<BSplineSurface> LeastSquares::fit(std::span<const Vec3> points, std::span<const Vec2> params,
                                          double smoothing, double fairing_mm4, int threads) const {
   NormalEquations system = accumulate(points, params, threads);
-  if (smoothing > 0) add_smoothing(system, smoothing);
+  if (smoothing > 0) add_smoothing(system, smoothing, data_trace(system));
   if (fairing_mm4 > 0) add_energy(system, third_order_, [&](int, int) { return fairing_mm4; });
   return solve(system);
+}
+
+Result<BSplineSurface> LeastSquares::fit_weighted(std::span<const Vec3> points,
+                                                  std::span<const Vec2> params,
+                                                  std::span<const Eigen::Matrix3d> weights,
+                                                  const Eigen::Matrix3d& energy_weight,
+                                                  double smoothing, double fairing_mm4,
+                                                  int threads) const {
+  // The energies as fit() adds them (their weights from the unweighted data), without data.
+  NormalEquations energy = accumulate(points, params, threads);
+  const double trace = data_trace(energy);
+  std::fill(energy.band.begin(), energy.band.end(), 0.0);
+  if (smoothing > 0) add_smoothing(energy, smoothing, trace);
+  if (fairing_mm4 > 0) add_energy(energy, third_order_, [&](int, int) { return fairing_mm4; });
+
+  // The data per cell as dense blocks of the 3 w coordinates its points touch (one pass,
+  // in input order: the sums do not depend on the thread count).
+  const std::size_t wu = to_index(u_.width());
+  const std::size_t wv = to_index(v_.width());
+  const std::size_t w = wu * wv;
+  const std::size_t w3 = 3 * w;
+  const std::size_t nv = to_index(v_.count);
+  std::vector<int> slot_of_cell(cells(), -1);
+  std::vector<std::size_t> cell_of_slot;
+  std::vector<double> blocks;
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(3 * unknowns_));
+  const auto global = [&](std::size_t cell, std::size_t l) {
+    const auto a = static_cast<int>(cell / to_index(v_.spans()));
+    const auto b = static_cast<int>(cell % to_index(v_.spans()));
+    return (to_index(u_.first_basis[to_index(a)]) + l / wv) * nv +
+           to_index(v_.first_basis[to_index(b)]) + l % wv;
+  };
+  std::array<double, kMaxDegree + 1> bu;
+  std::array<double, kMaxDegree + 1> bv;
+  std::vector<double> product(w);
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const double u = clamp_param(params[i].x(), u_.knots.front(), u_.knots.back());
+    const double v = clamp_param(params[i].y(), v_.knots.front(), v_.knots.back());
+    const int eu = u_.span_at(u);
+    const int ev = v_.span_at(v);
+    u_.values(eu, u, bu.data());
+    v_.values(ev, v, bv.data());
+    for (std::size_t a = 0; a < wu; ++a) {
+      for (std::size_t c = 0; c < wv; ++c) product[a * wv + c] = bu[a] * bv[c];
+    }
+    const std::size_t cell = to_index(eu * v_.spans() + ev);
+    int& slot = slot_of_cell[cell];
+    if (slot < 0) {
+      slot = static_cast<int>(cell_of_slot.size());
+      cell_of_slot.push_back(cell);
+      blocks.resize(blocks.size() + w3 * w3, 0.0);
+    }
+    const Eigen::Matrix3d& weight = weights[i];
+    const Vec3 weighted = weight * points[i];
+    double* block = blocks.data() + to_index(slot) * w3 * w3;
+    for (std::size_t l = 0; l < w; ++l) {
+      rhs.segment<3>(static_cast<Eigen::Index>(3 * global(cell, l))) += product[l] * weighted;
+      for (std::size_t m = l; m < w; ++m) {
+        const double bb = product[l] * product[m];
+        for (std::size_t a = 0; a < 3; ++a) {
+          double* row = block + (3 * l + a) * w3 + 3 * m;
+          for (std::size_t c = 0; c < 3; ++c) {
+            row[c] += bb * weight(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(c));
+          }
+        }
+      }
+    }
+  }
+
+  // The lower triangle (what the factorisation reads): entry (3k + a, 3k' + c), k' >= k, goes
+  // in as (3k' + c, 3k + a).
+  std::vector<Eigen::Triplet<double>> entries;
+  const auto add = [&](std::size_t k, std::size_t a, std::size_t k2, std::size_t c, double x) {
+    if (x == 0 || (k2 == k && c < a)) return;
+    entries.emplace_back(static_cast<Eigen::Index>(3 * k2 + c), static_cast<Eigen::Index>(3 * k + a),
+                         x);
+  };
+  for (std::size_t s = 0; s < cell_of_slot.size(); ++s) {
+    const double* block = blocks.data() + s * w3 * w3;
+    for (std::size_t l = 0; l < w; ++l) {
+      const std::size_t k = global(cell_of_slot[s], l);
+      for (std::size_t m = l; m < w; ++m) {
+        const std::size_t k2 = global(cell_of_slot[s], m);
+        for (std::size_t a = 0; a < 3; ++a) {
+          for (std::size_t c = 0; c < 3; ++c) add(k, a, k2, c, block[(3 * l + a) * w3 + 3 * m + c]);
+        }
+      }
+    }
+  }
+  for (std::size_t k = 0; k < unknowns_; ++k) {
+    const int i = static_cast<int>(k / nv);
+    const int j = static_cast<int>(k % nv);
+    for (int di = 0; di <= u_.degree; ++di) {
+      for (int dj = di == 0 ? 0 : -v_.degree; dj <= v_.degree; ++dj) {
+        const int i2 = i + di;
+        const int j2 = j + dj;
+        if (i2 >= u_.count || j2 < 0 || j2 >= v_.count) continue;
+        const double value =
+            energy.band[k * band_width_ + to_index((di + u_.degree) * band_v_ + dj + v_.degree)];
+        if (value == 0) continue;
+        const std::size_t k2 = to_index(i2) * nv + to_index(j2);
+        for (std::size_t a = 0; a < 3; ++a) {
+          for (std::size_t c = 0; c < 3; ++c) {
+            add(k, a, k2, c,
+                value * energy_weight(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(c)));
+          }
+        }
+      }
+    }
+  }
+  const auto n = static_cast<Eigen::Index>(3 * unknowns_);
+  Eigen::SparseMatrix<double> matrix(n, n);
+  matrix.setFromTriplets(entries.begin(), entries.end());
+  const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower> ldlt(matrix);
+  const auto not_definite = [&] {
+    return fit_error("the weighted system of the ", u_.count, " x ", nv,
+                     " control net is not definite");
+  };
+  if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) return not_definite();
+  const Eigen::VectorXd solution = ldlt.solve(rhs);
+  if (!solution.allFinite()) return not_definite();
+  std::vector<Vec3> net(unknowns_);
+  for (std::size_t k = 0; k < unknowns_; ++k) {
+    net[k] = solution.segment<3>(static_cast<Eigen::Index>(3 * k));
+  }
+  return BSplineSurface(u_.degree, v_.degree, u_.knots, v_.knots, u_.count, v_.count,
+                        std::move(net));
 }
 
 LeastSquares::NormalEquations LeastSquares::accumulate(std::span<const Vec3> points,
@@ -294,10 +421,13 @@ void LeastSquares::add_energy(NormalEquations& s, const Energy& energy,
   }
 }
 
-void LeastSquares::add_smoothing(NormalEquations& s, double smoothing) const {
-  double data_trace = 0;
-  for (std::size_t k = 0; k < unknowns_; ++k)
-    data_trace += s.band[k * band_width_ + band_width_ / 2];
+double LeastSquares::data_trace(const NormalEquations& s) const {
+  double trace = 0;
+  for (std::size_t k = 0; k < unknowns_; ++k) trace += s.band[k * band_width_ + band_width_ / 2];
+  return trace;
+}
+
+void LeastSquares::add_smoothing(NormalEquations& s, double smoothing, double data_trace) const {
   const double energy = energy_trace(third_order_);
   if (!(energy > 0) || !(data_trace > 0)) return;
   const double lambda = smoothing * data_trace / energy;

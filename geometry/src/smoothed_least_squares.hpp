@@ -101,6 +101,18 @@ class LeastSquares {
                                            std::span<const Vec2> params, double smoothing,
                                            double fairing_mm4, int threads) const;
 
+  // The same fit with each point's residual weighed by its own 3 x 3 matrix (symmetric,
+  // positive semi-definite): sum r_i^T W_i r_i plus the energies, which weigh the net's
+  // components by `energy_weight` (3 x 3, the same everywhere). With W_i = I and
+  // energy_weight = I it is fit(). Solved as one system in the 3 x unknowns() coordinates
+  // (the components no longer share a matrix); nothing when it is not definite.
+  [[nodiscard]] Result<BSplineSurface> fit_weighted(std::span<const Vec3> points,
+                                                    std::span<const Vec2> params,
+                                                    std::span<const Eigen::Matrix3d> weights,
+                                                    const Eigen::Matrix3d& energy_weight,
+                                                    double smoothing, double fairing_mm4,
+                                                    int threads) const;
+
  private:
   struct NormalEquations;
   struct CellSums;
@@ -143,7 +155,10 @@ class LeastSquares {
   // of the scan's own density. A span counts as holding as many points as four times its
   // emptiest quarter: points on one line (a single profile across a fine net) cross at most
   // three quarters, so they do not pass for a span the data fix.
-  void add_smoothing(NormalEquations& s, double smoothing) const;
+  void add_smoothing(NormalEquations& s, double smoothing, double data_trace) const;
+
+  // The trace of the data term of `s` (before any energy is added).
+  [[nodiscard]] double data_trace(const NormalEquations& s) const;
 
   [[nodiscard]] Result<BSplineSurface> solve(const NormalEquations& s) const;
 

@@ -179,6 +179,8 @@ Result<SurfaceFitResult> fit_surface(std::span<const Vec3> points,
   correction.max_fits = options.max_corrections;
   correction.newton_shortcut = options.newton_shortcut;
   correction.threads = options.threads;
+  correction.mm_per_unit = Vec2(s_u, s_v);
+  correction.plane_normal = frame->normal;
 
   // Scans larger than twice the subset: see fit_large_scan.
   const std::size_t subset_size =

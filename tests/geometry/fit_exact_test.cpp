@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -69,65 +70,106 @@ SurfaceFitOptions default_options(const Layout& l) {
   return o;
 }
 
-std::string name(const Layout& l, bool grid) {
-  return "degree " + std::to_string(l.degree_u) + "x" + std::to_string(l.degree_v) + ", net " +
-         std::to_string(l.ctrl_u) + "x" + std::to_string(l.ctrl_v) +
-         (grid ? ", profiles" : ", scattered");
-}
-
 const Layout kLayouts[] = {{3, 3, 7, 5}, {3, 3, 6, 6},  {2, 2, 8, 7},
                            {2, 3, 9, 6}, {3, 2, 10, 8}, {3, 3, 12, 9}};
 
-// Disabled: the parameter correction still stalls here (0.26 mm RMS after 12 fits); the fix is
-// not in yet. Run with --gtest_also_run_disabled_tests to see the fault.
-TEST(FitExact, DISABLED_ProfileGridOfACubic7x5SplineComesBackExactly) {
+TEST(FitExact, ProfileGridOfACubic7x5SplineComesBackExactly) {
   // 200 x 200 profiles from a cubic 7 x 5 net with uniform clamped knots and uneven control
-  // points, fitted with the default options: chordal parameters, then the correction.
+  // points, fitted with the default options: chordal parameters, then the correction (plain
+  // refits alone stopped after 12 fits at 0.04 mm RMS, 0.35 mm max).
   const Layout l{3, 3, 7, 5};
   const BSplineSurface truth = uneven_surface(l);
   const auto fit = fit_surface(points_of(truth, 40000, true, 0.0, 1), default_options(l));
   ASSERT_TRUE(fit) << fit.error().message;
   EXPECT_EQ(fit->used, Parameterization::Chordal);
-  EXPECT_LE(fit->rms_mm, 1e-6);
+  EXPECT_EQ(fit->profiles, 200U);
+  EXPECT_LE(fit->rms_mm, 1e-6) << "after " << fit->iterations << " fits";
   EXPECT_LE(fit->max_mm, 1e-5);
 }
 
-// Disabled for the same reason (0.24-0.58 mm RMS).
-TEST(FitExact, DISABLED_ExactDataInTheSplineSpaceIsReproducedByTheDefaultPath) {
+// One layout, from profiles or from scattered points.
+struct Case {
+  Layout layout;
+  bool grid;
+};
+
+class FitExactLayouts : public testing::TestWithParam<Case> {};
+
+std::string case_name(const testing::TestParamInfo<Case>& info) {
+  const Layout& l = info.param.layout;
+  return "degree" + std::to_string(l.degree_u) + "x" + std::to_string(l.degree_v) + "_net" +
+         std::to_string(l.ctrl_u) + "x" + std::to_string(l.ctrl_v) +
+         (info.param.grid ? "_profiles" : "_scattered");
+}
+
+std::vector<Case> all_cases() {
+  std::vector<Case> cases;
   for (const Layout& l : kLayouts) {
-    const BSplineSurface truth = uneven_surface(l);
-    for (const bool grid : {true, false}) {
-      SCOPED_TRACE(name(l, grid));
-      const auto fit = fit_surface(points_of(truth, 6000, grid, 0.0, 3), default_options(l));
-      ASSERT_TRUE(fit) << fit.error().message;
-      EXPECT_EQ(fit->used, grid ? Parameterization::Chordal : Parameterization::BaseSurface);
-      EXPECT_LE(fit->rms_mm, 1e-6) << "after " << fit->iterations << " fits";
-      // The surface itself, not only the data: the fit's net is the truth's.
+    for (const bool grid : {true, false}) cases.push_back({l, grid});
+  }
+  return cases;
+}
+
+TEST_P(FitExactLayouts, ExactDataIsReproducedByTheDefaultPath) {
+  const Layout& l = GetParam().layout;
+  const bool grid = GetParam().grid;
+  const BSplineSurface truth = uneven_surface(l);
+  SampleOptions o;
+  o.count = 6000;
+  o.grid = grid;
+  o.seed = 3;
+  const std::vector<SurfaceSample> samples = sample_surface(truth, o);
+  std::vector<Vec3> points;
+  for (const SurfaceSample& p : samples) points.push_back(p.point);
+  const auto fit = fit_surface(points, default_options(l));
+  ASSERT_TRUE(fit) << fit.error().message;
+  EXPECT_EQ(fit->used, grid ? Parameterization::Chordal : Parameterization::BaseSurface);
+  EXPECT_LE(fit->rms_mm, 1e-6) << "after " << fit->iterations << " fits";
+  EXPECT_LE(fit->max_mm, 1e-5);
+  // The surface itself, not only the data: the fit's net is the truth's, and so are the points'
+  // parameters (a spline's net fixes its parameterisation, up to which corner of the domain
+  // the best-fit plane's mapping puts first: the truth read the other way along u or v).
+  double best_mm = std::numeric_limits<double>::infinity();
+  double best_uv = 0;
+  for (const bool flip_u : {false, true}) {
+    for (const bool flip_v : {false, true}) {
       double worst_mm = 0;
-      for (std::size_t k = 0; k < truth.control_points().size(); ++k) {
-        worst_mm = std::max(worst_mm,
-                            (fit->surface.control_points()[k] - truth.control_points()[k]).norm());
+      for (int i = 0; i < l.ctrl_u; ++i) {
+        for (int j = 0; j < l.ctrl_v; ++j) {
+          const int fi = flip_u ? l.ctrl_u - 1 - i : i;
+          const int fj = flip_v ? l.ctrl_v - 1 - j : j;
+          worst_mm = std::max(worst_mm, (fit->surface.control_points()[i * l.ctrl_v + j] -
+                                         truth.control_points()[fi * l.ctrl_v + fj])
+                                            .norm());
+        }
       }
-      EXPECT_LE(worst_mm, 1e-4);
+      if (worst_mm >= best_mm) continue;
+      best_mm = worst_mm;
+      best_uv = 0;
+      for (std::size_t i = 0; i < samples.size(); ++i) {
+        const Vec2 uv(flip_u ? 1 - samples[i].u : samples[i].u,
+                      flip_v ? 1 - samples[i].v : samples[i].v);
+        best_uv = std::max(best_uv, (fit->parameters[i] - uv).cwiseAbs().maxCoeff());
+      }
     }
+  }
+  EXPECT_LE(best_mm, 1e-4);
+  EXPECT_LE(best_uv, 1e-6);  // of a unit domain about 1000 mm across: 1e-3 mm
+}
+
+TEST_P(FitExactLayouts, NoisyDataLeavesTheNoiseAsTheResidual) {
+  const Layout& l = GetParam().layout;
+  const BSplineSurface truth = uneven_surface(l);
+  for (const double sigma : {0.1, 0.5}) {
+    SCOPED_TRACE(testing::Message() << "sigma " << sigma);
+    const auto fit =
+        fit_surface(points_of(truth, 6000, GetParam().grid, sigma, 9), default_options(l));
+    ASSERT_TRUE(fit) << fit.error().message;
+    EXPECT_NEAR(fit->rms_mm, sigma, 0.1 * sigma);
   }
 }
 
-// Disabled for the same reason: the stalled correction's error adds to the noise (at 0.1 mm noise
-// the residual is 0.26-0.40 mm).
-TEST(FitExact, DISABLED_NoisyDataLeavesTheNoiseAsTheResidual) {
-  for (const Layout& l : kLayouts) {
-    const BSplineSurface truth = uneven_surface(l);
-    for (const bool grid : {true, false}) {
-      for (const double sigma : {0.1, 0.5}) {
-        SCOPED_TRACE(name(l, grid) + ", sigma " + std::to_string(sigma));
-        const auto fit = fit_surface(points_of(truth, 6000, grid, sigma, 9), default_options(l));
-        ASSERT_TRUE(fit) << fit.error().message;
-        EXPECT_NEAR(fit->rms_mm, sigma, 0.1 * sigma);
-      }
-    }
-  }
-}
+INSTANTIATE_TEST_SUITE_P(Layouts, FitExactLayouts, testing::ValuesIn(all_cases()), case_name);
 
 }  // namespace
 }  // namespace hullform::geometry

@@ -63,7 +63,7 @@ struct SurfaceFitOptions {
   /// 83 of them with 50, in 37 with 0 (25: 78, 100: 84). 0 = off.
   double fairing = 50.0;
   /// Fits (each followed by a re-projection of the points) at most.
-  int max_corrections = 12;
+  int max_corrections = 60;
   /// Stop correcting when a fit lowers the sum of squared residuals by less than this share of
   /// sigma^2 x (control points), the noise the fit itself carries: the parameters' remaining
   /// error is then well below the fit's own. (A relative change of the RMS cannot see that on
