@@ -15,6 +15,9 @@ namespace {
 // The smallest weight of the tangential residual (see correct()): Gauss-Newton but for a
 // trace that keeps the system definite where the distances alone do not fix the net.
 constexpr double kMinMu = 1e-9;
+// mu after a fit that lowered the distances (times mu) and after one that did not.
+constexpr double kMuDown = 0.25;
+constexpr double kMuUp = 6;
 // An RMS residual below this is exact data fitted to rounding (mm, on plates of metres).
 constexpr double kExactMm = 1e-9;
 
@@ -194,36 +197,45 @@ Result<Corrected> correct_on_subset(const Correction& c, std::span<const Vec3> p
 }
 
 // The weight of each point's residual in a correction fit at `mu` (see correct()): along the
-// normal at its footpoint on `surface` 1, along the surface mu. A point held on an edge, or
-// whose footpoint is on one (it lies beyond the surface's edge: its residual is not along the
-// normal, and what it asks is that the surface reach further), is weighed mu along that edge
-// only; one in a corner fully.
+// normal at its footpoint on `surface` 1, along the surface mu. A point held on an edge is
+// weighed mu along that edge only (its residual is across it), one held in a corner fully. A
+// free point whose footpoint is on an edge lies beyond it by the part of its residual across
+// the edge, in the tangent plane: that part asks the surface to reach further, and is weighed
+// by its share of the residual squared (all of it for a point well beyond; none for one at
+// the edge, which an edge moving outwards would leave inside).
 std::vector<Eigen::Matrix3d> residual_weights(const BSplineSurface& surface,
+                                              std::span<const Vec3> points,
                                               const Parameters& params, double mu, int threads) {
   const FootpointSolver solver(surface);
   const ParamDomain d = surface.domain();
   std::vector<Eigen::Matrix3d> weights(params.uv.size());
+  const Eigen::Matrix3d identity = Eigen::Matrix3d::Identity();
   parallel_for_chunks(params.uv.size(), threads, [&](std::size_t begin, std::size_t end) {
     for (std::size_t i = begin; i < end; ++i) {
       const Vec2& uv = params.uv[i];
       const std::uint8_t pin = params.pin(i);
-      const bool free_u = (pin & (kUMin | kUMax)) == 0 && uv.x() > d.u_min && uv.x() < d.u_max;
-      const bool free_v = (pin & (kVMin | kVMax)) == 0 && uv.y() > d.v_min && uv.y() < d.v_max;
+      const bool held_u = (pin & (kUMin | kUMax)) != 0;
+      const bool held_v = (pin & (kVMin | kVMax)) != 0;
       Eigen::Matrix3d& w = weights[i];
       w.setIdentity();
-      if (!free_u && !free_v) continue;
+      if (held_u && held_v) continue;
       const SurfaceDerivatives sd = solver.derivatives(uv.x(), uv.y());
-      if (free_u && free_v) {
-        const Vec3 normal = sd.du.cross(sd.dv);
-        if (!(normal.norm() > 0)) continue;
-        const Vec3 n = normal.normalized();
-        w = mu * Eigen::Matrix3d::Identity() + (1 - mu) * n * n.transpose();
-      } else {
-        const Vec3& along = free_u ? sd.du : sd.dv;
-        if (!(along.norm() > 0)) continue;
-        const Vec3 t = along.normalized();
+      const Vec3 normal = sd.du.cross(sd.dv);
+      if (!(normal.norm() > 0)) continue;
+      const Vec3 n = normal.normalized();
+      if (held_u || held_v) {
+        const Vec3 t = (held_u ? sd.dv : sd.du).normalized();
         w -= (1 - mu) * t * t.transpose();
+        continue;
       }
+      w = mu * identity + (1 - mu) * n * n.transpose();
+      const Vec3 r = points[i] - sd.point;
+      const double r2 = r.squaredNorm();
+      const bool on_u = uv.x() <= d.u_min || uv.x() >= d.u_max;
+      const bool on_v = uv.y() <= d.v_min || uv.y() >= d.v_max;
+      if (!(r2 > 0) || (!on_u && !on_v)) continue;
+      const Vec3 across = r - r.dot(n) * n;  // in the tangent plane, away from the edge
+      w += (1 - mu) * across * across.transpose() / r2;
     }
   });
   return weights;
@@ -280,7 +292,7 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
   const double unknowns = static_cast<double>(c.least_squares->unknowns());
   const double dof = std::max(1.0, static_cast<double>(points.size()) - unknowns);
   const double n = static_cast<double>(points.size());
-  const bool weighted = c.least_squares->unknowns() <= kMaxWeightedUnknowns;
+  const bool weighted = c.reparameterise && c.least_squares->unknowns() <= kMaxWeightedUnknowns;
   auto first = c.least_squares->fit(points, params.uv, c.smoothing, 0.0, c.threads);
   if (!first) return tl::unexpected(first.error());
   Residual residual =
@@ -293,12 +305,12 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
   double fairing_mm4 = 0;
   for (int fit = 2; fit <= c.max_fits; ++fit) {
     if (!(std::sqrt(last.residual.sum_sq_mm2 / n) > kExactMm)) break;
-    if (weighted) mu = std::min(1.0, std::max(kMinMu, 0.1 * mu));
+    if (weighted) mu = std::min(1.0, std::max(kMinMu, kMuDown * mu));
     if (faired > 0) fairing_mm4 = c.fairing * last.noise_variance_mm2 * c.area_mm2;
     Parameters trial = params;
     auto surface =
         mu < 1 ? c.least_squares->fit_weighted(points, trial.uv,
-                                                residual_weights(last.surface, trial, mu, c.threads),
+                                                residual_weights(last.surface, points, trial, mu, c.threads),
                                                 energy_weight(c.plane_normal, mu), c.smoothing,
                                                 fairing_mm4, c.threads)
                : c.least_squares->fit(points, trial.uv, c.smoothing, fairing_mm4, c.threads);
@@ -310,9 +322,11 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
       residual = residual_of(project_parameters(*surface, points, trial, c.threads, tolerance_mm));
     }
     const bool first_faired = faired == 1;
+    if (std::getenv("HF_FIT_DEBUG")) { int edge = 0; double emax = 0; for (std::size_t i = 0; i < trial.uv.size(); ++i) { const auto& q = trial.uv[i]; if (q.x() <= 0 || q.x() >= 1 || q.y() <= 0 || q.y() >= 1) { ++edge; } }
+      std::fprintf(stderr, "fit %d mu %g ok %d rms %g prev %g faired %d edge %d max %g\n", fit, mu, surface ? 1 : 0, std::sqrt(residual.sum_sq_mm2 / n), std::sqrt(last.residual.sum_sq_mm2 / n), faired, edge, residual.max_mm); (void)emax; }
     if (!surface ||
         (mu < 1 && !first_faired && !(residual.sum_sq_mm2 < last.residual.sum_sq_mm2))) {
-      mu *= 100;  // undone; the next fit is at 10 mu
+      mu *= kMuUp / kMuDown;  // undone; the next fit is at kMuUp mu
       last.fits = fit;
       continue;
     }

@@ -40,6 +40,9 @@ struct Correction {
   int threads = 0;
   Vec2 mm_per_unit = Vec2::Ones();  // of u and v: how far a parameter step moves a point
   Vec3 plane_normal = Vec3::UnitZ();  // C's best-fit plane's: the energies' "height"
+  // Whether the correction may reparameterise (see correct()); false keeps the plain refits,
+  // for parameters that are the base surface's own (the design's: what RD is measured in).
+  bool reparameterise = true;
 };
 
 struct Corrected {
@@ -66,8 +69,9 @@ struct Corrected {
 // convergence is quadratic where the data fit exactly). mu goes down by 10 after a fit that
 // lowers the sum of squared distances and up by 10 after one that does not, which is then
 // undone (Levenberg-Marquardt); mu = 1 is the plain refit. Points held on an edge weigh the
-// residual along the edge only by mu. Nets of more than kMaxWeightedUnknowns control points
-// refit plainly (the weighted system couples x, y and z: 27 times the factorisation).
+// residual along the edge only by mu. Nets of more than kMaxWeightedUnknowns control points,
+// and corrections that may not reparameterise, refit plainly (the weighted system couples x,
+// y and z: 27 times the factorisation).
 // Leaves `params` at the footpoints on the returned surface.
 Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Parameters& params);
 

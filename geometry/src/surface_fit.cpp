@@ -181,6 +181,7 @@ Result<SurfaceFitResult> fit_surface(std::span<const Vec3> points,
   correction.threads = options.threads;
   correction.mm_per_unit = Vec2(s_u, s_v);
   correction.plane_normal = frame->normal;
+  correction.reparameterise = profiles || options.base_surface == nullptr;
 
   // Scans larger than twice the subset: see fit_large_scan.
   const std::size_t subset_size =

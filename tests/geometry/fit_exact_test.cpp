@@ -79,7 +79,11 @@ TEST(FitExact, ProfileGridOfACubic7x5SplineComesBackExactly) {
   // refits alone stopped after 12 fits at 0.04 mm RMS, 0.35 mm max).
   const Layout l{3, 3, 7, 5};
   const BSplineSurface truth = uneven_surface(l);
-  const auto fit = fit_surface(points_of(truth, 40000, true, 0.0, 1), default_options(l));
+  std::vector<Vec3> grid;
+  for (int i = 0; i < 200; ++i) {
+    for (int j = 0; j < 200; ++j) grid.push_back(truth.point(i / 199.0, j / 199.0));
+  }
+  const auto fit = fit_surface(grid, default_options(l));
   ASSERT_TRUE(fit) << fit.error().message;
   EXPECT_EQ(fit->used, Parameterization::Chordal);
   EXPECT_EQ(fit->profiles, 200U);
