@@ -18,6 +18,12 @@ constexpr double kMinMu = 1e-9;
 // mu after a fit that lowered the distances (times mu) and after one that did not.
 constexpr double kMuDown = 0.25;
 constexpr double kMuUp = 6;
+// The fairing may raise the RMS residual of the settled fit without it by this factor at most
+// (the noise's own share of the net, (control points) / (points), is far less on any scan
+// that fixes the net); above it the plate has shape the prior takes away, and the fairing is
+// cut by kFairingCut, as often as the fits allow (none at last).
+constexpr double kMaxFairedRise = 1.05;
+constexpr double kFairingCut = 0.25;
 // An RMS residual below this is exact data fitted to rounding (mm, on plates of metres).
 constexpr double kExactMm = 1e-9;
 
@@ -303,10 +309,11 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
   // that sigma is the noise, not the parameters' error).
   int faired = c.fairing > 0 ? 0 : -1;
   double fairing_mm4 = 0;
+  std::optional<Corrected> unfaired;  // the settled fit without it, and its parameters
+  Parameters unfaired_params;
   for (int fit = 2; fit <= c.max_fits; ++fit) {
     if (!(std::sqrt(last.residual.sum_sq_mm2 / n) > kExactMm)) break;
     if (weighted) mu = std::min(1.0, std::max(kMinMu, kMuDown * mu));
-    if (faired > 0) fairing_mm4 = c.fairing * last.noise_variance_mm2 * c.area_mm2;
     Parameters trial = params;
     auto surface =
         mu < 1 ? c.least_squares->fit_weighted(points, trial.uv,
@@ -340,9 +347,32 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
     last = Corrected{std::move(*surface), residual, noise_variance, fit};
     if (faired > 0) ++faired;
     if (!settled) continue;
-    if (faired != 0) break;
-    faired = 1;  // settled without the fairing: now with it, at this sigma
+    if (faired == 0) {
+      // Settled without the fairing: now with it, at this sigma.
+      unfaired.emplace(last);
+      unfaired_params = params;
+      fairing_mm4 = c.fairing * last.noise_variance_mm2 * c.area_mm2;
+    } else if (faired < 0 || !(last.residual.sum_sq_mm2 > kMaxFairedRise * kMaxFairedRise *
+                                                            unfaired->residual.sum_sq_mm2)) {
+      break;
+    } else {
+      // The prior costs the data more than noise would: it holds shape the plate has. Less of
+      // it, from the unfaired fit again.
+      fairing_mm4 *= kFairingCut;
+      const int fits = last.fits;
+      last = *unfaired;
+      last.fits = fits;
+      params = unfaired_params;
+    }
+    faired = 1;
     mu = 1;
+  }
+  if (faired > 0 && last.residual.sum_sq_mm2 >
+                        kMaxFairedRise * kMaxFairedRise * unfaired->residual.sum_sq_mm2) {
+    const int fits = last.fits;
+    last = *unfaired;
+    last.fits = fits;
+    params = std::move(unfaired_params);
   }
   return last;
 }
