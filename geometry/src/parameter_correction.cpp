@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <optional>
-#include <cstdio>
-#include <cstdlib>
 
 #include "hullform/geometry/footpoint.hpp"
 #include "parallel.hpp"
@@ -329,8 +327,6 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
       residual = residual_of(project_parameters(*surface, points, trial, c.threads, tolerance_mm));
     }
     const bool first_faired = faired == 1;
-    if (std::getenv("HF_FIT_DEBUG")) { int edge = 0; double emax = 0; for (std::size_t i = 0; i < trial.uv.size(); ++i) { const auto& q = trial.uv[i]; if (q.x() <= 0 || q.x() >= 1 || q.y() <= 0 || q.y() >= 1) { ++edge; } }
-      std::fprintf(stderr, "fit %d mu %g ok %d rms %g prev %g faired %d edge %d max %g\n", fit, mu, surface ? 1 : 0, std::sqrt(residual.sum_sq_mm2 / n), std::sqrt(last.residual.sum_sq_mm2 / n), faired, edge, residual.max_mm); (void)emax; }
     if (!surface ||
         (mu < 1 && !first_faired && !(residual.sum_sq_mm2 < last.residual.sum_sq_mm2))) {
       mu *= kMuUp / kMuDown;  // undone; the next fit is at kMuUp mu

@@ -56,8 +56,10 @@ struct Corrected {
 // parameters), refit, until a fit lowers the sum of squared residuals by less than
 // `tolerance` times the noise the fit itself carries (sigma^2 x control points: what is left
 // is well below the fit's own noise), the parameters stop moving (less than kStillMm), or
-// after max_fits fits. The first fit has no fairing; its residuals give sigma, and every later
-// fit weighs the fairing with the sigma of the fit before.
+// after max_fits fits. The fits have no fairing until the corrections settle; the residuals
+// then give sigma (the noise, not the parameters' error), and the corrections go on with the
+// fairing at that sigma until they settle again; where that raises the RMS residual by more
+// than 5 % the fairing is cut and they start again from the unfaired fit.
 //
 // Refitting at the footpoints alone (each point's whole residual against the surface) stalls
 // where the parameters are off by a smooth reparameterisation: the surface the fit gives for

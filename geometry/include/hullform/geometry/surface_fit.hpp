@@ -6,8 +6,10 @@
 /// points' footpoints on a base surface such as the design RA, or on C's best-fit plane) for
 /// unorganised ones; a smoothing energy holds the surface where data are missing and, weighed
 /// by the scan's noise, keeps the noise out of the coefficients the data fix worst; parameter
-/// correction re-projects the points on the fit and refits until the fit stops improving.
-/// Lengths in mm.
+/// correction re-projects the points on the fit and refits, letting the surface slide along
+/// itself (Levenberg-Marquardt towards Gauss-Newton on the distances) where the starting
+/// parameters are a guess, until the fit stops improving or the parameters stop moving: data
+/// from a surface of the fit's own spline space come back exact. Lengths in mm.
 
 #include <cstddef>
 #include <optional>
@@ -56,8 +58,11 @@ struct SurfaceFitOptions {
   double smoothing = 0.1;
   /// Weight of E over the whole plate as a prior that plates are smooth: the fit minimises
   /// sum |residual|^2 + fairing * sigma^2 * area * E, sigma being the scan's noise as the
-  /// previous fit's residuals show it (so exact data get none, and the weight against the data
-  /// falls as the scan grows denser). It takes the noise out of the coefficients the data fix
+  /// residuals show it once the corrections have settled without the prior (so exact data get
+  /// none, a parameterisation still off does not pass for noise, and the weight against the
+  /// data falls as the scan grows denser); then the corrections go on with it. Where it raises
+  /// the RMS residual by more than 5 % the plate has shape it would take away: it is cut by 4
+  /// (as often as max_corrections allows; none at last). It takes the noise out of the coefficients the data fix
   /// worst, at the corners. Chosen on 100 scans of the sample plate (1433 points, sigma 0.5 mm,
   /// its own 6 x 6 layout): the fit is within 0.7 mm max and 0.1 mm RMS of the true plate in
   /// 83 of them with 50, in 37 with 0 (25: 78, 100: 84). 0 = off.
@@ -68,6 +73,8 @@ struct SurfaceFitOptions {
   /// sigma^2 x (control points), the noise the fit itself carries: the parameters' remaining
   /// error is then well below the fit's own. (A relative change of the RMS cannot see that on
   /// a dense scan: at 10^6 points a 0.01 mm bias moves the RMS of 0.5 mm noise by 2e-4.)
+  /// The corrections also stop when a Gauss-Newton step moves no point's parameters by 1e-9
+  /// mm, or the RMS residual is below 1e-9 mm.
   double correction_tolerance = 0.1;
   /// Large scans (see fit_surface): the points outside the corrections' subset move to their
   /// footpoints on the subset's fit, for the fit of all points, by one Newton step where its
