@@ -304,20 +304,23 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
   Corrected last{std::move(*first), residual, residual.sum_sq_mm2 / dof, 1};
   double mu = 1;
   // Fits since the fairing came in (0: not yet; it waits for the corrections to settle, so
-  // that sigma is the noise, not the parameters' error).
-  int faired = c.fairing > 0 ? 0 : -1;
+  // that sigma is the noise, not the parameters' error). Parameters that may not be reparameterised
+  // are the base surface's own footpoints, within the noise of the truth's: the first fit's
+  // residuals are the noise, and the fairing comes in at once, its sigma from the fit before (-1:
+  // no waiting, no cut).
+  int faired = c.fairing > 0 && c.reparameterise ? 0 : -1;
   double fairing_mm4 = 0;
   std::optional<Corrected> unfaired;  // the settled fit without it, and its parameters
   Parameters unfaired_params;
   for (int fit = 2; fit <= c.max_fits; ++fit) {
     if (!(std::sqrt(last.residual.sum_sq_mm2 / n) > kExactMm)) break;
+    if (!c.reparameterise) fairing_mm4 = c.fairing * last.noise_variance_mm2 * c.area_mm2;
     if (weighted) mu = std::min(1.0, std::max(kMinMu, kMuDown * mu));
     Parameters trial = params;
     auto surface =
-        mu < 1 ? c.least_squares->fit_weighted(points, trial.uv,
-                                                residual_weights(last.surface, points, trial, mu, c.threads),
-                                                energy_weight(c.plane_normal, mu), c.smoothing,
-                                                fairing_mm4, c.threads)
+        mu < 1 ? c.least_squares->fit_weighted(
+                     points, trial.uv, residual_weights(last.surface, points, trial, mu, c.threads),
+                     energy_weight(c.plane_normal, mu), c.smoothing, fairing_mm4, c.threads)
                : c.least_squares->fit(points, trial.uv, c.smoothing, fairing_mm4, c.threads);
     if (!surface && mu == 1) return tl::unexpected(surface.error());
     if (surface) {
@@ -348,8 +351,8 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
       unfaired.emplace(last);
       unfaired_params = params;
       fairing_mm4 = c.fairing * last.noise_variance_mm2 * c.area_mm2;
-    } else if (faired < 0 || !(last.residual.sum_sq_mm2 > kMaxFairedRise * kMaxFairedRise *
-                                                            unfaired->residual.sum_sq_mm2)) {
+    } else if (faired < 0 || !(last.residual.sum_sq_mm2 >
+                               kMaxFairedRise * kMaxFairedRise * unfaired->residual.sum_sq_mm2)) {
       break;
     } else {
       // The prior costs the data more than noise would: it holds shape the plate has. Less of
@@ -363,8 +366,8 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
     faired = 1;
     mu = 1;
   }
-  if (faired > 0 && last.residual.sum_sq_mm2 >
-                        kMaxFairedRise * kMaxFairedRise * unfaired->residual.sum_sq_mm2) {
+  if (faired > 0 &&
+      last.residual.sum_sq_mm2 > kMaxFairedRise * kMaxFairedRise * unfaired->residual.sum_sq_mm2) {
     const int fits = last.fits;
     last = *unfaired;
     last.fits = fits;

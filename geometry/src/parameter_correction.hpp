@@ -38,7 +38,7 @@ struct Correction {
   int max_fits = 1;
   bool newton_shortcut = true;  // SurfaceFitOptions::newton_shortcut
   int threads = 0;
-  Vec2 mm_per_unit = Vec2::Ones();  // of u and v: how far a parameter step moves a point
+  Vec2 mm_per_unit = Vec2::Ones();    // of u and v: how far a parameter step moves a point
   Vec3 plane_normal = Vec3::UnitZ();  // C's best-fit plane's: the energies' "height"
   // Whether the correction may reparameterise (see correct()); false keeps the plain refits,
   // for parameters that are the base surface's own (the design's: what RD is measured in).

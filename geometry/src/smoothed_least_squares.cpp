@@ -236,8 +236,8 @@ Result<BSplineSurface> LeastSquares::fit_weighted(std::span<const Vec3> points,
   std::vector<Eigen::Triplet<double>> entries;
   const auto add = [&](std::size_t k, std::size_t a, std::size_t k2, std::size_t c, double x) {
     if (x == 0 || (k2 == k && c < a)) return;
-    entries.emplace_back(static_cast<Eigen::Index>(3 * k2 + c), static_cast<Eigen::Index>(3 * k + a),
-                         x);
+    entries.emplace_back(static_cast<Eigen::Index>(3 * k2 + c),
+                         static_cast<Eigen::Index>(3 * k + a), x);
   };
   for (std::size_t s = 0; s < cell_of_slot.size(); ++s) {
     const double* block = blocks.data() + s * w3 * w3;

@@ -62,12 +62,14 @@ struct SurfaceFitOptions {
   /// none, a parameterisation still off does not pass for noise, and the weight against the
   /// data falls as the scan grows denser); then the corrections go on with it. Where it raises
   /// the RMS residual by more than 5 % the plate has shape it would take away: it is cut by 4
-  /// (as often as max_corrections allows; none at last). It takes the noise out of the coefficients the data fix
-  /// worst, at the corners. Chosen on 100 scans of the sample plate (1433 points, sigma 0.5 mm,
-  /// its own 6 x 6 layout): the fit is within 0.7 mm max and 0.1 mm RMS of the true plate in
-  /// 83 of them with 50, in 37 with 0 (25: 78, 100: 84). 0 = off.
+  /// (as often as max_corrections allows; none at last). With a base surface, whose footpoints
+  /// are within the noise of the plate's own parameters, it comes in from the second fit, at the
+  /// sigma of the fit before. It takes the noise out of the coefficients
+  /// the data fix worst, at the corners. Chosen on 100 scans of the sample plate (1433 points,
+  /// sigma 0.5 mm, its own 6 x 6 layout): the fit is within 0.7 mm max and 0.1 mm RMS of the true
+  /// plate in 83 of them with 50, in 37 with 0 (25: 78, 100: 84). 0 = off.
   double fairing = 50.0;
-  /// Fits (each followed by a re-projection of the points) at most.
+  /// Fits (each followed by a re-projection of the points; undone steps count) at most.
   int max_corrections = 60;
   /// Stop correcting when a fit lowers the sum of squared residuals by less than this share of
   /// sigma^2 x (control points), the noise the fit itself carries: the parameters' remaining
