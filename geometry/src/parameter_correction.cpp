@@ -296,7 +296,9 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
   const double unknowns = static_cast<double>(c.least_squares->unknowns());
   const double dof = std::max(1.0, static_cast<double>(points.size()) - unknowns);
   const double n = static_cast<double>(points.size());
-  const bool weighted = c.reparameterise && c.least_squares->unknowns() <= kMaxWeightedUnknowns;
+  const std::size_t net = c.least_squares->unknowns();
+  const bool weighted = c.reparameterise && net <= kMaxWeightedUnknowns &&
+                        points.size() >= kMinPointsPerUnknown * net;
   auto first = c.least_squares->fit(points, params.uv, c.smoothing, 0.0, c.threads);
   if (!first) return tl::unexpected(first.error());
   Residual residual =

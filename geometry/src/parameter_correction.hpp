@@ -10,8 +10,11 @@ namespace hullform::geometry::detail {
 constexpr double kStepToleranceMm = 1e-5;
 // The parameters have stopped moving when no point's moved by this much (mm along the plate).
 constexpr double kStillMm = 1e-9;
-// The largest net whose parameter correction weighs the residuals (see correct()).
-constexpr std::size_t kMaxWeightedUnknowns = 4096;
+// The largest net whose parameter correction weighs the residuals (see correct()), and the
+// fewest points per control point it needs: the sliding it allows is held by the data alone,
+// and a net the data hardly fix (1435 points into 30 x 30) slides into the noise.
+constexpr std::size_t kMaxWeightedUnknowns = 400;
+constexpr std::size_t kMinPointsPerUnknown = 16;
 
 // Footpoints of all points on `surface`, warm from their current parameters, which they
 // replace; returns the distances. Points with a pin get their footpoint on the edge that holds
@@ -71,9 +74,10 @@ struct Corrected {
 // convergence is quadratic where the data fit exactly). mu goes down by 10 after a fit that
 // lowers the sum of squared distances and up by 10 after one that does not, which is then
 // undone (Levenberg-Marquardt); mu = 1 is the plain refit. Points held on an edge weigh the
-// residual along the edge only by mu. Nets of more than kMaxWeightedUnknowns control points,
-// and corrections that may not reparameterise, refit plainly (the weighted system couples x,
-// y and z: 27 times the factorisation).
+// residual along the edge only by mu. Nets of more than kMaxWeightedUnknowns control points
+// (the weighted system couples x, y and z: 27 times the factorisation; at 30 x 30 the fit of
+// 10^6 points took 2.4 times as long), with fewer than kMinPointsPerUnknown points per control
+// point, and corrections that may not reparameterise, refit plainly.
 // Leaves `params` at the footpoints on the returned surface.
 Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Parameters& params);
 
