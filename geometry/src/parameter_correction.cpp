@@ -16,9 +16,8 @@ constexpr double kMinMu = 1e-9;
 // mu after a fit that lowered the distances (times mu) and after one that did not.
 constexpr double kMuDown = 0.25;
 constexpr double kMuUp = 6;
-// The fairing may raise the RMS residual of the settled fit without it by this factor at most
-// (the noise's own share of the net, (control points) / (points), is far less on any scan
-// that fixes the net); above it the plate has shape the prior takes away, and the fairing is
+// The fairing may raise the RMS residual above the noise the settled fit without it shows by
+// this factor at most; above it the plate has shape the prior takes away, and the fairing is
 // cut by kFairingCut, as often as the fits allow (none at last).
 constexpr double kMaxFairedRise = 1.05;
 constexpr double kFairingCut = 0.25;
@@ -314,6 +313,13 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
   double fairing_mm4 = 0;
   std::optional<Corrected> unfaired;  // the settled fit without it, and its parameters
   Parameters unfaired_params;
+  // Whether a faired fit's mean squared residual exceeds the noise the unfaired fit shows
+  // (sigma^2 over its degrees of freedom: on a sparse scan the unfaired fit takes some of the
+  // noise with it, which the fairing rightly gives back) by more than kMaxFairedRise.
+  const auto over_noise = [&](const Corrected& faired_fit) {
+    return faired_fit.residual.sum_sq_mm2 / n >
+           kMaxFairedRise * kMaxFairedRise * unfaired->noise_variance_mm2;
+  };
   for (int fit = 2; fit <= c.max_fits; ++fit) {
     if (!(std::sqrt(last.residual.sum_sq_mm2 / n) > kExactMm)) break;
     if (!c.reparameterise) fairing_mm4 = c.fairing * last.noise_variance_mm2 * c.area_mm2;
@@ -353,8 +359,7 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
       unfaired.emplace(last);
       unfaired_params = params;
       fairing_mm4 = c.fairing * last.noise_variance_mm2 * c.area_mm2;
-    } else if (faired < 0 || !(last.residual.sum_sq_mm2 >
-                               kMaxFairedRise * kMaxFairedRise * unfaired->residual.sum_sq_mm2)) {
+    } else if (faired < 0 || !over_noise(last)) {
       break;
     } else {
       // The prior costs the data more than noise would: it holds shape the plate has. Less of
@@ -368,8 +373,7 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
     faired = 1;
     mu = 1;
   }
-  if (faired > 0 &&
-      last.residual.sum_sq_mm2 > kMaxFairedRise * kMaxFairedRise * unfaired->residual.sum_sq_mm2) {
+  if (faired > 0 && over_noise(last)) {
     const int fits = last.fits;
     last = *unfaired;
     last.fits = fits;
