@@ -10,6 +10,20 @@
 namespace hullform::geometry::detail {
 namespace {
 
+// The smallest weight of the tangential residual (see correct()): Gauss-Newton but for a
+// trace that keeps the system definite where the distances alone do not fix the net.
+constexpr double kMinMu = 1e-9;
+// mu after a fit that lowered the distances (times mu) and after one that did not.
+constexpr double kMuDown = 0.25;
+constexpr double kMuUp = 6;
+// The fairing may raise the RMS residual above the noise the settled fit without it shows by
+// this factor at most; above it the plate has shape the prior takes away, and the fairing is
+// cut by kFairingCut, as often as the fits allow (none at last).
+constexpr double kMaxFairedRise = 1.05;
+constexpr double kFairingCut = 0.25;
+// An RMS residual below this is exact data fitted to rounding (mm, on plates of metres).
+constexpr double kExactMm = 1e-9;
+
 // The footpoint of p on the boundary curve of `solver`'s surface where `pin` holds u or v (or
 // the corner, when it holds both): Newton along the free parameter from `uv`.
 Footpoint held_footpoint(const FootpointSolver& solver, const ParamDomain& d, const Vec3& p,
@@ -185,6 +199,69 @@ Result<Corrected> correct_on_subset(const Correction& c, std::span<const Vec3> p
   return Corrected{std::move(*surface), {}, coarse->noise_variance_mm2, coarse->fits + 1};
 }
 
+// The weight of each point's residual in a correction fit at `mu` (see correct()): along the
+// normal at its footpoint on `surface` 1, along the surface mu. A point held on an edge is
+// weighed mu along that edge only (its residual is across it), one held in a corner fully. A
+// free point whose footpoint is on an edge lies beyond it by the part of its residual across
+// the edge, in the tangent plane: that part asks the surface to reach further, and is weighed
+// by its share of the residual squared (all of it for a point well beyond; none for one at
+// the edge, which an edge moving outwards would leave inside).
+std::vector<Eigen::Matrix3d> residual_weights(const BSplineSurface& surface,
+                                              std::span<const Vec3> points,
+                                              const Parameters& params, double mu, int threads) {
+  const FootpointSolver solver(surface);
+  const ParamDomain d = surface.domain();
+  std::vector<Eigen::Matrix3d> weights(params.uv.size());
+  const Eigen::Matrix3d identity = Eigen::Matrix3d::Identity();
+  parallel_for_chunks(params.uv.size(), threads, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+      const Vec2& uv = params.uv[i];
+      const std::uint8_t pin = params.pin(i);
+      const bool held_u = (pin & (kUMin | kUMax)) != 0;
+      const bool held_v = (pin & (kVMin | kVMax)) != 0;
+      Eigen::Matrix3d& w = weights[i];
+      w.setIdentity();
+      if (held_u && held_v) continue;
+      const SurfaceDerivatives sd = solver.derivatives(uv.x(), uv.y());
+      const Vec3 normal = sd.du.cross(sd.dv);
+      if (!(normal.norm() > 0)) continue;
+      const Vec3 n = normal.normalized();
+      if (held_u || held_v) {
+        const Vec3 t = (held_u ? sd.dv : sd.du).normalized();
+        w -= (1 - mu) * t * t.transpose();
+        continue;
+      }
+      w = mu * identity + (1 - mu) * n * n.transpose();
+      const Vec3 r = points[i] - sd.point;
+      const double r2 = r.squaredNorm();
+      const bool on_u = uv.x() <= d.u_min || uv.x() >= d.u_max;
+      const bool on_v = uv.y() <= d.v_min || uv.y() >= d.v_max;
+      if (!(r2 > 0) || (!on_u && !on_v)) continue;
+      const Vec3 across = r - r.dot(n) * n;  // in the tangent plane, away from the edge
+      w += (1 - mu) * across * across.transpose() / r2;
+    }
+  });
+  return weights;
+}
+
+// The energies' weight at `mu`: full on the plate's height (along its plane's normal), mu in
+// the plane, as the data are weighed (the energy would otherwise slide the net along the
+// plate where the data hardly hold it).
+Eigen::Matrix3d energy_weight(const Vec3& plane_normal, double mu) {
+  const Vec3 n = plane_normal.normalized();
+  return mu * Eigen::Matrix3d::Identity() + (1 - mu) * n * n.transpose();
+}
+
+// The largest distance a point's parameters moved from `from` to `to`, in mm along the plate.
+double largest_move_mm(std::span<const Vec2> from, std::span<const Vec2> to,
+                       const Vec2& mm_per_unit) {
+  double largest = 0;
+  for (std::size_t i = 0; i < from.size(); ++i) {
+    largest = std::max(largest, (to[i] - from[i]).cwiseAbs().cwiseProduct(mm_per_unit).maxCoeff());
+  }
+  return largest;
+}
+
 }  // namespace
 
 std::vector<double> project_parameters(const BSplineSurface& surface, std::span<const Vec3> points,
@@ -217,22 +294,92 @@ Residual residual_of(const std::vector<double>& distance_mm) {
 Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Parameters& params) {
   const double unknowns = static_cast<double>(c.least_squares->unknowns());
   const double dof = std::max(1.0, static_cast<double>(points.size()) - unknowns);
-  std::optional<Corrected> last;
+  const double n = static_cast<double>(points.size());
+  const std::size_t net = c.least_squares->unknowns();
+  const bool weighted = c.reparameterise && net <= kMaxWeightedUnknowns &&
+                        points.size() >= kMinPointsPerUnknown * net;
+  auto first = c.least_squares->fit(points, params.uv, c.smoothing, 0.0, c.threads);
+  if (!first) return tl::unexpected(first.error());
+  Residual residual =
+      residual_of(project_parameters(*first, points, params, c.threads, kStepToleranceMm));
+  Corrected last{std::move(*first), residual, residual.sum_sq_mm2 / dof, 1};
+  double mu = 1;
+  // Fits since the fairing came in (0: not yet; it waits for the corrections to settle, so
+  // that sigma is the noise, not the parameters' error). Parameters that may not be reparameterised
+  // are the base surface's own footpoints, within the noise of the truth's: the first fit's
+  // residuals are the noise, and the fairing comes in at once, its sigma from the fit before (-1:
+  // no waiting, no cut).
+  int faired = c.fairing > 0 && c.reparameterise ? 0 : -1;
   double fairing_mm4 = 0;
-  for (int fit = 1; fit <= c.max_fits; ++fit) {
-    auto surface = c.least_squares->fit(points, params.uv, c.smoothing, fairing_mm4, c.threads);
-    if (!surface) return tl::unexpected(surface.error());
-    const Residual residual =
-        residual_of(project_parameters(*surface, points, params, c.threads, kStepToleranceMm));
+  std::optional<Corrected> unfaired;  // the settled fit without it, and its parameters
+  Parameters unfaired_params;
+  // Whether a faired fit's mean squared residual exceeds the noise the unfaired fit shows
+  // (sigma^2 over its degrees of freedom: on a sparse scan the unfaired fit takes some of the
+  // noise with it, which the fairing rightly gives back) by more than kMaxFairedRise.
+  const auto over_noise = [&](const Corrected& faired_fit) {
+    return faired_fit.residual.sum_sq_mm2 / n >
+           kMaxFairedRise * kMaxFairedRise * unfaired->noise_variance_mm2;
+  };
+  for (int fit = 2; fit <= c.max_fits; ++fit) {
+    if (!(std::sqrt(last.residual.sum_sq_mm2 / n) > kExactMm)) break;
+    if (!c.reparameterise) fairing_mm4 = c.fairing * last.noise_variance_mm2 * c.area_mm2;
+    if (weighted) mu = std::min(1.0, std::max(kMinMu, kMuDown * mu));
+    Parameters trial = params;
+    auto surface =
+        mu < 1 ? c.least_squares->fit_weighted(
+                     points, trial.uv, residual_weights(last.surface, points, trial, mu, c.threads),
+                     energy_weight(c.plane_normal, mu), c.smoothing, fairing_mm4, c.threads)
+               : c.least_squares->fit(points, trial.uv, c.smoothing, fairing_mm4, c.threads);
+    if (!surface && mu == 1) return tl::unexpected(surface.error());
+    if (surface) {
+      // Footpoints to well below the residual: near exact data, 1e-5 mm would be all that is left.
+      const double tolerance_mm =
+          std::min(kStepToleranceMm, 1e-3 * std::sqrt(last.residual.sum_sq_mm2 / n));
+      residual = residual_of(project_parameters(*surface, points, trial, c.threads, tolerance_mm));
+    }
+    const bool first_faired = faired == 1;
+    if (!surface ||
+        (mu < 1 && !first_faired && !(residual.sum_sq_mm2 < last.residual.sum_sq_mm2))) {
+      mu *= kMuUp / kMuDown;  // undone; the next fit is at kMuUp mu
+      last.fits = fit;
+      continue;
+    }
+    const double moved_mm = largest_move_mm(params.uv, trial.uv, c.mm_per_unit);
     const double noise_variance = residual.sum_sq_mm2 / dof;
     const bool settled =
-        last && fit > 2 &&
-        last->residual.sum_sq_mm2 - residual.sum_sq_mm2 < c.tolerance * noise_variance * unknowns;
+        !first_faired && ((fit > 2 && last.residual.sum_sq_mm2 - residual.sum_sq_mm2 <
+                                          c.tolerance * noise_variance * unknowns) ||
+                          (mu < 1e-3 && moved_mm < kStillMm));
+    params = std::move(trial);
     last = Corrected{std::move(*surface), residual, noise_variance, fit};
-    if (settled) break;
-    fairing_mm4 = c.fairing * noise_variance * c.area_mm2;
+    if (faired > 0) ++faired;
+    if (!settled) continue;
+    if (faired == 0) {
+      // Settled without the fairing: now with it, at this sigma.
+      unfaired.emplace(last);
+      unfaired_params = params;
+      fairing_mm4 = c.fairing * last.noise_variance_mm2 * c.area_mm2;
+    } else if (faired < 0 || !over_noise(last)) {
+      break;
+    } else {
+      // The prior costs the data more than noise would: it holds shape the plate has. Less of
+      // it, from the unfaired fit again.
+      fairing_mm4 *= kFairingCut;
+      const int fits = last.fits;
+      last = *unfaired;
+      last.fits = fits;
+      params = unfaired_params;
+    }
+    faired = 1;
+    mu = 1;
   }
-  return std::move(*last);
+  if (faired > 0 && over_noise(last)) {
+    const int fits = last.fits;
+    last = *unfaired;
+    last.fits = fits;
+    params = std::move(unfaired_params);
+  }
+  return last;
 }
 
 Result<std::pair<Corrected, std::vector<double>>> fit_large_scan(const Correction& c,

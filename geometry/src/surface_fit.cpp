@@ -179,6 +179,9 @@ Result<SurfaceFitResult> fit_surface(std::span<const Vec3> points,
   correction.max_fits = options.max_corrections;
   correction.newton_shortcut = options.newton_shortcut;
   correction.threads = options.threads;
+  correction.mm_per_unit = Vec2(s_u, s_v);
+  correction.plane_normal = frame->normal;
+  correction.reparameterise = profiles || options.base_surface == nullptr;
 
   // Scans larger than twice the subset: see fit_large_scan.
   const std::size_t subset_size =
