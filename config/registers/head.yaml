@@ -2,8 +2,8 @@
 # Addresses are 0-based PDU addresses; 32-bit values high word first (word_order: big).
 # Enumerations and bit words list their values after "Codes:" or "Bits:" in the description.
 #
-# Commands: write the arguments (holding 10..17), `command` and `command_seq` in ONE write
-# (holding 10..19, command_seq last). The head acts once per change of command_seq (0 is never
+# Commands: write the arguments (holding 10..16; 17 is spare), `command` and `command_seq` in ONE
+# write (holding 10..19, command_seq last). The head acts once per change of command_seq (0 is never
 # used) and echoes it in command_ack_seq with command_result / command_reason.
 #
 # Job upload, pass by pass:
@@ -76,6 +76,12 @@ registers:
     type: u16
     access: rw
     description: "Argument of command 5 (start): how many passes to run from start_pass; 0 = to the end of the job."
+  - name: spare_17
+    table: holding
+    address: 17
+    type: u16
+    access: rw
+    description: "Unused; here so that the arguments, command and command_seq are one gapless write (10..19). Its value is ignored."
   - name: command
     table: holding
     address: 18
