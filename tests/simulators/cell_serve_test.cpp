@@ -825,6 +825,16 @@ TEST(CellServeRtu, TheHeadAnswersAsAnRtuUnitOverASerialLine) {
   modbus_set_response_timeout(ctx, 0, 200000);
   EXPECT_EQ(modbus_read_input_registers(ctx, name.address, 1, &w), -1);
   EXPECT_EQ(errno, ETIMEDOUT);
+  // A poll of an absent unit never costs the head its next request: on a bus the client goes
+  // on to the present units after the absent one's timeout.
+  int head_answers = 0;
+  for (int round = 0; round < 4; ++round) {
+    modbus_set_slave(ctx, 8);
+    EXPECT_EQ(modbus_read_input_registers(ctx, name.address, 1, &w), -1);
+    modbus_set_slave(ctx, 7);
+    head_answers += modbus_read_input_registers(ctx, name.address, 1, &w) == 1 ? 1 : 0;
+  }
+  EXPECT_EQ(head_answers, 4);
   modbus_close(ctx);
   modbus_free(ctx);
 

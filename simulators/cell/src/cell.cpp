@@ -406,6 +406,30 @@ void Cell::Impl::serve_connection(Device& device, int fd, std::string peer) {
   modbus_free(ctx);
 }
 
+namespace {
+
+// How long a unit on the bus takes to start its reply at the most; a reply later than this is
+// no reply (a real unit answers within a few character times).
+constexpr int kOtherUnitReplyMs = 20;
+
+// After a request for another unit, libmodbus (3.1.6) takes the next frame on the bus for that
+// unit's reply and drops it. When that unit is absent no reply comes, and the dropped frame
+// would be the client's next request to this device. A device's firmware frames on silence:
+// when the bus stays quiet for a reply's time, the wait for the reply is ended at once (a
+// receive with a 1 ms timeout, after which libmodbus expects requests again).
+void let_absent_unit_go(modbus_t* ctx, int fd) {
+  pollfd p{fd, POLLIN, 0};
+  if (::poll(&p, 1, kOtherUnitReplyMs) > 0) return;  // its reply comes: libmodbus drops it
+  std::uint32_t seconds = 0, microseconds = 0;
+  modbus_get_response_timeout(ctx, &seconds, &microseconds);
+  modbus_set_response_timeout(ctx, 0, 1000);
+  std::vector<std::uint8_t> unused(MODBUS_MAX_ADU_LENGTH);
+  modbus_receive(ctx, unused.data());
+  modbus_set_response_timeout(ctx, seconds, microseconds);
+}
+
+}  // namespace
+
 void Cell::Impl::serve_serial(Device& device, modbus_t* ctx, std::string path) {
   const int header = modbus_get_header_length(ctx);
   const int fd = modbus_get_socket(ctx);
@@ -419,7 +443,10 @@ void Cell::Impl::serve_serial(Device& device, modbus_t* ctx, std::string path) {
     const int ready = ::poll(&p, 1, 20);
     if (ready <= 0) continue;
     const int length = modbus_receive(ctx, query.data());
-    if (length == 0) continue;  // for another unit on the bus
+    if (length == 0) {  // for another unit on the bus
+      let_absent_unit_go(ctx, fd);
+      continue;
+    }
     if (length < 0) {
       // A broken frame (CRC, length): drop what is left of it and keep listening.
       modbus_flush(ctx);
