@@ -13,25 +13,19 @@
 #include <thread>
 
 #include "hullform/daemon/control_server.hpp"
+#include "hullform/testing/process.hpp"
 
 namespace hullform::daemon {
 namespace {
 
 namespace fs = std::filesystem;
 
-struct CtlRun {
-  int status = -1;
-  std::string out;
-  std::string err;
-};
+using hullform::testing::CommandRun;
+using hullform::testing::TestDir;
 
 class Hullformctl : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("hullformctl-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir_);
     ControlServerOptions options;
     options.socket = dir_ / "control.sock";
     options.read_commands = {"status", "history", "report"};
@@ -61,24 +55,11 @@ class Hullformctl : public ::testing::Test {
     work_.reset();
     thread_.join();
     server_.reset();
-    fs::remove_all(dir_);
   }
 
-  CtlRun run(const std::string& args) {
-    const fs::path out = dir_ / "out.txt";
-    const fs::path err = dir_ / "err.txt";
-    const std::string command = std::string(HULLFORMCTL) + " --socket " +
-                                (dir_ / "control.sock").string() + " " + args + " >" +
-                                out.string() + " 2>" + err.string();
-    const int raw = std::system(command.c_str());
-    CtlRun result;
-    result.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-    std::stringstream o, e;
-    o << std::ifstream(out).rdbuf();
-    e << std::ifstream(err).rdbuf();
-    result.out = o.str();
-    result.err = e.str();
-    return result;
+  CommandRun run(const std::string& args) const {
+    return hullform::testing::run_command(
+        HULLFORMCTL, "--socket " + (dir_ / "control.sock").string() + " " + args, dir_.path());
   }
 
   std::string last_command() {
@@ -90,7 +71,7 @@ class Hullformctl : public ::testing::Test {
     return last_args_;
   }
 
-  fs::path dir_;
+  TestDir dir_{"hullformctl"};
   boost::asio::io_context io_;
   boost::asio::executor_work_guard<boost::asio::io_context::executor_type> work_ =
       boost::asio::make_work_guard(io_);
@@ -135,15 +116,10 @@ TEST_F(Hullformctl, ARefusedCommandExitsOneAndSaysWhy) {
 }
 
 TEST_F(Hullformctl, NoDaemonIsExitOneNamingTheSocket) {
-  const std::string command = std::string(HULLFORMCTL) + " --socket " +
-                              (dir_ / "absent.sock").string() + " status >/dev/null 2>" +
-                              (dir_ / "err.txt").string();
-  const int raw = std::system(command.c_str());
-  ASSERT_TRUE(WIFEXITED(raw));
-  EXPECT_EQ(WEXITSTATUS(raw), 1);
-  std::stringstream err;
-  err << std::ifstream(dir_ / "err.txt").rdbuf();
-  EXPECT_NE(err.str().find("absent.sock"), std::string::npos) << err.str();
+  const auto none = hullform::testing::run_command(
+      HULLFORMCTL, "--socket " + (dir_ / "absent.sock").string() + " status", dir_.path());
+  EXPECT_EQ(none.status, 1);
+  EXPECT_NE(none.err.find("absent.sock"), std::string::npos) << none.err;
 }
 
 TEST_F(Hullformctl, AMissingArgumentIsAUsageError) {

@@ -5,6 +5,8 @@
 
 #include <filesystem>
 
+#include "hullform/testing/process.hpp"
+
 namespace hullform::daemon {
 namespace {
 
@@ -73,14 +75,7 @@ TEST(Settle, APassTheHeadStillHeatsIsNotSettled) {
 
 class ReconcileTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("hullform-reconcile-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  fs::path dir_;
+  hullform::testing::TestDir dir_{"hullform-reconcile"};
 };
 
 TEST_F(ReconcileTest, TheStoreEndsWithNoUnsettledPassAndASecondRunChangesNothing) {

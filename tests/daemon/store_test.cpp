@@ -15,6 +15,8 @@
 #include <string>
 #include <thread>
 
+#include "hullform/testing/process.hpp"
+
 namespace hullform::daemon {
 namespace {
 
@@ -22,21 +24,13 @@ namespace fs = std::filesystem;
 
 class StoreTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("hullform-store-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
   Store open() {
     auto store = Store::open(dir_);
     EXPECT_TRUE(store) << store.error().message;
     return std::move(*store);
   }
 
-  fs::path dir_;
+  hullform::testing::TestDir dir_{"hullform-store"};
 };
 
 // What SQLite itself says of the file, through a connection of its own.

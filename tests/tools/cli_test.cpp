@@ -19,36 +19,20 @@
 #include "hullform/io/job_file.hpp"
 #include "hullform/io/point_file.hpp"
 #include "hullform/io/surface_file.hpp"
+#include "hullform/testing/process.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
 using hullform::geometry::Vec3;
 
-struct CliRun {
-  int status = -1;
-  std::string out;
-  std::string err;
-};
+using CliRun = hullform::testing::CommandRun;
 
-// Runs `hullform ARGS` with stdout and stderr captured to files.
+// Runs `hullform ARGS` with stdout and stderr captured.
 CliRun run_cli(const std::string& args) {
-  static int counter = 0;
   const fs::path dir = fs::temp_directory_path() / ("hullform_cli_" + std::to_string(::getpid()));
   fs::create_directories(dir);
-  const fs::path out = dir / ("out" + std::to_string(counter) + ".txt");
-  const fs::path err = dir / ("err" + std::to_string(counter++) + ".txt");
-  const std::string command =
-      std::string(HULLFORM_CLI) + " " + args + " >" + out.string() + " 2>" + err.string();
-  const int raw = std::system(command.c_str());
-  CliRun run;
-  run.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  std::stringstream o, e;
-  o << std::ifstream(out).rdbuf();
-  e << std::ifstream(err).rdbuf();
-  run.out = o.str();
-  run.err = e.str();
-  return run;
+  return hullform::testing::run_command(HULLFORM_CLI, args, dir);
 }
 
 class Cli : public ::testing::Test {

@@ -14,14 +14,13 @@
 #include <sstream>
 #include <string>
 
+#include "hullform/testing/process.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
 
-struct SimRun {
-  int status = -1;
-  std::string out, err;
-};
+using SimRun = hullform::testing::CommandRun;
 
 class SimCli : public ::testing::Test {
  protected:
@@ -39,18 +38,7 @@ class SimCli : public ::testing::Test {
     return file.string();
   }
   SimRun run(const std::string& args) const {
-    const fs::path out = dir_ / "out.txt", err = dir_ / "err.txt";
-    const std::string command =
-        std::string(HULLFORM_SIM) + " " + args + " >" + out.string() + " 2>" + err.string();
-    const int raw = std::system(command.c_str());
-    SimRun r;
-    r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-    std::stringstream o, e;
-    o << std::ifstream(out).rdbuf();
-    e << std::ifstream(err).rdbuf();
-    r.out = o.str();
-    r.err = e.str();
-    return r;
+    return hullform::testing::run_command(HULLFORM_SIM, args, dir_);
   }
   const std::string plate_ = std::string(HULLFORM_DATA_DIR) + "/samples/plate.yaml";
   fs::path dir_;
