@@ -16,6 +16,8 @@
 #include <thread>
 #include <vector>
 
+#include "running_control_server.hpp"
+
 namespace hullform::daemon {
 namespace {
 
@@ -66,20 +68,13 @@ class ControlServerTest : public ::testing::Test {
     options.socket = socket_;
     options.operators_group = "";  // root only
     options.read_commands = {"status"};
-    auto server =
-        ControlServer::listen(io_, options,
-                              [this](const std::string& command, const nlohmann::json& args,
-                                     const Peer& peer) { return handle(command, args, peer); });
-    ASSERT_TRUE(server) << server.error().message;
-    server_ = std::move(*server);
-    thread_ = std::thread([this] { io_.run(); });
+    server_ = std::make_unique<test::RunningControlServer>(
+        options, [this](const std::string& command, const nlohmann::json& args, const Peer& peer) {
+          return handle(command, args, peer);
+        });
+    ASSERT_TRUE(server_->listening());
   }
-  void TearDown() override {
-    boost::asio::post(io_, [this] { server_->close(); });
-    work_.reset();
-    thread_.join();
-    server_.reset();
-  }
+  void TearDown() override { server_.reset(); }
 
   Result<nlohmann::json> handle(const std::string& command, const nlohmann::json& args,
                                 const Peer& peer) {
@@ -92,12 +87,8 @@ class ControlServerTest : public ::testing::Test {
     return make_error(ErrorCode::InvalidInput, "unknown command " + command);
   }
 
-  boost::asio::io_context io_;
-  boost::asio::executor_work_guard<boost::asio::io_context::executor_type> work_ =
-      boost::asio::make_work_guard(io_);
   fs::path socket_;
-  std::unique_ptr<ControlServer> server_;
-  std::thread thread_;
+  std::unique_ptr<test::RunningControlServer> server_;
 };
 
 TEST_F(ControlServerTest, AnswersARequestWithItsResult) {

@@ -14,6 +14,7 @@
 
 #include "hullform/daemon/control_server.hpp"
 #include "hullform/testing/process.hpp"
+#include "running_control_server.hpp"
 
 namespace hullform::daemon {
 namespace {
@@ -29,8 +30,8 @@ class Hullformctl : public ::testing::Test {
     ControlServerOptions options;
     options.socket = dir_ / "control.sock";
     options.read_commands = {"status", "history", "report"};
-    auto server = ControlServer::listen(
-        io_, options, [this](const std::string& command, const nlohmann::json& args, const Peer&) {
+    server_ = std::make_unique<test::RunningControlServer>(
+        options, [this](const std::string& command, const nlohmann::json& args, const Peer&) {
           std::lock_guard lock(mutex_);
           last_command_ = command;
           last_args_ = args;
@@ -46,16 +47,9 @@ class Hullformctl : public ::testing::Test {
           }
           return Result<nlohmann::json>(nlohmann::json{{"accepted", command}});
         });
-    ASSERT_TRUE(server) << server.error().message;
-    server_ = std::move(*server);
-    thread_ = std::thread([this] { io_.run(); });
+    ASSERT_TRUE(server_->listening());
   }
-  void TearDown() override {
-    boost::asio::post(io_, [this] { server_->close(); });
-    work_.reset();
-    thread_.join();
-    server_.reset();
-  }
+  void TearDown() override { server_.reset(); }
 
   CommandRun run(const std::string& args) const {
     return hullform::testing::run_command(
@@ -72,11 +66,7 @@ class Hullformctl : public ::testing::Test {
   }
 
   TestDir dir_{"hullformctl"};
-  boost::asio::io_context io_;
-  boost::asio::executor_work_guard<boost::asio::io_context::executor_type> work_ =
-      boost::asio::make_work_guard(io_);
-  std::unique_ptr<ControlServer> server_;
-  std::thread thread_;
+  std::unique_ptr<test::RunningControlServer> server_;
   std::mutex mutex_;
   std::string last_command_;
   nlohmann::json last_args_;

@@ -19,21 +19,11 @@
 namespace hullform::geometry {
 namespace {
 
+using hullform::testing::plate_with;
 using test::add_outliers;
 using test::corner_error_mm;
 using test::random_placement;
 using test::scan_of;
-
-// A 949 x 799 mm bicubic plate with height z(X, Y) on the Greville grid.
-template <typename Height>
-BSplineSurface plate_with(Height z) {
-  const std::vector<double> k{0, 0, 0, 0, 1.0 / 3, 2.0 / 3, 1, 1, 1, 1};
-  const double g[6] = {0, 1.0 / 9, 1.0 / 3, 2.0 / 3, 8.0 / 9, 1};
-  std::vector<Vec3> pts;
-  for (double gu : g)
-    for (double gv : g) pts.emplace_back(949 * gu, 799 * gv, z(2 * gu - 1, 2 * gv - 1));
-  return BSplineSurface(3, 3, k, k, 6, 6, pts);
-}
 
 BSplineSurface sample_plate() { return test::shape("plate").surface; }
 // Saddle and twist with terms that break every symmetry of the rectangle, so the placement
