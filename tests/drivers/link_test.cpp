@@ -158,7 +158,11 @@ class Links : public ::testing::Test {
     ASSERT_TRUE(wait_until([&] { return sim_->count("head", "fault") == 1; }, 5));
   }
   void TearDown() override {
-    if (sim_ && !HasFailure()) fs::remove_all(sim_->dir());
+    if (!sim_) return;
+    // The simulator writes its state files as it exits: stop it before removing its folder.
+    sim_->stop();
+    std::error_code ignored;
+    if (!HasFailure()) fs::remove_all(sim_->dir(), ignored);
   }
   // A one-pass job along X through the middle of the plate, on its top face.
   HeadJob job(std::uint32_t id, double length_mm, double speed_mm_s) const {
