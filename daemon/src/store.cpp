@@ -61,7 +61,7 @@ Error sqlite_error(const std::filesystem::path& file, sqlite3* db, std::string_v
 /// One prepared statement, finalized on scope exit.
 class Statement {
  public:
-  Statement(sqlite3* db, std::string_view sql) : db_(db) {
+  Statement(sqlite3* db, std::string_view sql) {
     code_ = sqlite3_prepare_v2(db, sql.data(), static_cast<int>(sql.size()), &stmt_, nullptr);
   }
   Statement(const Statement&) = delete;
@@ -113,7 +113,6 @@ class Statement {
     if (code_ == SQLITE_OK) code_ = code;
   }
 
-  sqlite3* db_;
   sqlite3_stmt* stmt_ = nullptr;
   int code_ = SQLITE_OK;
 };
