@@ -1,15 +1,17 @@
 #include "hullform/config/cell.hpp"
 
 #include <map>
+#include <system_error>
 
 #include "hullform/config/text.hpp"
 #include "hullform/config/yaml.hpp"
+#include "hullform/core/expects.hpp"
 
 namespace hullform::config {
 namespace {
 
-const std::vector<std::string_view> kTopKeys = {"cell", "devices"};
-const std::vector<std::string_view> kCellKeys = {"name"};
+namespace fs = std::filesystem;
+
 const std::vector<std::string_view> kDeviceNames = {"gantry", "head"};
 const std::vector<std::string_view> kDeviceKeys = {
     "transport", "host",      "port",      "unit",  "serial", "baud",
@@ -17,11 +19,74 @@ const std::vector<std::string_view> kDeviceKeys = {
 const std::vector<std::string_view> kTcpOnly = {"host", "port"};
 const std::vector<std::string_view> kRtuOnly = {"serial",    "baud",      "parity",
                                                 "data_bits", "stop_bits", "rs485"};
+const std::vector<std::string_view> kPlateKeys = {"design", "thickness_mm"};
+// sockaddr_un's sun_path holds 108 bytes with the terminating NUL.
+constexpr std::size_t kMaxSocketPathBytes = 107;
+constexpr std::size_t kMaxPlateIdChars = 32;
+
+// One mapping of the cell file: its dotted path ("" for the file itself) and its keys. A key
+// holding a mapping has a row of its own; every other key holds one value. The file reader and
+// the --set check both read this table, so a new key is one word here plus the code reading it.
+struct Section {
+  std::string path;
+  std::vector<std::string_view> keys;
+};
+
+const std::vector<Section>& schema() {
+  static const std::vector<Section> rows = [] {
+    std::vector<Section> s = {
+        {"", {"cell", "devices", "plc", "designs_dir", "store", "control", "cycle"}},
+        {"cell", {"name"}},
+        {"devices", kDeviceNames},
+        {"plc", {"listen_host", "listen_port", "map", "heartbeat_timeout_ms"}},
+        {"store", {"dir"}},
+        {"control", {"socket", "operators_group"}},
+        {"cycle", {"tolerance", "max_iterations", "process_model"}},
+        {"cycle.tolerance", {"max_mm", "rms_mm"}},
+    };
+    for (const std::string_view d : kDeviceNames)
+      s.push_back({"devices." + std::string(d), kDeviceKeys});
+    return s;
+  }();
+  return rows;
+}
+
+const Section* find_section(std::string_view path) {
+  for (const Section& s : schema())
+    if (s.path == path) return &s;
+  return nullptr;
+}
+
+const std::vector<std::string_view>& keys_of(std::string_view path) {
+  const Section* s = find_section(path);
+  HF_EXPECTS(s != nullptr);
+  return s->keys;
+}
+
+std::string section_name(std::string_view path) {
+  return path.empty() ? "the cell file" : std::string(path);
+}
+
+std::string dotted(std::string_view path, std::string_view key) {
+  return path.empty() ? std::string(key) : std::string(path) + "." + std::string(key);
+}
+
+bool contains(const std::vector<std::string_view>& words, std::string_view word) {
+  for (const std::string_view w : words)
+    if (w == word) return true;
+  return false;
+}
 
 std::string join(const std::vector<std::string_view>& words) {
   std::string out;
   for (const std::string_view w : words) out += (out.empty() ? "" : ", ") + std::string(w);
   return out;
+}
+
+// The first key holding one value at or below `path`, as an example for messages.
+std::string first_value_key(std::string path) {
+  while (const Section* s = find_section(path)) path = dotted(path, s->keys.front());
+  return path;
 }
 
 std::vector<std::string> split_dots(std::string_view key) {
@@ -35,38 +100,32 @@ std::vector<std::string> split_dots(std::string_view key) {
   }
 }
 
-// An override's key checked against the file's schema, before it touches the document.
+// An override's key checked against the schema, before it touches the document.
 Result<void> check_override_key(const std::vector<std::string>& parts, const std::string& label) {
-  auto unknown = [&](const std::string& word, const std::vector<std::string_view>& known,
-                     const std::string& section) {
-    std::string message = label + ": unknown key " + quoted_excerpt(word) + " in " + section +
-                          " (known: " + join(known);
-    if (const auto guess = closest_word(word, known)) message += "; did you mean '" + *guess + "'?";
-    return make_error(ErrorCode::InvalidConfig, message + ")");
-  };
-  auto known = [](const std::string& word, const std::vector<std::string_view>& list) {
-    for (const std::string_view k : list)
-      if (k == word) return true;
-    return false;
-  };
   for (const std::string& part : parts) {
     if (part.empty())
       return make_error(ErrorCode::InvalidConfig, label + ": expected dotted.key=value");
   }
-  if (!known(parts[0], kTopKeys)) return unknown(parts[0], kTopKeys, "the cell file");
-  const bool cell = parts[0] == "cell";
-  const std::size_t depth = cell ? 2 : 3;
-  if (parts.size() >= 2 && cell && !known(parts[1], kCellKeys))
-    return unknown(parts[1], kCellKeys, "cell");
-  if (parts.size() >= 2 && !cell && !known(parts[1], kDeviceNames))
-    return unknown(parts[1], kDeviceNames, "devices");
-  if (parts.size() >= 3 && !cell && !known(parts[2], kDeviceKeys))
-    return unknown(parts[2], kDeviceKeys, "devices." + parts[1]);
-  if (parts.size() != depth) {
-    return make_error(ErrorCode::InvalidConfig,
-                      label + ": --set takes a key holding one value, such as " +
-                          (cell ? std::string("cell.name") : "devices.head.port"));
+  auto not_one_value = [&](const std::string& path) {
+    return make_error(ErrorCode::InvalidConfig, label +
+                                                    ": --set takes a key holding one value, "
+                                                    "such as " +
+                                                    first_value_key(path));
+  };
+  std::string path;
+  for (const std::string& part : parts) {
+    const Section* section = find_section(path);
+    if (section == nullptr) return not_one_value(path);  // a value's key with more after it
+    if (!contains(section->keys, part)) {
+      std::string message = label + ": unknown key " + quoted_excerpt(part) + " in " +
+                            section_name(path) + " (known: " + join(section->keys);
+      if (const auto guess = closest_word(part, section->keys))
+        message += "; did you mean '" + *guess + "'?";
+      return make_error(ErrorCode::InvalidConfig, message + ")");
+    }
+    path = dotted(path, part);
   }
+  if (find_section(path) != nullptr) return not_one_value(path);
   return {};
 }
 
@@ -121,103 +180,244 @@ class Overrides {
   std::map<std::string, std::string> labels_;
 };
 
-class CellReader {
- public:
-  CellReader(const Reader& reader, const Overrides& overrides, std::filesystem::path base_dir)
-      : r_(reader), overrides_(overrides), base_dir_(std::move(base_dir)) {}
+enum class Exists { unchecked, file, folder };
 
-  Result<DeviceConfig> device(const std::string& name, const YAML::Node& node) const {
-    const std::string section = "devices." + name;
-    auto fields = r_.fields(node, kDeviceKeys, section);
+// How a path key is checked: whether it must name an existing file or folder, and what that
+// file is, for the message ("no register map at ...").
+struct PathRule {
+  Exists exists = Exists::unchecked;
+  std::string_view what;
+};
+
+// One mapping of the cell file, its keys read through checks that name FILE:LINE:COL (or the
+// --set that gave the value) and the dotted key.
+class SectionReader {
+ public:
+  SectionReader(const Reader& reader, const Overrides& overrides, const fs::path& base_dir,
+                Fields fields, std::string path)
+      : r_(reader),
+        overrides_(overrides),
+        base_dir_(base_dir),
+        fields_(std::move(fields)),
+        path_(std::move(path)) {}
+
+  [[nodiscard]] const Fields& fields() const { return fields_; }
+  [[nodiscard]] const std::string& path() const { return path_; }
+  [[nodiscard]] std::string key(std::string_view k) const { return dotted(path_, k); }
+
+  // The mapping at `k`, read against its row of the schema; nullopt when the key is absent.
+  Result<std::optional<SectionReader>> section(std::string_view k) const {
+    const auto node = fields_.get(k);
+    if (!node) return std::optional<SectionReader>();
+    auto fields = r_.fields(*node, keys_of(key(k)), key(k));
     if (!fields) return tl::unexpected(fields.error());
-    DeviceConfig d;
-    d.name = name;
-    auto get = [&](std::string_view key) { return fields->get(key); };
-    auto key = [&](std::string_view k) { return section + "." + std::string(k); };
-    if (const auto n = get("transport")) {
-      auto t = relabel(r_.choice(*n, key("transport"), {"tcp", "rtu"}), key("transport"));
-      if (!t) return tl::unexpected(t.error());
-      d.transport = *t == "rtu" ? Transport::rtu : Transport::tcp;
-    }
-    const bool tcp = d.transport == Transport::tcp;
-    for (const std::string_view k : tcp ? kRtuOnly : kTcpOnly) {
-      if (const auto n = fields->key_node(k)) {
-        return relabel(Result<DeviceConfig>(
-                           r_.fail(*n, key(k) + ": only for transport " + (tcp ? "rtu" : "tcp") +
-                                           " (this device is " + (tcp ? "tcp" : "rtu") + ")")),
-                       key(k));
-      }
-    }
-    auto integer = [&](std::string_view k, int& target, long long lo, long long hi,
-                       bool required) -> Result<void> {
-      const auto n = get(k);
-      if (!n) {
-        if (!required) return {};
-        return r_.fail(node, section + ": missing key '" + std::string(k) + "'");
-      }
-      auto v = relabel(r_.integer(*n, key(k), lo, hi), key(k));
-      if (!v) return tl::unexpected(v.error());
-      target = static_cast<int>(*v);
+    return std::optional<SectionReader>(
+        SectionReader(r_, overrides_, base_dir_, std::move(*fields), key(k)));
+  }
+
+  Result<void> missing(std::string_view k) const {
+    return r_.fail(fields_.node(), section_name(path_) + ": missing key '" + std::string(k) + "'");
+  }
+
+  // An error at the value of `k` (which is present).
+  Result<void> fail(std::string_view k, const std::string& what,
+                    ErrorCode code = ErrorCode::InvalidConfig) const {
+    return relabel(Result<void>(r_.fail(*fields_.get(k), key(k) + ": " + what, code)), k);
+  }
+
+  // An error at the key `k` itself (which is present).
+  Result<void> fail_key(std::string_view k, const std::string& what) const {
+    return relabel(Result<void>(r_.fail(*fields_.key_node(k), key(k) + ": " + what)), k);
+  }
+
+  Result<void> choice(std::string_view k, std::string& target,
+                      const std::vector<std::string_view>& choices) const {
+    const auto n = fields_.get(k);
+    if (!n) return {};
+    auto v = relabel(r_.choice(*n, key(k), choices), k);
+    if (!v) return tl::unexpected(v.error());
+    target = *v;
+    return {};
+  }
+
+  Result<void> boolean(std::string_view k, bool& target) const {
+    const auto n = fields_.get(k);
+    if (!n) return {};
+    auto v = relabel(r_.boolean(*n, key(k)), k);
+    if (!v) return tl::unexpected(v.error());
+    target = *v;
+    return {};
+  }
+
+  Result<void> integer(std::string_view k, int& target, long long lo, long long hi,
+                       bool required = false) const {
+    const auto n = fields_.get(k);
+    if (!n) return required ? missing(k) : Result<void>();
+    auto v = relabel(r_.integer(*n, key(k), lo, hi), k);
+    if (!v) return tl::unexpected(v.error());
+    target = static_cast<int>(*v);
+    return {};
+  }
+
+  // A non-empty string, or (with `empty_ok`) also "" and a bare key.
+  Result<void> text(std::string_view k, std::string& target, bool required = false,
+                    bool empty_ok = false) const {
+    const auto n = fields_.get(k);
+    if (!n) return required ? missing(k) : Result<void>();
+    if (empty_ok && n->IsNull()) {
+      target.clear();
       return {};
-    };
-    auto text = [&](std::string_view k, std::string& target) -> Result<void> {
-      const auto n = get(k);
-      if (!n) return r_.fail(node, section + ": missing key '" + std::string(k) + "'");
-      auto v = relabel(r_.text(*n, key(k)), key(k));
-      if (!v) return tl::unexpected(v.error());
-      if (v->empty()) return relabel(Result<void>(r_.fail(*n, key(k) + ": empty")), key(k));
-      target = *v;
-      return {};
-    };
-    Result<void> ok;
-    if (tcp) {
-      ok = text("host", d.host);
-      if (ok) ok = integer("port", d.port, 1, 65535, true);
-      if (ok) ok = integer("unit", d.unit, 0, 255, false);
-    } else {
-      ok = text("serial", d.serial);
-      if (ok) ok = integer("unit", d.unit, 1, 247, false);
-      if (ok) ok = integer("baud", d.baud, 300, 4000000, false);
-      if (ok) ok = integer("data_bits", d.data_bits, 5, 8, false);
-      if (ok) ok = integer("stop_bits", d.stop_bits, 1, 2, false);
-      if (ok) {
-        if (const auto n = get("parity")) {
-          auto p = relabel(r_.choice(*n, key("parity"), {"N", "E", "O"}), key("parity"));
-          if (!p) return tl::unexpected(p.error());
-          d.parity = (*p)[0];
-        }
-        if (const auto n = get("rs485")) {
-          auto b = relabel(r_.boolean(*n, key("rs485")), key("rs485"));
-          if (!b) return tl::unexpected(b.error());
-          d.rs485 = *b;
-        }
-      }
     }
-    if (ok) ok = integer("response_timeout_ms", d.response_timeout_ms, 10, 60000, false);
-    std::string map;
-    if (ok) ok = text("map", map);
-    if (!ok) return tl::unexpected(ok.error());
-    d.map = std::filesystem::path(map).is_absolute() ? std::filesystem::path(map) : base_dir_ / map;
+    auto v = relabel(r_.text(*n, key(k)), k);
+    if (!v) return tl::unexpected(v.error());
+    if (v->empty() && !empty_ok) return fail(k, "empty");
+    target = *v;
+    return {};
+  }
+
+  Result<void> positive(std::string_view k, double& target) const {
+    const auto n = fields_.get(k);
+    if (!n) return {};
+    auto v = relabel(r_.number(*n, key(k)), k);
+    if (!v) return tl::unexpected(v.error());
+    if (!(*v > 0.0)) return fail(k, "expected a number > 0, found " + found(*n));
+    target = *v;
+    return {};
+  }
+
+  // A path, resolved against the cell file's folder; left as it is when the key is absent.
+  Result<void> path(std::string_view k, fs::path& target, PathRule rule, bool required = false,
+                    bool empty_ok = false) const {
+    std::string text_value;
+    if (auto ok = text(k, text_value, required, empty_ok); !ok || !fields_.has(k)) return ok;
+    if (text_value.empty()) {
+      target.clear();
+      return {};
+    }
+    const fs::path given(text_value);
+    target = given.is_absolute() ? given : base_dir_ / given;
     std::error_code ec;
-    if (!std::filesystem::is_regular_file(d.map, ec)) {
-      return relabel(Result<DeviceConfig>(
-                         r_.fail(*get("map"), key("map") + ": no register map at " + d.map.string(),
-                                 ErrorCode::NotFound)),
-                     key("map"));
-    }
-    return d;
+    if (rule.exists == Exists::file && !fs::is_regular_file(target, ec))
+      return fail(k, "no " + std::string(rule.what) + " at " + target.string(),
+                  ErrorCode::NotFound);
+    if (rule.exists == Exists::folder && !fs::is_directory(target, ec))
+      return fail(k, "no folder at " + target.string(), ErrorCode::NotFound);
+    return {};
   }
 
   template <typename T>
-  Result<T> relabel(Result<T> result, const std::string& key) const {
-    return overrides_.relabel(std::move(result), key, r_.source());
+  Result<T> relabel(Result<T> result, std::string_view k) const {
+    return overrides_.relabel(std::move(result), key(k), r_.source());
   }
 
  private:
   const Reader& r_;
   const Overrides& overrides_;
-  std::filesystem::path base_dir_;
+  const fs::path& base_dir_;
+  Fields fields_;
+  std::string path_;
 };
+
+Result<DeviceConfig> read_device(const SectionReader& s) {
+  DeviceConfig d;
+  d.name = s.path().substr(s.path().find('.') + 1);
+  std::string transport;
+  if (auto ok = s.choice("transport", transport, {"tcp", "rtu"}); !ok)
+    return tl::unexpected(ok.error());
+  d.transport = transport == "rtu" ? Transport::rtu : Transport::tcp;
+  const bool tcp = d.transport == Transport::tcp;
+  for (const std::string_view k : tcp ? kRtuOnly : kTcpOnly) {
+    if (s.fields().has(k)) {
+      return tl::unexpected(s.fail_key(k, std::string("only for transport ") +
+                                              (tcp ? "rtu" : "tcp") + " (this device is " +
+                                              (tcp ? "tcp" : "rtu") + ")")
+                                .error());
+    }
+  }
+  Result<void> ok;
+  if (tcp) {
+    ok = s.text("host", d.host, true);
+    if (ok) ok = s.integer("port", d.port, 1, 65535, true);
+    if (ok) ok = s.integer("unit", d.unit, 0, 255);
+  } else {
+    ok = s.text("serial", d.serial, true);
+    if (ok) ok = s.integer("unit", d.unit, 1, 247);
+    if (ok) ok = s.integer("baud", d.baud, 300, 4000000);
+    if (ok) ok = s.integer("data_bits", d.data_bits, 5, 8);
+    if (ok) ok = s.integer("stop_bits", d.stop_bits, 1, 2);
+    std::string parity;
+    if (ok) ok = s.choice("parity", parity, {"N", "E", "O"});
+    if (ok && !parity.empty()) d.parity = parity[0];
+    if (ok) ok = s.boolean("rs485", d.rs485);
+  }
+  if (ok) ok = s.integer("response_timeout_ms", d.response_timeout_ms, 10, 60000);
+  if (ok) ok = s.path("map", d.map, {Exists::file, "register map"}, true);
+  if (!ok) return tl::unexpected(ok.error());
+  return d;
+}
+
+Result<PlcServerConfig> read_plc(const SectionReader& s) {
+  PlcServerConfig plc;
+  Result<void> ok = s.text("listen_host", plc.listen_host);
+  if (ok) ok = s.integer("listen_port", plc.listen_port, 0, 65535);
+  if (ok) ok = s.path("map", plc.map, {Exists::file, "register map"}, true);
+  if (ok) ok = s.integer("heartbeat_timeout_ms", plc.heartbeat_timeout_ms, 1, 60000);
+  if (!ok) return tl::unexpected(ok.error());
+  return plc;
+}
+
+Result<void> read_control(const SectionReader& s, ControlConfig& control) {
+  Result<void> ok = s.path("socket", control.socket, {});
+  if (ok && s.fields().has("socket") && control.socket.string().size() > kMaxSocketPathBytes) {
+    ok = s.fail("socket", control.socket.string() + " is " +
+                              std::to_string(control.socket.string().size()) +
+                              " bytes, more than a Unix socket path holds (" +
+                              std::to_string(kMaxSocketPathBytes) + ")");
+  }
+  if (ok) ok = s.text("operators_group", control.operators_group);
+  return ok;
+}
+
+Result<void> read_cycle(const SectionReader& s, CycleConfig& cycle) {
+  auto tolerance = s.section("tolerance");
+  if (!tolerance) return tl::unexpected(tolerance.error());
+  Result<void> ok;
+  if (*tolerance) {
+    ok = (*tolerance)->positive("max_mm", cycle.tolerance_max_mm);
+    if (ok) ok = (*tolerance)->positive("rms_mm", cycle.tolerance_rms_mm);
+  }
+  if (ok) ok = s.integer("max_iterations", cycle.max_iterations, 1, 100);
+  if (ok)
+    ok = s.path("process_model", cycle.process_model, {Exists::file, "process model"}, false, true);
+  return ok;
+}
+
+// The daemon's sections, each optional; absent keys keep CellConfig's defaults.
+Result<void> read_daemon_sections(const SectionReader& top, CellConfig& cell) {
+  auto plc = top.section("plc");
+  if (!plc) return tl::unexpected(plc.error());
+  if (*plc) {
+    auto server = read_plc(**plc);
+    if (!server) return tl::unexpected(server.error());
+    cell.plc = *server;
+  }
+  if (auto ok = top.path("designs_dir", cell.designs_dir, {Exists::folder, "folder"}); !ok)
+    return ok;
+  auto store = top.section("store");
+  if (!store) return tl::unexpected(store.error());
+  if (*store) {
+    if (auto ok = (*store)->path("dir", cell.store.dir, {}); !ok) return ok;
+  }
+  auto control = top.section("control");
+  if (!control) return tl::unexpected(control.error());
+  if (*control) {
+    if (auto ok = read_control(**control, cell.control); !ok) return ok;
+  }
+  auto cycle = top.section("cycle");
+  if (!cycle) return tl::unexpected(cycle.error());
+  if (*cycle) return read_cycle(**cycle, cell.cycle);
+  return {};
+}
 
 }  // namespace
 
@@ -254,30 +454,30 @@ Result<CellConfig> parse_cell_config(std::string_view text, std::string_view sou
   Overrides applied;
   if (auto ok = applied.apply(doc->root, overrides); !ok) return tl::unexpected(ok.error());
   const Reader reader(doc->source, ErrorCode::InvalidConfig);
-  auto top = reader.fields(doc->root, kTopKeys, "the cell file");
-  if (!top) return tl::unexpected(top.error());
+  auto top_fields = reader.fields(doc->root, keys_of(""), section_name(""));
+  if (!top_fields) return tl::unexpected(top_fields.error());
+  const SectionReader top(reader, applied, base_dir, std::move(*top_fields), "");
   CellConfig cell;
   cell.source = doc->source;
-  const auto cell_node = top->get("cell");
-  if (!cell_node) return reader.fail(doc->root, "missing key 'cell' ({name: ...})");
-  auto cell_fields = reader.fields(*cell_node, kCellKeys, "cell");
-  if (!cell_fields) return tl::unexpected(cell_fields.error());
-  const auto name = cell_fields->get("name");
-  if (!name) return reader.fail(*cell_node, "cell: missing key 'name'");
-  auto name_text = applied.relabel(reader.text(*name, "cell.name"), "cell.name", doc->source);
-  if (!name_text) return tl::unexpected(name_text.error());
-  cell.name = *name_text;
-  const auto devices = top->get("devices");
-  if (!devices) return reader.fail(doc->root, "missing key 'devices' (gantry, head)");
-  auto device_fields = reader.fields(*devices, kDeviceNames, "devices");
-  if (!device_fields) return tl::unexpected(device_fields.error());
-  const CellReader cell_reader(reader, applied, base_dir);
-  for (auto it = devices->begin(); it != devices->end(); ++it) {
-    auto d = cell_reader.device(it->first.Scalar(), it->second);
+  cell.base_dir = base_dir;
+  auto cell_section = top.section("cell");
+  if (!cell_section) return tl::unexpected(cell_section.error());
+  if (!*cell_section) return reader.fail(doc->root, "missing key 'cell' ({name: ...})");
+  if (auto ok = (*cell_section)->text("name", cell.name, true); !ok)
+    return tl::unexpected(ok.error());
+  auto devices = top.section("devices");
+  if (!devices) return tl::unexpected(devices.error());
+  if (!*devices) return reader.fail(doc->root, "missing key 'devices' (gantry, head)");
+  const YAML::Node& device_map = (*devices)->fields().node();
+  for (auto it = device_map.begin(); it != device_map.end(); ++it) {
+    auto device_section = (*devices)->section(it->first.Scalar());
+    if (!device_section) return tl::unexpected(device_section.error());
+    auto d = read_device(**device_section);
     if (!d) return tl::unexpected(d.error());
     cell.devices.push_back(std::move(*d));
   }
-  if (cell.devices.empty()) return reader.fail(*devices, "devices: no device configured");
+  if (cell.devices.empty()) return reader.fail(device_map, "devices: no device configured");
+  if (auto ok = read_daemon_sections(top, cell); !ok) return tl::unexpected(ok.error());
   return cell;
 }
 
@@ -285,7 +485,77 @@ Result<CellConfig> load_cell_config(const std::filesystem::path& file,
                                     const std::vector<std::string>& overrides) {
   auto text = read_text_file(file);
   if (!text) return tl::unexpected(text.error());
-  return parse_cell_config(*text, file.string(), file.parent_path(), overrides);
+  std::error_code ec;
+  fs::path absolute = fs::absolute(file, ec);
+  if (ec) absolute = file;
+  return parse_cell_config(*text, file.string(), absolute.parent_path(), overrides);
+}
+
+Result<void> check_plate_id(std::string_view plate_id) {
+  const std::string shown = "plate id " + quoted_excerpt(plate_id);
+  const char* rule = " (1 to 32 characters of A-Z a-z 0-9 . _ -, not starting with '.')";
+  if (plate_id.empty())
+    return make_error(ErrorCode::InvalidInput, "plate id: empty" + std::string(rule));
+  if (plate_id.size() > kMaxPlateIdChars) {
+    return make_error(ErrorCode::InvalidInput,
+                      shown + ": " + std::to_string(plate_id.size()) + " characters, at most 32");
+  }
+  if (plate_id.front() == '.')
+    return make_error(ErrorCode::InvalidInput, shown + ": starts with '.'" + rule);
+  for (const char c : plate_id) {
+    const bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') ||
+                    c == '.' || c == '_' || c == '-';
+    if (!ok) {
+      return make_error(ErrorCode::InvalidInput, shown + ": character " +
+                                                     quoted_excerpt(std::string_view(&c, 1)) +
+                                                     " is not allowed" + rule);
+    }
+  }
+  return {};
+}
+
+Result<PlateDesign> load_plate_design(const std::filesystem::path& designs_dir,
+                                      std::string_view plate_id) {
+  if (auto ok = check_plate_id(plate_id); !ok) return tl::unexpected(ok.error());
+  const std::string id(plate_id);
+  if (designs_dir.empty()) {
+    return make_error(ErrorCode::InvalidConfig,
+                      "plate '" + id + "': the cell file has no designs_dir to find its design in");
+  }
+  const fs::path file = designs_dir / (id + ".yaml");
+  auto text = read_text_file(file);
+  if (!text && text.error().code == ErrorCode::NotFound) {
+    return make_error(ErrorCode::NotFound,
+                      file.string() + ": no plate file for plate '" + id + "' in designs_dir");
+  }
+  if (!text) return tl::unexpected(text.error());
+  auto doc = parse_yaml(*text, file.string(), ErrorCode::InvalidConfig);
+  if (!doc) return tl::unexpected(doc.error());
+  const Reader reader(doc->source, ErrorCode::InvalidConfig);
+  auto fields = reader.fields(doc->root, kPlateKeys, "the plate file");
+  if (!fields) return tl::unexpected(fields.error());
+  PlateDesign plate{id, {}, std::nullopt, doc->source};
+  const auto design = fields->get("design");
+  if (!design) return reader.fail(doc->root, "the plate file: missing key 'design'");
+  auto design_text = reader.text(*design, "design");
+  if (!design_text) return tl::unexpected(design_text.error());
+  if (design_text->empty()) return reader.fail(*design, "design: empty");
+  const fs::path given(*design_text);
+  plate.design = given.is_absolute() ? given : file.parent_path() / given;
+  std::error_code ec;
+  if (!fs::is_regular_file(plate.design, ec)) {
+    return reader.fail(*design, "design: no design file at " + plate.design.string(),
+                       ErrorCode::NotFound);
+  }
+  if (const auto thickness = fields->get("thickness_mm")) {
+    auto h = reader.number(*thickness, "thickness_mm");
+    if (!h) return tl::unexpected(h.error());
+    if (!(*h > 0.0))
+      return reader.fail(*thickness,
+                         "thickness_mm: expected a number > 0, found " + found(*thickness));
+    plate.thickness_mm = *h;
+  }
+  return plate;
 }
 
 }  // namespace hullform::config

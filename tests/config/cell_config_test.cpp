@@ -142,7 +142,8 @@ TEST(CellConfig, AnUnknownKeyInTheFileNamesItsLineAndColumnAndTheKnownKeys) {
   auto top = parse(std::string(kTwoDevices) + "plcs: {}\n");
   ASSERT_FALSE(top);
   EXPECT_EQ(top.error().message,
-            "cell.yaml:19:1: unknown key 'plcs' in the cell file (known: cell, devices)");
+            "cell.yaml:19:1: unknown key 'plcs' in the cell file (known: cell, devices, plc, "
+            "designs_dir, store, control, cycle; did you mean 'plc'?)");
 }
 
 TEST(CellConfig, ValuesOutOfRangeOrMisplacedNameTheirPlaceAndKey) {
