@@ -27,6 +27,9 @@ hf_add_fuzzer(fuzz_surface_yaml)
 hf_add_fuzzer(fuzz_points_text)
 hf_add_fuzzer(fuzz_ply)
 hf_add_fuzzer(fuzz_register_map DEPS hullform::register_map)
+# The cell file (and --set options after a NUL byte); relative maps resolve in config/examples.
+hf_add_fuzzer(fuzz_cell_config DEPS hullform::config)
+target_compile_definitions(fuzz_cell_config PRIVATE HULLFORM_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 # The scenario reader lives in hullform-sim; its source is compiled in (instrumented).
 hf_add_fuzzer(fuzz_scenario SRCS ${PROJECT_SOURCE_DIR}/tools/hullform-sim/scenario.cpp
   DEPS hullform::config)
