@@ -107,10 +107,9 @@ Result<void> check_override_key(const std::vector<std::string>& parts, const std
       return make_error(ErrorCode::InvalidConfig, label + ": expected dotted.key=value");
   }
   auto not_one_value = [&](const std::string& path) {
-    return make_error(ErrorCode::InvalidConfig, label +
-                                                    ": --set takes a key holding one value, "
-                                                    "such as " +
-                                                    first_value_key(path));
+    const std::string example = first_value_key(path);
+    return make_error(ErrorCode::InvalidConfig,
+                      label + ": --set takes a key holding one value, such as " + example);
   };
   std::string path;
   for (const std::string& part : parts) {
