@@ -31,3 +31,6 @@ cycle:
   tolerance: {max_mm: 10, rms_mm: 3}
   max_iterations: 8
   process_model: ""                    # a process-model YAML; empty = the built-in constants
+# The bed's loading zone the gantry scans each iteration (cell frame, mm): where the simulated
+# crane puts the sample plate, with room for its placement after a turn-over.
+scan: {area_mm: [-100, -1200, 1700, 600], line_spacing_mm: 10, point_spacing_mm: 10, noise_mm: 0.5}

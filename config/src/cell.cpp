@@ -1,5 +1,6 @@
 #include "hullform/config/cell.hpp"
 
+#include <array>
 #include <map>
 #include <system_error>
 
@@ -35,7 +36,7 @@ struct Section {
 const std::vector<Section>& schema() {
   static const std::vector<Section> rows = [] {
     std::vector<Section> s = {
-        {"", {"cell", "devices", "plc", "designs_dir", "store", "control", "cycle"}},
+        {"", {"cell", "devices", "plc", "designs_dir", "store", "control", "cycle", "scan"}},
         {"cell", {"name"}},
         {"devices", kDeviceNames},
         {"plc", {"listen_host", "listen_port", "map", "heartbeat_timeout_ms"}},
@@ -43,6 +44,7 @@ const std::vector<Section>& schema() {
         {"control", {"socket", "operators_group"}},
         {"cycle", {"tolerance", "max_iterations", "process_model"}},
         {"cycle.tolerance", {"max_mm", "rms_mm"}},
+        {"scan", {"area_mm", "line_spacing_mm", "point_spacing_mm", "noise_mm"}},
     };
     for (const std::string_view d : kDeviceNames)
       s.push_back({"devices." + std::string(d), kDeviceKeys});
@@ -239,6 +241,35 @@ class SectionReader {
     return {};
   }
 
+  // A number in [lo, hi].
+  Result<void> number(std::string_view k, double& target, double lo, double hi) const {
+    const auto n = fields_.get(k);
+    if (!n) return {};
+    auto v = relabel(r_.number(*n, key(k), lo, hi), k);
+    if (!v) return tl::unexpected(v.error());
+    target = *v;
+    return {};
+  }
+
+  // A list of exactly target.size() numbers in [lo, hi].
+  template <std::size_t N>
+  Result<void> numbers(std::string_view k, std::array<double, N>& target, double lo,
+                       double hi) const {
+    const auto n = fields_.get(k);
+    if (!n) return {};
+    auto items = relabel(r_.list(*n, key(k)), k);
+    if (!items) return tl::unexpected(items.error());
+    if (items->size() != N)
+      return fail(
+          k, "expected " + std::to_string(N) + " numbers, found " + std::to_string(items->size()));
+    for (std::size_t i = 0; i < N; ++i) {
+      auto v = relabel(r_.number((*items)[i], key(k), lo, hi), k);
+      if (!v) return tl::unexpected(v.error());
+      target[i] = *v;
+    }
+    return {};
+  }
+
   Result<void> boolean(std::string_view k, bool& target) const {
     const auto n = fields_.get(k);
     if (!n) return {};
@@ -373,7 +404,8 @@ Result<void> read_control(const SectionReader& s, ControlConfig& control) {
                               " bytes, more than a Unix socket path holds (" +
                               std::to_string(kMaxSocketPathBytes) + ")");
   }
-  if (ok) ok = s.text("operators_group", control.operators_group);
+  // "" (or a bare key): root alone may command.
+  if (ok) ok = s.text("operators_group", control.operators_group, false, true);
   return ok;
 }
 
@@ -388,6 +420,18 @@ Result<void> read_cycle(const SectionReader& s, CycleConfig& cycle) {
   if (ok) ok = s.integer("max_iterations", cycle.max_iterations, 1, 100);
   if (ok)
     ok = s.path("process_model", cycle.process_model, {Exists::file, "process model"}, false, true);
+  return ok;
+}
+
+Result<void> read_scan(const SectionReader& s, ScanConfig& scan) {
+  constexpr double kBedLimitMm = 100000.0;
+  Result<void> ok = s.numbers("area_mm", scan.area_mm, -kBedLimitMm, kBedLimitMm);
+  if (ok && (scan.area_mm[2] <= scan.area_mm[0] || scan.area_mm[3] <= scan.area_mm[1])) {
+    ok = s.fail("area_mm", "expected [x0, y0, x1, y1] with x1 > x0 and y1 > y0");
+  }
+  if (ok) ok = s.number("line_spacing_mm", scan.line_spacing_mm, 0.5, 1000.0);
+  if (ok) ok = s.number("point_spacing_mm", scan.point_spacing_mm, 0.5, 1000.0);
+  if (ok) ok = s.number("noise_mm", scan.noise_mm, 0.0, 50.0);
   return ok;
 }
 
@@ -414,7 +458,12 @@ Result<void> read_daemon_sections(const SectionReader& top, CellConfig& cell) {
   }
   auto cycle = top.section("cycle");
   if (!cycle) return tl::unexpected(cycle.error());
-  if (*cycle) return read_cycle(**cycle, cell.cycle);
+  if (*cycle) {
+    if (auto ok = read_cycle(**cycle, cell.cycle); !ok) return ok;
+  }
+  auto scan = top.section("scan");
+  if (!scan) return tl::unexpected(scan.error());
+  if (*scan) return read_scan(**scan, cell.scan);
   return {};
 }
 

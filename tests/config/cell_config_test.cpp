@@ -174,7 +174,7 @@ TEST(CellConfig, AnUnknownKeyInTheFileNamesItsLineAndColumnAndTheKnownKeys) {
   ASSERT_FALSE(top);
   EXPECT_EQ(top.error().message,
             "cell.yaml:19:1: unknown key 'plcs' in the cell file (known: cell, devices, plc, "
-            "designs_dir, store, control, cycle; did you mean 'plc'?)");
+            "designs_dir, store, control, cycle, scan; did you mean 'plc'?)");
 }
 
 TEST(CellConfig, ValuesOutOfRangeOrMisplacedNameTheirPlaceAndKey) {
@@ -329,6 +329,23 @@ TEST(CellConfig, EveryDaemonKeyIsReadAndRelativePathsResolveAgainstTheCellFilesF
   EXPECT_TRUE(empty_model->cycle.process_model.empty());
 }
 
+TEST(CellConfig, TheScanAreaAndAnEmptyOperatorsGroupAreRead) {
+  auto cell =
+      parse(with("scan: {area_mm: [-100, -1200.5, 1700, 600], line_spacing_mm: 20, "
+                 "point_spacing_mm: 5, noise_mm: 0.3}\ncontrol: {operators_group: ''}\n"));
+  ASSERT_TRUE(cell) << cell.error().message;
+  EXPECT_EQ(cell->scan.area_mm, (std::array<double, 4>{-100, -1200.5, 1700, 600}));
+  EXPECT_EQ(cell->scan.line_spacing_mm, 20);
+  EXPECT_EQ(cell->scan.point_spacing_mm, 5);
+  EXPECT_EQ(cell->scan.noise_mm, 0.3);
+  // An empty group: root alone may command.
+  EXPECT_EQ(cell->control.operators_group, "");
+  auto set = parse(with(""), {"scan.noise_mm=0.8", "control.operators_group="});
+  ASSERT_TRUE(set) << set.error().message;
+  EXPECT_EQ(set->scan.noise_mm, 0.8);
+  EXPECT_EQ(set->control.operators_group, "");
+}
+
 TEST(CellConfig, DaemonValuesOutOfRangeNameTheirPlaceAndKey) {
   auto expect_error = [](const std::string& text, const std::string& message) {
     auto cell = parse(text);
@@ -353,8 +370,12 @@ TEST(CellConfig, DaemonValuesOutOfRangeNameTheirPlaceAndKey) {
   expect_error(with("plc: {listen_port: 1503}\n"), "cell.yaml:19:6: plc: missing key 'map'");
   expect_error(with("plc:\n"),
                "cell.yaml:20:1: plc: expected a mapping of keys, found nothing (null)");
-  expect_error(with("control: {operators_group: ''}\n"),
-               "cell.yaml:19:28: control.operators_group: empty");
+  expect_error(with("scan: {area_mm: [0, 0, 100]}\n"),
+               "cell.yaml:19:17: scan.area_mm: expected 4 numbers, found 3");
+  expect_error(with("scan: {area_mm: [100, 0, 0, 100]}\n"),
+               "cell.yaml:19:17: scan.area_mm: expected [x0, y0, x1, y1] with x1 > x0 and y1 > y0");
+  expect_error(with("scan: {line_spacing_mm: 0}\n"),
+               "cell.yaml:19:25: scan.line_spacing_mm: 0 is outside [0.5, 1000]");
   expect_error(with("store: {dir: [a]}\n"),
                "cell.yaml:19:14: store.dir: expected a string, found a list");
   expect_error(with("designs_dir: ''\n"), "cell.yaml:19:14: designs_dir: empty");
@@ -450,7 +471,7 @@ TEST(CellConfig, AnUnknownNestedKeyListsTheKnownOnesInTheFileAndInASet) {
   ASSERT_FALSE(top);
   EXPECT_EQ(top.error().message,
             "--set designs=x: unknown key 'designs' in the cell file (known: cell, devices, plc, "
-            "designs_dir, store, control, cycle)");
+            "designs_dir, store, control, cycle, scan)");
   auto plc = parse(kTwoDevices, {"plc.port=1"});
   ASSERT_FALSE(plc);
   EXPECT_EQ(plc.error().message,

@@ -34,6 +34,7 @@
 /// file. Errors are InvalidConfig naming FILE:LINE:COL and the key (or the --set), and an
 /// unknown key lists the known ones.
 
+#include <array>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -95,12 +96,21 @@ struct CycleConfig {
   std::filesystem::path process_model;  ///< empty = the built-in constants; else resolved, exists
 };
 
+/// What the gantry scans each iteration: the bed's loading zone, where the crane puts plates.
+struct ScanConfig {
+  std::array<double, 4> area_mm{0.0, -1500.0, 3000.0, 1500.0};  ///< x0, y0, x1, y1 (cell frame)
+  double line_spacing_mm = 10.0;                                ///< between profiles
+  double point_spacing_mm = 10.0;                               ///< along a profile
+  double noise_mm = 0.5;  ///< the scanner's 1 sigma (the cycle's outlier rule)
+};
+
 struct CellConfig {
   std::string name;
   std::vector<DeviceConfig> devices;   ///< in file order
   std::string source;                  ///< the file, for messages
   std::optional<PlcServerConfig> plc;  ///< absent key = no PLC server
-  std::filesystem::path designs_dir;   ///< resolved, an existing folder; empty when absent
+  ScanConfig scan;
+  std::filesystem::path designs_dir;  ///< resolved, an existing folder; empty when absent
   StoreConfig store;
   ControlConfig control;
   CycleConfig cycle;
