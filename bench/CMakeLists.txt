@@ -115,7 +115,7 @@ set(_hf_form_loop_sources ${_hf_form_loop}/form_loop.cpp ${_hf_form_loop}/scenar
   ${_hf_form_loop}/plant_setup.cpp)
 add_executable(bench_forming forming.cpp ${_hf_form_loop_sources})
 set_target_properties(bench_forming PROPERTIES OUTPUT_NAME forming)
-target_link_libraries(bench_forming PRIVATE hullform::cycle hullform::plant hullform::io
+target_link_libraries(bench_forming PRIVATE hullform::cycle hullform::cycle_report hullform::plant hullform::io
   hullform::config hullform::sim_cell hullform::register_map nlohmann_json::nlohmann_json)
 target_compile_definitions(bench_forming PRIVATE HULLFORM_DATA_DIR="${HULLFORM_DATA_DIR}"
   HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}")

@@ -34,3 +34,7 @@ add_library(hullform::io_private ALIAS hullform_io_private)
 target_include_directories(hullform_io_private INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_include_directories(hullform_io_private SYSTEM INTERFACE ${OpenCASCADE_INCLUDE_DIR})
 target_link_libraries(hullform_io_private INTERFACE hullform::io TKernel TKMath TKG3d)
+
+# What one iteration of the cycle leaves behind (iteration row, table, artifacts): above io
+# and cycle both (io/cycle_report/CMakeLists.txt).
+add_subdirectory(cycle_report)

@@ -8,6 +8,8 @@
 #include <string>
 
 #include "form_loop.hpp"
+#include "hullform/cycle/stop_rules.hpp"
+#include "hullform/cycle_report/iteration.hpp"
 #include "scenario.hpp"
 #include "serve.hpp"
 
@@ -24,15 +26,12 @@ void print_header(const hullform::sim::LoopResult&, const hullform::sim::Scenari
       "scanner sigma %.2f mm every %.0f mm\n",
       s.name.c_str(), s.design_file.filename().c_str(), s.thickness_mm, s.angle_gain, s.shrink_gain,
       100 * s.scatter, s.noise_mm, s.spacing_mm);
-  std::printf("%4s %9s %9s %7s %8s %6s %9s %9s %9s  %s\n", "iter", "rms_mm", "max_mm", "passes",
-              "heat_min", "turn", "compute_s", "C_theta", "C_T", "note");
+  std::printf("%s\n", hullform::cycle_report::table_header().c_str());
   std::fflush(stdout);
 }
 
 void print_row(const hullform::sim::IterationRow& r) {
-  std::printf("%4d %9.2f %9.2f %7d %8.1f %6s %9.2f %9.4f %9.4f  %s\n", r.iteration, r.rms_mm,
-              r.max_mm, r.passes, r.heating_min, r.turn_over ? "yes" : "-", r.compute_s,
-              r.model_angle_coefficient, r.model_shrink_coefficient, r.note.c_str());
+  std::printf("%s\n", hullform::cycle_report::table_row(r).c_str());
   std::fflush(stdout);
 }
 
@@ -136,40 +135,22 @@ int main(int argc, char** argv) {
   nlohmann::ordered_json out;
   out["scenario"] = scenario->name;
   out["iterations"] = nlohmann::ordered_json::array();
-  for (const auto& r : result->rows) {
-    // The minimax placement's figures are null where it was not tried (NaN dumps as null).
-    out["iterations"].push_back({{"iteration", r.iteration},
-                                 {"max_mm", r.max_mm},
-                                 {"rms_mm", r.rms_mm},
-                                 {"minimax_max_mm", r.minimax_max_mm},
-                                 {"minimax_rms_mm", r.minimax_rms_mm},
-                                 {"within_tolerance", r.within_tolerance},
-                                 {"accepted_max_mm", r.accepted_max_mm},
-                                 {"accepted_rms_mm", r.accepted_rms_mm},
-                                 {"accepted_at", r.accepted_at},
-                                 {"scan_min", r.scan_min},
-                                 {"passes", r.passes},
-                                 {"heating_min", r.heating_min},
-                                 {"turn_over", r.turn_over},
-                                 {"compute_s", r.compute_s},
-                                 {"compare_s", r.compare_s},
-                                 {"fit_s", r.fit_s},
-                                 {"map_s", r.map_s},
-                                 {"plan_s", r.plan_s},
-                                 {"dual_iterations", r.dual_iterations},
-                                 {"model_angle_coefficient", r.model_angle_coefficient},
-                                 {"model_shrink_coefficient", r.model_shrink_coefficient}});
-  }
+  // The minimax placement's figures are null where it was not tried (NaN dumps as null).
+  for (const auto& r : result->rows) out["iterations"].push_back(hullform::cycle_report::row_json(r));
   out["within_tolerance"] = result->within_tolerance;
+  const std::string stop_reason(hullform::cycle::to_string(result->stop_reason));
+  out["stop_reason"] = stop_reason;
   out["turn_overs"] = result->turn_overs;
   out["plant_angle_coefficient"] = result->plant_angle_coefficient;
   out["plant_shrink_coefficient"] = result->plant_shrink_coefficient;
   if (json) {
     std::printf("%s\n", out.dump().c_str());
   } else {
-    std::printf("# %s after %zu scans; plant's true C_theta %.4f, C_T %.4f\n",
+    // Within tolerance says why it stopped; otherwise the stop rule that ended it is named.
+    const std::string why = result->within_tolerance ? "" : ", stopped: " + stop_reason;
+    std::printf("# %s after %zu scans%s; plant's true C_theta %.4f, C_T %.4f\n",
                 result->within_tolerance ? "within tolerance" : "NOT within tolerance",
-                result->rows.size(), result->plant_angle_coefficient,
+                result->rows.size(), why.c_str(), result->plant_angle_coefficient,
                 result->plant_shrink_coefficient);
   }
   if (!report_dir.empty()) {
