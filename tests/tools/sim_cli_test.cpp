@@ -1,5 +1,6 @@
 // End-to-end tests of `hullform-sim form`: scenario errors name file:line:col and the key, one
-// short loop runs the whole chain (plant, scan, compare, map, plan, heat) on the sample plate, and
+// short loop runs the whole chain (plant, scan, compare, map, plan, heat) on the sample plate and
+// leaves every iteration's files, a plant the jobs cannot better stops for no progress, and
 // every shipped scenario reaches tolerance within five heatings, its RMS falling from the
 // second scan on.
 
@@ -113,7 +114,43 @@ TEST_F(SimCli, TwoIterationsRunTheWholeChainAndHeatThePlateTowardsTheDesign) {
   EXPECT_EQ(j["within_tolerance"].get<bool>(), r.status == 0);
   EXPECT_TRUE(fs::exists(dir_ / "report" / "iteration-0" / "index.html"));
   EXPECT_TRUE(fs::exists(dir_ / "report" / "iteration-0" / "map.csv"));
-  EXPECT_TRUE(fs::exists(dir_ / "report" / "summary.json"));
+  for (const char* file : {"scan.ply", "rd.yaml", "job.json", "row.json"})
+    EXPECT_TRUE(fs::exists(dir_ / "report" / "iteration-0" / file)) << file;
+  std::ifstream summary_file(dir_ / "report" / "summary.json");
+  const auto summary = nlohmann::json::parse(summary_file);
+  EXPECT_EQ(summary["stop_reason"], j["stop_reason"]);
+  EXPECT_EQ(j["stop_reason"], r.status == 0 ? "within tolerance" : "iteration budget spent");
+}
+
+// A plant that bends ten times what the planner expects: each job overshoots, calibration
+// refuses a ratio that far off, and the loop stops on the no-progress rule (two scans in a
+// row no better than the best before them) instead of heating out its budget.
+TEST_F(SimCli, APlantTheJobsCannotBetterStopsForNoProgressBeforeTheBudget) {
+  const std::string scenario =
+      write("s.yaml", "design: " + plate_ +
+                          "\nthickness_mm: 29\nplant: {angle_gain: 10, scatter: 0, "
+                          "mesh_edge_mm: 30}\nscanner: {spacing_mm: 20}\nnodes: [16, 16]\n"
+                          "seed: 4\n");
+  // One run for both: the table on stdout, the JSON summary in the report.
+  const SimRun r = run("form " + scenario + " --iterations 5 --report " + (dir_ / "r").string());
+  ASSERT_EQ(r.status, 3) << r.out << r.err;
+  EXPECT_NE(r.out.find("# NOT within tolerance after 3 scans, stopped: no progress for two "
+                       "iterations;"),
+            std::string::npos)
+      << r.out;
+  std::ifstream summary(dir_ / "r" / "summary.json");
+  const auto j = nlohmann::json::parse(summary);
+  EXPECT_EQ(j["stop_reason"], "no progress for two iterations");
+  EXPECT_FALSE(j["within_tolerance"].get<bool>());
+  const auto& rows = j["iterations"];
+  ASSERT_EQ(rows.size(), 3u) << "the first scan and two without progress";
+  const double best_rms_mm = rows[0]["rms_mm"].get<double>();
+  const double best_max_mm = rows[0]["max_mm"].get<double>();
+  for (std::size_t k = 1; k < rows.size(); ++k) {
+    EXPECT_GT(rows[k]["rms_mm"].get<double>(), 0.98 * best_rms_mm) << "scan " << k;
+    EXPECT_GT(rows[k]["max_mm"].get<double>(), 0.98 * best_max_mm) << "scan " << k;
+  }
+  EXPECT_GT(rows[2]["passes"].get<int>(), 0) << "a job was planned but not run";
 }
 
 // The closed loop on each shipped scenario (plant constants 10-30 % off the planner's, scattered
@@ -129,6 +166,7 @@ TEST_P(ShippedScenario, ReachesToleranceWithinFiveHeatingsWithFallingRms) {
   ASSERT_EQ(r.status, 0) << r.out << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_TRUE(j["within_tolerance"].get<bool>());
+  EXPECT_EQ(j["stop_reason"], "within tolerance");
   const auto& rows = j["iterations"];
   ASSERT_LE(rows.size(), 6u) << "at most five heating jobs before the accepting scan";
   const auto& last = rows[rows.size() - 1];

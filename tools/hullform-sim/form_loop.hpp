@@ -1,8 +1,9 @@
 #pragma once
 // The paper's loop offline, in one process: the plant is scanned, the cycle library's step
 // (hullform/cycle/step.hpp: compare, fit, align, map, calibrate, plan) answers with the next
-// job, the plant heats it, and so on. This file is the driver only: the plant, the stop rules; the rows
-// and the per-iteration files are hullform_cycle_report's. The controller side knows nothing of the plant's constants; it sees only scans.
+// job, the plant heats it, and so on. This file is the driver only: the plant, the stop rules; the
+// rows and the per-iteration files are hullform_cycle_report's. The controller side knows nothing
+// of the plant's constants; it sees only scans.
 
 #include <filesystem>
 #include <functional>

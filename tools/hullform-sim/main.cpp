@@ -136,7 +136,8 @@ int main(int argc, char** argv) {
   out["scenario"] = scenario->name;
   out["iterations"] = nlohmann::ordered_json::array();
   // The minimax placement's figures are null where it was not tried (NaN dumps as null).
-  for (const auto& r : result->rows) out["iterations"].push_back(hullform::cycle_report::row_json(r));
+  for (const auto& r : result->rows)
+    out["iterations"].push_back(hullform::cycle_report::row_json(r));
   out["within_tolerance"] = result->within_tolerance;
   const std::string stop_reason(hullform::cycle::to_string(result->stop_reason));
   out["stop_reason"] = stop_reason;

@@ -5,8 +5,8 @@
 // folder or the new one, never a mix.
 
 #include <fcntl.h>
-#include <sys/stat.h>
 #include <stdio.h>  // renameat2, RENAME_EXCHANGE (glibc)
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -53,8 +53,8 @@ class TemporaryFolder {
 };
 
 Result<fs::path> make_temporary_sibling(const fs::path& target) {
-  std::string pattern = (target.parent_path() / ("." + target.filename().string() + ".tmp-XXXXXX"))
-                            .string();
+  std::string pattern =
+      (target.parent_path() / ("." + target.filename().string() + ".tmp-XXXXXX")).string();
   if (::mkdtemp(pattern.data()) == nullptr)
     return tl::unexpected(io_error(target.parent_path(), "create a folder in it", errno));
   // mkdtemp makes 0700; the iteration's folder is as readable as its parent's other folders.
@@ -130,7 +130,8 @@ Result<void> write_files(const fs::path& into, const cycle::PreparedPlate& plate
 // Gives `complete` the name `target`; an existing `target` ends up at `complete`'s old name.
 Result<void> install(const fs::path& complete, const fs::path& target) {
   if (::rename(complete.c_str(), target.c_str()) == 0) return {};
-  if (errno != EEXIST && errno != ENOTEMPTY) return tl::unexpected(io_error(target, "rename", errno));
+  if (errno != EEXIST && errno != ENOTEMPTY)
+    return tl::unexpected(io_error(target, "rename", errno));
   if (::renameat2(AT_FDCWD, complete.c_str(), AT_FDCWD, target.c_str(), RENAME_EXCHANGE) == 0)
     return {};
   if (errno != EINVAL && errno != ENOSYS) return tl::unexpected(io_error(target, "replace", errno));

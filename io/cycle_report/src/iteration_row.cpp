@@ -111,8 +111,8 @@ IterationRow row_of(const cycle::PreparedPlate& plate, const cycle::StepResult& 
 }
 
 std::string table_header() {
-  return formatted("%4s %9s %9s %7s %8s %6s %9s %9s %9s  %s", "iter", "rms_mm", "max_mm",
-                   "passes", "heat_min", "turn", "compute_s", "C_theta", "C_T", "note");
+  return formatted("%4s %9s %9s %7s %8s %6s %9s %9s %9s  %s", "iter", "rms_mm", "max_mm", "passes",
+                   "heat_min", "turn", "compute_s", "C_theta", "C_T", "note");
 }
 
 std::string table_row(const IterationRow& r) {
