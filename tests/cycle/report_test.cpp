@@ -3,8 +3,6 @@
 // text `hullform-sim form` has always printed, and the iteration's folder holds every file,
 // each reading back as what was written, whole or not at all.
 
-#include "hullform/cycle_report/iteration.hpp"
-
 #include <gtest/gtest.h>
 #include <sys/resource.h>
 #include <unistd.h>
@@ -20,6 +18,7 @@
 
 #include "hullform/cycle/plate.hpp"
 #include "hullform/cycle/step.hpp"
+#include "hullform/cycle_report/iteration.hpp"
 #include "hullform/geometry/sampling.hpp"
 #include "hullform/io/job_file.hpp"
 #include "hullform/io/mapping_file.hpp"
@@ -137,7 +136,8 @@ TEST_F(IterationReport, TheRowCarriesTheStepsFiguresJobAndModel) {
   EXPECT_EQ(row.max_mm, acceptance.least_squares.max_mm);
   EXPECT_EQ(row.rms_mm, acceptance.least_squares.rms_mm);
   EXPECT_EQ(row.scan_points, static_cast<double>(flat_scan().size()));
-  EXPECT_EQ(row.outliers, static_cast<double>(flat_scan().size() - acceptance.least_squares.points));
+  EXPECT_EQ(row.outliers,
+            static_cast<double>(flat_scan().size() - acceptance.least_squares.points));
   EXPECT_FALSE(row.within_tolerance);
   EXPECT_EQ(row.passes, static_cast<int>(flat().plan->job.passes.size()));
   EXPECT_DOUBLE_EQ(row.heating_min, flat().plan->job.heating_time_s() / 60.0);
@@ -195,13 +195,27 @@ TEST(IterationTable, TheRowsJsonHasTheKeysOfHullformSimFormJson) {
   const nlohmann::ordered_json j = row_json(row);
   std::vector<std::string> keys;
   for (const auto& item : j.items()) keys.push_back(item.key());
-  const std::vector<std::string> expected{
-      "iteration",      "max_mm",          "rms_mm",         "minimax_max_mm",
-      "minimax_rms_mm", "within_tolerance", "accepted_max_mm", "accepted_rms_mm",
-      "accepted_at",    "scan_min",         "passes",          "heating_min",
-      "turn_over",      "compute_s",        "compare_s",       "fit_s",
-      "map_s",          "plan_s",           "dual_iterations", "model_angle_coefficient",
-      "model_shrink_coefficient"};
+  const std::vector<std::string> expected{"iteration",
+                                          "max_mm",
+                                          "rms_mm",
+                                          "minimax_max_mm",
+                                          "minimax_rms_mm",
+                                          "within_tolerance",
+                                          "accepted_max_mm",
+                                          "accepted_rms_mm",
+                                          "accepted_at",
+                                          "scan_min",
+                                          "passes",
+                                          "heating_min",
+                                          "turn_over",
+                                          "compute_s",
+                                          "compare_s",
+                                          "fit_s",
+                                          "map_s",
+                                          "plan_s",
+                                          "dual_iterations",
+                                          "model_angle_coefficient",
+                                          "model_shrink_coefficient"};
   EXPECT_EQ(keys, expected);
   EXPECT_EQ(j["iteration"], 4);
   EXPECT_EQ(j["max_mm"], 9.5);
@@ -256,7 +270,8 @@ TEST_F(IterationReport, EveryFileOfAPlannedIterationReadsBackAsWritten) {
 
 TEST_F(IterationReport, AnIterationWithinToleranceHasNoMapOrJob) {
   const IterationRow row = row_of(plate(), done(), design_scan().size(), 10.0);
-  const auto written = write_iteration_artifacts(dir_, plate(), done(), design_scan(), row, names());
+  const auto written =
+      write_iteration_artifacts(dir_, plate(), done(), design_scan(), row, names());
   ASSERT_TRUE(written) << written.error().message;
   EXPECT_EQ(written->filename(), "iteration-1");
   for (const char* file : {"scan.ply", "rd.yaml", "index.html", "summary.json", "row.json"})
@@ -270,7 +285,8 @@ TEST_F(IterationReport, ARewrittenIterationReplacesTheOldFolderWhole) {
   fs::create_directories(old);
   std::ofstream(old / "stale.txt") << "from an earlier scan\n";
   std::ofstream(old / "scan.ply") << "not a scan\n";
-  const auto written = write_iteration_artifacts(dir_, plate(), flat(), flat_scan(), flat_row(), names());
+  const auto written =
+      write_iteration_artifacts(dir_, plate(), flat(), flat_scan(), flat_row(), names());
   ASSERT_TRUE(written) << written.error().message;
   EXPECT_FALSE(fs::exists(old / "stale.txt")) << "nothing of the old folder stays";
   const auto scan = io::read_points(old / "scan.ply");
