@@ -5,7 +5,6 @@ pkg_check_modules(LIBMODBUS REQUIRED IMPORTED_TARGET libmodbus)
 find_package(Threads REQUIRED)
 hf_add_library(NAME sim_cell
   SRCS
-    src/register_bank.cpp
     src/events.cpp
     src/device.cpp
     src/gantry.cpp
@@ -14,5 +13,6 @@ hf_add_library(NAME sim_cell
     src/pass_buffer.cpp
     src/plant_state.cpp
     src/cell.cpp
-  PUBLIC_DEPS hullform::plant hullform::register_map nlohmann_json::nlohmann_json
+  PUBLIC_DEPS hullform::plant hullform::register_map hullform::modbus_server
+    nlohmann_json::nlohmann_json
   PRIVATE_DEPS hullform::config PkgConfig::LIBMODBUS Threads::Threads)

@@ -12,11 +12,13 @@
 #include "events.hpp"
 #include "hullform/forming/job.hpp"
 #include "hullform/plant/plant.hpp"
+#include "hullform/drivers/register_bank.hpp"
 #include "hullform/sim_cell/cell.hpp"
-#include "register_bank.hpp"
 
 namespace hullform::sim_cell {
 
+using drivers::RegisterBank;
+using drivers::RequestRange;
 using plant::Vec3;
 
 using WallClock = std::chrono::steady_clock;

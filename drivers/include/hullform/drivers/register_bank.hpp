@@ -1,7 +1,9 @@
 #pragma once
-// The registers of one simulated device: a libmodbus mapping laid out by its register map,
-// read and written by name, and the checks a request passes before libmodbus answers it
-// (every address inside an entry of the map, writes only to rw entries).
+/// \file
+/// The registers a Modbus server serves: a libmodbus mapping laid out by a register map, read
+/// and written by name, and the checks a request passes before libmodbus answers it (every
+/// address inside an entry of the map, writes only to rw entries). The simulated devices and
+/// hullformd's PLC server both serve one.
 
 #include <modbus/modbus.h>
 
@@ -15,12 +17,12 @@
 
 #include "hullform/drivers/register_map.hpp"
 
-namespace hullform::sim_cell {
+namespace hullform::drivers {
 
 /// What a request asks of the tables, decoded from its PDU.
 struct RequestRange {
   int function = 0;
-  drivers::Table table = drivers::Table::holding;
+  Table table = Table::holding;
   int address = 0;
   int count = 0;
   bool write = false;
@@ -31,25 +33,26 @@ struct RequestRange {
 
 class RegisterBank {
  public:
-  explicit RegisterBank(drivers::RegisterMap map);
+  explicit RegisterBank(RegisterMap map);
   ~RegisterBank();
   RegisterBank(const RegisterBank&) = delete;
   RegisterBank& operator=(const RegisterBank&) = delete;
 
-  [[nodiscard]] const drivers::RegisterMap& map() const { return map_; }
+  [[nodiscard]] const RegisterMap& map() const { return map_; }
   [[nodiscard]] modbus_mapping_t* mapping() { return mapping_; }
   /// Every register and bit back to 0 (power-on).
   void clear();
 
   /// The exception code to answer `pdu` with (without the transport header), or nullopt
-  /// when libmodbus may answer it: 01 for a function the devices do not serve, 02 when an
-  /// address lies outside every entry or a write touches an `r` entry. `range` receives what
-  /// the request asks.
+  /// when libmodbus answers it normally: 01 for a function the servers do not serve, 03 for a
+  /// quantity, byte count or coil value the protocol refuses (or a frame too short for its
+  /// values), 02 when an address lies outside every entry or a write touches an `r` entry.
+  /// `range` receives what the request asks.
   [[nodiscard]] std::optional<int> check(std::span<const std::uint8_t> pdu,
                                          RequestRange& range) const;
 
   // === Values by name (programmer errors, such as an unknown name, assert)
-  [[nodiscard]] const drivers::Register& entry(std::string_view name) const;
+  [[nodiscard]] const Register& entry(std::string_view name) const;
   [[nodiscard]] std::vector<std::uint16_t> words(std::string_view name) const;
   void set_words(std::string_view name, std::span<const std::uint16_t> words, int offset = 0);
   [[nodiscard]] double number(std::string_view name, int index = 0) const;
@@ -62,22 +65,22 @@ class RegisterBank {
   [[nodiscard]] bool bit(std::string_view name) const;
   void set_bit(std::string_view name, bool value);
   /// Registers [address, address + count) of a table, for records and CRCs.
-  [[nodiscard]] std::vector<std::uint16_t> block(drivers::Table table, int address,
+  [[nodiscard]] std::vector<std::uint16_t> block(Table table, int address,
                                                  int count) const;
   /// True when [address, address + count) of `table` overlaps entry `name`.
   [[nodiscard]] bool touches(std::string_view name, int address, int count) const;
 
  private:
-  [[nodiscard]] std::uint16_t* table_words(drivers::Table table);
-  [[nodiscard]] const std::uint16_t* table_words(drivers::Table table) const;
-  [[nodiscard]] std::uint8_t* table_bits(drivers::Table table);
-  [[nodiscard]] const std::uint8_t* table_bits(drivers::Table table) const;
+  [[nodiscard]] std::uint16_t* table_words(Table table);
+  [[nodiscard]] const std::uint16_t* table_words(Table table) const;
+  [[nodiscard]] std::uint8_t* table_bits(Table table);
+  [[nodiscard]] const std::uint8_t* table_bits(Table table) const;
 
-  drivers::RegisterMap map_;
+  RegisterMap map_;
   std::unordered_map<std::string, std::size_t> by_name_;
   // Per table and address: -1 outside the map, else the entry's index.
   std::vector<int> owner_[4];
   modbus_mapping_t* mapping_ = nullptr;
 };
 
-}  // namespace hullform::sim_cell
+}  // namespace hullform::drivers

@@ -1,13 +1,11 @@
-#include "register_bank.hpp"
+#include "hullform/drivers/register_bank.hpp"
 
 #include <algorithm>
 #include <cstring>
 #include <stdexcept>
 
-namespace hullform::sim_cell {
+namespace hullform::drivers {
 namespace {
-
-using drivers::Table;
 
 int table_slot(Table t) { return static_cast<int>(t); }
 
@@ -15,9 +13,53 @@ int read_u16(std::span<const std::uint8_t> pdu, std::size_t at) {
   return (pdu[at] << 8) | pdu[at + 1];
 }
 
+// Exception 03 where modbus_reply (3.1.6) would answer 03 itself: quantities outside the
+// protocol's limits, a byte count that disagrees with its quantity, a coil value other than
+// 0x0000/0xFF00. Also a frame shorter than its byte count says, whose values modbus_reply would
+// take from past its end. What passes is answered normally by libmodbus.
+std::optional<int> check_values(std::span<const std::uint8_t> pdu, const RequestRange& range) {
+  auto within = [](int count, int limit) { return count >= 1 && count <= limit; };
+  auto bytes_follow = [&](std::size_t at, std::size_t bytes) {
+    return pdu.size() >= at + 1 && pdu[at] == bytes && pdu.size() >= at + 1 + bytes;
+  };
+  bool good = true;
+  switch (range.function) {
+    case 0x01:
+    case 0x02:
+      good = within(range.count, MODBUS_MAX_READ_BITS);
+      break;
+    case 0x03:
+    case 0x04:
+      good = within(range.count, MODBUS_MAX_READ_REGISTERS);
+      break;
+    case 0x05: {
+      const int value = read_u16(pdu, 3);
+      good = value == 0 || value == 0xFF00;
+      break;
+    }
+    case 0x0F:
+      good = within(range.count, MODBUS_MAX_WRITE_BITS) &&
+             bytes_follow(5, static_cast<std::size_t>((range.count + 7) / 8));
+      break;
+    case 0x10:
+      good = within(range.count, MODBUS_MAX_WRITE_REGISTERS) &&
+             bytes_follow(5, static_cast<std::size_t>(2 * range.count));
+      break;
+    case 0x17:
+      good = within(range.read_count, MODBUS_MAX_WR_READ_REGISTERS) &&
+             within(range.count, MODBUS_MAX_WR_WRITE_REGISTERS) &&
+             bytes_follow(9, static_cast<std::size_t>(2 * range.count));
+      break;
+    default:
+      break;
+  }
+  if (good) return std::nullopt;
+  return MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
+}
+
 }  // namespace
 
-RegisterBank::RegisterBank(drivers::RegisterMap map) : map_(std::move(map)) {
+RegisterBank::RegisterBank(RegisterMap map) : map_(std::move(map)) {
   int size[4] = {0, 0, 0, 0};
   for (std::size_t i = 0; i < map_.registers.size(); ++i) {
     const auto& r = map_.registers[i];
@@ -102,17 +144,15 @@ std::optional<int> RegisterBank::check(std::span<const std::uint8_t> pdu,
     range.address = read_u16(pdu, 5);
     range.count = read_u16(pdu, 7);
   }
-  // Quantities out of the protocol's limits are libmodbus's to refuse (exception 03).
-  const int limit = drivers::is_bit_table(range.table) ? 2000 : 125;
+  if (auto refused = check_values(pdu, range)) return refused;
   auto inside = [&](int address, int count, bool write) -> std::optional<int> {
-    if (count < 1 || count > limit) return std::nullopt;
     const auto& owners = owner_[table_slot(range.table)];
     for (int a = address; a < address + count; ++a) {
       if (a >= static_cast<int>(owners.size()) || owners[static_cast<std::size_t>(a)] < 0)
         return MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS;
       if (write &&
           map_.registers[static_cast<std::size_t>(owners[static_cast<std::size_t>(a)])].access !=
-              drivers::Access::read_write)
+              Access::read_write)
         return MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS;
     }
     return std::nullopt;
@@ -123,10 +163,10 @@ std::optional<int> RegisterBank::check(std::span<const std::uint8_t> pdu,
   return inside(range.address, range.count, range.write);
 }
 
-const drivers::Register& RegisterBank::entry(std::string_view name) const {
+const Register& RegisterBank::entry(std::string_view name) const {
   const auto it = by_name_.find(std::string(name));
   if (it == by_name_.end())
-    throw std::logic_error(map_.source + ": the simulator needs register '" + std::string(name) +
+    throw std::logic_error(map_.source + ": the server needs register '" + std::string(name) +
                            "'");
   return map_.registers[it->second];
 }
@@ -165,7 +205,7 @@ void RegisterBank::set_words(std::string_view name, std::span<const std::uint16_
 std::vector<double> RegisterBank::numbers(std::string_view name) const {
   const auto& r = entry(name);
   const auto w = words(name);
-  auto values = drivers::decode_numbers(map_, r, w, r.address);
+  auto values = decode_numbers(map_, r, w, r.address);
   if (!values) throw std::logic_error(values.error().message);
   return *values;
 }
@@ -174,9 +214,9 @@ double RegisterBank::number(std::string_view name, int index) const {
   const auto& r = entry(name);
   const int element = r.element_size();
   const std::uint16_t* base = table_words(r.table) + r.address + index * element;
-  drivers::Register one = r;
+  Register one = r;
   one.count = 1;
-  auto values = drivers::decode_numbers(
+  auto values = decode_numbers(
       map_, one, std::span(base, static_cast<std::size_t>(element)), one.address);
   if (!values) throw std::logic_error(values.error().message);
   return values->front();
@@ -186,7 +226,7 @@ std::uint32_t RegisterBank::raw(std::string_view name) const {
   const auto& r = entry(name);
   const std::uint16_t* w = table_words(r.table) + r.address;
   if (r.element_size() == 1) return w[0];
-  return map_.word_order == drivers::WordOrder::big ? (std::uint32_t{w[0]} << 16) | w[1]
+  return map_.word_order == WordOrder::big ? (std::uint32_t{w[0]} << 16) | w[1]
                                                     : (std::uint32_t{w[1]} << 16) | w[0];
 }
 
@@ -199,7 +239,7 @@ void RegisterBank::set_raw(std::string_view name, std::uint32_t value) {
   }
   const auto high = static_cast<std::uint16_t>(value >> 16);
   const auto low = static_cast<std::uint16_t>(value & 0xFFFF);
-  if (map_.word_order == drivers::WordOrder::big) {
+  if (map_.word_order == WordOrder::big) {
     w[0] = high;
     w[1] = low;
   } else {
@@ -210,18 +250,18 @@ void RegisterBank::set_raw(std::string_view name, std::uint32_t value) {
 
 void RegisterBank::set_number(std::string_view name, double value, int index) {
   const auto& r = entry(name);
-  drivers::Register one = r;
+  Register one = r;
   one.count = 1;
   one.address = static_cast<std::uint16_t>(r.address + index * r.element_size());
   const double v[1] = {value};
-  auto w = drivers::encode_numbers(map_, one, v);
+  auto w = encode_numbers(map_, one, v);
   if (!w) throw std::logic_error(r.name + ": " + w.error().message);
   std::copy(w->begin(), w->end(), table_words(r.table) + one.address);
 }
 
 void RegisterBank::set_text(std::string_view name, std::string_view text) {
   const auto& r = entry(name);
-  auto w = drivers::encode_text(r, text);
+  auto w = encode_text(r, text);
   if (!w) throw std::logic_error(w.error().message);
   std::copy(w->begin(), w->end(), table_words(r.table) + r.address);
 }
@@ -241,4 +281,4 @@ bool RegisterBank::touches(std::string_view name, int address, int count) const 
   return address <= r.last_address() && address + count > r.address;
 }
 
-}  // namespace hullform::sim_cell
+}  // namespace hullform::drivers
