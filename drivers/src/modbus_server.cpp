@@ -140,7 +140,7 @@ Result<std::unique_ptr<TcpServer>> TcpServer::bind(ServerOptions options,
   modbus_t* ctx = modbus_new_tcp_pi(host.c_str(), std::to_string(impl->options.port).c_str());
   if (ctx == nullptr) {
     return make_error(ErrorCode::InvalidConfig,
-                      "server host '" + host + "': " + errno_text(errno));
+                      "host '" + host + "': " + errno_text(errno));
   }
   const int fd = modbus_tcp_pi_listen(ctx, 16);
   const int saved = errno;

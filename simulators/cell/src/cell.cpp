@@ -1,25 +1,24 @@
 #include "hullform/sim_cell/cell.hpp"
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
 #include <poll.h>
-#include <sys/socket.h>
-#include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
 #include <cstring>
 #include <functional>
-#include <list>
 #include <mutex>
 #include <random>
 #include <thread>
 
 #include "devices.hpp"
+#include "hullform/drivers/modbus_server.hpp"
 #include "hullform/sim_cell/plant_state.hpp"
 
 namespace hullform::sim_cell {
 namespace {
+
+// Connections a device serves at once: the drivers' links, the tests' clients, foreign peers.
+constexpr std::size_t kMaxClients = 32;
 
 // The pass as far as the head got: the polyline cut at `fraction` of its length.
 forming::HeatingPass cut_pass(const forming::HeatingPass& pass, double fraction) {
@@ -48,6 +47,62 @@ forming::HeatingPass cut_pass(const forming::HeatingPass& pass, double fraction)
 
 }  // namespace
 
+// How a device's link answers, shared by its TCP server and its serial line: the fault
+// script's link faults, the map's checks, then libmodbus.
+class DeviceRequests final : public drivers::RequestHandler {
+ public:
+  DeviceRequests(std::mutex& mutex, Device& device) : mutex_(mutex), device_(device) {}
+  std::optional<std::chrono::milliseconds> hold(const drivers::ServerRequest& request) override;
+  void answer(drivers::ServerRequest& request) override;
+  void connected(const std::string& peer) override {
+    std::lock_guard lock(mutex_);
+    device_.emit("connected", {{"peer", peer}});
+  }
+  void disconnected(const std::string& peer, const std::string& reason) override {
+    std::lock_guard lock(mutex_);
+    device_.emit("disconnected", {{"peer", peer}, {"reason", reason}});
+  }
+
+ private:
+  std::mutex& mutex_;  // the devices' state
+  Device& device_;
+};
+
+std::optional<std::chrono::milliseconds> DeviceRequests::hold(
+    const drivers::ServerRequest& /*request*/) {
+  LinkFaults faults_now;
+  {
+    std::lock_guard lock(mutex_);
+    faults_now = device_.link;
+  }
+  const auto now = WallClock::now();
+  if (now < faults_now.frozen_until) return std::nullopt;  // connected, but nothing answers
+  if (now < faults_now.delayed_until) return std::chrono::milliseconds(faults_now.delay_ms);
+  return std::chrono::milliseconds(0);
+}
+
+void DeviceRequests::answer(drivers::ServerRequest& request) {
+  std::lock_guard lock(mutex_);
+  LinkFaults& link = device_.link;
+  if (WallClock::now() < link.exception_until) {
+    request.reply_exception(link.exception_code);
+    return;
+  }
+  if (link.corrupt_left > 0 && request.header_length() == 7) {
+    --link.corrupt_left;
+    request.adu()[0] ^= 0x5A;  // the reply copies the request's transaction id
+  }
+  RequestRange range;
+  auto refused = device_.bank().check(request.pdu(), range);
+  if (!refused) refused = device_.check_values(range, request.pdu());
+  if (refused) {
+    request.reply_exception(*refused);
+    return;
+  }
+  request.reply(device_.bank().mapping());
+  if (range.write) device_.after_write(range, WallClock::now());
+}
+
 struct Cell::Impl {
   plant::Plant plant;
   CellOptions options;
@@ -58,11 +113,14 @@ struct Cell::Impl {
   std::unique_ptr<Head> head;
   std::atomic<bool> stopping{false};
   std::thread ticker;
-  std::vector<std::thread> listeners;
-  std::mutex connections_mutex;
-  std::list<std::thread> connections;
-  std::vector<int> listen_fds;
-  std::string host;
+  std::vector<std::thread> listeners;  // the serial lines and the PLC peer
+  // Each TCP server's device and handler; servers start with the clock.
+  struct Served {
+    Device* device;
+    std::unique_ptr<DeviceRequests> requests;
+    std::unique_ptr<drivers::TcpServer> server;
+  };
+  std::vector<Served> servers;
   int turn_overs = 0;
   bool shut_down = false;
   // The fault script: matched on events (under faults_mutex), fired by the ticker.
@@ -84,10 +142,9 @@ struct Cell::Impl {
   void run_ticker();
   void plant_work();
   void write_state();
-  void serve_connection(Device& device, int fd, std::string peer);
   void serve_serial(Device& device, modbus_t* ctx, std::string path);
-  // Answers one request: the fault script's link faults, the map's checks, then libmodbus.
-  void answer(Device& device, modbus_t* ctx, std::uint8_t* query, int length, int header);
+  /// Closes the device's TCP connections open now (its serial line has none to close).
+  void drop_connections(const Device& device);
   std::vector<modbus_t*> serial_contexts;
   std::vector<std::function<void()>> pending;  // servers to start with the clock
   // The PLC and crane peer.
@@ -99,8 +156,12 @@ struct Cell::Impl {
   std::mt19937_64 crane_rng{1};
   void plc_loop();
   bool plc_session(modbus_t* ctx);
-  void accept_loop(Device& device, int listen_fd);
 };
+
+void Cell::Impl::drop_connections(const Device& device) {
+  for (auto& served : servers)
+    if (served.device == &device) served.server->drop_connections("dropped by a fault");
+}
 
 void Cell::Impl::match_event(const nlohmann::ordered_json& line) {
   if (line["event"] == "fault") return;
@@ -131,7 +192,7 @@ void Cell::Impl::fire(const Fault& f) {
   };
   switch (f.action) {
     case FaultAction::drop_connection:
-      ++device->link.generation;
+      drop_connections(*device);
       break;
     case FaultAction::freeze:
       device->link.frozen_until = lasting(f.for_s);
@@ -178,7 +239,7 @@ void Cell::Impl::fire(const Fault& f) {
       break;
     case FaultAction::power_cycle:
       device->power_cycle();
-      ++device->link.generation;
+      drop_connections(*device);
       break;
     case FaultAction::move_plate:
       plate_move = f;
@@ -321,91 +382,6 @@ void Cell::Impl::write_state() {
   }
 }
 
-void Cell::Impl::answer(Device& device, modbus_t* ctx, std::uint8_t* query, int length,
-                        int header) {
-  const std::span<const std::uint8_t> pdu(query + header,
-                                          static_cast<std::size_t>(length - header));
-  LinkFaults faults_now;
-  {
-    std::lock_guard lock(mutex);
-    faults_now = device.link;
-  }
-  const auto now = WallClock::now();
-  if (now < faults_now.frozen_until) return;  // connected, but nothing answers
-  if (now < faults_now.delayed_until)
-    std::this_thread::sleep_for(std::chrono::milliseconds(faults_now.delay_ms));
-  std::lock_guard lock(mutex);
-  if (now < device.link.exception_until) {
-    modbus_reply_exception(ctx, query, static_cast<unsigned>(device.link.exception_code));
-    return;
-  }
-  if (device.link.corrupt_left > 0 && header == 7) {
-    --device.link.corrupt_left;
-    query[0] ^= 0x5A;  // the reply copies the request's transaction id
-  }
-  RequestRange range;
-  auto refused = device.bank().check(pdu, range);
-  if (!refused) refused = device.check_values(range, pdu);
-  if (refused) {
-    modbus_reply_exception(ctx, query, static_cast<unsigned>(*refused));
-    return;
-  }
-  modbus_reply(ctx, query, length, device.bank().mapping());
-  if (range.write) device.after_write(range, WallClock::now());
-}
-
-void Cell::Impl::serve_connection(Device& device, int fd, std::string peer) {
-  modbus_t* ctx = modbus_new_tcp_pi(host.c_str(), "0");
-  if (ctx == nullptr) {
-    ::close(fd);
-    return;
-  }
-  modbus_set_socket(ctx, fd);
-  modbus_set_slave(ctx, 1);
-  {
-    std::lock_guard lock(mutex);
-    device.emit("connected", {{"peer", peer}});
-  }
-  const int header = modbus_get_header_length(ctx);
-  int generation = 0;
-  {
-    std::lock_guard lock(mutex);
-    generation = device.link.generation;
-  }
-  std::vector<std::uint8_t> query(MODBUS_MAX_ADU_LENGTH);
-  std::string why = "closed by the client";
-  while (!stopping.load()) {
-    {
-      std::lock_guard lock(mutex);
-      if (device.link.generation != generation) {
-        why = "dropped by a fault";
-        break;
-      }
-    }
-    pollfd p{fd, POLLIN, 0};
-    const int ready = ::poll(&p, 1, 20);
-    if (ready == 0) continue;
-    if (ready < 0) {
-      if (errno == EINTR) continue;
-      why = std::strerror(errno);
-      break;
-    }
-    const int length = modbus_receive(ctx, query.data());
-    if (length == 0) continue;
-    if (length < 0) {
-      if (errno != ECONNRESET && errno != 0) why = modbus_strerror(errno);
-      break;
-    }
-    answer(device, ctx, query.data(), length, header);
-  }
-  {
-    std::lock_guard lock(mutex);
-    device.emit("disconnected", {{"peer", peer}, {"reason", why}});
-  }
-  modbus_close(ctx);
-  modbus_free(ctx);
-}
-
 namespace {
 
 // How long a unit on the bus takes to start its reply at the most; a reply later than this is
@@ -431,7 +407,7 @@ void let_absent_unit_go(modbus_t* ctx, int fd) {
 }  // namespace
 
 void Cell::Impl::serve_serial(Device& device, modbus_t* ctx, std::string path) {
-  const int header = modbus_get_header_length(ctx);
+  DeviceRequests requests(mutex, device);
   const int fd = modbus_get_socket(ctx);
   std::vector<std::uint8_t> query(MODBUS_MAX_ADU_LENGTH);
   {
@@ -452,38 +428,15 @@ void Cell::Impl::serve_serial(Device& device, modbus_t* ctx, std::string path) {
       modbus_flush(ctx);
       continue;
     }
-    answer(device, ctx, query.data(), length, header);
+    drivers::ServerRequest request(ctx, query.data(), length, path);
+    const auto wait = requests.hold(request);
+    if (!wait) continue;
+    std::this_thread::sleep_for(*wait);  // the bus has no one else to serve meanwhile
+    requests.answer(request);
   }
   {
     std::lock_guard lock(mutex);
     device.emit("disconnected", {{"serial", path}, {"reason", "shutdown"}});
-  }
-}
-
-void Cell::Impl::accept_loop(Device& device, int listen_fd) {
-  while (!stopping.load()) {
-    pollfd p{listen_fd, POLLIN, 0};
-    if (::poll(&p, 1, 100) <= 0) continue;
-    sockaddr_storage address{};
-    socklen_t size = sizeof address;
-    const int fd = ::accept(listen_fd, reinterpret_cast<sockaddr*>(&address), &size);
-    if (fd < 0) continue;
-    char text[INET6_ADDRSTRLEN] = "?";
-    int port = 0;
-    if (address.ss_family == AF_INET) {
-      const auto* in = reinterpret_cast<const sockaddr_in*>(&address);
-      ::inet_ntop(AF_INET, &in->sin_addr, text, sizeof text);
-      port = ntohs(in->sin_port);
-    } else if (address.ss_family == AF_INET6) {
-      const auto* in = reinterpret_cast<const sockaddr_in6*>(&address);
-      ::inet_ntop(AF_INET6, &in->sin6_addr, text, sizeof text);
-      port = ntohs(in->sin6_port);
-    }
-    std::lock_guard lock(connections_mutex);
-    connections.emplace_back(
-        [this, &device, fd, peer = std::string(text) + ":" + std::to_string(port)] {
-          serve_connection(device, fd, peer);
-        });
   }
 }
 
@@ -648,31 +601,17 @@ Result<std::unique_ptr<Cell>> Cell::create(plant::Plant plant, CellOptions optio
 
 Result<Endpoint> Cell::listen_tcp(CellDevice which, const std::string& host, int port) {
   Impl& m = *impl_;
-  m.host = host;
-  modbus_t* ctx = modbus_new_tcp_pi(host.c_str(), std::to_string(port).c_str());
-  if (ctx == nullptr)
-    return make_error(ErrorCode::InvalidConfig, "host '" + host + "': " + modbus_strerror(errno));
-  const int fd = modbus_tcp_pi_listen(ctx, 16);
-  const int saved = errno;
-  // The listening socket outlives the context; libmodbus keeps no server state in it.
-  modbus_set_socket(ctx, -1);
-  modbus_free(ctx);
-  if (fd < 0) {
-    return make_error(ErrorCode::Unavailable, "cannot listen on " + host + ":" +
-                                                  std::to_string(port) + " (" +
-                                                  std::strerror(saved) + ")");
-  }
-  sockaddr_storage a{};
-  socklen_t size = sizeof a;
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &size);
-  const int bound = a.ss_family == AF_INET6 ? ntohs(reinterpret_cast<sockaddr_in6*>(&a)->sin6_port)
-                                            : ntohs(reinterpret_cast<sockaddr_in*>(&a)->sin_port);
-  m.listen_fds.push_back(fd);
   Device* device = which == CellDevice::gantry ? static_cast<Device*>(m.gantry.get())
                                                : static_cast<Device*>(m.head.get());
-  m.pending.push_back([&m, device, fd] {
-    m.listeners.emplace_back([&m, device, fd] { m.accept_loop(*device, fd); });
-  });
+  auto requests = std::make_unique<DeviceRequests>(m.mutex, *device);
+  drivers::ServerOptions options;
+  options.host = host;
+  options.port = port;
+  options.max_clients = kMaxClients;
+  auto server = drivers::TcpServer::bind(options, *requests);
+  if (!server) return tl::unexpected(server.error());
+  const int bound = (*server)->port();
+  m.servers.push_back({device, std::move(requests), std::move(*server)});
   return Endpoint{host, bound, "", 1};
 }
 
@@ -703,6 +642,7 @@ void Cell::start() {
   Impl& m = *impl_;
   m.write_state();  // the plate as delivered, before anyone heats it
   m.ticker = std::thread([&m] { m.run_ticker(); });
+  for (auto& served : m.servers) served.server->serve();
   for (auto& launch : m.pending) launch();
   m.pending.clear();
 }
@@ -718,11 +658,7 @@ void Cell::shutdown() {
   m.stopping = true;
   if (m.ticker.joinable()) m.ticker.join();
   for (auto& t : m.listeners) t.join();
-  {
-    std::lock_guard lock(m.connections_mutex);
-    for (auto& t : m.connections) t.join();
-  }
-  for (int fd : m.listen_fds) ::close(fd);
+  for (auto& served : m.servers) served.server->stop();
   for (modbus_t* ctx : m.serial_contexts) {
     modbus_close(ctx);
     modbus_free(ctx);

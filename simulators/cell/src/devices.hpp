@@ -49,7 +49,6 @@ struct LinkFaults {
   WallClock::time_point exception_until{};
   int exception_code = 0;
   int corrupt_left = 0;
-  int generation = 0;  ///< a change drops every open connection
 };
 
 class Device {
