@@ -1,9 +1,10 @@
 include(GoogleTest)
+# Process helpers for every test; scan helpers shared with bench/ (placements, outliers, hull
+# strips) where geometry is built.
+add_subdirectory(support)
 add_subdirectory(config)
 add_subdirectory(drivers)
 if(NOT HULLFORM_DRIVERS_ONLY)
-  # Scan helpers shared with bench/ (placements, outliers, hull strips).
-  add_subdirectory(support)
   add_subdirectory(geometry)
   add_subdirectory(forming)
   add_subdirectory(simulators)

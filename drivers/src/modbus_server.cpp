@@ -60,8 +60,7 @@ int bound_port(int fd) {
 
 // === ServerRequest
 
-ServerRequest::ServerRequest(modbus_t* ctx, std::uint8_t* adu, int length,
-                             const std::string& peer)
+ServerRequest::ServerRequest(modbus_t* ctx, std::uint8_t* adu, int length, const std::string& peer)
     : ctx_(ctx), adu_(adu), length_(length), header_(modbus_get_header_length(ctx)), peer_(peer) {}
 
 std::span<const std::uint8_t> ServerRequest::pdu() const {
@@ -132,15 +131,13 @@ struct TcpServer::Impl {
   void close(Connection& c);
 };
 
-Result<std::unique_ptr<TcpServer>> TcpServer::bind(ServerOptions options,
-                                                   RequestHandler& handler) {
+Result<std::unique_ptr<TcpServer>> TcpServer::bind(ServerOptions options, RequestHandler& handler) {
   auto impl = std::make_unique<Impl>(std::move(options), handler);
   const std::string& host = impl->options.host;
   const std::string where = host + ":" + std::to_string(impl->options.port);
   modbus_t* ctx = modbus_new_tcp_pi(host.c_str(), std::to_string(impl->options.port).c_str());
   if (ctx == nullptr) {
-    return make_error(ErrorCode::InvalidConfig,
-                      "host '" + host + "': " + errno_text(errno));
+    return make_error(ErrorCode::InvalidConfig, "host '" + host + "': " + errno_text(errno));
   }
   const int fd = modbus_tcp_pi_listen(ctx, 16);
   const int saved = errno;
@@ -312,8 +309,8 @@ void TcpServer::Impl::receive(Connection& c) {
     return;
   }
   if (got < 0 && (errno == EAGAIN || errno == EINTR)) return;
-  c.closing = (got == 0 || errno == ECONNRESET) ? std::string("closed by the client")
-                                                 : errno_text(errno);
+  c.closing =
+      (got == 0 || errno == ECONNRESET) ? std::string("closed by the client") : errno_text(errno);
   c.counted_dropped = true;
 }
 
@@ -411,7 +408,8 @@ void TcpServer::Impl::close(Connection& c) {
 
 // === ModbusServer
 
-ModbusServer::ModbusServer(RegisterMap map) : bank_(std::make_unique<RegisterBank>(std::move(map))) {}
+ModbusServer::ModbusServer(RegisterMap map)
+    : bank_(std::make_unique<RegisterBank>(std::move(map))) {}
 
 Result<std::unique_ptr<ModbusServer>> ModbusServer::start(RegisterMap map, ServerOptions options) {
   std::unique_ptr<ModbusServer> server(new ModbusServer(std::move(map)));

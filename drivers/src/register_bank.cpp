@@ -166,8 +166,7 @@ std::optional<int> RegisterBank::check(std::span<const std::uint8_t> pdu,
 const Register& RegisterBank::entry(std::string_view name) const {
   const auto it = by_name_.find(std::string(name));
   if (it == by_name_.end())
-    throw std::logic_error(map_.source + ": the server needs register '" + std::string(name) +
-                           "'");
+    throw std::logic_error(map_.source + ": the server needs register '" + std::string(name) + "'");
   return map_.registers[it->second];
 }
 
@@ -216,8 +215,8 @@ double RegisterBank::number(std::string_view name, int index) const {
   const std::uint16_t* base = table_words(r.table) + r.address + index * element;
   Register one = r;
   one.count = 1;
-  auto values = decode_numbers(
-      map_, one, std::span(base, static_cast<std::size_t>(element)), one.address);
+  auto values =
+      decode_numbers(map_, one, std::span(base, static_cast<std::size_t>(element)), one.address);
   if (!values) throw std::logic_error(values.error().message);
   return values->front();
 }
@@ -227,7 +226,7 @@ std::uint32_t RegisterBank::raw(std::string_view name) const {
   const std::uint16_t* w = table_words(r.table) + r.address;
   if (r.element_size() == 1) return w[0];
   return map_.word_order == WordOrder::big ? (std::uint32_t{w[0]} << 16) | w[1]
-                                                    : (std::uint32_t{w[1]} << 16) | w[0];
+                                           : (std::uint32_t{w[1]} << 16) | w[0];
 }
 
 void RegisterBank::set_raw(std::string_view name, std::uint32_t value) {

@@ -48,3 +48,10 @@ endif()
 # No peer needed: the scanner's drop folder, value quality, the link's bounded queue.
 hf_add_test(NAME drivers_local SRCS drop_folder_test.cpp link_queue_test.cpp
   DEPS hullform::drivers)
+# hullformd's PLC server (ModbusServer, laid out by plc.yaml) in process, against libmodbus
+# clients, mbpoll and Debian's pymodbus (/usr/bin/python3).
+hf_add_test(NAME drivers_modbus_server SRCS modbus_server_test.cpp
+  DEPS hullform::modbus_server hullform::process_support nlohmann_json::nlohmann_json)
+target_compile_definitions(test_drivers_modbus_server PRIVATE
+  HULLFORM_REGISTERS_DIR="${HULLFORM_REGISTERS_DIR}"
+  HULLFORM_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

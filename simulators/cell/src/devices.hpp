@@ -10,9 +10,9 @@
 #include <vector>
 
 #include "events.hpp"
+#include "hullform/drivers/register_bank.hpp"
 #include "hullform/forming/job.hpp"
 #include "hullform/plant/plant.hpp"
-#include "hullform/drivers/register_bank.hpp"
 #include "hullform/sim_cell/cell.hpp"
 
 namespace hullform::sim_cell {

@@ -139,7 +139,7 @@ class ModbusServer final : private RequestHandler {
 
   /// Closes every connection and the listening socket, joins.
   void stop();
-  [[nodiscard]] int port() const;             // as bound
+  [[nodiscard]] int port() const;              // as bound
   [[nodiscard]] std::string endpoint() const;  // "127.0.0.1:1503"
   /// Runs f(bank) under the bank's lock (the owner's reads and writes of its registers).
   template <typename F>

@@ -65,8 +65,7 @@ class RegisterBank {
   [[nodiscard]] bool bit(std::string_view name) const;
   void set_bit(std::string_view name, bool value);
   /// Registers [address, address + count) of a table, for records and CRCs.
-  [[nodiscard]] std::vector<std::uint16_t> block(Table table, int address,
-                                                 int count) const;
+  [[nodiscard]] std::vector<std::uint16_t> block(Table table, int address, int count) const;
   /// True when [address, address + count) of `table` overlaps entry `name`.
   [[nodiscard]] bool touches(std::string_view name, int address, int count) const;
 
