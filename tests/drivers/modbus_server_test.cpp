@@ -3,6 +3,8 @@
 // with_bank, broken frames, max_clients, stop(), and foreign peers (mbpoll, Debian's pymodbus)
 // as child processes.
 
+#include "hullform/drivers/modbus_server.hpp"
+
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <modbus/modbus.h>
@@ -18,7 +20,6 @@
 #include <thread>
 #include <vector>
 
-#include "hullform/drivers/modbus_server.hpp"
 #include "hullform/testing/process.hpp"
 
 namespace {
@@ -207,7 +208,8 @@ TEST_F(ModbusServerPlc, AnAddressOutsideEveryEntryGetsException02) {
   EXPECT_EQ(errno, EMBXILADD);
   EXPECT_EQ(modbus_write_register(plc.ctx(), 5, 1), -1);
   EXPECT_EQ(errno, EMBXILADD);
-  EXPECT_EQ(server_->counters().exceptions, 5U);
+  // Counted once the reply has gone out, so perhaps just after the client has it.
+  EXPECT_TRUE(wait_until([&] { return server_->counters().exceptions == 5; }, 2));
 }
 
 TEST_F(ModbusServerPlc, AWriteAtAnInputEntrysAddressGetsException02AndChangesNothing) {
@@ -275,7 +277,7 @@ TEST_F(ModbusServerPlc, OnWriteIsCalledOncePerWriteWithItsRange) {
   start[17] = 1;
   ASSERT_EQ(modbus_write_registers(plc.ctx(), reg("plate_id").address, 18, start.data()), 18);
   ASSERT_EQ(modbus_write_bit(plc.ctx(), reg("plate_present").address, 1), 1);
-  EXPECT_EQ(plc.holding(reg("command").address), 2);  // a read: no call
+  EXPECT_EQ(plc.holding(reg("command").address), 2);      // a read: no call
   EXPECT_EQ(modbus_write_register(plc.ctx(), 5, 1), -1);  // refused: no call
   // The server answers this connection's requests in order on one thread: once this read is
   // answered, every call for the writes before it has returned.
@@ -420,6 +422,8 @@ TEST_F(ModbusServerPlc, EndpointAndCountersSayWhatHappened) {
   ASSERT_TRUE(plc.connected());
   EXPECT_EQ(plc.holding(0), 0);
   EXPECT_EQ(plc.holding(2), -1);
+  // Counted once the reply has gone out, so perhaps just after the client has it.
+  ASSERT_TRUE(wait_until([&] { return server_->counters().exceptions == 1; }, 2));
   const auto c = server_->counters();
   EXPECT_EQ(c.connections, 1U);
   EXPECT_EQ(c.requests, 1U);
