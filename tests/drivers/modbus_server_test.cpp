@@ -13,6 +13,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <mutex>
@@ -56,7 +57,8 @@ class Client {
  public:
   explicit Client(int port, int timeout_ms = 1000)
       : ctx_(modbus_new_tcp_pi("127.0.0.1", std::to_string(port).c_str())) {
-    modbus_set_response_timeout(ctx_, 0, static_cast<std::uint32_t>(timeout_ms) * 1000);
+    modbus_set_response_timeout(ctx_, static_cast<std::uint32_t>(timeout_ms / 1000),
+                                static_cast<std::uint32_t>(timeout_ms % 1000) * 1000);
     connected_ = modbus_connect(ctx_) == 0;
   }
   ~Client() {
@@ -440,6 +442,110 @@ TEST_F(ModbusServerPlc, APortInUseIsUnavailableNamingHostAndPort) {
   EXPECT_EQ(second.error().code, hullform::ErrorCode::Unavailable);
   EXPECT_NE(second.error().message.find("127.0.0.1:" + std::to_string(port())), std::string::npos)
       << second.error().message;
+}
+
+// === The request hook (TcpServer), as the simulated devices use it
+
+// Answers from a bank; holds requests for holding address 1 for hold_ms, never answers
+// address 28, records connects and disconnects.
+class HookedBank final : public hullform::drivers::RequestHandler {
+ public:
+  explicit HookedBank(int hold_ms) : bank_(plc_map()), hold_ms_(hold_ms) {}
+  std::optional<std::chrono::milliseconds> hold(
+      const hullform::drivers::ServerRequest& request) override {
+    const auto pdu = request.pdu();
+    const int address = (pdu[1] << 8) | pdu[2];
+    if (address == 28) return std::nullopt;
+    if (address != 1) return std::chrono::milliseconds(0);
+    held_ = true;
+    return std::chrono::milliseconds(hold_ms_);
+  }
+  void answer(hullform::drivers::ServerRequest& request) override {
+    RequestRange range;
+    if (auto refused = bank_.check(request.pdu(), range)) {
+      request.reply_exception(*refused);
+    } else {
+      request.reply(bank_.mapping());
+    }
+  }
+  void connected(const std::string& peer) override {
+    std::lock_guard lock(mutex_);
+    log_.push_back("connected " + peer);
+  }
+  void disconnected(const std::string& peer, const std::string& reason) override {
+    std::lock_guard lock(mutex_);
+    log_.push_back("disconnected " + peer + " " + reason);
+  }
+  std::vector<std::string> log() {
+    std::lock_guard lock(mutex_);
+    return log_;
+  }
+  std::atomic<bool> held_{false};
+
+ private:
+  RegisterBank bank_;
+  int hold_ms_;
+  std::mutex mutex_;
+  std::vector<std::string> log_;
+};
+
+TEST(ModbusServerHook, AHeldRequestHoldsItsConnectionOnly) {
+  HookedBank hook(1000);
+  auto server = hullform::drivers::TcpServer::bind({}, hook);
+  ASSERT_TRUE(server) << server.error().message;
+  (*server)->serve();
+  const int port = (*server)->port();
+  std::atomic<bool> slow_answered{false};
+  int slow_value = -2;
+  std::thread slow([&] {
+    Client patient(port, 3000);
+    slow_value = patient.holding(1);
+    slow_answered = true;
+  });
+  ASSERT_TRUE(wait_until([&] { return hook.held_.load(); }, 2));
+  Client other(port, 500);
+  EXPECT_EQ(other.holding(0), 0);
+  EXPECT_FALSE(slow_answered.load());  // still held while the other was answered
+  slow.join();
+  EXPECT_EQ(slow_value, 0);  // and answered once the hold is over
+}
+
+TEST(ModbusServerHook, AnUnansweredRequestLeavesTheConnectionOpen) {
+  HookedBank hook(0);
+  auto server = hullform::drivers::TcpServer::bind({}, hook);
+  ASSERT_TRUE(server) << server.error().message;
+  (*server)->serve();
+  Client plc((*server)->port(), 200);
+  EXPECT_EQ(plc.holding(28), -1);
+  EXPECT_EQ(errno, ETIMEDOUT);
+  modbus_flush(plc.ctx());
+  EXPECT_EQ(plc.holding(0), 0);  // the same connection, answered again
+  EXPECT_EQ((*server)->counters().connections, 1U);
+}
+
+TEST(ModbusServerHook, DropConnectionsClosesTheOpenOnesWithTheReason) {
+  HookedBank hook(0);
+  auto server = hullform::drivers::TcpServer::bind({}, hook);
+  ASSERT_TRUE(server) << server.error().message;
+  (*server)->serve();
+  const int port = (*server)->port();
+  {
+    Client plc(port);
+    EXPECT_EQ(plc.holding(0), 0);
+    (*server)->drop_connections("dropped by a fault");
+    EXPECT_TRUE(wait_until([&] { return (*server)->counters().clients == 0; }, 2));
+    EXPECT_EQ(plc.holding(0), -1);
+  }
+  Client again(port);
+  EXPECT_EQ(again.holding(0), 0);  // a connection made after the drop is served
+  const auto log = hook.log();
+  ASSERT_GE(log.size(), 3U);
+  EXPECT_EQ(log[0].rfind("connected 127.0.0.1:", 0), 0U) << log[0];
+  EXPECT_NE(log[1].find(" dropped by a fault"), std::string::npos) << log[1];
+  EXPECT_EQ(log[1].rfind("disconnected 127.0.0.1:", 0), 0U) << log[1];
+  EXPECT_EQ(log[2].rfind("connected 127.0.0.1:", 0), 0U) << log[2];
+  (*server)->stop();
+  EXPECT_NE(hook.log().back().find(" shutdown"), std::string::npos) << hook.log().back();
 }
 
 // === Foreign peers
