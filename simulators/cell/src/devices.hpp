@@ -10,13 +10,15 @@
 #include <vector>
 
 #include "events.hpp"
+#include "hullform/drivers/register_bank.hpp"
 #include "hullform/forming/job.hpp"
 #include "hullform/plant/plant.hpp"
 #include "hullform/sim_cell/cell.hpp"
-#include "register_bank.hpp"
 
 namespace hullform::sim_cell {
 
+using drivers::RegisterBank;
+using drivers::RequestRange;
 using plant::Vec3;
 
 using WallClock = std::chrono::steady_clock;
@@ -47,7 +49,6 @@ struct LinkFaults {
   WallClock::time_point exception_until{};
   int exception_code = 0;
   int corrupt_left = 0;
-  int generation = 0;  ///< a change drops every open connection
 };
 
 class Device {
