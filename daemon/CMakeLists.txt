@@ -20,3 +20,5 @@ find_package(CLI11 2.1 CONFIG REQUIRED)
 add_executable(hullformctl hullformctl/main.cpp)
 target_link_libraries(hullformctl PRIVATE hullform::daemon CLI11::CLI11)
 hf_project_options(hullformctl)
+
+add_subdirectory(hullformd)

@@ -3,10 +3,12 @@
 // prints why (the state, or the permission) and exits 1.
 
 #include <CLI/CLI.hpp>
+#include <chrono>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "hullform/daemon/control_server.hpp"
@@ -43,6 +45,89 @@ struct Request {
   std::string command;
   nlohmann::json args = nlohmann::json::object();
 };
+
+bool is_active(const std::string& state) {
+  return state == "Starting" || state == "Execute" || state == "Completing" || state == "Holding" ||
+         state == "Held" || state == "Unholding" || state == "Resetting";
+}
+
+std::string number_text(const nlohmann::json& value, const char* format) {
+  if (!value.is_number()) return "-";
+  char text[32];
+  std::snprintf(text, sizeof text, format, value.get<double>());
+  return text;
+}
+
+// One line an iteration, from the daemon's report of the cycle (its row.json per iteration).
+void print_iteration(const nlohmann::json& it) {
+  const nlohmann::json& row = it.contains("row") ? it["row"] : it;
+  std::printf("  %4d  %9s  %8s  %7s  %6s  %8s  %s\n", it.value("iteration", 0),
+              number_text(it["max_mm"], "%.2f").c_str(), number_text(it["rms_mm"], "%.2f").c_str(),
+              row.value("within_tolerance", false) ? "yes" : "no",
+              number_text(row.value("passes", nlohmann::json()), "%.0f").c_str(),
+              number_text(row.value("heating_min", nlohmann::json()), "%.1f").c_str(),
+              row.value("turn_over", false) ? "turn over" : "");
+  std::fflush(stdout);
+}
+
+// `hullformctl watch`: polls the daemon twice a second and prints what changed.
+int watch_cycle(const std::string& socket, bool until_end, double timeout_s, int timeout_ms) {
+  using Clock = std::chrono::steady_clock;
+  const auto started = Clock::now();
+  std::string last_line;
+  std::size_t iterations_shown = 0;
+  std::optional<long long> shown_cycle;
+  bool seen_active = false;
+  for (;;) {
+    auto status = hullform::daemon::control_request(socket, "status", {}, timeout_ms);
+    if (!status) {
+      std::fprintf(stderr, "hullformctl watch: %s\n", status.error().message.c_str());
+      return kExitRefused;
+    }
+    const std::string state = status->value("state", "");
+    const std::string phase = status->value("phase", "");
+    const std::string line = state + (phase.empty() ? "" : " / " + phase);
+    if (line != last_line) {
+      std::printf("%s\n", line.c_str());
+      last_line = line;
+    }
+    seen_active = seen_active || is_active(state);
+    const auto& cycle = (*status)["cycle_id"];
+    if (cycle.is_number_integer()) {
+      if (shown_cycle != cycle.get<long long>()) {
+        shown_cycle = cycle.get<long long>();
+        iterations_shown = 0;
+        std::printf(
+            "cycle %lld, plate %s\n  iter     max_mm    rms_mm   within  passes  heat_min\n",
+            *shown_cycle, status->value("plate_id", "").c_str());
+      }
+      auto report = hullform::daemon::control_request(
+          socket, "report", {{"cycle", std::to_string(*shown_cycle)}}, timeout_ms);
+      if (report && (*report)["iterations"].is_array()) {
+        const auto& rows = (*report)["iterations"];
+        for (; iterations_shown < rows.size(); ++iterations_shown)
+          print_iteration(rows[iterations_shown]);
+      }
+    }
+    const bool ended = seen_active && !is_active(state);
+    if (until_end && (ended || state == "Held")) {
+      const auto reason = (*status)["stop_reason"];
+      std::printf("%s%s%s\n", state.c_str(), reason.is_string() ? ": " : "",
+                  reason.is_string() ? reason.get<std::string>().c_str() : "");
+      for (const auto& alarm : (*status)["alarms"])
+        std::printf("alarm: %s\n", alarm.get<std::string>().c_str());
+      return state == "Complete" && status->value("within_tolerance", false) ? kExitOk
+                                                                             : kExitRefused;
+    }
+    if (!until_end && !is_active(state) && seen_active) return kExitOk;
+    if (timeout_s > 0 &&
+        std::chrono::duration<double>(Clock::now() - started).count() > timeout_s) {
+      std::fprintf(stderr, "hullformctl watch: no end after %.0f s\n", timeout_s);
+      return kExitRefused;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  }
+}
 
 }  // namespace
 
@@ -102,11 +187,23 @@ int main(int argc, char** argv) {
     request.args = {{"cycle", cycle}};
   });
 
+  bool until_end = false;
+  double watch_timeout_s = 0;
+  auto* watch = app.add_subcommand(
+      "watch", "follow the cycle: its states and phases, and each iteration's figures as it comes");
+  watch->add_flag("--until-end", until_end,
+                  "wait for a cycle to run and end (exit 0 when it ends within tolerance)");
+  watch->add_option("--timeout-s", watch_timeout_s, "give up after this long (0: never)")
+      ->check(CLI::NonNegativeNumber);
+  watch->callback([&] { request.command = "watch"; });
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& error) {
     return app.exit(error) == 0 ? kExitOk : kExitUsage;
   }
+  if (request.command == "watch")
+    return watch_cycle(socket, until_end, watch_timeout_s, timeout_ms);
 
   const auto answer =
       hullform::daemon::control_request(socket, request.command, request.args, timeout_ms);
