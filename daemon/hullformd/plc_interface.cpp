@@ -11,16 +11,42 @@ namespace {
 
 // The map must hold every register hullformd reads or writes: a map without one is refused at
 // start, never found missing mid-cycle.
-constexpr const char* kRegisters[] = {
-    "plc_heartbeat",     "unit_mode",       "plate_id",          "command",
-    "command_seq",       "turn_over_done",  "device_name",       "map_version",
-    "software_version",  "host_heartbeat",  "command_ack_seq",   "command_result",
-    "command_reason",    "state",           "phase",             "status_word",
-    "alarm_word",        "alarm_first_out", "stop_reason",       "iteration",
-    "max_iterations",    "last_max_mm",     "last_rms_mm",       "cycle_id",
-    "job_id",            "pass_index",      "pass_count",        "pass_fraction",
-    "turn_over_request", "active_plate_id", "heater_permission", "estop_ok",
-    "plate_present",     "cycle_active",    "heating_active",    "alarm_active"};
+constexpr const char* kRegisters[] = {"plc_heartbeat",
+                                      "unit_mode",
+                                      "plate_id",
+                                      "command",
+                                      "command_seq",
+                                      "turn_over_done",
+                                      "device_name",
+                                      "map_version",
+                                      "software_version",
+                                      "host_heartbeat",
+                                      "command_ack_seq",
+                                      "command_result",
+                                      "command_reason",
+                                      "state",
+                                      "phase",
+                                      "status_word",
+                                      "alarm_word",
+                                      "alarm_first_out",
+                                      "stop_reason",
+                                      "iteration",
+                                      "max_iterations",
+                                      "last_max_mm",
+                                      "last_rms_mm",
+                                      "cycle_id",
+                                      "job_id",
+                                      "pass_index",
+                                      "pass_count",
+                                      "pass_fraction",
+                                      "turn_over_request",
+                                      "active_plate_id",
+                                      "heater_permission",
+                                      "estop_ok",
+                                      "plate_present",
+                                      "cycle_active",
+                                      "heating_active",
+                                      "alarm_active"};
 
 double finite_or_zero(double value) { return std::isfinite(value) ? value : 0.0; }
 

@@ -1,11 +1,10 @@
 #include "service.hpp"
 
-#include <spdlog/spdlog.h>
-
-#include <boost/asio/post.hpp>
 #include <signal.h>
+#include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <boost/asio/post.hpp>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -171,8 +170,7 @@ Service::~Service() {
 }
 
 double Service::now_unix_s() const {
-  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch())
-      .count();
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
 
 template <typename T>
@@ -230,8 +228,8 @@ Result<void> Service::open() {
     device->map = std::move(*map);
     device->unit = (*configured)->unit;
     device->link = std::make_unique<drivers::Link>(io_, drivers::link_options(**configured));
-    if (auto beat = drivers::attach_heartbeat(*device->link, device->map, device->unit,
-                                              kHeartbeatPeriod);
+    if (auto beat =
+            drivers::attach_heartbeat(*device->link, device->map, device->unit, kHeartbeatPeriod);
         !beat)
       return tl::unexpected(beat.error());
   }
@@ -271,8 +269,7 @@ Result<json> Service::on_control(const std::string& command_name, const json& ar
   }
 }
 
-Result<json> Service::control(const std::string& command_name, const json& args,
-                              const Peer& peer) {
+Result<json> Service::control(const std::string& command_name, const json& args, const Peer& peer) {
   if (command_name == "status") return status();
   if (command_name == "history") return history(args);
   if (command_name == "report") return report(args);
@@ -298,16 +295,17 @@ std::optional<Refusal> Service::command(Command cmd, Source source, const json& 
   if (cmd == Command::Reset || cmd == Command::Clear) {
     if (plc_ && plc_ever_seen_ && !plc_in_.estop_ok)
       return Refusal{kReasonInterlock, "the e-stop chain is open: close it before a reset"};
-    if (plc_ && !plc_fresh())
-      return Refusal{kReasonInterlock, "the PLC's heartbeat is not fresh"};
+    if (plc_ && !plc_fresh()) return Refusal{kReasonInterlock, "the PLC's heartbeat is not fresh"};
   }
-  if (cmd == Command::Stop) stop_requested_ = source == Source::Plc ? plc_stop()
-                                                                    : stop_cause(cycle::StopReason::OperatorStop);
+  if (cmd == Command::Stop)
+    stop_requested_ =
+        source == Source::Plc ? plc_stop() : stop_cause(cycle::StopReason::OperatorStop);
   if (cmd == Command::Abort)
     stop_requested_ = alarm_or_abort(source == Source::Plc ? "by the PLC" : "by the operator");
   auto moved = machine_.apply(cmd);
   if (!moved) return Refusal{kReasonState, moved.error().message};
-  event("command", {{"command", name(cmd)}, {"source", source == Source::Plc ? "plc" : "operator"}});
+  event("command",
+        {{"command", name(cmd)}, {"source", source == Source::Plc ? "plc" : "operator"}});
   enter(*moved);
   return std::nullopt;
 }
@@ -353,7 +351,8 @@ std::optional<Refusal> Service::resume() {
                    "the heating head has not been reached yet to settle the interrupted passes"};
   if (!gantry_.live || !head_.live) return Refusal{kReasonDevice, "a device does not answer"};
   auto record = store_->cycle(*interrupted_cycle_);
-  if (!record || !*record) return Refusal{kReasonState, "the interrupted cycle is not in the store"};
+  if (!record || !*record)
+    return Refusal{kReasonState, "the interrupted cycle is not in the store"};
   pending_start_ = {{"plate_id", (*record)->plate_id},
                     {"design", (*record)->design},
                     {"thickness_mm", (*record)->thickness_mm},
@@ -425,7 +424,8 @@ void Service::starting(json args, bool resuming) {
     return std::make_shared<cycle::PreparedPlate>(std::move(*plate));
   };
   on_worker<std::shared_ptr<cycle::PreparedPlate>>(
-      prepared, guarded([this, args, resuming](Result<std::shared_ptr<cycle::PreparedPlate>> plate) {
+      prepared,
+      guarded([this, args, resuming](Result<std::shared_ptr<cycle::PreparedPlate>> plate) {
         if (!plate) {
           latch(Alarm::PlanningFailed, "preparing the design: " + plate.error().message);
           stop_requested_ = alarm_or_abort("the design could not be prepared");
@@ -464,8 +464,7 @@ void Service::starting(json args, bool resuming) {
           if (auto model = io::read_process_model(run.dir / "model.yaml")) run.state.model = *model;
           auto iterations = store_->iterations(run.cycle_id);
           if (iterations) {
-            for (const auto& it : *iterations)
-              run.history.push_back({it.max_mm, it.rms_mm, 0});
+            for (const auto& it : *iterations) run.history.push_back({it.max_mm, it.rms_mm, 0});
           }
           interrupted_cycle_.reset();
         }
@@ -505,14 +504,13 @@ void Service::begin_iteration() {
   publish();
   spdlog::info("cycle {} iteration {}: scanning", run_->cycle_id, run_->state.iteration);
   const config::ScanConfig& s = cell_.scan;
-  const drivers::ScanArea area{s.area_mm[0],         s.area_mm[1],        s.area_mm[2],
-                               s.area_mm[3],         s.line_spacing_mm,   s.point_spacing_mm};
+  const drivers::ScanArea area{s.area_mm[0], s.area_mm[1],      s.area_mm[2],
+                               s.area_mm[3], s.line_spacing_mm, s.point_spacing_mm};
   on_device<drivers::ScanResult>(
       gantry_,
-      [area, timeout = std::chrono::duration_cast<std::chrono::milliseconds>(
-                 options_.scan_timeout)](drivers::DeviceIo& io) {
-        return drivers::gantry_scan(io, area, timeout);
-      },
+      [area,
+       timeout = std::chrono::duration_cast<std::chrono::milliseconds>(options_.scan_timeout)](
+          drivers::DeviceIo& io) { return drivers::gantry_scan(io, area, timeout); },
       guarded([this](Result<drivers::ScanResult> scan) { after_scan(std::move(scan)); }));
 }
 
@@ -638,8 +636,8 @@ void Service::plan_and_upload() {
                *job_id, run_->pass_count, job.heating_time_s() / 60.0);
   on_device<bool>(
       head_,
-      [job = std::move(*head_job), timeout = options_.command_timeout](drivers::DeviceIo& io)
-          -> Result<bool> {
+      [job = std::move(*head_job),
+       timeout = options_.command_timeout](drivers::DeviceIo& io) -> Result<bool> {
         if (auto r = drivers::head_upload(io, job, timeout); !r) return tl::unexpected(r.error());
         return true;
       },
@@ -720,8 +718,9 @@ void Service::poll_pass() {
   flow_timer_.expires_after(options_.head_poll);
   flow_timer_.async_wait(guarded([this](const boost::system::error_code& ec) {
     if (ec) return;
-    on_device<HeadReading>(head_, read_head,
-                           guarded([this](Result<HeadReading> r) { on_pass_progress(std::move(r)); }));
+    on_device<HeadReading>(head_, read_head, guarded([this](Result<HeadReading> r) {
+                             on_pass_progress(std::move(r));
+                           }));
   }));
 }
 
@@ -739,7 +738,7 @@ void Service::on_pass_progress(Result<HeadReading> reading) {
       (reading->command_result == kHeadRefused || reading->command_result == kHeadFailed) &&
       !(ours && p.heater_on)) {
     settle_pass([this, why = reading->reason_text] {
-      latch(why.find("e-stop") != std::string::npos ? Alarm::Estop
+      latch(why.find("e-stop") != std::string::npos       ? Alarm::Estop
             : why.find("permission") != std::string::npos ? Alarm::PermissionLostDuringPass
                                                           : Alarm::HeadAlarm,
             "pass " + std::to_string(run_->pass) + ": " + why);
@@ -826,8 +825,8 @@ void Service::wait_turn_over(Clock::time_point deadline) {
     return;
   }
   if (Clock::now() > deadline) {
-    latch(Alarm::TurnOverTimedOut, "the crane did not confirm turn-over " +
-                                       std::to_string(turn_over_request_));
+    latch(Alarm::TurnOverTimedOut,
+          "the crane did not confirm turn-over " + std::to_string(turn_over_request_));
     enter(*machine_.apply(Command::Hold));
     return;
   }
@@ -863,46 +862,48 @@ void Service::holding() {
   phase_ = Phase::None;
   const bool heating = run_ && run_->heating;
   heater_off(false, guarded([this, heating] {
-    auto held = [this] {
-      if (machine_.state() == State::Holding) complete_acting();
-    };
-    if (heating) {
-      settle_pass(held);
-    } else {
-      held();
-    }
-  }));
+               auto held = [this] {
+                 if (machine_.state() == State::Holding) complete_acting();
+               };
+               if (heating) {
+                 settle_pass(held);
+               } else {
+                 held();
+               }
+             }));
 }
 
 void Service::stopping(StopCause cause) {
   ++flow_;
   phase_ = Phase::None;
-  heater_off(false, guarded([this, cause] {
-    settle_pass([this, cause] {
-      if (run_) {
-        if (auto ended = store_->end_cycle(run_->cycle_id, cause.text, now_unix_s()); !ended)
-          spdlog::warn("{}", ended.error().message);
-        event("cycle_ended", {{"cycle_id", run_->cycle_id}, {"stop_reason", cause.text}});
-        run_.reset();
-      } else if (interrupted_cycle_) {
-        // A stop in Idle ends the interrupted cycle: the operator decided not to resume it.
-        if (auto ended = store_->end_cycle(*interrupted_cycle_, cause.text, now_unix_s()); !ended)
-          spdlog::warn("{}", ended.error().message);
-        interrupted_cycle_.reset();
-      }
-      last_stop_ = cause;
-      stop_requested_.reset();
-      on_device<drivers::CommandOutcome>(
-          gantry_,
-          [timeout = options_.command_timeout](drivers::DeviceIo& io) {
-            return drivers::run_command(io, "park", {}, timeout);
-          },
-          [this](Result<drivers::CommandOutcome> parked) {
-            if (!parked) spdlog::warn("park: {}", parked.error().message);
-            if (machine_.state() == State::Stopping) complete_acting();
-          });
-    });
-  }));
+  heater_off(
+      false, guarded([this, cause] {
+        settle_pass([this, cause] {
+          if (run_) {
+            if (auto ended = store_->end_cycle(run_->cycle_id, cause.text, now_unix_s()); !ended)
+              spdlog::warn("{}", ended.error().message);
+            event("cycle_ended", {{"cycle_id", run_->cycle_id}, {"stop_reason", cause.text}});
+            run_.reset();
+          } else if (interrupted_cycle_) {
+            // A stop in Idle ends the interrupted cycle: the operator decided not to resume it.
+            if (auto ended = store_->end_cycle(*interrupted_cycle_, cause.text, now_unix_s());
+                !ended)
+              spdlog::warn("{}", ended.error().message);
+            interrupted_cycle_.reset();
+          }
+          last_stop_ = cause;
+          stop_requested_.reset();
+          on_device<drivers::CommandOutcome>(
+              gantry_,
+              [timeout = options_.command_timeout](drivers::DeviceIo& io) {
+                return drivers::run_command(io, "park", {}, timeout);
+              },
+              [this](Result<drivers::CommandOutcome> parked) {
+                if (!parked) spdlog::warn("park: {}", parked.error().message);
+                if (machine_.state() == State::Stopping) complete_acting();
+              });
+        });
+      }));
 }
 
 void Service::aborting(StopCause cause) {
@@ -1051,8 +1052,8 @@ void Service::check_interlocks() {
   }
   if (!running) return;
   if (plc_ && plc_ever_seen_ && !plc_fresh()) {
-    latch(Alarm::PlcHeartbeatLost, "no change for " +
-                                       std::to_string(cell_.plc->heartbeat_timeout_ms) + " ms");
+    latch(Alarm::PlcHeartbeatLost,
+          "no change for " + std::to_string(cell_.plc->heartbeat_timeout_ms) + " ms");
     enter(*machine_.apply(Command::Hold));
     return;
   }

@@ -111,8 +111,8 @@ class Service {
     drivers::RegisterMap map;
     int unit = 1;
     std::unique_ptr<drivers::Link> link;
-    bool live = false;         ///< the last poll was answered
-    int failures = 0;          ///< polls failed in a row
+    bool live = false;  ///< the last poll was answered
+    int failures = 0;   ///< polls failed in a row
     bool poll_in_flight = false;
   };
 
@@ -131,8 +131,8 @@ class Service {
     int pass_count = 0;
     int pass = 0;
     double pass_fraction = 0;
-    bool heating = false;          ///< a pass of ours may be running on the head
-    bool job_complete = false;     ///< every pass of the job done
+    bool heating = false;       ///< a pass of ours may be running on the head
+    bool job_complete = false;  ///< every pass of the job done
     std::optional<drivers::Command> start_command;
     bool pass_seen_running = false;
   };

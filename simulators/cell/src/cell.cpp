@@ -440,6 +440,9 @@ void Cell::Impl::serve_serial(Device& device, modbus_t* ctx, std::string path) {
   }
 }
 
+// plc.yaml's unit_mode code for production.
+constexpr std::uint16_t kUnitModeProduction = 1;
+
 // One connection to hullformd's PLC server, until it fails or the cell stops. True when it
 // ended because the cell stops.
 bool Cell::Impl::plc_session(modbus_t* ctx) {
@@ -455,6 +458,7 @@ bool Cell::Impl::plc_session(modbus_t* ctx) {
   const auto* command = reg("command");
   const auto* command_seq = reg("command_seq");
   const auto* plate_id = reg("plate_id");
+  const auto* unit_mode = reg("unit_mode");
   std::uint16_t beat = 0, seq = 0, last_host = 0;
   auto last_host_change = WallClock::now();
   bool host_fresh = false;
@@ -490,6 +494,8 @@ bool Cell::Impl::plc_session(modbus_t* ctx) {
     }
     if (modbus_write_bit(ctx, permission->address, allow ? 1 : 0) != 1) return false;
     if (modbus_write_bit(ctx, estop_ok->address, 1) != 1) return false;
+    // The PLC's mode switch stands at production: hullformd runs cycles in no other mode.
+    if (modbus_write_register(ctx, unit_mode->address, kUnitModeProduction) != 1) return false;
     if (modbus_write_bit(ctx, plate_present->address, 1) != 1) return false;
     // The script.
     double sim_s = 0;
@@ -563,9 +569,9 @@ void Cell::Impl::plc_loop() {
 }
 
 Result<void> Cell::run_plc(PlcOptions options) {
-  for (const char* name :
-       {"plc_heartbeat", "host_heartbeat", "turn_over_request", "turn_over_done",
-        "heater_permission", "estop_ok", "plate_present", "command", "command_seq", "plate_id"}) {
+  for (const char* name : {"plc_heartbeat", "host_heartbeat", "turn_over_request", "turn_over_done",
+                           "heater_permission", "estop_ok", "plate_present", "command",
+                           "command_seq", "plate_id", "unit_mode"}) {
     if (auto r = options.map.get(name); !r) return tl::unexpected(r.error());
   }
   Impl& m = *impl_;
