@@ -101,12 +101,23 @@ int watch_cycle(const std::string& socket, bool until_end, double timeout_s, int
             "cycle %lld, plate %s\n  iter     max_mm    rms_mm   within  passes  heat_min\n",
             *shown_cycle, status->value("plate_id", "").c_str());
       }
-      auto report = hullform::daemon::control_request(
-          socket, "report", {{"cycle", std::to_string(*shown_cycle)}}, timeout_ms);
-      if (report && (*report)["iterations"].is_array()) {
+      // An iteration's row is written beside the store's record a moment later: wait for it,
+      // a few seconds at most once the cycle has ended.
+      const bool ending = seen_active && !is_active(state);
+      for (int attempt = 0; attempt < (ending ? 20 : 1); ++attempt) {
+        auto report = hullform::daemon::control_request(
+            socket, "report", {{"cycle", std::to_string(*shown_cycle)}}, timeout_ms);
+        if (!report || !(*report)["iterations"].is_array()) break;
         const auto& rows = (*report)["iterations"];
-        for (; iterations_shown < rows.size(); ++iterations_shown)
+        for (; iterations_shown < rows.size() && rows[iterations_shown].contains("row");
+             ++iterations_shown)
           print_iteration(rows[iterations_shown]);
+        if (iterations_shown == rows.size()) break;
+        if (ending && attempt == 19) {
+          for (; iterations_shown < rows.size(); ++iterations_shown)
+            print_iteration(rows[iterations_shown]);
+        }
+        if (ending) std::this_thread::sleep_for(std::chrono::milliseconds(250));
       }
     }
     const bool ended = seen_active && !is_active(state);
