@@ -11,7 +11,7 @@ scanner:
   noise_mm: 0.5
   spacing_mm: 10
 placement:
-  x_mm: -1200
+  x_mm: 1500
   y_mm: 400
   yaw_deg: -40
 max_iterations: 5

@@ -52,6 +52,12 @@ bool cycle_active(State s) {
          s == State::Holding || s == State::Held || s == State::Unholding;
 }
 
+// A map's label ("idle, no job") begins with `word`.
+bool starts_with_word(std::string_view label, std::string_view word) {
+  return label.substr(0, word.size()) == word &&
+         (label.size() == word.size() || label[word.size()] == ',' || label[word.size()] == ' ');
+}
+
 // The head's progress and state, read in as few requests as the map allows.
 Result<HeadReading> read_head(drivers::DeviceIo& io) {
   auto p = io.numbers_of({"state", "alarm_word", "command_ack_seq", "command_result",
@@ -376,7 +382,7 @@ void Service::enter(State state) {
       holding();
       break;
     case State::Unholding:
-      complete_acting();
+      unholding();
       break;
     case State::Stopping:
       stopping(stop_requested_.value_or(stop_cause(cycle::StopReason::OperatorStop)));
@@ -508,9 +514,17 @@ void Service::begin_iteration() {
                                s.area_mm[3], s.line_spacing_mm, s.point_spacing_mm};
   on_device<drivers::ScanResult>(
       gantry_,
-      [area,
-       timeout = std::chrono::duration_cast<std::chrono::milliseconds>(options_.scan_timeout)](
-          drivers::DeviceIo& io) { return drivers::gantry_scan(io, area, timeout); },
+      [area, timeout = std::chrono::duration_cast<std::chrono::milliseconds>(options_.scan_timeout),
+       home_timeout =
+           options_.command_timeout](drivers::DeviceIo& io) -> Result<drivers::ScanResult> {
+        // A gantry that lost its reference (a power cycle) is homed again before it scans.
+        auto homed = io.bit("homed");
+        if (!homed) return tl::unexpected(homed.error());
+        if (!*homed) {
+          if (auto h = drivers::gantry_home(io, home_timeout); !h) return tl::unexpected(h.error());
+        }
+        return drivers::gantry_scan(io, area, timeout);
+      },
       guarded([this](Result<drivers::ScanResult> scan) { after_scan(std::move(scan)); }));
 }
 
@@ -774,12 +788,14 @@ void Service::on_pass_progress(Result<HeadReading> reading) {
   // The head forgot the job (a power cycle, a reset by someone else): whatever it heated of
   // the pass is unknown to it now, so the pass is settled as the head reports it, and held.
   const bool job_lost =
-      !ours && !p.heater_on && (reading->command_ack_seq == seq || reading->state == "idle");
+      !ours && !p.heater_on &&
+      (reading->command_ack_seq == seq || starts_with_word(reading->state, "idle"));
   if (job_lost || (ours && p.interrupted_pass == run_->pass && !p.heater_on)) {
     settle_pass([this, state = reading->state] {
-      latch(state == "e-stop" ? Alarm::Estop : Alarm::HeadAlarm,
+      const bool estop = starts_with_word(state, "e-stop");
+      latch(estop ? Alarm::Estop : Alarm::HeadAlarm,
             "pass " + std::to_string(run_->pass) + " stopped part-way (head " + state + ")");
-      if (state == "e-stop") {
+      if (estop) {
         stop_requested_ = alarm_or_abort("e-stop");
         enter(machine_.abort_on_fault());
       } else {
@@ -924,25 +940,44 @@ void Service::aborting(StopCause cause) {
   });
 }
 
+void Service::unholding() {
+  // The operator decided to go on: the devices' latched alarms whose cause is gone (a lost
+  // heartbeat while a link was down) are reset, so the rescan can run; hullformd's own alarms
+  // stay latched until a Reset, as plc.yaml says.
+  // A pass left unsettled by the hold (the head did not answer then) is settled first, from the
+  // head's own progress.
+  settle_pass([this] {
+    reset_devices([this] {
+      if (machine_.state() == State::Unholding) complete_acting();
+    });
+  });
+}
+
 void Service::resetting() {
   alarm_word_ = 0;
   alarm_first_out_ = 0;
   alarm_texts_.clear();
+  reset_devices([this] {
+    if (machine_.state() == State::Resetting) complete_acting();
+  });
+}
+
+void Service::reset_devices(std::function<void()> then) {
   on_device<drivers::CommandOutcome>(
       head_,
       [timeout = options_.command_timeout](drivers::DeviceIo& io) {
         return drivers::run_command(io, "reset", {}, timeout);
       },
-      [this](Result<drivers::CommandOutcome> reset) {
+      [this, then = std::move(then)](Result<drivers::CommandOutcome> reset) {
         if (!reset) spdlog::warn("head reset: {}", reset.error().message);
         on_device<drivers::CommandOutcome>(
             gantry_,
             [timeout = options_.command_timeout](drivers::DeviceIo& io) {
               return drivers::run_command(io, "reset", {}, timeout);
             },
-            [this](Result<drivers::CommandOutcome> gantry_reset) {
+            [then](Result<drivers::CommandOutcome> gantry_reset) {
               if (!gantry_reset) spdlog::warn("gantry reset: {}", gantry_reset.error().message);
-              if (machine_.state() == State::Resetting) complete_acting();
+              then();
             });
       });
 }
@@ -1044,8 +1079,9 @@ void Service::check_interlocks() {
       return;
     }
   }
-  if (head_estop_ && cycle_active(s)) {
-    latch(Alarm::Estop, "the heating head reports e-stop");
+  if ((head_estop_ || gantry_estop_) && cycle_active(s)) {
+    latch(Alarm::Estop,
+          head_estop_ ? "the heating head reports e-stop" : "the gantry reports e-stop");
     stop_requested_ = alarm_or_abort("e-stop");
     enter(machine_.abort_on_fault());
     return;
@@ -1123,7 +1159,7 @@ void Service::poll_devices() {
       if (!r) return;
       head_reading_ = *r;
       // The e-stop chain as the head sees it: open now, or opened since the last reset.
-      head_estop_ = r->state == "e-stop" || (r->alarm_word & 1u) != 0;
+      head_estop_ = starts_with_word(r->state, "e-stop") || (r->alarm_word & 1u) != 0;
       if (!reconciled_) {
         auto settled = reconcile(*store_, r->progress, now_unix_s());
         if (settled) {
@@ -1148,6 +1184,8 @@ void Service::poll_devices() {
         gantry_, [](drivers::DeviceIo& io) { return io.number("alarm_word"); },
         [this, record](Result<double> r) {
           record(gantry_, r.has_value(), r ? "" : r.error().message);
+          // Bit 0 of the gantry's alarm_word: its e-stop chain opened since its last reset.
+          if (r) gantry_estop_ = (static_cast<unsigned>(*r) & 1u) != 0;
         });
   }
   auto timer = std::make_shared<boost::asio::steady_timer>(io_, kMonitorPeriod);

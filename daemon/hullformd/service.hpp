@@ -166,7 +166,9 @@ class Service {
   void holding();
   void stopping(StopCause cause);
   void aborting(StopCause cause);
+  void unholding();
   void resetting();
+  void reset_devices(std::function<void()> then);
   void clearing();
 
   // --- the head: heater off, and settling our pass from its own progress
@@ -243,6 +245,7 @@ class Service {
   bool reconciled_ = false;
   nlohmann::json pending_start_;
   bool head_estop_ = false;
+  bool gantry_estop_ = false;
   bool shutting_down_ = false;
 };
 

@@ -252,12 +252,22 @@ Result<CommandOutcome> wait_command(DeviceIo& io, std::uint16_t seq,
   const auto reason_reg = *io.map().get("command_reason");
   const auto until = SteadyClock::now() + timeout;
   std::optional<Error> last;
+  bool echoed = false;  // the device has shown this command's number
   while (SteadyClock::now() < until) {
     auto r = io.numbers_of({"command_ack_seq", "command_result", "command_reason"});
     if (!r) {
       if (!retryable(r.error())) return tl::unexpected(r.error());
       last = r.error();
-    } else if (static_cast<std::uint16_t>(r->at("command_ack_seq").front()) == seq) {
+    } else if (const auto ack = static_cast<std::uint16_t>(r->at("command_ack_seq").front());
+               echoed && ack != seq) {
+      // Only a device that lost its memory (a power cycle) goes back on a number it echoed:
+      // the command will never end, so waiting on is pointless.
+      return make_error(ErrorCode::DeviceFault,
+                        io.where() + ": command " + std::to_string(seq) +
+                            " was forgotten by the device (its echo went back to " +
+                            std::to_string(ack) + ": a power cycle?)");
+    } else if (ack == seq) {
+      echoed = true;
       const int result = static_cast<int>(r->at("command_result").front());
       if (result != *busy) {
         CommandOutcome out;
