@@ -127,13 +127,13 @@ registers:
     address: 17
     type: u16
     access: r
-    description: "Latched alarms, cleared only by Reset (or Clear after an Abort) once the cause is gone. Bits: 0 = e-stop; 1 = plc heartbeat lost; 2 = gantry link lost; 3 = heating head link lost; 4 = gantry alarm; 5 = heating head alarm; 6 = heater permission lost during a pass; 7 = plate missing; 8 = scan failed; 9 = planning failed; 10 = turn-over timed out."
+    description: "Latched alarms, cleared only by Reset (or Clear after an Abort) once the cause is gone. Bits: 0 = e-stop; 1 = plc heartbeat lost; 2 = gantry link lost; 3 = heating head link lost; 4 = gantry alarm; 5 = heating head alarm; 6 = heater permission lost during a pass; 7 = plate missing; 8 = scan failed; 9 = planning failed; 10 = turn-over timed out; 11 = compare ambiguous (an operator must confirm the placement)."
   - name: alarm_first_out
     table: input
     address: 18
     type: u16
     access: r
-    description: "First alarm latched since the last Reset, as its bit number + 1. Codes: 0 = none; 1 = e-stop; 2 = plc heartbeat lost; 3 = gantry link lost; 4 = heating head link lost; 5 = gantry alarm; 6 = heating head alarm; 7 = heater permission lost during a pass; 8 = plate missing; 9 = scan failed; 10 = planning failed; 11 = turn-over timed out."
+    description: "First alarm latched since the last Reset, as its bit number + 1. Codes: 0 = none; 1 = e-stop; 2 = plc heartbeat lost; 3 = gantry link lost; 4 = heating head link lost; 5 = gantry alarm; 6 = heating head alarm; 7 = heater permission lost during a pass; 8 = plate missing; 9 = scan failed; 10 = planning failed; 11 = turn-over timed out; 12 = compare ambiguous."
   - name: stop_reason
     table: input
     address: 19

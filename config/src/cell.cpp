@@ -42,7 +42,7 @@ const std::vector<Section>& schema() {
         {"plc", {"listen_host", "listen_port", "map", "heartbeat_timeout_ms"}},
         {"store", {"dir"}},
         {"control", {"socket", "operators_group"}},
-        {"cycle", {"tolerance", "max_iterations", "process_model"}},
+        {"cycle", {"tolerance", "max_iterations", "process_model", "hold_on_ambiguous_compare"}},
         {"cycle.tolerance", {"max_mm", "rms_mm"}},
         {"scan", {"area_mm", "line_spacing_mm", "point_spacing_mm", "noise_mm"}},
     };
@@ -418,6 +418,7 @@ Result<void> read_cycle(const SectionReader& s, CycleConfig& cycle) {
     if (ok) ok = (*tolerance)->positive("rms_mm", cycle.tolerance_rms_mm);
   }
   if (ok) ok = s.integer("max_iterations", cycle.max_iterations, 1, 100);
+  if (ok) ok = s.boolean("hold_on_ambiguous_compare", cycle.hold_on_ambiguous_compare);
   if (ok)
     ok = s.path("process_model", cycle.process_model, {Exists::file, "process model"}, false, true);
   return ok;

@@ -43,7 +43,8 @@ constexpr const char* kAlarmNames[] = {"e-stop",
                                        "plate missing",
                                        "scan failed",
                                        "planning failed",
-                                       "turn-over timed out"};
+                                       "turn-over timed out",
+                                       "compare ambiguous"};
 
 int phase_code(Phase phase) { return static_cast<int>(phase); }
 
@@ -600,6 +601,15 @@ void Service::after_step(Result<cycle::StepResult> stepped, std::vector<geometry
   }
   if (cycle::no_progress(run_->history)) {
     finish(stop_cause(cycle::StopReason::NoProgress));
+    return;
+  }
+  if (cell_.cycle.hold_on_ambiguous_compare && step->comparison.registration.ambiguous) {
+    const auto margin = step->comparison.registration.basin_margin;
+    latch(Alarm::AmbiguousCompare, "iteration " + std::to_string(step->iteration) +
+                                       ": a second placement fits about as well (basin margin " +
+                                       (margin ? std::to_string(*margin) : std::string("unknown")) +
+                                       "); confirm the plate's placement, then unhold");
+    enter(*machine_.apply(Command::Hold));
     return;
   }
   run_->step = *step;

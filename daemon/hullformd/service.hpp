@@ -50,6 +50,7 @@ enum class Alarm : int {
   ScanFailed = 8,
   PlanningFailed = 9,
   TurnOverTimedOut = 10,
+  AmbiguousCompare = 11,
 };
 [[nodiscard]] std::string_view name(Alarm alarm);
 

@@ -94,6 +94,11 @@ struct CycleConfig {
   double tolerance_rms_mm = 3.0;        ///< cycle.tolerance.rms_mm, > 0
   int max_iterations = 8;               ///< >= 1
   std::filesystem::path process_model;  ///< empty = the built-in constants; else resolved, exists
+  /// Hold before heating when the compare found a second placement fitting about as well
+  /// (geometry::RegistrationResult::ambiguous), for an operator to confirm: off by default,
+  /// since the cycle registers with the side up it knows, and a nearly flat plate as delivered
+  /// is always ambiguous.
+  bool hold_on_ambiguous_compare = false;
 };
 
 /// What the gantry scans each iteration: the bed's loading zone, where the crane puts plates.
