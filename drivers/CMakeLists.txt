@@ -18,7 +18,8 @@ hf_add_library(NAME modbus_server
 # posted to the caller's Boost.Asio io_context) and the devices over it.
 find_package(Boost 1.74 REQUIRED)
 hf_add_library(NAME drivers
-  SRCS src/link.cpp src/device.cpp src/drop_folder.cpp
-  PUBLIC_DEPS hullform::register_map hullform::modbus_server hullform::config Boost::headers
+  SRCS src/link.cpp src/device.cpp src/drop_folder.cpp src/head_job.cpp
+  PUBLIC_DEPS hullform::register_map hullform::modbus_server hullform::config hullform::job
+    Boost::headers
     Threads::Threads
   PRIVATE_DEPS PkgConfig::LIBMODBUS)

@@ -90,25 +90,6 @@ Result<HeadReading> read_head(drivers::DeviceIo& io) {
   return r;
 }
 
-// The planner's job as the head's pass buffer takes it.
-Result<drivers::HeadJob> head_job_of(const forming::HeatingJob& job,
-                                     const drivers::RegisterMap& map, std::uint32_t job_id) {
-  drivers::HeadJob out;
-  out.job_id = job_id;
-  for (const auto& pass : job.passes) {
-    drivers::HeadPass p;
-    p.index = pass.index;
-    auto side = drivers::code_of(map, "pass_side", forming::to_string(pass.side));
-    if (!side) return tl::unexpected(side.error());
-    p.side = *side;
-    p.power_kw = pass.power_kw;
-    for (const auto& v : pass.path_cell_mm) p.path_mm.push_back({v.x(), v.y(), v.z()});
-    p.speed_mm_s = pass.speed_mm_s;
-    out.passes.push_back(std::move(p));
-  }
-  return out;
-}
-
 // A file replaced whole or not at all: written beside, flushed, renamed.
 Result<void> write_atomically(const std::filesystem::path& file, const std::string& text) {
   const auto temporary = file.string() + ".tmp";
@@ -637,7 +618,7 @@ void Service::plan_and_upload() {
     enter(machine_.abort_on_fault());
     return;
   }
-  auto head_job = head_job_of(job, head_.map, *job_id);
+  auto head_job = drivers::head_job_of(job, head_.map, *job_id);
   if (!head_job) {
     latch(Alarm::PlanningFailed, head_job.error().message);
     enter(*machine_.apply(Command::Hold));

@@ -32,6 +32,7 @@
 #include "hullform/daemon/reconcile.hpp"
 #include "hullform/daemon/store.hpp"
 #include "hullform/drivers/device.hpp"
+#include "hullform/drivers/head_job.hpp"
 #include "hullform/drivers/link.hpp"
 #include "plc_interface.hpp"
 

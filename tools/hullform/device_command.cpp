@@ -12,6 +12,7 @@
 #include "commands.hpp"
 #include "hullform/config/cell.hpp"
 #include "hullform/drivers/device.hpp"
+#include "hullform/drivers/head_job.hpp"
 #include "hullform/io/job_file.hpp"
 #include "hullform/io/point_file.hpp"
 
@@ -168,27 +169,7 @@ int run_device_scan(const DeviceScanOptions& options) {
   return kExitOk;
 }
 
-namespace {
-
-Result<drivers::HeadJob> head_job(const forming::HeatingJob& job, const drivers::RegisterMap& map,
-                                  std::uint32_t job_id) {
-  drivers::HeadJob out;
-  out.job_id = job_id;
-  for (const auto& pass : job.passes) {
-    drivers::HeadPass p;
-    p.index = pass.index;
-    auto side = drivers::code_of(map, "pass_side", forming::to_string(pass.side));
-    if (!side) return tl::unexpected(side.error());
-    p.side = *side;
-    p.power_kw = pass.power_kw;
-    for (const auto& v : pass.path_cell_mm) p.path_mm.push_back({v.x(), v.y(), v.z()});
-    p.speed_mm_s = pass.speed_mm_s;
-    out.passes.push_back(std::move(p));
-  }
-  return out;
-}
-
-}  // namespace
+namespace {}  // namespace
 
 int run_device_run_job(const DeviceRunJobOptions& options) {
   if (!options.confirm) {
@@ -203,7 +184,7 @@ int run_device_run_job(const DeviceRunJobOptions& options) {
   boost::asio::io_context io;
   auto c = connect(io, options.cell_file, options.overrides, "head", true);
   if (!c) return fail("run-job", c.error().message);
-  auto head = head_job(*job, c->map, options.job_id);
+  auto head = drivers::head_job_of(*job, c->map, options.job_id);
   if (!head) return fail("run-job", head.error().message);
   if (head->passes.empty()) return fail("run-job", options.job_file + ": the job has no passes");
   auto uploaded = on_device<bool>(io, *c, [&](drivers::DeviceIo& d) -> Result<bool> {
