@@ -85,12 +85,15 @@ Result<Comparison> compare(const PreparedPlate& plate, const CycleState& state,
     return make_error(accepted.error().code,
                       "compare " + std::to_string(k) + " (minimax): " + accepted.error().message);
   }
+  auto area = forming::plate_area(scan, on_rd, fitted->surface, registered->design_from_scan,
+                                  plate.thickness_mm());
   return Comparison{std::move(*registered),
                     std::move(in_design),
                     std::move(*fitted),
                     std::move(outlier),
                     outliers,
-                    std::move(*accepted)};
+                    std::move(*accepted),
+                    area ? std::optional<forming::PlateArea>(*area) : std::nullopt};
 }
 
 // Map: the paper's dual alignment between RA and RB, RD moved with it, correspondences.
@@ -129,6 +132,7 @@ Result<Mapping> map(const PreparedPlate& plate, const CycleState& state, std::sp
 // turn-over the face now scanned lies a thickness below the job's top face).
 std::optional<Result<forming::CalibrationResult>> calibrate(const PreparedPlate& plate,
                                                             const CycleState& state,
+                                                            const Comparison& comparison,
                                                             const Mapping& mapping,
                                                             const CycleOptions& options) {
   if (!state.last || state.last->job.passes.empty()) return std::nullopt;
@@ -137,6 +141,10 @@ std::optional<Result<forming::CalibrationResult>> calibrate(const PreparedPlate&
   const bool turned_since = last.flipped != state.flipped;
   forming::CalibrationOptions calibration;
   calibration.shrink_from_shape = options.shrink_from_shape;
+  calibration.shrink_from_outline = options.shrink_from_outline;
+  if (last.plate_area && comparison.plate_area) {
+    calibration.outline = forming::OutlineChange{*last.plate_area, *comparison.plate_area};
+  }
   calibration.before.measured_offset_mm = last_offset_mm;
   calibration.after.measured_offset_mm =
       turned_since ? -mapping.scanned_offset_mm : mapping.scanned_offset_mm;
@@ -208,7 +216,7 @@ Result<StepResult> step(const PreparedPlate& plate, const CycleState& state,
   if (!mapped) return tl::unexpected(mapped.error());
   out.times.map_s = seconds_since(start) - map_start_s;
 
-  out.calibration = calibrate(plate, state, *mapped, options);
+  out.calibration = calibrate(plate, state, out.comparison, *mapped, options);
   if (out.calibration && *out.calibration) out.model = (*out.calibration)->constants;
 
   // Plan the next job for the face that is up.
@@ -227,7 +235,7 @@ Result<StepResult> step(const PreparedPlate& plate, const CycleState& state,
 
   // The state once the cell has run the job and turned the plate if asked.
   out.next.model = out.model;
-  out.next.last = LastJob{planned->job, mapped->grid, state.flipped};
+  out.next.last = LastJob{planned->job, mapped->grid, state.flipped, out.comparison.plate_area};
   if (planned->job.turn_over_after) out.next.flipped = !state.flipped;
   out.mapping = std::move(*mapped);
   out.plan = std::move(*planned);

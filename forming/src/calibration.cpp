@@ -452,6 +452,48 @@ double pooled_fold_ratio(const std::vector<Sums>& passes, const std::vector<char
   return predicted != 0.0 ? observed / predicted : 1.0;
 }
 
+// The mid-surface area change the job's inherent strain predicts over the plate: the trace of
+// the load per node times the node's area (a free plate's elastic strains average out, so the
+// area follows the inherent strain).
+double predicted_area_change_mm2(const InherentLoad& load, const StrainField& field) {
+  double change = 0.0;
+  for (std::size_t k = 0; k < field.nodes.size(); ++k) {
+    const NodeStrain& node = field.nodes[k];
+    if (!node.valid) continue;
+    change += load.strain[k].trace() * node.du_mm.cross(node.dv_mm).norm();
+  }
+  return change;
+}
+
+// C_T and k_L from the change of the plate's mid-surface area: only they scale it.
+void shrink_from_outline(const OutlineChange& outline, double predicted_mm2,
+                         const CalibrationOptions& options, CalibrationResult& result) {
+  const double observed = outline.after.area_mm2 - outline.before.area_mm2;
+  const double sigma = std::hypot(outline.before.sigma_mm2, outline.after.sigma_mm2);
+  result.observed_area_change_mm2 = observed;
+  result.predicted_area_change_mm2 = predicted_mm2;
+  if (!(std::abs(predicted_mm2) >= options.min_outline_sigmas * sigma) || predicted_mm2 == 0.0) {
+    result.note += "outline change " + number(predicted_mm2) + " mm2 predicted within " +
+                   number(options.min_outline_sigmas) + " sigma (" + number(sigma) +
+                   " mm2) of the scans: C_T unchanged; ";
+    return;
+  }
+  const double r = observed / predicted_mm2;
+  result.shrink_ratio = r;
+  if (!(r > 0.0)) {
+    result.note += "outline did not shrink (ratio " + number(r) + "): C_T unchanged; ";
+  } else if (r < 1.0 / options.max_ratio || r > options.max_ratio) {
+    result.note += "outline ratio " + number(r) + " beyond [" + number(1.0 / options.max_ratio) +
+                   ", " + number(options.max_ratio) + "]: C_T unchanged; ";
+  } else {
+    const double before_c = result.constants.shrink_coefficient;
+    result.constants.shrink_coefficient = stepped(before_c, r, options);
+    result.constants.longitudinal_shrink_kn_per_j_mm *=
+        result.constants.shrink_coefficient / before_c;
+    result.shrink_updated = true;
+  }
+}
+
 Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainField& before,
                                            const StrainField& after,
                                            const ProcessConstants& constants,
@@ -632,7 +674,10 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
     result.note += "curvature signal " + number(rms_k) + " 1/m below the floor; ";
   }
   const double rms_e = std::sqrt(total_e.pred2 / total_e.weight);
-  if (split && split->supported) {
+  if (options.shrink_from_outline && options.outline) {
+    const InherentLoad load = inherent_load(job, before, bands, options.overlap_angle_factor);
+    shrink_from_outline(*options.outline, predicted_area_change_mm2(load, before), options, result);
+  } else if (split && split->supported) {
     // C_T and k_L together: the shape answers the whole membrane load.
     result.shrink_ratio = split->membrane_ratio;
     const double before_c = result.constants.shrink_coefficient;
@@ -693,6 +738,154 @@ Result<double> predicted_bending_share(const HeatingJob& job, const StrainField&
   auto expected = expected_curvature_change(job, field, grid, bands, options);
   if (!expected) return tl::unexpected(expected.error());
   return share_of_free(bands, expected->change);
+}
+
+namespace {
+
+double median_of(std::vector<double> values) {
+  if (values.empty()) return 0.0;
+  const auto mid = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
+  std::nth_element(values.begin(), mid, values.end());
+  return *mid;
+}
+
+struct ScanPoint {
+  double x = 0.0, y = 0.0;
+  double area_factor = 1.0;  // mid-surface area per unit of the cell's XY plane
+  bool reliable = true;      // RD's curvature there is a plate's, not the fit's edge
+};
+
+// The mean area factor of a run's points, over those RD describes reliably (all of them when
+// none is).
+double run_factor(const std::vector<ScanPoint>& profile, std::size_t first, std::size_t end) {
+  double sum = 0.0, all = 0.0;
+  int n = 0;
+  for (std::size_t j = first; j < end; ++j) {
+    all += profile[j].area_factor;
+    if (!profile[j].reliable) continue;
+    sum += profile[j].area_factor;
+    ++n;
+  }
+  return n > 0 ? sum / n : all / static_cast<double>(end - first);
+}
+
+// A plate seen from above slopes less than this cosine allows (72°), and its radius of
+// curvature is more than 20 half thicknesses.
+constexpr double kMinSlope = 0.3;
+constexpr double kMaxOffsetCurvature = 0.05;
+
+// Profiles: points of (nearly) the same cell Y, sorted along X.
+std::vector<std::vector<ScanPoint>> profiles_of(std::vector<ScanPoint> points) {
+  std::sort(points.begin(), points.end(), [](const ScanPoint& a, const ScanPoint& b) {
+    return a.y < b.y || (a.y == b.y && a.x < b.x);
+  });
+  std::vector<std::vector<ScanPoint>> out;
+  constexpr double kSameProfileMm = 0.5;
+  for (const ScanPoint& p : points) {
+    if (out.empty() || p.y - out.back().front().y > kSameProfileMm) out.emplace_back();
+    out.back().push_back(p);
+  }
+  for (auto& profile : out) {
+    std::sort(profile.begin(), profile.end(),
+              [](const ScanPoint& a, const ScanPoint& b) { return a.x < b.x; });
+  }
+  return out;
+}
+
+}  // namespace
+
+Result<PlateArea> plate_area(std::span<const geometry::Vec3> scan_cell_mm,
+                             std::span<const geometry::Footpoint> on_rd,
+                             const geometry::BSplineSurface& rd,
+                             const Eigen::Isometry3d& rd_from_cell, double thickness_mm) {
+  if (scan_cell_mm.size() != on_rd.size()) {
+    return make_error(ErrorCode::InvalidInput,
+                      "plate area: " + std::to_string(scan_cell_mm.size()) + " scan points but " +
+                          std::to_string(on_rd.size()) + " footpoints");
+  }
+  if (!(thickness_mm > 0.0)) {
+    return make_error(ErrorCode::InvalidInput, "plate area: the thickness must be positive");
+  }
+  const Vec3 up = rd_from_cell.linear().col(2);  // the cell's +Z in RD's frame
+  std::vector<ScanPoint> points;
+  points.reserve(scan_cell_mm.size());
+  for (std::size_t i = 0; i < scan_cell_mm.size(); ++i) {
+    const geometry::Footpoint& f = on_rd[i];
+    const double slope = std::abs(f.normal.dot(up));
+    const geometry::Curvatures c = rd.curvatures(f.u, f.v);
+    // The mid-surface lies half a thickness below the scanned face, into the plate.
+    const double d = (f.normal.dot(up) > 0.0 ? -0.5 : 0.5) * thickness_mm;
+    // Past RD's domain (a footpoint clamped to its border) the fit's curvature can be
+    // anything: such a point is counted at its run's reliable points' factor.
+    const bool reliable = slope > kMinSlope && std::isfinite(c.k1_per_mm) &&
+                          std::isfinite(c.k2_per_mm) &&
+                          std::abs(d * c.k1_per_mm) <= kMaxOffsetCurvature &&
+                          std::abs(d * c.k2_per_mm) <= kMaxOffsetCurvature;
+    const double factor =
+        reliable ? (1.0 - d * c.k1_per_mm) * (1.0 - d * c.k2_per_mm) / slope : 1.0;
+    points.push_back({scan_cell_mm[i].x(), scan_cell_mm[i].y(), factor, reliable});
+  }
+  const auto profiles = profiles_of(std::move(points));
+  std::vector<double> dx, dy;
+  for (std::size_t r = 0; r < profiles.size(); ++r) {
+    if (r > 0) dy.push_back(profiles[r].front().y - profiles[r - 1].front().y);
+    for (std::size_t k = 1; k < profiles[r].size(); ++k) {
+      dx.push_back(profiles[r][k].x - profiles[r][k - 1].x);
+    }
+  }
+  const double step_x = median_of(dx);
+  const double step_y = median_of(dy);
+  int long_profiles = 0;
+  for (const auto& profile : profiles) long_profiles += profile.size() >= 3 ? 1 : 0;
+  if (long_profiles < 3 || !(step_x > 0.0) || !(step_y > 0.0)) {
+    return make_error(ErrorCode::InvalidInput,
+                      "plate area: the scan has fewer than three profiles of three points");
+  }
+  // A gap of up to a few cells inside a run is dropouts; a wider one is a gap in the plate.
+  const double max_gap = 3.5 * step_x;
+  const double cell = step_x * step_y;
+  PlateArea out;
+  // Where the outline cuts the raster each cell it crosses counts whole or not at all: 1/12
+  // of a cell's variance per cut, unless the outline runs along a raster line, where the
+  // cuts err alike — a block of m profiles ending at the same X errs as one (m²/12), and so
+  // do the first and the last profile's runs, which lie along the outline.
+  double variance_cells = 0.0;
+  std::optional<double> last_left, last_right;
+  int left_block = 0, right_block = 0;
+  const auto close_block = [&](int& block) {
+    variance_cells += static_cast<double>(block) * block / 12.0;
+    block = 0;
+  };
+  for (std::size_t r = 0; r < profiles.size(); ++r) {
+    const auto& profile = profiles[r];
+    double cells_in_profile = 0.0;
+    std::size_t first = 0;
+    for (std::size_t k = 1; k <= profile.size(); ++k) {
+      if (k < profile.size() && profile[k].x - profile[k - 1].x <= max_gap) continue;
+      const double cells = std::round((profile[k - 1].x - profile[first].x) / step_x) + 1.0;
+      out.area_mm2 += cells * cell * run_factor(profile, first, k);
+      // Inner ends of a profile with more than one run: cut where the plate has a gap.
+      if (first > 0) variance_cells += 1.0 / 12.0;
+      if (k < profile.size()) variance_cells += 1.0 / 12.0;
+      cells_in_profile += cells;
+      first = k;
+    }
+    const double left = profile.front().x, right = profile.back().x;
+    if (!last_left || std::abs(left - *last_left) >= 0.5 * step_x) close_block(left_block);
+    if (!last_right || std::abs(right - *last_right) >= 0.5 * step_x) close_block(right_block);
+    ++left_block;
+    ++right_block;
+    last_left = left;
+    last_right = right;
+    if (r == 0 || r + 1 == profiles.size()) {
+      variance_cells += cells_in_profile * cells_in_profile / 12.0;
+    }
+    ++out.profiles;
+  }
+  close_block(left_block);
+  close_block(right_block);
+  out.sigma_mm2 = cell * std::sqrt(variance_cells);
+  return out;
 }
 
 Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& before,

@@ -144,5 +144,67 @@ TEST(CycleWithThePlant, OnlyShrinkageOffNeverDrivesEitherConstantAway) {
   EXPECT_NEAR(state.model.angle_coefficient, plate.options().constants.angle_coeff, 0.06);
 }
 
+// The same plate with only the shrinkage off (0.75 of the planner's C_T and k_L), calibrated
+// as the cycle does by default: the rescans' outline tells the shrinkage apart from the
+// bending, and C_T moves toward the plant's, never past it or away from it.
+TEST(CycleWithThePlant, OnlyShrinkageOffLearnsShrinkFromTheOutline) {
+  PlateOptions plate_options;
+  plate_options.thickness_mm = 20.0;
+  plate_options.node_rows = plate_options.node_cols = 20;
+  auto prepared = prepare_plate(test::sample_plate(), plate_options);
+  ASSERT_TRUE(prepared) << prepared.error().message;
+
+  plant::PlantOptions plant_options;
+  plant_options.thickness_mm = 20.0;
+  plant_options.target_edge_mm = 25.0;
+  plant_options.truth.shrink_gain = 0.75;
+  plant_options.truth.seed = 5;
+  Eigen::Isometry3d on_bed = Eigen::Isometry3d::Identity();
+  on_bed.linear() = Eigen::AngleAxisd(0.4, geometry::Vec3::UnitZ()).toRotationMatrix();
+  auto made =
+      plant::Plant::create(prepared->development().developed_surface, on_bed, plant_options);
+  ASSERT_TRUE(made) << made.error().message;
+  plant::Plant plate = std::move(*made);
+  const double plant_shrink = plate.options().constants.transverse_shrink_coeff * 0.75;
+  plant::ScannerOptions scanner;
+  scanner.spacing_mm = 15.0;
+  scanner.noise_mm = 0.3;
+
+  CycleOptions options;
+  options.scanner_noise_mm = 0.3;
+  options.max_iterations = 3;
+  CycleState state;
+  const double start_gap = std::abs(state.model.shrink_coefficient - plant_shrink);
+  int updates = 0;
+  for (int k = 0; k <= options.max_iterations; ++k) {
+    auto scan = plate.scan(scanner, 200 + static_cast<std::uint64_t>(k));
+    ASSERT_TRUE(scan) << scan.error().message;
+    const auto stepped = step(*prepared, state, scan->points_cell_mm, options);
+    ASSERT_TRUE(stepped) << stepped.error().message;
+    ASSERT_TRUE(stepped->comparison.plate_area) << "the scan is a raster with an outline";
+    if (stepped->calibration && *stepped->calibration) {
+      const forming::CalibrationResult& c = **stepped->calibration;
+      if (c.shrink_updated) {
+        ++updates;
+        EXPECT_LT(c.observed_area_change_mm2, 0.0) << "the outline shrank; " << c.note;
+        EXPECT_LE(std::abs(c.constants.shrink_coefficient - plant_shrink),
+                  std::abs(state.model.shrink_coefficient - plant_shrink))
+            << "each update moves toward the plant";
+      }
+    }
+    if (!stepped->plan) break;
+    const forming::HeatingJob& job = stepped->plan->job;
+    if (!job.passes.empty()) {
+      ASSERT_TRUE(plate.heat(job));
+    }
+    if (job.turn_over_after) plate.turn_over();
+    state = stepped->next;
+  }
+  EXPECT_GE(updates, 1) << "a job with passes ran and its outline change was seen";
+  // λ = 0.5: an update on a true ratio halves the gap; the raster and the model's edges leave
+  // some of it.
+  EXPECT_LT(std::abs(state.model.shrink_coefficient - plant_shrink), 0.75 * start_gap);
+}
+
 }  // namespace
 }  // namespace hullform::cycle

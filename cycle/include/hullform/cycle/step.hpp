@@ -50,6 +50,9 @@ struct CycleOptions {
   /// shrink_from_shape); off by default: on the sample plate with only the shrinkage off, the
   /// split read -35 +- 10 and was rejected.
   bool shrink_from_shape = false;
+  /// Calibrate C_T from the change of the plate's mid-surface area inside its outline between
+  /// the scans (forming::CalibrationOptions::shrink_from_outline).
+  bool shrink_from_outline = true;
 };
 
 /// The job a step planned, as the cell ran it, and what it was planned from: the next step
@@ -58,6 +61,8 @@ struct LastJob {
   forming::HeatingJob job;
   geometry::MappingGrid grid;  ///< the mapping of the scan the job was planned from
   bool flipped = false;        ///< CycleState::flipped at that scan
+  /// The plate's mid-surface area at that scan (Comparison::plate_area), when measured.
+  std::optional<forming::PlateArea> plate_area = std::nullopt;
 };
 
 /// What crosses iterations. A fresh state (all defaults) is a plate as delivered: the face
@@ -96,6 +101,9 @@ struct Comparison {
   std::vector<std::uint8_t> outlier;  ///< per scan point: 1 = off RD, a scanner outlier
   std::size_t outliers = 0;           ///< how many are set
   Acceptance acceptance;
+  /// The plate's mid-surface area inside its outline (forming::plate_area), for the C_T
+  /// update; empty when the scan is not a raster the outline can be read from.
+  std::optional<forming::PlateArea> plate_area = std::nullopt;
 };
 
 /// The mapping data for the planner (paper §5.2), when the step plans.

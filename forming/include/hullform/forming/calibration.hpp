@@ -39,11 +39,23 @@
 /// heater did not fire, or the scans are inconsistent, e.g. a turn-over registered with the
 /// wrong face up) is no evidence about the constants and changes nothing.
 ///
+/// C_T is learned from the plate's outline (shrink_from_outline): the scan sees the whole
+/// plate up to its edges, and the job's shrinkage shortens it. The mid-surface area inside the
+/// outline (plate_area: the scanned face's area taken to the mid-surface with its curvature,
+/// so bending, which stretches one face and shortens the other, leaves it alone) changes by
+/// the trace of the job's inherent strain over the plate, Σ_k tr(ε*_k) A_k — a free plate's
+/// elastic strains average out — which only C_T and k_L scale: r_T = ΔA observed / ΔA
+/// predicted, told apart from bending by construction. The update is used only when the
+/// predicted change is at least min_outline_sigmas times the 1σ of the measured change (where
+/// the scan's raster cuts the outline), and r_T passes the same bounds as C_θ's ratio.
+///
 /// η is never updated: the model has it only in the products η C_θ and η C_T, so a scan
 /// cannot separate it from them even when the power varies. Shrinkage is poorly observable
 /// through the mapping (the points d follow the lines a_i b_i, not the material), so its
-/// update is off unless asked for.
+/// strain-based update is off unless asked for.
 
+#include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -52,9 +64,40 @@
 #include "hullform/forming/process_model.hpp"
 #include "hullform/forming/response.hpp"
 #include "hullform/forming/strain.hpp"
+#include "hullform/geometry/bspline_surface.hpp"
+#include "hullform/geometry/footpoint.hpp"
 #include "hullform/geometry/mapping_grid.hpp"
 
 namespace hullform::forming {
+
+/// The plate's mid-surface area inside its outline, as one scan sees it (plate_area()).
+struct PlateArea {
+  double area_mm2 = 0.0;
+  /// 1σ of area_mm2 from where the scan's raster cuts the outline (each cell the outline
+  /// crosses is counted whole or not at all).
+  double sigma_mm2 = 0.0;
+  int profiles = 0;  ///< scan profiles (rows of constant cell Y) over the plate
+};
+
+/// The mid-surface area of the plate a raster scan saw: the scan points (cell frame, profiles
+/// along X at constant Y, as the gantry and the plant take them), their footpoints on RD
+/// (`on_rd`, RD in the frame `rd_from_cell` takes the scan to), a thickness. Each profile's
+/// run from its first to its last point counts its cells whole (a dropout inside is filled);
+/// a cell stands for Δx Δy of the cell's XY plane, taken to the scanned face by the slope
+/// and to the mid-surface, half a thickness into the plate, by RD's principal curvatures:
+/// dA_mid = dA_face (1 − d k₁)(1 − d k₂). InvalidInput when the sizes differ, the thickness
+/// is not positive, or fewer than three profiles of three points are found.
+[[nodiscard]] Result<PlateArea> plate_area(std::span<const geometry::Vec3> scan_cell_mm,
+                                           std::span<const geometry::Footpoint> on_rd,
+                                           const geometry::BSplineSurface& rd,
+                                           const Eigen::Isometry3d& rd_from_cell,
+                                           double thickness_mm);
+
+/// The outline areas of the scans before and after a job.
+struct OutlineChange {
+  PlateArea before;
+  PlateArea after;
+};
 
 struct CalibrationOptions {
   double learning_rate = 0.5;  ///< λ
@@ -82,6 +125,17 @@ struct CalibrationOptions {
   /// (|correlation| ≤ max_shape_correlation) and r_T's 1σ from the residual is at most
   /// max_membrane_sigma; else C_T is left alone and the note says why.
   bool shrink_from_shape = false;
+  /// Learn C_T (and k_L with it) from the change of the plate's mid-surface area between the
+  /// scans (`outline`, see the file comment); used before the other C_T updates whenever the
+  /// outline is given.
+  bool shrink_from_outline = true;
+  std::optional<OutlineChange> outline;
+  /// The outline update needs the predicted area change to be at least this many 1σ of the
+  /// measured one (both scans' raster errors). 1: PlateArea's σ is an upper estimate where
+  /// the outline is inclined to the raster (the sample plate at 23° to it, scanned every
+  /// 15 mm from six placements: areas spread by 290 mm², σ read 1120 mm²), and right where
+  /// it runs along it (square to it: spread 7700, σ 6000-7700).
+  double min_outline_sigmas = 1.0;
   double max_shape_correlation = 0.9;
   double max_membrane_sigma = 0.25;
   /// Neighbouring nodes' curvatures share their errors (the analysis smooths over about two
@@ -126,7 +180,10 @@ struct PassResponse {
 struct CalibrationResult {
   ProcessConstants constants;  ///< the updated constants (calibration_rounds + 1 if updated)
   double angle_ratio = 1.0;    ///< observed / predicted curvature change (weighted median)
-  double shrink_ratio = 1.0;   ///< observed / predicted strain
+  double shrink_ratio = 1.0;   ///< observed / predicted strain (area change, from the outline)
+  /// The outline's mid-surface area change, observed and predicted (mm², 0 without outline).
+  double observed_area_change_mm2 = 0.0;
+  double predicted_area_change_mm2 = 0.0;
   bool angle_updated = false;
   bool shrink_updated = false;
   /// How much of the free plate's θ/s the prediction expects the plate to show over the bands
