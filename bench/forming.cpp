@@ -27,6 +27,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <optional>
 #include <random>
 #include <string>
@@ -248,6 +249,8 @@ Outcome form(const Plate& plate, int budget, double mesh_mm, bool verbose) {
   s.placement_yaw_deg = plate.yaw_deg;
   s.max_iterations = budget;
   s.seed = std::hash<std::string>{}(plate.name) % 100000 + 1;
+  // Jobs reach the plant through the head's register map, as a scenario file's default.
+  s.head_map = std::filesystem::path(HULLFORM_REGISTERS_DIR) / "head.yaml";
   hullform::sim::LoopOptions options;
   if (verbose) {
     options.on_row = [](const hullform::sim::IterationRow& r) {
