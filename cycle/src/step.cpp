@@ -143,7 +143,8 @@ std::optional<Result<forming::CalibrationResult>> calibrate(const PreparedPlate&
   calibration.shrink_from_shape = options.shrink_from_shape;
   calibration.shrink_from_outline = options.shrink_from_outline;
   if (last.plate_area && comparison.plate_area) {
-    calibration.outline = forming::OutlineChange{*last.plate_area, *comparison.plate_area};
+    calibration.outline =
+        forming::OutlineChange{*last.plate_area, *comparison.plate_area, !turned_since};
   }
   calibration.before.measured_offset_mm = last_offset_mm;
   calibration.after.measured_offset_mm =

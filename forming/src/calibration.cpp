@@ -469,10 +469,20 @@ double predicted_area_change_mm2(const InherentLoad& load, const StrainField& fi
 void shrink_from_outline(const OutlineChange& outline, double predicted_mm2,
                          const CalibrationOptions& options, CalibrationResult& result) {
   const double observed = outline.after.area_mm2 - outline.before.area_mm2;
-  const double sigma = std::hypot(outline.before.sigma_mm2, outline.after.sigma_mm2);
+  // The raster's error, and the offset to the mid-surface's, which errs alike in both scans
+  // (a share of RD's curvature), so by a share of its change between them.
+  const double offset_change = (outline.after.area_mm2 - outline.after.face_area_mm2) -
+                               (outline.before.area_mm2 - outline.before.face_area_mm2);
+  const double sigma =
+      std::sqrt(std::pow(outline.before.sigma_mm2, 2) + std::pow(outline.after.sigma_mm2, 2) +
+                std::pow(options.outline_offset_error * offset_change, 2));
   result.observed_area_change_mm2 = observed;
   result.predicted_area_change_mm2 = predicted_mm2;
-  if (!(std::abs(predicted_mm2) >= options.min_outline_sigmas * sigma) || predicted_mm2 == 0.0) {
+  if (!outline.same_face) {
+    result.note += "outline seen on the other face after the turn-over: C_T unchanged; ";
+    return;
+  }
+  if (!(std::abs(predicted_mm2) >= options.min_outline_sigmas * sigma) || !(sigma > 0.0)) {
     result.note += "outline change " + number(predicted_mm2) + " mm2 predicted within " +
                    number(options.min_outline_sigmas) + " sigma (" + number(sigma) +
                    " mm2) of the scans: C_T unchanged; ";
@@ -480,14 +490,21 @@ void shrink_from_outline(const OutlineChange& outline, double predicted_mm2,
   }
   const double r = observed / predicted_mm2;
   result.shrink_ratio = r;
+  result.note += "outline shrank " + number(r) + " of predicted (" + number(observed) + " / " +
+                 number(predicted_mm2) + " mm2); ";
   if (!(r > 0.0)) {
     result.note += "outline did not shrink (ratio " + number(r) + "): C_T unchanged; ";
   } else if (r < 1.0 / options.max_ratio || r > options.max_ratio) {
     result.note += "outline ratio " + number(r) + " beyond [" + number(1.0 / options.max_ratio) +
                    ", " + number(options.max_ratio) + "]: C_T unchanged; ";
   } else {
+    // A step in proportion to how far the scans resolve the change: λ s²/(1 + s²), s the
+    // predicted change in σ.
+    const double snr2 = std::pow(predicted_mm2 / sigma, 2);
+    CalibrationOptions weighted = options;
+    weighted.learning_rate = options.learning_rate * snr2 / (1.0 + snr2);
     const double before_c = result.constants.shrink_coefficient;
-    result.constants.shrink_coefficient = stepped(before_c, r, options);
+    result.constants.shrink_coefficient = stepped(before_c, r, weighted);
     result.constants.longitudinal_shrink_kn_per_j_mm *=
         result.constants.shrink_coefficient / before_c;
     result.shrink_updated = true;
@@ -752,18 +769,20 @@ double median_of(std::vector<double> values) {
 struct ScanPoint {
   double x = 0.0, y = 0.0;
   double area_factor = 1.0;  // mid-surface area per unit of the cell's XY plane
+  double face_factor = 1.0;  // the scanned face's
   bool reliable = true;      // RD's curvature there is a plate's, not the fit's edge
 };
 
 // The mean area factor of a run's points, over those RD describes reliably (all of them when
 // none is).
-double run_factor(const std::vector<ScanPoint>& profile, std::size_t first, std::size_t end) {
+double run_factor(const std::vector<ScanPoint>& profile, std::size_t first, std::size_t end,
+                  double ScanPoint::*factor) {
   double sum = 0.0, all = 0.0;
   int n = 0;
   for (std::size_t j = first; j < end; ++j) {
-    all += profile[j].area_factor;
+    all += profile[j].*factor;
     if (!profile[j].reliable) continue;
-    sum += profile[j].area_factor;
+    sum += profile[j].*factor;
     ++n;
   }
   return n > 0 ? sum / n : all / static_cast<double>(end - first);
@@ -821,9 +840,9 @@ Result<PlateArea> plate_area(std::span<const geometry::Vec3> scan_cell_mm,
                           std::isfinite(c.k2_per_mm) &&
                           std::abs(d * c.k1_per_mm) <= kMaxOffsetCurvature &&
                           std::abs(d * c.k2_per_mm) <= kMaxOffsetCurvature;
-    const double factor =
-        reliable ? (1.0 - d * c.k1_per_mm) * (1.0 - d * c.k2_per_mm) / slope : 1.0;
-    points.push_back({scan_cell_mm[i].x(), scan_cell_mm[i].y(), factor, reliable});
+    const double face = reliable ? 1.0 / slope : 1.0;
+    const double to_mid = reliable ? (1.0 - d * c.k1_per_mm) * (1.0 - d * c.k2_per_mm) : 1.0;
+    points.push_back({scan_cell_mm[i].x(), scan_cell_mm[i].y(), to_mid * face, face, reliable});
   }
   const auto profiles = profiles_of(std::move(points));
   std::vector<double> dx, dy;
@@ -863,7 +882,8 @@ Result<PlateArea> plate_area(std::span<const geometry::Vec3> scan_cell_mm,
     for (std::size_t k = 1; k <= profile.size(); ++k) {
       if (k < profile.size() && profile[k].x - profile[k - 1].x <= max_gap) continue;
       const double cells = std::round((profile[k - 1].x - profile[first].x) / step_x) + 1.0;
-      out.area_mm2 += cells * cell * run_factor(profile, first, k);
+      out.area_mm2 += cells * cell * run_factor(profile, first, k, &ScanPoint::area_factor);
+      out.face_area_mm2 += cells * cell * run_factor(profile, first, k, &ScanPoint::face_factor);
       // Inner ends of a profile with more than one run: cut where the plate has a gap.
       if (first > 0) variance_cells += 1.0 / 12.0;
       if (k < profile.size()) variance_cells += 1.0 / 12.0;

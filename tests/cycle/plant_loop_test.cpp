@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "hullform/cycle/plate.hpp"
@@ -144,20 +145,35 @@ TEST(CycleWithThePlant, OnlyShrinkageOffNeverDrivesEitherConstantAway) {
   EXPECT_NEAR(state.model.angle_coefficient, plate.options().constants.angle_coeff, 0.06);
 }
 
-// The same plate with only the shrinkage off (0.75 of the planner's C_T and k_L), calibrated
-// as the cycle does by default: the rescans' outline tells the shrinkage apart from the
-// bending, and C_T moves toward the plant's, never past it or away from it.
+// A 900 x 800 mm dish, 30 mm deep, concave toward the face that is up: formed from its
+// developed plate by heating that face, with no turn-over.
+geometry::BSplineSurface dish_plate() {
+  const std::vector<double> knots{0, 0, 0, 0, 1.0 / 3, 2.0 / 3, 1, 1, 1, 1};
+  const double greville[6] = {0, 1.0 / 9, 1.0 / 3, 2.0 / 3, 8.0 / 9, 1};
+  std::vector<geometry::Vec3> net;
+  for (int i = 0; i < 6; ++i) {
+    for (int j = 0; j < 6; ++j) {
+      const double u = greville[i] - 0.5, v = greville[j] - 0.5;
+      net.emplace_back(900.0 * greville[i], 800.0 * greville[j], 140.0 * (u * u + v * v));
+    }
+  }
+  return geometry::BSplineSurface(3, 3, knots, knots, 6, 6, net);
+}
+
+// A plant whose only error is its shrinkage (0.7 of the planner's C_T and k_L, no scatter),
+// calibrated as the cycle does by default: the rescans' outline tells the shrinkage apart
+// from the bending, and C_T moves toward the plant's, never past it or away from it.
 TEST(CycleWithThePlant, OnlyShrinkageOffLearnsShrinkFromTheOutline) {
   PlateOptions plate_options;
   plate_options.thickness_mm = 20.0;
   plate_options.node_rows = plate_options.node_cols = 20;
-  auto prepared = prepare_plate(test::sample_plate(), plate_options);
+  auto prepared = prepare_plate(dish_plate(), plate_options);
   ASSERT_TRUE(prepared) << prepared.error().message;
 
   plant::PlantOptions plant_options;
   plant_options.thickness_mm = 20.0;
   plant_options.target_edge_mm = 25.0;
-  plant_options.truth.shrink_gain = 0.75;
+  plant_options.truth.shrink_gain = 0.7;
   plant_options.truth.seed = 5;
   Eigen::Isometry3d on_bed = Eigen::Isometry3d::Identity();
   on_bed.linear() = Eigen::AngleAxisd(0.4, geometry::Vec3::UnitZ()).toRotationMatrix();
@@ -165,17 +181,18 @@ TEST(CycleWithThePlant, OnlyShrinkageOffLearnsShrinkFromTheOutline) {
       plant::Plant::create(prepared->development().developed_surface, on_bed, plant_options);
   ASSERT_TRUE(made) << made.error().message;
   plant::Plant plate = std::move(*made);
-  const double plant_shrink = plate.options().constants.transverse_shrink_coeff * 0.75;
+  const double plant_shrink = plate.options().constants.transverse_shrink_coeff * 0.7;
   plant::ScannerOptions scanner;
-  scanner.spacing_mm = 15.0;
+  scanner.spacing_mm = 10.0;
   scanner.noise_mm = 0.3;
 
   CycleOptions options;
   options.scanner_noise_mm = 0.3;
-  options.max_iterations = 3;
+  options.max_iterations = 4;
   CycleState state;
   const double start_gap = std::abs(state.model.shrink_coefficient - plant_shrink);
   int updates = 0;
+  std::string notes;  // what each calibration saw, for a failure's message
   for (int k = 0; k <= options.max_iterations; ++k) {
     auto scan = plate.scan(scanner, 200 + static_cast<std::uint64_t>(k));
     ASSERT_TRUE(scan) << scan.error().message;
@@ -184,6 +201,7 @@ TEST(CycleWithThePlant, OnlyShrinkageOffLearnsShrinkFromTheOutline) {
     ASSERT_TRUE(stepped->comparison.plate_area) << "the scan is a raster with an outline";
     if (stepped->calibration && *stepped->calibration) {
       const forming::CalibrationResult& c = **stepped->calibration;
+      notes += "scan " + std::to_string(k) + ": " + c.note + "\n";
       if (c.shrink_updated) {
         ++updates;
         EXPECT_LT(c.observed_area_change_mm2, 0.0) << "the outline shrank; " << c.note;
@@ -200,10 +218,9 @@ TEST(CycleWithThePlant, OnlyShrinkageOffLearnsShrinkFromTheOutline) {
     if (job.turn_over_after) plate.turn_over();
     state = stepped->next;
   }
-  EXPECT_GE(updates, 1) << "a job with passes ran and its outline change was seen";
-  // λ = 0.5: an update on a true ratio halves the gap; the raster and the model's edges leave
-  // some of it.
-  EXPECT_LT(std::abs(state.model.shrink_coefficient - plant_shrink), 0.75 * start_gap);
+  EXPECT_GE(updates, 1) << "a job with passes ran and its outline change was seen\n" << notes;
+  // λ = 0.5: each update on a true ratio halves the gap.
+  EXPECT_LT(std::abs(state.model.shrink_coefficient - plant_shrink), 0.3 * start_gap) << notes;
 }
 
 }  // namespace

@@ -77,6 +77,9 @@ struct PlateArea {
   /// crosses is counted whole or not at all).
   double sigma_mm2 = 0.0;
   int profiles = 0;  ///< scan profiles (rows of constant cell Y) over the plate
+  /// The scanned face's own area inside the outline: area_mm2 differs from it by the offset
+  /// to the mid-surface, which rests on RD's curvature.
+  double face_area_mm2 = 0.0;
 };
 
 /// The mid-surface area of the plate a raster scan saw: the scan points (cell frame, profiles
@@ -97,6 +100,13 @@ struct PlateArea {
 struct OutlineChange {
   PlateArea before;
   PlateArea after;
+  /// Both scans saw the same face (no turn-over between them). Across a turn-over the whole
+  /// offset to the mid-surface enters the change, and RD's curvature gets it wrong by more
+  /// than a job's shrinkage: in the shipped scenarios the jobs followed by a turn-over read
+  /// 1.12-1.27 of the predicted shrinkage where the plant gave 0.85-1.2 times the model (the
+  /// sample plate 1.15 against 0.85), those without one 0.78-0.85 against 0.8. So only
+  /// same-face pairs are used.
+  bool same_face = true;
 };
 
 struct CalibrationOptions {
@@ -131,11 +141,15 @@ struct CalibrationOptions {
   bool shrink_from_outline = true;
   std::optional<OutlineChange> outline;
   /// The outline update needs the predicted area change to be at least this many 1σ of the
-  /// measured one (both scans' raster errors). 1: PlateArea's σ is an upper estimate where
-  /// the outline is inclined to the raster (the sample plate at 23° to it, scanned every
-  /// 15 mm from six placements: areas spread by 290 mm², σ read 1120 mm²), and right where
-  /// it runs along it (square to it: spread 7700, σ 6000-7700).
-  double min_outline_sigmas = 1.0;
+  /// measured one: both scans' raster errors (PlateArea::sigma_mm2, an upper estimate where
+  /// the outline is inclined to the raster: the sample plate at 23° to it, scanned every 15 mm
+  /// from six placements, spread by 290 mm² against a σ of 1120; right where it runs along it,
+  /// 7700 against 6000-7700) and outline_offset_error of the change of the offset to the
+  /// mid-surface. The step is λ s²/(1 + s²) for a change of s σ.
+  double min_outline_sigmas = 1.5;
+  /// Share of the face-to-mid-surface offset's area that RD's curvature gets wrong: on the
+  /// sample plate after a job, 2055 and 2093 mm² against the plant's 1792 and 1790 (0.15).
+  double outline_offset_error = 0.2;
   double max_shape_correlation = 0.9;
   double max_membrane_sigma = 0.25;
   /// Neighbouring nodes' curvatures share their errors (the analysis smooths over about two
