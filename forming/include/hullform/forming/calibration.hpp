@@ -47,7 +47,9 @@
 /// elastic strains average out — which only C_T and k_L scale: r_T = ΔA observed / ΔA
 /// predicted, told apart from bending by construction. The update is used only when the
 /// predicted change is at least min_outline_sigmas times the 1σ of the measured change (where
-/// the scan's raster cuts the outline), and r_T passes the same bounds as C_θ's ratio.
+/// the scan's raster cuts the outline), r_T passes the same bounds as C_θ's ratio, and both
+/// scans saw the same face (OutlineChange::same_face); its step is weighted by how far the
+/// scans resolve the change.
 ///
 /// η is never updated: the model has it only in the products η C_θ and η C_T, so a scan
 /// cannot separate it from them even when the power varies. Shrinkage is poorly observable
