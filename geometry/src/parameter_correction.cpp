@@ -328,7 +328,7 @@ Result<Corrected> correct(const Correction& c, std::span<const Vec3> points, Par
     auto surface =
         mu < 1 ? c.least_squares->fit_weighted(
                      points, trial.uv, residual_weights(last.surface, points, trial, mu, c.threads),
-                     energy_weight(c.plane_normal, mu), c.smoothing, fairing_mm4, c.threads)
+                     energy_weight(c.plane_normal, mu), c.smoothing, fairing_mm4)
                : c.least_squares->fit(points, trial.uv, c.smoothing, fairing_mm4, c.threads);
     if (!surface && mu == 1) return tl::unexpected(surface.error());
     if (surface) {

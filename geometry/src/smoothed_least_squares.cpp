@@ -1,5 +1,6 @@
 #include "smoothed_least_squares.hpp"
 
+#include <Eigen/Cholesky>
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
@@ -11,6 +12,10 @@
 
 namespace hullform::geometry::detail {
 namespace {
+
+// The largest weighted system (3 x control points) solved dense: up to a net of about 100
+// control points the band holds most of the matrix anyway.
+constexpr Eigen::Index kMaxDenseWeighted = 330;
 
 // Gauss-Legendre nodes and weights on [-1, 1] (Newton on the Legendre polynomial).
 void gauss_legendre(int n, std::vector<double>& nodes, std::vector<double>& weights) {
@@ -168,25 +173,31 @@ Result<BSplineSurface> LeastSquares::fit_weighted(std::span<const Vec3> points,
                                                   std::span<const Vec2> params,
                                                   std::span<const Eigen::Matrix3d> weights,
                                                   const Eigen::Matrix3d& energy_weight,
-                                                  double smoothing, double fairing_mm4,
-                                                  int threads) const {
-  // The energies as fit() adds them (their weights from the unweighted data), without data.
-  NormalEquations energy = accumulate(points, params, threads);
-  const double trace = data_trace(energy);
-  std::fill(energy.band.begin(), energy.band.end(), 0.0);
-  if (smoothing > 0) add_smoothing(energy, smoothing, trace);
-  if (fairing_mm4 > 0) add_energy(energy, third_order_, [&](int, int) { return fairing_mm4; });
-
-  // The data per cell as dense blocks of the 3 w coordinates its points touch (one pass,
-  // in input order: the sums do not depend on the thread count).
+                                                  double smoothing, double fairing_mm4) const {
+  // The data per cell as dense blocks, one packed w x w upper triangle per component of the
+  // weights (xx, xy, xz, yy, yz, zz: the 3 x 3 blocks are symmetric), each updated from the
+  // point's packed outer product in one contiguous run; one pass, in input order, so the sums do
+  // not depend on the thread count. The energies' weights need what fit() takes from the unweighted
+  // data: its trace and the points per quarter of each span (see add_smoothing), gathered in the
+  // same pass.
   const std::size_t wu = to_index(u_.width());
   const std::size_t wv = to_index(v_.width());
   const std::size_t w = wu * wv;
-  const std::size_t w3 = 3 * w;
+  const std::size_t packed = w * (w + 1) / 2;  // the upper triangle, row by row
   const std::size_t nv = to_index(v_.count);
+  std::array<double, (kMaxDegree + 1) * (kMaxDegree + 2) * (kMaxDegree + 1) * (kMaxDegree + 2) / 4>
+      outer;  // this point's b_l b_m, packed
+  constexpr std::array<std::array<std::size_t, 3>, 3> kComponent = {
+      {{0, 1, 2}, {1, 3, 4}, {2, 4, 5}}};
+  NormalEquations energy;
+  energy.band.assign(unknowns_ * band_width_, 0.0);
+  energy.rhs.assign(unknowns_, Vec3::Zero());
+  energy.span_points.assign(4 * cells(), 0);
+  double trace = 0;
   std::vector<int> slot_of_cell(cells(), -1);
   std::vector<std::size_t> cell_of_slot;
   std::vector<double> blocks;
+  blocks.reserve(std::min(cells(), points.size()) * 6 * packed);
   Eigen::VectorXd rhs = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(3 * unknowns_));
   const auto global = [&](std::size_t cell, std::size_t l) {
     const auto a = static_cast<int>(cell / to_index(v_.spans()));
@@ -196,7 +207,7 @@ Result<BSplineSurface> LeastSquares::fit_weighted(std::span<const Vec3> points,
   };
   std::array<double, kMaxDegree + 1> bu;
   std::array<double, kMaxDegree + 1> bv;
-  std::vector<double> product(w);
+  std::array<double, (kMaxDegree + 1) * (kMaxDegree + 1)> product;
   for (std::size_t i = 0; i < points.size(); ++i) {
     const double u = clamp_param(params[i].x(), u_.knots.front(), u_.knots.back());
     const double v = clamp_param(params[i].y(), v_.knots.front(), v_.knots.back());
@@ -208,45 +219,64 @@ Result<BSplineSurface> LeastSquares::fit_weighted(std::span<const Vec3> points,
       for (std::size_t c = 0; c < wv; ++c) product[a * wv + c] = bu[a] * bv[c];
     }
     const std::size_t cell = to_index(eu * v_.spans() + ev);
+    const bool upper_u = 2 * u > u_.breaks[to_index(eu)] + u_.breaks[to_index(eu) + 1];
+    const bool upper_v = 2 * v > v_.breaks[to_index(ev)] + v_.breaks[to_index(ev) + 1];
+    energy.span_points[4 * cell + (upper_u ? 2 : 0) + (upper_v ? 1 : 0)] += 1;
     int& slot = slot_of_cell[cell];
     if (slot < 0) {
       slot = static_cast<int>(cell_of_slot.size());
       cell_of_slot.push_back(cell);
-      blocks.resize(blocks.size() + w3 * w3, 0.0);
+      blocks.resize(blocks.size() + 6 * packed, 0.0);
     }
     const Eigen::Matrix3d& weight = weights[i];
+    const std::array<double, 6> component = {weight(0, 0), weight(0, 1), weight(0, 2),
+                                             weight(1, 1), weight(1, 2), weight(2, 2)};
     const Vec3 weighted = weight * points[i];
-    double* block = blocks.data() + to_index(slot) * w3 * w3;
-    for (std::size_t l = 0; l < w; ++l) {
-      rhs.segment<3>(static_cast<Eigen::Index>(3 * global(cell, l))) += product[l] * weighted;
-      for (std::size_t m = l; m < w; ++m) {
-        const double bb = product[l] * product[m];
-        for (std::size_t a = 0; a < 3; ++a) {
-          double* row = block + (3 * l + a) * w3 + 3 * m;
-          for (std::size_t c = 0; c < 3; ++c) {
-            row[c] += bb * weight(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(c));
-          }
-        }
-      }
+    double* block = blocks.data() + to_index(slot) * 6 * packed;
+    for (std::size_t l = 0, at = 0; l < w; ++l) {
+      const double bl = product[l];
+      trace += bl * bl;
+      rhs.segment<3>(static_cast<Eigen::Index>(3 * global(cell, l))) += bl * weighted;
+      for (std::size_t m = l; m < w; ++m) outer[at++] = bl * product[m];
+    }
+    for (std::size_t k = 0; k < 6; ++k) {
+      const double f = component[k];
+      double* sums = block + k * packed;
+      for (std::size_t t = 0; t < packed; ++t) sums[t] += f * outer[t];
     }
   }
+  // The energies as fit() adds them (their weights from the unweighted data), without data.
+  if (smoothing > 0) add_smoothing(energy, smoothing, trace);
+  if (fairing_mm4 > 0) add_energy(energy, third_order_, [&](int, int) { return fairing_mm4; });
 
   // The lower triangle (what the factorisation reads): entry (3k + a, 3k' + c), k' >= k, goes
   // in as (3k' + c, 3k + a).
+  // A small net's system is nearly full: summed straight into a dense matrix (no triplets to
+  // gather, no ordering to find), a larger one as triplets of a sparse one.
+  const auto n = static_cast<Eigen::Index>(3 * unknowns_);
+  const bool dense = n <= kMaxDenseWeighted;
+  Eigen::MatrixXd dense_matrix = Eigen::MatrixXd::Zero(dense ? n : 0, dense ? n : 0);
   std::vector<Eigen::Triplet<double>> entries;
+  if (!dense) entries.reserve(9 * unknowns_ * band_width_);
   const auto add = [&](std::size_t k, std::size_t a, std::size_t k2, std::size_t c, double x) {
     if (x == 0 || (k2 == k && c < a)) return;
-    entries.emplace_back(static_cast<Eigen::Index>(3 * k2 + c),
-                         static_cast<Eigen::Index>(3 * k + a), x);
+    const auto row = static_cast<Eigen::Index>(3 * k2 + c);
+    const auto col = static_cast<Eigen::Index>(3 * k + a);
+    if (dense) {
+      dense_matrix(row, col) += x;
+    } else {
+      entries.emplace_back(row, col, x);
+    }
   };
   for (std::size_t s = 0; s < cell_of_slot.size(); ++s) {
-    const double* block = blocks.data() + s * w3 * w3;
-    for (std::size_t l = 0; l < w; ++l) {
+    const double* block = blocks.data() + s * 6 * packed;
+    for (std::size_t l = 0, at = 0; l < w; ++l) {
       const std::size_t k = global(cell_of_slot[s], l);
-      for (std::size_t m = l; m < w; ++m) {
+      for (std::size_t m = l; m < w; ++m, ++at) {
         const std::size_t k2 = global(cell_of_slot[s], m);
         for (std::size_t a = 0; a < 3; ++a) {
-          for (std::size_t c = 0; c < 3; ++c) add(k, a, k2, c, block[(3 * l + a) * w3 + 3 * m + c]);
+          for (std::size_t c = 0; c < 3; ++c)
+            add(k, a, k2, c, block[kComponent[a][c] * packed + at]);
         }
       }
     }
@@ -272,16 +302,22 @@ Result<BSplineSurface> LeastSquares::fit_weighted(std::span<const Vec3> points,
       }
     }
   }
-  const auto n = static_cast<Eigen::Index>(3 * unknowns_);
-  Eigen::SparseMatrix<double> matrix(n, n);
-  matrix.setFromTriplets(entries.begin(), entries.end());
-  const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower> ldlt(matrix);
   const auto not_definite = [&] {
     return fit_error("the weighted system of the ", u_.count, " x ", nv,
                      " control net is not definite");
   };
-  if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) return not_definite();
-  const Eigen::VectorXd solution = ldlt.solve(rhs);
+  Eigen::VectorXd solution;
+  if (dense) {
+    const Eigen::LLT<Eigen::MatrixXd, Eigen::Lower> llt(dense_matrix);
+    if (llt.info() != Eigen::Success) return not_definite();
+    solution = llt.solve(rhs);
+  } else {
+    Eigen::SparseMatrix<double> matrix(n, n);
+    matrix.setFromTriplets(entries.begin(), entries.end());
+    const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower> ldlt(matrix);
+    if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) return not_definite();
+    solution = ldlt.solve(rhs);
+  }
   if (!solution.allFinite()) return not_definite();
   std::vector<Vec3> net(unknowns_);
   for (std::size_t k = 0; k < unknowns_; ++k) {

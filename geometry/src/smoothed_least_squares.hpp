@@ -105,13 +105,13 @@ class LeastSquares {
   // positive semi-definite): sum r_i^T W_i r_i plus the energies, which weigh the net's
   // components by `energy_weight` (3 x 3, the same everywhere). With W_i = I and
   // energy_weight = I it is fit(). Solved as one system in the 3 x unknowns() coordinates
-  // (the components no longer share a matrix); nothing when it is not definite.
+  // (the components no longer share a matrix); nothing when it is not definite. One pass
+  // over the points, in order (the sums do not depend on a thread count).
   [[nodiscard]] Result<BSplineSurface> fit_weighted(std::span<const Vec3> points,
                                                     std::span<const Vec2> params,
                                                     std::span<const Eigen::Matrix3d> weights,
                                                     const Eigen::Matrix3d& energy_weight,
-                                                    double smoothing, double fairing_mm4,
-                                                    int threads) const;
+                                                    double smoothing, double fairing_mm4) const;
 
  private:
   struct NormalEquations;
