@@ -292,11 +292,12 @@ int main(int argc, char** argv) {
             t.smallest_clear_margin = *r->basin_margin;
           if (verbose || (wrong && !r->ambiguous)) {
             std::printf(
-                "  %s %s placement %d outliers %.0f%%: corner error %.1f mm, margin %.3f%s, "
-                "rms %.2f mm, %.1f ms\n",
+                "  %s %s placement %d outliers %.0f%%: corner error %.1f mm, margin %.3f "
+                "(%.1f standard errors)%s, rms %.2f mm, %.1f ms\n",
                 wrong ? (r->ambiguous ? "wrong (ambiguous)" : "WRONG") : "right",
                 plate.name.c_str(), p, 100 * shares[o], error, r->basin_margin.value_or(-1),
-                r->ambiguous ? " ambiguous" : "", r->stats.rms_mm, ms);
+                r->basin_margin_standard_errors, r->ambiguous ? " ambiguous" : "", r->stats.rms_mm,
+                ms);
           }
         }
         plate_tally.add(t);

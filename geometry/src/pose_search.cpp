@@ -3,6 +3,7 @@
 // the choice's margin over the runner-up measured.
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <numbers>
 #include <tuple>
@@ -63,7 +64,39 @@ struct Basin {
   // Mean over the points of min(1, (d / (k sigma))^2), sigma the common one (judge_basins): 0
   // when every point fits exactly, 1 when none is within k sigma.
   double misfit = 0;
+  std::vector<double> terms;  // each point's min(1, (d / (k sigma))^2), the misfit's terms
 };
+
+// How much worse `other` fits than `best`, and the standard error of that over the points it
+// was measured on: the same points for both (each stage settles every basin on one set), so the
+// error is that of the mean of the points' paired differences.
+Margin margin_between(const Basin& best, const Basin& other) {
+  Margin m{other.misfit - best.misfit, 0.0};
+  const std::size_t n = best.terms.size();
+  if (n < 2 || other.terms.size() != n) return m;
+  double sum_sq = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double z = other.terms[i] - best.terms[i] - m.value;
+    sum_sq += z * z;
+  }
+  m.standard_error = std::sqrt(sum_sq / static_cast<double>(n - 1) / static_cast<double>(n));
+  return m;
+}
+
+// The margin over a placement that fits no point (every term 1).
+Margin margin_over_nothing(const Basin& best) {
+  Basin nothing;
+  nothing.misfit = 1.0;
+  nothing.terms.assign(best.terms.size(), 1.0);
+  return margin_between(best, nothing);
+}
+
+// The margin in its standard errors (infinite when it was not measured against another
+// basin's points).
+double in_standard_errors(const Margin& m) {
+  return m.standard_error > 0 ? m.value / m.standard_error
+                              : std::copysign(std::numeric_limits<double>::infinity(), m.value);
+}
 
 // Settles `basin.pose` on `points`: refined until a step moves the scan by less than
 // kSettledStep_mm (or the noise's share, if smaller), or for `iterations` steps of at most
@@ -158,8 +191,12 @@ void judge_basins(std::vector<Basin>& basins) {
   const double cap = kFitSigmas * kFitSigmas;
   for (Basin& b : basins) {
     double sum = 0;
-    for (double d : b.distance_mm) sum += std::min(d * d / (sigma * sigma), cap);
-    b.misfit = sum / (cap * static_cast<double>(b.distance_mm.size()));
+    b.terms.clear();
+    for (double d : b.distance_mm) {
+      b.terms.push_back(std::min(d * d / (sigma * sigma), cap) / cap);
+      sum += b.terms.back();
+    }
+    b.misfit = sum / static_cast<double>(b.distance_mm.size());
   }
   std::sort(basins.begin(), basins.end(),
             [](const Basin& a, const Basin& b) { return a.misfit < b.misfit; });
@@ -167,14 +204,14 @@ void judge_basins(std::vector<Basin>& basins) {
 
 // Keeps the best basin and those within kContenderMisfit of it (at most kMaxContenders); returns
 // the margin of the best one dropped (or, when none is, over a placement that fits no point).
-double select_contenders(std::vector<Basin>& basins) {
+Margin select_contenders(std::vector<Basin>& basins) {
   std::size_t contenders = 1;
   while (contenders < std::min(basins.size(), kMaxContenders) &&
          basins[contenders].misfit < basins[0].misfit + kContenderMisfit) {
     ++contenders;
   }
-  const double margin = basins.size() > contenders ? basins[contenders].misfit - basins[0].misfit
-                                                   : 1.0 - basins[0].misfit;
+  const Margin margin = basins.size() > contenders ? margin_between(basins[0], basins[contenders])
+                                                   : margin_over_nothing(basins[0]);
   basins.resize(contenders);
   return margin;
 }
@@ -256,20 +293,28 @@ PoseSearch search_pose(const FootpointSolver& design, std::span<const Vec3> scan
   if (basins.size() > before) judge_basins(basins);
   // The best basin and those that could compete with it, settled again on more points; the rest
   // keep their margin over the best as the first points measured it.
-  double rest_margin = select_contenders(basins);
+  std::vector<Margin> margins{select_contenders(basins)};
   const std::vector<Vec3> settle_points = subsample(scan, kSettlePoints);
   for (Basin& basin : basins) settle(design, settle_points, brief, kSettleIterations, 6, basin);
   merge_and_judge(basins, corners, same_basin_mm);
   // Contenders: settled again on the larger set, merged where they now meet, and judged there.
-  rest_margin = std::min(rest_margin, select_contenders(basins));
+  margins.push_back(select_contenders(basins));
   if (basins.size() > 1) {
     const std::vector<Vec3> judge_points = subsample(scan, kJudgePoints);
     for (Basin& basin : basins) settle(design, judge_points, brief, kJudgeIterations, 12, basin);
     merge_and_judge(basins, corners, same_basin_mm);
   }
-  const double contender_margin =
-      basins.size() > 1 ? basins[1].misfit - basins[0].misfit : 1.0 - basins[0].misfit;
-  found.margin = std::min(contender_margin, rest_margin);
+  margins.push_back(basins.size() > 1 ? margin_between(basins[0], basins[1])
+                                      : margin_over_nothing(basins[0]));
+  // The margin is the smallest of the three (over the basins dropped at each stage and the
+  // runner-up at the last), and how sure it is the least sure of them.
+  found.margin =
+      *std::min_element(margins.begin(), margins.end(),
+                        [](const Margin& a, const Margin& b) { return a.value < b.value; });
+  found.margin_standard_errors = std::numeric_limits<double>::infinity();
+  for (const Margin& m : margins) {
+    found.margin_standard_errors = std::min(found.margin_standard_errors, in_standard_errors(m));
+  }
   found.design_from_scan = basins[0].pose;
   found.candidate = basins[0].candidate;
   return found;

@@ -24,6 +24,11 @@ namespace {
 using detail::Aligner;
 using detail::Refinement;
 
+// The refinement's footpoints to this Newton step: a footpoint off by e along the surface
+// changes its distance by about e^2 x curvature, and the pose step by less (1e-12 mm here), but
+// the step of machine precision costs each point one more evaluation of the surface per pass.
+constexpr double kRefineFootpointTolerance_mm = 1e-6;
+
 // The options' problems as an InvalidInput error naming the option, or nothing. The trimmed
 // fit keeps between a tenth and all of the points: fewer leaves too few to tell a pose by.
 Result<void> check_options(const RegistrationOptions& o) {
@@ -52,6 +57,13 @@ Result<void> check_options(const RegistrationOptions& o) {
   }
   if (!(o.noise_sigma_mm >= 0) || !std::isfinite(o.noise_sigma_mm)) {
     return refuse("noise_sigma_mm", o.noise_sigma_mm, "a finite number >= 0");
+  }
+  // A NaN threshold would call no compare ambiguous.
+  if (!(o.ambiguous_margin >= 0) || !std::isfinite(o.ambiguous_margin)) {
+    return refuse("ambiguous_margin", o.ambiguous_margin, "a finite number >= 0");
+  }
+  if (!(o.ambiguous_standard_errors >= 0) || !std::isfinite(o.ambiguous_standard_errors)) {
+    return refuse("ambiguous_standard_errors", o.ambiguous_standard_errors, "a finite number >= 0");
   }
   if (o.threads < 0) return refuse("threads", o.threads, ">= 0 (0 = all cores)");
   if (o.design_from_scan_hint && !o.design_from_scan_hint->matrix().allFinite()) {
@@ -233,8 +245,12 @@ Result<RegistrationResult> register_scan(const FootpointSolver& design, std::spa
     const detail::PoseSearch search = detail::search_pose(design, scan, options);
     t = search.design_from_scan;
     result.pose_candidate = search.candidate;
-    result.basin_margin = search.margin;
-    result.ambiguous = search.margin && *search.margin < options.ambiguous_margin;
+    if (search.margin) {
+      result.basin_margin = search.margin->value;
+      result.basin_margin_standard_errors = search.margin_standard_errors;
+      result.ambiguous = search.margin->value < options.ambiguous_margin ||
+                         search.margin_standard_errors < options.ambiguous_standard_errors;
+    }
   }
 
   std::vector<Vec2> hints;
@@ -247,7 +263,12 @@ Result<RegistrationResult> register_scan(const FootpointSolver& design, std::spa
   Aligner aligner(design, scan, options);
   if (!hints.empty()) aligner.set_hints(std::move(hints));
   if (corrector) aligner.set_hint_corrector(&*corrector);
+  // The refinement's footpoints need no last digit (see kRefineFootpointTolerance_mm); the
+  // reported ones, at the final pose, are exact.
+  aligner.set_footpoint_tolerance(kRefineFootpointTolerance_mm);
   const Refinement fit = refine_by_method(design, scan, aligner, t, options);
+  aligner.set_footpoint_tolerance(0.0);
+  if (!aligner.projected_at(fit.pose)) aligner.project(fit.pose);
   result.iterations = fit.iterations;
   result.converged = fit.converged;
   describe_fit(design.surface(), aligner, fit.pose, result);

@@ -22,10 +22,19 @@ bool is_flipped(const BSplineSurface& design, const Eigen::Isometry3d& design_fr
 
 // The pose the search picked, which of the corner candidates it grew from, and its margin over
 // the best other basin (RegistrationResult::basin_margin).
+// A basin margin (RegistrationResult::basin_margin) and its standard error over the points it
+// was measured on (0 when it was not measured against another basin's points).
+struct Margin {
+  double value = 0;
+  double standard_error = 0;
+};
+
 struct PoseSearch {
   Eigen::Isometry3d design_from_scan = Eigen::Isometry3d::Identity();
   int candidate = -1;  // index into corner_pose_candidates
-  std::optional<double> margin;
+  std::optional<Margin> margin;
+  // The least sure of the margins the search measured, in its standard errors.
+  double margin_standard_errors = 0;
 };
 
 // The pose search: the corner candidates (paper §5.1.4), each settled on a small subset, grouped

@@ -1,8 +1,8 @@
 // The pose search's choice of basin against known placements: a long, nearly developable strip
 // cut from a public hull (where a search that judges candidates before they have settled turns
 // the plate 180 degrees once gross outliers are in the scan), an exactly symmetric plate (which
-// no scan can place: it must be reported ambiguous), and the sample plate (in no danger: a large
-// margin).
+// no scan can place: it must be reported ambiguous), a near twin that a scan does tell apart,
+// and the sample plate (in no danger: a large margin).
 
 #include <gtest/gtest.h>
 
@@ -102,6 +102,42 @@ TEST(PoseBasin, ExactlySymmetricPlateIsReportedAmbiguous) {
     EXPECT_TRUE(r->ambiguous) << "margin " << *r->basin_margin;
     EXPECT_LT(std::abs(*r->basin_margin), 0.05);
   }
+}
+
+TEST(PoseBasin, NearTwinThatFitsHalfAMillimetreWorseIsToldApart) {
+  // The bowl with a cubic term along its length: half turned, it fits about 0.4-0.5 mm RMS
+  // worse than placed (the noise's own size), margins of 0.06-0.1, which a fixed threshold of
+  // 0.1 called ambiguous; over the search's points they are 4-8 standard errors: the scan does
+  // tell the two apart.
+  const BSplineSurface plate =
+      plate_with([](double x, double y) { return 60 * x * x + 40 * y * y + 2.2 * x * x * x; });
+  const FootpointSolver solver(plate);
+  test::Rng rng(91);
+  for (int k = 0; k < 6; ++k) {
+    SCOPED_TRACE("placement " + std::to_string(k));
+    const Eigen::Isometry3d placement = test::random_placement(rng);
+    auto scan = test::scan_of(plate, placement, 1433, 0.5, 900 + static_cast<std::uint64_t>(k));
+    if (k % 2 == 1) test::add_outliers(scan, placement, 0.05, rng);
+    const auto r = register_scan(solver, scan);
+    ASSERT_TRUE(r) << r.error().message;
+    EXPECT_LT(test::corner_error_mm(plate, r->design_from_scan, placement), kWrongBasinMm);
+    ASSERT_TRUE(r->basin_margin.has_value());
+    EXPECT_LT(*r->basin_margin, 0.25) << "not a near twin";
+    EXPECT_FALSE(r->ambiguous) << "margin " << *r->basin_margin << ", "
+                               << r->basin_margin_standard_errors << " standard errors";
+  }
+}
+
+TEST(PoseBasin, AThresholdThatIsNoNumberIsRefused) {
+  const BSplineSurface plate = test::shape("plate").surface;
+  const FootpointSolver solver(plate);
+  const auto scan = test::scan_of(plate, tilted_placement(30, 4, false), 200, 0.5, 5);
+  RegistrationOptions o;
+  o.ambiguous_standard_errors = std::nan("");
+  const auto r = register_scan(solver, scan, o);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("ambiguous_standard_errors"), std::string::npos)
+      << r.error().message;
 }
 
 TEST(PoseBasin, PlateInNoDangerHasALargeMargin) {

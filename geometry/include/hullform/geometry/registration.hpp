@@ -73,8 +73,15 @@ struct RegistrationOptions {
   /// meaning; the scan's Z must be up).
   std::optional<bool> flipped;
   /// The pose search calls a compare ambiguous when the chosen basin's margin over the best
-  /// other one (RegistrationResult::basin_margin) is below this.
-  double ambiguous_margin = 0.1;
+  /// other one (RegistrationResult::basin_margin) is below `ambiguous_margin` (a twin within
+  /// about 0.4 sigma RMS of the chosen placement: closer than a plate's own departures from its
+  /// design may reach), or below `ambiguous_standard_errors` of its standard error over the
+  /// points it was measured on (RegistrationResult::basin_margin_standard_errors): noise alone
+  /// puts a twin that fits as well 4 standard errors ahead about once in 30,000 compares. A
+  /// twin that fits clearly worse over many points is then told apart even when it fits only
+  /// about 0.5 mm worse (a margin near 0.1, 5 to 9 standard errors over 400 points).
+  double ambiguous_margin = 0.02;
+  double ambiguous_standard_errors = 4.0;
   /// Scanner noise for the pose uncertainty; 0 = estimate from the residuals.
   double noise_sigma_mm = 0.0;
   int threads = 0;  ///< 0 = all cores; results do not depend on it
@@ -111,6 +118,11 @@ struct RegistrationResult {
   /// fits as well, about 0.6 for the sample plate; when the search found no other basin, the
   /// margin over a placement that fits no point. Empty when no search was made (hint given).
   std::optional<double> basin_margin;
+  /// How sure the pose search is of that margin: the least sure of the margins it measured
+  /// (over the basins it dropped and the runner-up), each in its standard error over the points
+  /// it was measured on (from the points' paired differences of the two placements' terms).
+  /// Infinite when no other placement was measured; 0 with no search.
+  double basin_margin_standard_errors = 0;
   /// A second basin fits about as well (basin_margin below RegistrationOptions::
   /// ambiguous_margin): a nearly symmetric plate, or a scan that cannot tell two placements
   /// apart. The pose may be the wrong one, turned or flipped: do not heat on it, ask the
