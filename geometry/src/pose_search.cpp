@@ -64,6 +64,7 @@ struct Basin {
   // Mean over the points of min(1, (d / (k sigma))^2), sigma the common one (judge_basins): 0
   // when every point fits exactly, 1 when none is within k sigma.
   double misfit = 0;
+  bool converged = false;     // its last settling converged (see settle())
   std::vector<double> terms;  // each point's min(1, (d / (k sigma))^2), the misfit's terms
 };
 
@@ -109,7 +110,9 @@ void settle(const FootpointSolver& design, std::span<const Vec3> points,
   aligner.set_max_attempts(attempts);
   aligner.set_footpoint_tolerance(kSettleFootpointTolerance_mm);
   aligner.set_converged_cap(kSettledStep_mm);
-  basin.pose = aligner.refine_plane(basin.pose, iterations).pose;
+  const Refinement fit = aligner.refine_plane(basin.pose, iterations);
+  basin.pose = fit.pose;
+  basin.converged = fit.converged;
   basin.distance_mm.clear();
   for (const Footpoint& fp : aligner.footpoints()) basin.distance_mm.push_back(fp.distance_mm);
   std::vector<double> sorted = basin.distance_mm;
@@ -291,6 +294,18 @@ PoseSearch search_pose(const FootpointSolver& design, std::span<const Vec3> scan
     add_basin(basins, std::move(twin), corners, same_basin_mm);
   }
   if (basins.size() > before) judge_basins(basins);
+  // A basin still moving after the first steps is no basin yet: its misfit says nothing about
+  // where it would settle, and dropping it on that misfit claims a margin over a placement never
+  // tried (on a flat 2 x 1 m strip with 10 % gross outliers no candidate was within 40 mm, its
+  // robust sigma, after them, and the search chose a mirrored placement with a margin of 0.6
+  // over them). Such basins settle further on the same points before they are judged.
+  bool moved_on = false;
+  for (Basin& basin : basins) {
+    if (basin.converged) continue;
+    settle(design, first_points, first_brief, kSettleIterations, 6, basin);
+    moved_on = true;
+  }
+  if (moved_on) merge_and_judge(basins, corners, same_basin_mm);
   // The best basin and those that could compete with it, settled again on more points; the rest
   // keep their margin over the best as the first points measured it.
   std::vector<Margin> margins{select_contenders(basins)};
