@@ -263,12 +263,16 @@ Result<RegistrationResult> register_scan(const FootpointSolver& design, std::spa
   Aligner aligner(design, scan, options);
   if (!hints.empty()) aligner.set_hints(std::move(hints));
   if (corrector) aligner.set_hint_corrector(&*corrector);
-  // The refinement's footpoints need no last digit (see kRefineFootpointTolerance_mm); the
-  // reported ones, at the final pose, are exact.
-  aligner.set_footpoint_tolerance(kRefineFootpointTolerance_mm);
+  // A small scan's refinement needs no last digit of its footpoints (see
+  // kRefineFootpointTolerance_mm); the reported ones, at the final pose, are exact. (A large
+  // scan's banded refinement projects its band exactly already.)
+  const bool small = scan.size() <= detail::kCoarseToFineAbove;
+  if (small) aligner.set_footpoint_tolerance(kRefineFootpointTolerance_mm);
   const Refinement fit = refine_by_method(design, scan, aligner, t, options);
-  aligner.set_footpoint_tolerance(0.0);
-  if (!aligner.projected_at(fit.pose)) aligner.project(fit.pose);
+  if (small) {
+    aligner.set_footpoint_tolerance(0.0);
+    if (!aligner.projected_at(fit.pose)) aligner.project(fit.pose);
+  }
   result.iterations = fit.iterations;
   result.converged = fit.converged;
   describe_fit(design.surface(), aligner, fit.pose, result);
