@@ -356,6 +356,8 @@ void Service::enter(State state) {
   spdlog::info("state {}", name(state));
   event("state", {{"state", name(state)}});
   publish();
+  if (state == State::Complete || state == State::Stopped || state == State::Aborted)
+    log_link_counters();
   switch (state) {
     case State::Starting:
       starting(pending_start_, pending_start_.contains("resume_cycle"));
@@ -384,6 +386,22 @@ void Service::enter(State state) {
       break;
     default:
       break;
+  }
+}
+
+void Service::log_link_counters() const {
+  for (const DeviceLink* d : {&gantry_, &head_}) {
+    const drivers::LinkCounters c = d->link->counters();
+    spdlog::info(
+        "{} link {}: {} requests, {} answered, {} timeouts, {} transport / {} protocol / {} "
+        "device errors, {} reconnects, p99 {:.1f} ms",
+        d->name, d->link->endpoint(), c.requests, c.good, c.timeouts, c.transport_errors,
+        c.protocol_errors, c.device_errors, c.reconnects, c.latency_p99_ms);
+  }
+  if (plc_) {
+    const drivers::ServerCounters c = plc_->counters();
+    spdlog::info("PLC server {}: {} connections, {} requests, {} exceptions", plc_->endpoint(),
+                 c.connections, c.requests, c.exceptions);
   }
 }
 

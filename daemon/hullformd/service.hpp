@@ -148,6 +148,7 @@ class Service {
   std::optional<Refusal> check_start(const nlohmann::json& args, Source source);
   std::optional<Refusal> resume();
   void enter(State state);
+  void log_link_counters() const;
   void complete_acting();
 
   // --- the cycle's work, one function a step; `flow` guards against a step whose cycle was
