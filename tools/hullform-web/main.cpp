@@ -243,10 +243,10 @@ int main(int argc, char** argv) {
     return kExitListen;
   }
   const tcp::endpoint bound = acceptor.local_endpoint();
-  std::printf("%s\n", json{{"listen", bound.address().to_string() + ":" +
-                                          std::to_string(bound.port())}}
-                          .dump()
-                          .c_str());
+  std::printf("%s\n",
+              json{{"listen", bound.address().to_string() + ":" + std::to_string(bound.port())}}
+                  .dump()
+                  .c_str());
   std::fflush(stdout);
   std::atomic<int> clients{0};
   for (;;) {

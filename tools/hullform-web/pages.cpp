@@ -92,18 +92,19 @@ std::string links_table(const json& links) {
       "<th>errors</th><th>reconnects</th><th>latency p99 ms</th><th>heartbeat</th></tr>\n";
   for (const auto& [name, link] : links.items()) {
     const bool up = link.value("state", "") == "up";
-    const std::uint64_t errors =
-        link.value("timeouts", std::uint64_t{0}) + link.value("transport_errors", std::uint64_t{0}) +
-        link.value("protocol_errors", std::uint64_t{0}) +
-        link.value("device_errors", std::uint64_t{0}) + link.value("exceptions", std::uint64_t{0});
+    const std::uint64_t errors = link.value("timeouts", std::uint64_t{0}) +
+                                 link.value("transport_errors", std::uint64_t{0}) +
+                                 link.value("protocol_errors", std::uint64_t{0}) +
+                                 link.value("device_errors", std::uint64_t{0}) +
+                                 link.value("exceptions", std::uint64_t{0});
     out += "<tr>" + cell(name) + "<td class=\"" + (up ? "up" : "down") + "\">" +
            html_escape(link.value("state", "")) + "</td>" + cell(text_of(link, "endpoint")) +
            cell(text_of(link, "requests")) + cell(std::to_string(errors)) +
            cell(text_of(link, "reconnects")) +
            cell(number(link.value("latency_p99_ms", json()), "%.1f")) +
-           cell(link.contains("heartbeat_fresh") ? (link["heartbeat_fresh"].get<bool>() ? "fresh"
-                                                                                        : "stale")
-                                                 : "") +
+           cell(link.contains("heartbeat_fresh")
+                    ? (link["heartbeat_fresh"].get<bool>() ? "fresh" : "stale")
+                    : "") +
            "</tr>\n";
   }
   return out + "</table>\n";
@@ -259,14 +260,15 @@ std::string html_escape(const std::string& text) {
 std::string now_fragment(const json& status, const std::optional<json>& report) {
   const std::string cycle = text_of(status, "cycle_id");
   const std::string phase = text_of(status, "phase");
-  std::string out = "<p class=\"state\"><span id=\"state\">" + html_escape(text_of(status, "state")) +
-                    "</span>" + (phase.empty() ? "" : " / <span id=\"phase\">" + html_escape(phase) + "</span>") +
-                    "</p>\n<table id=\"cycle\">";
+  std::string out =
+      "<p class=\"state\"><span id=\"state\">" + html_escape(text_of(status, "state")) + "</span>" +
+      (phase.empty() ? "" : " / <span id=\"phase\">" + html_escape(phase) + "</span>") +
+      "</p>\n<table id=\"cycle\">";
   out += "<tr><th>plate</th>" + cell(text_of(status, "plate_id")) + "</tr>";
   out += "<tr><th>cycle</th><td>" +
-         (cycle.empty() ? std::string("-")
-                        : "<a href=\"/cycles/" + html_escape(cycle) + "\">" + html_escape(cycle) +
-                              "</a>") +
+         (cycle.empty()
+              ? std::string("-")
+              : "<a href=\"/cycles/" + html_escape(cycle) + "\">" + html_escape(cycle) + "</a>") +
          "</td></tr>";
   out += "<tr><th>iteration</th>" +
          cell(text_of(status, "iteration") + " of at most " + text_of(status, "max_iterations")) +
@@ -331,8 +333,8 @@ std::string report_page(const json& report, const std::string& files_base) {
   const std::string id = text_of(report, "cycle_id");
   std::string out = head("hullform cycle " + id) + "<h1>Cycle " + html_escape(id) + "</h1>\n";
   out += "<table id=\"cycle\">";
-  for (const char* key : {"plate_id", "design", "thickness_mm", "started_unix_s", "ended_unix_s",
-                          "stop_reason"})
+  for (const char* key :
+       {"plate_id", "design", "thickness_mm", "started_unix_s", "ended_unix_s", "stop_reason"})
     out += "<tr><th>" + std::string(key) + "</th>" + cell(text_of(report, key)) + "</tr>";
   out += "</table>\n";
   const std::string dir = text_of(report, "artifacts");
@@ -340,7 +342,8 @@ std::string report_page(const json& report, const std::string& files_base) {
   if (!dir.empty() && std::filesystem::exists(std::filesystem::path(dir) / "index.html", ec))
     out += "<p><a href=\"" + html_escape(files_base) + "index.html\">The cycle's report</a></p>\n";
   out += "<h2>Iterations</h2>\n" + iteration_table(report, files_base);
-  return out + "<p><a href=\"/\">the cell now</a> · <a href=\"/cycles\">cycles</a></p>\n</body></html>\n";
+  return out +
+         "<p><a href=\"/\">the cell now</a> · <a href=\"/cycles\">cycles</a></p>\n</body></html>\n";
 }
 
 std::string history_page(const json& history) {

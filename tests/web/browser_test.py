@@ -1,0 +1,117 @@
+"""The status page in a real browser: Debian's headless Chromium loads hullform-web's page
+while the simulated cell runs a cycle (hullform-sim serve + hullformd, tests/scenarios/harness.py)
+and the test reads what the browser shows: the daemon's state and a row of the iteration table.
+A screenshot of the page stays in the test's build folder (status-page.png).
+
+`browser_test.py BUILD_DIR ARTEFACTS_DIR`; exit 77 (skipped) when Chromium is missing or
+cannot run here."""
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                "scenarios"))
+import harness  # noqa: E402
+from harness import check  # noqa: E402
+
+SKIP = 77
+ARTEFACTS = os.path.abspath(sys.argv[2] if len(sys.argv) > 2 else ".")
+DESIGN = os.path.join(harness.SOURCE_DIR, "data/samples/plate.yaml")
+ACTIVE = ("Starting", "Execute", "Completing", "Complete", "Holding", "Held")
+
+
+def chromium_command(profile):
+    browser = shutil.which("chromium")
+    if browser is None:
+        return None, "chromium is not installed (apt-get install chromium)"
+    cmd = [browser, "--headless", "--disable-gpu", "--no-first-run", "--hide-scrollbars",
+           "--user-data-dir=" + profile]
+    if os.geteuid() == 0:
+        cmd.append("--no-sandbox")  # Chromium refuses to run as root inside its sandbox
+    try:
+        r = subprocess.run(cmd + ["--dump-dom", "data:text/html,<p id=x></p><script>"
+                                  "document.getElementById('x').textContent='ran'</script>"],
+                           capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return None, "chromium cannot run here: %s" % e
+    if ">ran<" not in r.stdout:
+        return None, "chromium cannot run here: exit %d: %s" % (r.returncode, r.stderr[-400:])
+    return cmd, ""
+
+
+def wait_iteration_row(cell, timeout_s=300.0):
+    """The cycle's id and report once the report holds an iteration."""
+    deadline = time.time() + timeout_s
+    while time.time() < deadline:
+        status = cell.status()
+        check(status["state"] not in ("Aborted", "Stopped", "Held"),
+              "the cycle stopped early: %s" % json.dumps(status))
+        if status["cycle_id"] is not None:
+            report = json.loads(cell.ctl("report", str(status["cycle_id"])).stdout)
+            if report["iterations"]:
+                return status["cycle_id"], report
+        time.sleep(0.2)
+    raise harness.ScenarioFailed("no iteration within %.0f s" % timeout_s)
+
+
+def run(cell, browser):
+    cell.start_sim()
+    cell.start_daemon()
+    cell.wait_ready()
+    cell.ctl("reset")
+    cell.wait_state("Idle", 30)
+    cell.ctl("start", "--plate", "sample-plate", "--design", DESIGN, "--thickness-mm", "29")
+    cycle, report = wait_iteration_row(cell)
+    first = report["iterations"][0]
+    web = subprocess.Popen([os.path.join(cell.build, "tools/hullform-web/hullform-web"),
+                            "--socket", cell.socket, "--listen", "127.0.0.1:0"],
+                           stdout=subprocess.PIPE, text=True)
+    try:
+        url = "http://%s/" % json.loads(web.stdout.readline())["listen"]
+        # A few seconds of the page's own clock: the refresh script has replaced the view at
+        # least once when the DOM is read.
+        r = subprocess.run(browser + ["--virtual-time-budget=3000", "--dump-dom", url],
+                           capture_output=True, text=True, timeout=120)
+        dom = r.stdout
+        check(r.returncode == 0 and "<html" in dom, "chromium --dump-dom failed: %s" % r.stderr[-400:])
+        with open(os.path.join(ARTEFACTS, "status-page.html"), "w") as f:
+            f.write(dom)
+        state = re.search(r'<span id="state">([A-Za-z]+)</span>', dom)
+        check(state is not None, "the page shows no state")
+        check(state.group(1) in ACTIVE, "the page shows state %s during the cycle" % state.group(1))
+        rows = re.findall(r'<tr class="iteration"><td>(\d+)</td><td>([0-9.]+)</td>', dom)
+        check(rows, "the page shows no iteration row")
+        expected = (str(first["iteration"]), "%.2f" % first["max_mm"])
+        check(rows[0] == expected, "the first row shows %s, the report %s" % (rows[0], expected))
+        check("sample-plate" in dom, "the page shows no plate")
+        check('href="/cycles/%d"' % cycle in dom, "the page links no report of cycle %d" % cycle)
+        shot = os.path.join(ARTEFACTS, "status-page.png")
+        if os.path.exists(shot):
+            os.unlink(shot)
+        subprocess.run(browser + ["--window-size=1100,1000", "--virtual-time-budget=2000",
+                                  "--screenshot=" + shot, url],
+                       capture_output=True, text=True, timeout=120)
+        check(os.path.exists(shot) and os.path.getsize(shot) > 1000, "no screenshot at " + shot)
+        print("the browser showed state %s, %d iteration row(s) (iteration %s: max %s mm); "
+              "screenshot %s" % (state.group(1), len(rows), rows[0][0], rows[0][1], shot))
+    finally:
+        web.terminate()
+        web.wait(timeout=10)
+
+
+profile = tempfile.mkdtemp(prefix="hullform-chromium-", dir=os.environ.get("TMPDIR"))
+try:
+    browser, why = chromium_command(profile)
+    if browser is None:
+        print("SKIPPED: " + why)
+        sys.exit(SKIP)
+    os.makedirs(ARTEFACTS, exist_ok=True)
+    harness.main(lambda cell: run(cell, browser), scenario="sample-plate.yaml", time_scale=400)
+finally:
+    shutil.rmtree(profile, ignore_errors=True)
