@@ -19,6 +19,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
                                 "scenarios"))
 import harness  # noqa: E402
 from harness import check  # noqa: E402
+from fake_daemon import FakeDaemon  # noqa: E402
 
 SKIP = 77
 ARTEFACTS = os.path.abspath(sys.argv[2] if len(sys.argv) > 2 else ".")
@@ -60,7 +61,43 @@ def wait_iteration_row(cell, timeout_s=300.0):
     raise harness.ScenarioFailed("no iteration within %.0f s" % timeout_s)
 
 
+def start_web(build, socket_path):
+    web = subprocess.Popen([os.path.join(build, "tools/hullform-web/hullform-web"),
+                            "--socket", socket_path, "--listen", "127.0.0.1:0"],
+                           stdout=subprocess.PIPE, text=True)
+    return web, "http://%s/" % json.loads(web.stdout.readline())["listen"]
+
+
+def refreshes_in_browser(build, browser, work):
+    """The page's script redraws the view: a fake daemon answers Idle to the request the page
+    is rendered from and Execute to every later one, so only the browser's refresh can show
+    Execute."""
+    calls = []
+
+    def status(_args):
+        calls.append(1)
+        return {"state": "Idle" if len(calls) == 1 else "Execute", "phase": "", "plate_id": "",
+                "cycle_id": None, "iteration": 0, "pass": 0, "passes": 0, "pass_fraction": 0.0,
+                "last_max_mm": None, "last_rms_mm": None, "within_tolerance": False,
+                "alarms": [], "max_iterations": 5, "links": {}}
+
+    sock = os.path.join(work, "fake.sock")
+    daemon = FakeDaemon(sock, {"status": status})
+    web, url = start_web(build, sock)
+    try:
+        r = subprocess.run(browser + ["--virtual-time-budget=3000", "--dump-dom", url],
+                           capture_output=True, text=True, timeout=120)
+        state = re.search(r'<span id="state">([A-Za-z]+)</span>', r.stdout)
+        check(state is not None and state.group(1) == "Execute",
+              "the page did not redraw itself: it shows %s" % (state and state.group(1)))
+    finally:
+        web.terminate()
+        web.wait(timeout=10)
+        daemon.close()
+
+
 def run(cell, browser):
+    refreshes_in_browser(cell.build, browser, cell.dir)
     cell.start_sim()
     cell.start_daemon()
     cell.wait_ready()
@@ -69,11 +106,8 @@ def run(cell, browser):
     cell.ctl("start", "--plate", "sample-plate", "--design", DESIGN, "--thickness-mm", "29")
     cycle, report = wait_iteration_row(cell)
     first = report["iterations"][0]
-    web = subprocess.Popen([os.path.join(cell.build, "tools/hullform-web/hullform-web"),
-                            "--socket", cell.socket, "--listen", "127.0.0.1:0"],
-                           stdout=subprocess.PIPE, text=True)
+    web, url = start_web(cell.build, cell.socket)
     try:
-        url = "http://%s/" % json.loads(web.stdout.readline())["listen"]
         # A few seconds of the page's own clock: the refresh script has replaced the view at
         # least once when the DOM is read.
         r = subprocess.run(browser + ["--virtual-time-budget=3000", "--dump-dom", url],
