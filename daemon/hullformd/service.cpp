@@ -1260,6 +1260,8 @@ json Service::status() const {
   out["alarm_word"] = alarm_word_;
   out["interrupted_cycle"] = interrupted_cycle_ ? json(*interrupted_cycle_) : json(nullptr);
   out["max_iterations"] = cell_.cycle.max_iterations;
+  out["tolerance"] = {{"max_mm", cell_.cycle.tolerance_max_mm},
+                      {"rms_mm", cell_.cycle.tolerance_rms_mm}};
   json links = json::object();
   for (const DeviceLink* d : {&gantry_, &head_}) {
     const drivers::LinkCounters c = d->link->counters();
