@@ -1,0 +1,261 @@
+// The cycle's morning report (hullform/cycle_report/cycle_page.hpp), over iteration folders
+// written as the cell writes them: the sample plate flat as delivered (a job planned) and then
+// within tolerance.
+
+#include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <csignal>
+#include <cstdint>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "hullform/cycle/plate.hpp"
+#include "hullform/cycle/step.hpp"
+#include "hullform/cycle_report/cycle_page.hpp"
+#include "hullform/cycle_report/iteration.hpp"
+#include "hullform/geometry/sampling.hpp"
+#include "sample_plate.hpp"
+
+namespace hullform::cycle_report {
+namespace {
+
+namespace fs = std::filesystem;
+using geometry::Vec3;
+
+std::vector<Vec3> scan_of(const geometry::BSplineSurface& surface, std::uint64_t seed) {
+  geometry::SampleOptions o;
+  o.count = 1500;
+  o.noise_sigma_mm = 0.3;
+  o.seed = seed;
+  std::vector<Vec3> points;
+  for (const auto& s : geometry::sample_surface(surface, o)) points.push_back(s.point);
+  return points;
+}
+
+std::string text_of(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  std::ostringstream out;
+  out << in.rdbuf();
+  return out.str();
+}
+
+std::size_t count_of(const std::string& text, const std::string& what) {
+  std::size_t n = 0;
+  for (auto at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+std::vector<std::string> hidden_in(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    const std::string name = entry.path().filename().string();
+    if (!name.empty() && name[0] == '.') out.push_back(name);
+  }
+  return out;
+}
+
+std::string two_decimals(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.2f", v);
+  return text;
+}
+
+class CyclePage : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    cycle::PlateOptions o;
+    o.thickness_mm = 29.0;
+    o.node_rows = o.node_cols = 12;
+    auto prepared = cycle::prepare_plate(cycle::test::sample_plate(), o);
+    ASSERT_TRUE(prepared) << prepared.error().message;
+    plate_ = new cycle::PreparedPlate(std::move(*prepared));
+    cycle::CycleOptions options;
+    options.scanner_noise_mm = 0.3;
+    options.plate_id = "sample";
+    options.threads = 1;
+    flat_scan_ = new std::vector<Vec3>(scan_of(plate_->development().developed_surface, 5));
+    auto flat = cycle::step(*plate_, {}, *flat_scan_, options);
+    ASSERT_TRUE(flat) << flat.error().message;
+    flat_ = new cycle::StepResult(std::move(*flat));
+    design_scan_ = new std::vector<Vec3>(scan_of(plate_->design(), 3));
+    cycle::CycleState second;
+    second.iteration = 1;
+    auto done = cycle::step(*plate_, second, *design_scan_, options);
+    ASSERT_TRUE(done) << done.error().message;
+    done_ = new cycle::StepResult(std::move(*done));
+  }
+  static void TearDownTestSuite() {
+    delete done_;
+    delete design_scan_;
+    delete flat_;
+    delete flat_scan_;
+    delete plate_;
+  }
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("hullform_cycle_page_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  // The two iterations' folders as the cell leaves them; the rows are returned.
+  std::vector<IterationRow> write_two_iterations() {
+    const ArtifactNames names{"plate.yaml", "sample scan", 10.0};
+    std::vector<IterationRow> rows{row_of(*plate_, *flat_, flat_scan_->size(), 10.0),
+                                   row_of(*plate_, *done_, design_scan_->size(), 10.0)};
+    rows[0].scan_min = 3.5;
+    rows[1].scan_min = 3.25;
+    EXPECT_TRUE(write_iteration_artifacts(dir_, *plate_, *flat_, *flat_scan_, rows[0], names));
+    EXPECT_TRUE(write_iteration_artifacts(dir_, *plate_, *done_, *design_scan_, rows[1], names));
+    return rows;
+  }
+
+  static CycleSummary summary() {
+    CycleSummary s;
+    s.cycle_id = 7;
+    s.plate_id = "P-0042";
+    s.design = "plate.yaml";
+    s.stop_reason = "within tolerance";
+    s.started_unix_s = 1798156800.0;  // 2026-12-25 00:00:00 UTC
+    s.ended_unix_s = 1798160400.0;
+    s.tolerance_max_mm = 10;
+    s.tolerance_rms_mm = 3;
+    s.alarms.push_back({1798157730.0, "HeadLinkLost: the head's link is down <3 polls>"});
+    return s;
+  }
+
+  static std::size_t planned_passes() { return flat_->plan->job.passes.size(); }
+
+  fs::path dir_;
+
+ private:
+  static inline cycle::PreparedPlate* plate_ = nullptr;
+  static inline cycle::StepResult* flat_ = nullptr;
+  static inline cycle::StepResult* done_ = nullptr;
+  static inline std::vector<Vec3>* flat_scan_ = nullptr;
+  static inline std::vector<Vec3>* design_scan_ = nullptr;
+};
+
+TEST_F(CyclePage, ThePageHoldsTheRowsStopReasonAlarmsAndLinks) {
+  const auto rows = write_two_iterations();
+  ASSERT_GT(planned_passes(), 0U);
+  const auto page = write_cycle_page(dir_, summary());
+  ASSERT_TRUE(page) << page.error().message;
+  EXPECT_EQ(*page, dir_ / "index.html");
+  const std::string html = text_of(*page);
+
+  for (const IterationRow& row : rows) {
+    EXPECT_NE(html.find("<td>" + two_decimals(row.max_mm) + "</td>"), std::string::npos)
+        << "max of iteration " << row.iteration;
+    EXPECT_NE(html.find("<td>" + two_decimals(row.rms_mm) + "</td>"), std::string::npos)
+        << "RMS of iteration " << row.iteration;
+  }
+  const auto table_at = html.find("Table 1");
+  ASSERT_NE(table_at, std::string::npos);
+  EXPECT_LT(html.find("<tr><td>0</td>", table_at), html.find("<tr><td>1</td>", table_at));
+  EXPECT_NE(html.find("within tolerance"), std::string::npos);
+  EXPECT_NE(html.find("2026-12-25 00:15:30 UTC"), std::string::npos) << "the alarm's time";
+  EXPECT_NE(html.find("HeadLinkLost: the head's link is down &lt;3 polls&gt;"), std::string::npos)
+      << "the alarm's text, escaped";
+  EXPECT_NE(html.find("href=\"iteration-0/index.html\""), std::string::npos);
+  EXPECT_NE(html.find("href=\"iteration-1/index.html\""), std::string::npos);
+  EXPECT_NE(html.find("href=\"iteration-0/job.json\""), std::string::npos);
+  EXPECT_EQ(html.find("iteration-1/job.json"), std::string::npos) << "no job was planned then";
+  EXPECT_EQ(count_of(html, "class=\"pass\""), planned_passes()) << "one line a pass";
+  EXPECT_NE(html.find("class=\"max_mm\""), std::string::npos) << "the plot's max line";
+  EXPECT_EQ(count_of(html, "class=\"tolerance\""), 2U);
+  char heating[32];
+  std::snprintf(heating, sizeof heating, "%.1f", rows[0].heating_min + rows[0].scan_min);
+  EXPECT_NE(html.find(std::string("<td>") + heating + "</td>"), std::string::npos)
+      << "machine minutes of iteration 0";
+  char angle[32];
+  std::snprintf(angle, sizeof angle, "%.4f", rows[0].model_angle_coefficient);
+  EXPECT_NE(html.find(angle), std::string::npos) << "C_theta of iteration 0";
+  EXPECT_EQ(html.find(" src="), std::string::npos) << "no external asset";
+  EXPECT_EQ(html.find("href=\"http"), std::string::npos) << "no external asset";
+}
+
+TEST_F(CyclePage, ACycleWithoutAlarmsSaysSo) {
+  write_two_iterations();
+  CycleSummary s = summary();
+  s.alarms.clear();
+  s.ended_unix_s.reset();
+  s.stop_reason.clear();
+  const auto page = write_cycle_page(dir_, s);
+  ASSERT_TRUE(page) << page.error().message;
+  const std::string html = text_of(*page);
+  EXPECT_NE(html.find("No alarm during the cycle."), std::string::npos);
+  EXPECT_NE(html.find("not yet"), std::string::npos) << "an open cycle has no end";
+}
+
+TEST_F(CyclePage, IterationsComeInTheirOrderNotTheFoldersNames) {
+  for (const int k : {10, 2}) {
+    IterationRow row;
+    row.iteration = k;
+    row.max_mm = 100.0 + k;
+    fs::create_directories(dir_ / ("iteration-" + std::to_string(k)));
+    std::ofstream(dir_ / ("iteration-" + std::to_string(k)) / "row.json") << row_json(row).dump();
+  }
+  fs::create_directories(dir_ / ".iteration-3.tmp-abcdef");  // a write under way is not one
+  const auto page = write_cycle_page(dir_, summary());
+  ASSERT_TRUE(page) << page.error().message;
+  const std::string html = text_of(*page);
+  ASSERT_NE(html.find("<td>102.00</td>"), std::string::npos);
+  EXPECT_LT(html.find("<td>102.00</td>"), html.find("<td>110.00</td>"));
+  EXPECT_EQ(html.find("<tr><td>3</td>"), std::string::npos);
+}
+
+TEST_F(CyclePage, ABrokenRowIsAnErrorNamingItsFile) {
+  fs::create_directories(dir_ / "iteration-0");
+  std::ofstream(dir_ / "iteration-0" / "row.json") << "{\"iteration\": 0,";
+  const auto page = write_cycle_page(dir_, summary());
+  ASSERT_FALSE(page);
+  EXPECT_EQ(page.error().code, ErrorCode::InvalidInput);
+  EXPECT_NE(page.error().message.find((dir_ / "iteration-0" / "row.json").string()),
+            std::string::npos)
+      << page.error().message;
+  EXPECT_FALSE(fs::exists(dir_ / "index.html"));
+
+  const auto missing = write_cycle_page(dir_ / "no-such-cycle", summary());
+  ASSERT_FALSE(missing);
+  EXPECT_EQ(missing.error().code, ErrorCode::IoError);
+  EXPECT_NE(missing.error().message.find("no-such-cycle"), std::string::npos);
+}
+
+// The page is replaced whole: a rewrite swaps it, and a write that fails part way (a file-size
+// limit, as a full disk would) leaves the old page and no temporary file.
+TEST_F(CyclePage, ThePageIsWrittenAtomically) {
+  write_two_iterations();
+  std::ofstream(dir_ / "index.html") << "the page of last night\n";
+  rlimit saved{};
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &saved), 0);
+  rlimit small = saved;
+  small.rlim_cur = 1024;
+  const auto previous = std::signal(SIGXFSZ, SIG_IGN);
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+  const auto failed = write_cycle_page(dir_, summary());
+  ::setrlimit(RLIMIT_FSIZE, &saved);
+  std::signal(SIGXFSZ, previous);
+  ASSERT_FALSE(failed);
+  EXPECT_EQ(failed.error().code, ErrorCode::IoError);
+  EXPECT_NE(failed.error().message.find((dir_ / "index.html").string()), std::string::npos)
+      << failed.error().message;
+  EXPECT_EQ(text_of(dir_ / "index.html"), "the page of last night\n");
+  EXPECT_TRUE(hidden_in(dir_).empty()) << "no temporary file stays";
+
+  const auto page = write_cycle_page(dir_, summary());
+  ASSERT_TRUE(page) << page.error().message;
+  EXPECT_NE(text_of(*page).find("within tolerance"), std::string::npos);
+  EXPECT_TRUE(hidden_in(dir_).empty());
+}
+
+}  // namespace
+}  // namespace hullform::cycle_report
