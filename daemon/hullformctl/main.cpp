@@ -70,6 +70,23 @@ void print_iteration(const nlohmann::json& it) {
   std::fflush(stdout);
 }
 
+// `hullformctl report CYCLE` at a terminal: where the morning report is, the cycle in a few
+// lines, then its iteration table.
+void print_report(const nlohmann::json& report) {
+  const auto text_of = [](const nlohmann::json& v) {
+    return v.is_string() ? v.get<std::string>() : v.is_null() ? std::string("-") : v.dump();
+  };
+  const std::string page = text_of(report.value("report_page", nlohmann::json()));
+  std::printf("report_page: %s\n", page.empty() ? "(not written yet)" : page.c_str());
+  for (const char* key : {"cycle_id", "plate_id", "design", "thickness_mm", "stop_reason",
+                          "started_unix_s", "ended_unix_s", "artifacts"})
+    std::printf("%s: %s\n", key, text_of(report.value(key, nlohmann::json())).c_str());
+  const auto rows = report.value("iterations", nlohmann::json::array());
+  std::printf("iterations: %zu\n  iter     max_mm    rms_mm   within  passes  heat_min\n",
+              rows.size());
+  for (const auto& it : rows) print_iteration(it);
+}
+
 // `hullformctl watch`: polls the daemon twice a second and prints what changed.
 int watch_cycle(const std::string& socket, bool until_end, double timeout_s, int timeout_ms) {
   using Clock = std::chrono::steady_clock;
@@ -226,6 +243,8 @@ int main(int argc, char** argv) {
   if (json) {
     std::printf("%s\n",
                 answer->dump(2, ' ', false, nlohmann::json::error_handler_t::replace).c_str());
+  } else if (request.command == "report") {
+    print_report(*answer);
   } else {
     print_text(*answer);
   }

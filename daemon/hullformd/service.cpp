@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <fstream>
 
+#include "hullform/cycle_report/cycle_page.hpp"
 #include "hullform/cycle_report/iteration.hpp"
 #include "hullform/io/process_model_file.hpp"
 #include "hullform/io/surface_file.hpp"
@@ -843,6 +844,48 @@ void Service::wait_turn_over(Clock::time_point deadline) {
   }));
 }
 
+// The cycle's morning report, beside its iteration folders: written on the worker after them
+// (the worker runs its work in order), with the cycle's alarms from the store's events.
+void Service::write_morning_report(std::int64_t cycle_id, const std::string& stop_reason) {
+  auto record = store_->cycle(cycle_id);
+  if (!record || !*record) {
+    spdlog::warn("morning report of cycle {}: no such cycle in the store", cycle_id);
+    return;
+  }
+  cycle_report::CycleSummary summary{cycle_id,
+                                     (*record)->plate_id,
+                                     (*record)->design,
+                                     stop_reason,
+                                     (*record)->started_unix_s,
+                                     (*record)->ended_unix_s,
+                                     cell_.cycle.tolerance_max_mm,
+                                     cell_.cycle.tolerance_rms_mm,
+                                     {}};
+  constexpr int kEventsRead = 100000;  // a night's events, passes included, with room to spare
+  if (auto events = store_->events(kEventsRead); events) {
+    for (const EventRecord& e : *events) {
+      if (e.kind != "alarm" || e.cycle_id != cycle_id) continue;
+      const json detail = json::parse(e.detail, nullptr, false);
+      std::string text = e.detail;
+      if (detail.is_object())
+        text = detail.value("alarm", std::string()) + ": " + detail.value("detail", std::string());
+      summary.alarms.push_back({e.unix_s, std::move(text)});
+    }
+  } else {
+    spdlog::warn("morning report of cycle {}: {}", cycle_id, events.error().message);
+  }
+  const auto dir = cell_.store.dir / "cycles" / std::to_string(cycle_id);
+  on_worker<std::filesystem::path>(
+      [dir, summary = std::move(summary)]() -> Result<std::filesystem::path> {
+        std::error_code ec;
+        std::filesystem::create_directories(dir, ec);  // a cycle stopped before its first scan
+        return cycle_report::write_cycle_page(dir, summary);
+      },
+      [](Result<std::filesystem::path> written) {
+        if (!written) spdlog::error("morning report: {}", written.error().message);
+      });
+}
+
 void Service::finish(StopCause cause) {
   phase_ = Phase::None;
   auto completing = machine_.execute_done();
@@ -850,6 +893,7 @@ void Service::finish(StopCause cause) {
   spdlog::info("cycle {} ends: {}", run_->cycle_id, cause.text);
   if (auto ended = store_->end_cycle(run_->cycle_id, cause.text, now_unix_s()); !ended)
     spdlog::error("{}", ended.error().message);
+  write_morning_report(run_->cycle_id, cause.text);
   event("cycle_ended", {{"cycle_id", run_->cycle_id}, {"stop_reason", cause.text}});
   last_stop_ = cause;
   enter(*completing);
@@ -889,6 +933,7 @@ void Service::stopping(StopCause cause) {
           if (run_) {
             if (auto ended = store_->end_cycle(run_->cycle_id, cause.text, now_unix_s()); !ended)
               spdlog::warn("{}", ended.error().message);
+            write_morning_report(run_->cycle_id, cause.text);
             event("cycle_ended", {{"cycle_id", run_->cycle_id}, {"stop_reason", cause.text}});
             run_.reset();
           } else if (interrupted_cycle_) {
@@ -896,6 +941,7 @@ void Service::stopping(StopCause cause) {
             if (auto ended = store_->end_cycle(*interrupted_cycle_, cause.text, now_unix_s());
                 !ended)
               spdlog::warn("{}", ended.error().message);
+            write_morning_report(*interrupted_cycle_, cause.text);
             interrupted_cycle_.reset();
           }
           last_stop_ = cause;
@@ -921,6 +967,7 @@ void Service::aborting(StopCause cause) {
       if (run_) {
         if (auto ended = store_->end_cycle(run_->cycle_id, cause.text, now_unix_s()); !ended)
           spdlog::warn("{}", ended.error().message);
+        write_morning_report(run_->cycle_id, cause.text);
         event("cycle_ended", {{"cycle_id", run_->cycle_id}, {"stop_reason", cause.text}});
         run_.reset();
       }
@@ -1328,6 +1375,9 @@ Result<json> Service::report(const json& args) const {
               {"ended_unix_s", c.ended_unix_s ? json(*c.ended_unix_s) : json(nullptr)},
               {"stop_reason", c.stop_reason},
               {"artifacts", dir.string()},
+              {"report_page", std::filesystem::exists(dir / "index.html")
+                                  ? (dir / "index.html").string()
+                                  : std::string()},
               {"iterations", rows}};
 }
 

@@ -164,6 +164,7 @@ class Service {
   void after_job();
   void turning_over();
   void wait_turn_over(std::chrono::steady_clock::time_point deadline);
+  void write_morning_report(std::int64_t cycle_id, const std::string& stop_reason);
   void finish(StopCause cause);
   void holding();
   void stopping(StopCause cause);

@@ -1,7 +1,9 @@
 """A full overnight cycle on the sample plate: reset and start by the operator, scans, compares,
 jobs and turn-overs by the crane, until the simulator's plate is within tolerance."""
 import os
+import subprocess
 import sys
+import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import harness  # noqa: E402
@@ -29,6 +31,39 @@ def within_tolerance_truth(cell, design):
                                  "RMS %.2f mm" % best)
 
 
+def check_morning_report(cell):
+    """The cycle's page beside its iteration folders, named by `hullformctl report`: the stop
+    reason, a Table 1 row and a compare report link per iteration folder, a link to each job."""
+    import glob
+    import json
+    cycles = json.loads(cell.ctl("history").stdout)["cycles"]
+    check(cycles, "no cycle in the history")
+    cycle_id = cycles[0]["cycle_id"]
+    page = os.path.join(cell.store_dir, "cycles", str(cycle_id), "index.html")
+    deadline = time.time() + 30  # the worker writes the page after the last iteration's files
+    while not os.path.exists(page) and time.time() < deadline:
+        time.sleep(0.2)
+    check(os.path.exists(page), "no morning report at %s" % page)
+    report = json.loads(cell.ctl("report", str(cycle_id)).stdout)
+    check(report.get("report_page") == page, "report_page %r, expected %r" % (
+        report.get("report_page"), page))
+    text = subprocess.run([cell.ctl_bin, "--socket", cell.socket, "report", str(cycle_id)],
+                          capture_output=True, text=True, timeout=30).stdout
+    check("report_page: " + page in text, "hullformctl report does not print the page:\n" + text)
+    with open(page) as f:
+        html = f.read()
+    check("within tolerance" in html, "the morning report does not name the stop reason")
+    folders = sorted(glob.glob(os.path.join(os.path.dirname(page), "iteration-*")))
+    check(folders, "no iteration folder")
+    for folder in folders:
+        name = os.path.basename(folder)
+        check('href="%s/index.html"' % name in html, "no link to %s's compare report" % name)
+        if os.path.exists(os.path.join(folder, "job.json")):
+            check('href="%s/job.json"' % name in html, "no link to %s's job" % name)
+    check(html.count('<tr><td>') >= len(folders), "fewer table rows than iterations")
+    print("morning report: %s (%d iterations)" % (page, len(folders)))
+
+
 def run(cell):
     cell.start_sim()
     cell.start_daemon()
@@ -45,6 +80,7 @@ def run(cell):
     for key, seen in runs.items():
         check(seen == ["started", "done"], "pass %s ran %s" % (key, seen))
     check(cell.heater_off_after(0), "the heater is on at the end")
+    check_morning_report(cell)
     print("plate within tolerance: max %.2f mm, RMS %.2f mm; %d passes; %d turn-overs" % (
         max_mm, rms_mm, len(runs), cell.sim_state().get("turn_overs", 0)))
 
