@@ -860,6 +860,7 @@ void Service::write_morning_report(std::int64_t cycle_id, const std::string& sto
                                      (*record)->ended_unix_s,
                                      cell_.cycle.tolerance_max_mm,
                                      cell_.cycle.tolerance_rms_mm,
+                                     {},
                                      {}};
   constexpr int kEventsRead = 100000;  // a night's events, passes included, with room to spare
   if (auto events = store_->events(kEventsRead); events) {
@@ -873,6 +874,10 @@ void Service::write_morning_report(std::int64_t cycle_id, const std::string& sto
     }
   } else {
     spdlog::warn("morning report of cycle {}: {}", cycle_id, events.error().message);
+  }
+  if (auto iterations = store_->iterations(cycle_id); iterations) {
+    for (const IterationRecord& it : *iterations)
+      summary.recorded.push_back({it.number, it.recorded_unix_s});
   }
   const auto dir = cell_.store.dir / "cycles" / std::to_string(cycle_id);
   on_worker<std::filesystem::path>(
@@ -1367,6 +1372,8 @@ Result<json> Service::report(const json& args) const {
     rows.push_back(std::move(row));
   }
   const CycleRecord& c = **record;
+  const std::string page =
+      std::filesystem::exists(dir / "index.html") ? (dir / "index.html").string() : "";
   return json{{"cycle_id", c.id},
               {"plate_id", c.plate_id},
               {"design", c.design},
@@ -1375,9 +1382,7 @@ Result<json> Service::report(const json& args) const {
               {"ended_unix_s", c.ended_unix_s ? json(*c.ended_unix_s) : json(nullptr)},
               {"stop_reason", c.stop_reason},
               {"artifacts", dir.string()},
-              {"report_page", std::filesystem::exists(dir / "index.html")
-                                  ? (dir / "index.html").string()
-                                  : std::string()},
+              {"report_page", page},
               {"iterations", rows}};
 }
 

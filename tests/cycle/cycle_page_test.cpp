@@ -2,6 +2,8 @@
 // written as the cell writes them: the sample plate flat as delivered (a job planned) and then
 // within tolerance.
 
+#include "hullform/cycle_report/cycle_page.hpp"
+
 #include <gtest/gtest.h>
 #include <sys/resource.h>
 #include <unistd.h>
@@ -17,7 +19,6 @@
 
 #include "hullform/cycle/plate.hpp"
 #include "hullform/cycle/step.hpp"
-#include "hullform/cycle_report/cycle_page.hpp"
 #include "hullform/cycle_report/iteration.hpp"
 #include "hullform/geometry/sampling.hpp"
 #include "sample_plate.hpp"
@@ -129,6 +130,7 @@ class CyclePage : public ::testing::Test {
     s.tolerance_max_mm = 10;
     s.tolerance_rms_mm = 3;
     s.alarms.push_back({1798157730.0, "HeadLinkLost: the head's link is down <3 polls>"});
+    s.recorded = {{0, 1798156800.0 + 600}, {1, 1798156800.0 + 1500}};
     return s;
   }
 
@@ -173,9 +175,11 @@ TEST_F(CyclePage, ThePageHoldsTheRowsStopReasonAlarmsAndLinks) {
   EXPECT_NE(html.find("class=\"max_mm\""), std::string::npos) << "the plot's max line";
   EXPECT_EQ(count_of(html, "class=\"tolerance\""), 2U);
   char heating[32];
-  std::snprintf(heating, sizeof heating, "%.1f", rows[0].heating_min + rows[0].scan_min);
-  EXPECT_NE(html.find(std::string("<td>") + heating + "</td>"), std::string::npos)
-      << "machine minutes of iteration 0";
+  std::snprintf(heating, sizeof heating, "<td>%.1f</td>", rows[0].heating_min);
+  EXPECT_NE(html.find(heating), std::string::npos) << "heating minutes of iteration 0";
+  EXPECT_NE(html.find("<td>3.5</td>"), std::string::npos) << "scan minutes of iteration 0";
+  EXPECT_NE(html.find("<td>15.0</td>"), std::string::npos) << "cell minutes: record to record";
+  EXPECT_NE(html.find("<td>35.0</td>"), std::string::npos) << "cell minutes: record to the end";
   char angle[32];
   std::snprintf(angle, sizeof angle, "%.4f", rows[0].model_angle_coefficient);
   EXPECT_NE(html.find(angle), std::string::npos) << "C_theta of iteration 0";

@@ -2,6 +2,8 @@
 // (row.json and job.json each), with the plots drawn as inline SVG so that the page reads the
 // same when copied off the cell's computer.
 
+#include "hullform/cycle_report/cycle_page.hpp"
+
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -20,8 +22,6 @@
 #include <string_view>
 #include <system_error>
 #include <vector>
-
-#include "hullform/cycle_report/cycle_page.hpp"
 
 namespace hullform::cycle_report {
 namespace {
@@ -51,11 +51,20 @@ std::string escaped(std::string_view text) {
   std::string out;
   for (const char c : text) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -111,8 +120,7 @@ Result<std::vector<Path2>> passes_of(const fs::path& file) {
     Path2 p;
     for (const json& v : *path) {
       if (!v.is_array() || v.size() < 2 || !v[0].is_number() || !v[1].is_number())
-        return make_error(ErrorCode::InvalidInput, file.string() + ": passes[" +
-                                                       std::to_string(i) +
+        return make_error(ErrorCode::InvalidInput, file.string() + ": passes[" + std::to_string(i) +
                                                        "].path_plate_mm: expected [x, y, z]");
       p.xy_mm.emplace_back(v[0].get<double>(), v[1].get<double>());
     }
@@ -170,27 +178,47 @@ std::string summary_section(const CycleSummary& s) {
   fact("ended", s.ended_unix_s ? utc_text(*s.ended_unix_s) : "not yet");
   if (s.ended_unix_s)
     fact("duration", fixed((*s.ended_unix_s - s.started_unix_s) / 60.0, 1) + " min");
-  fact("stop reason",
-       "<strong class=\"stop\">" + escaped(s.stop_reason.empty() ? "-" : s.stop_reason) +
-           "</strong>");
-  fact("tolerance", "max " + fixed(s.tolerance_max_mm, 2) + " mm, RMS " +
-                        fixed(s.tolerance_rms_mm, 2) + " mm");
+  fact("stop reason", "<strong class=\"stop\">" +
+                          escaped(s.stop_reason.empty() ? "-" : s.stop_reason) + "</strong>");
+  fact("tolerance",
+       "max " + fixed(s.tolerance_max_mm, 2) + " mm, RMS " + fixed(s.tolerance_rms_mm, 2) + " mm");
   return h + "</table>\n";
 }
 
-std::string table_section(const std::vector<Iteration>& its) {
+// The cell's wall minutes of each recorded iteration: from its scan's record to the next
+// scan's, the last one's to the cycle's end; NaN where not known.
+std::vector<double> cell_minutes(const std::vector<Iteration>& its, const CycleSummary& s) {
+  std::vector<double> out(its.size(), std::numeric_limits<double>::quiet_NaN());
+  for (std::size_t i = 0; i < its.size(); ++i) {
+    const auto at = [&s](int k) {
+      for (const auto& r : s.recorded)
+        if (r.iteration == k) return r.unix_s;
+      return std::numeric_limits<double>::quiet_NaN();
+    };
+    const double from = at(its[i].number);
+    double to = at(its[i].number + 1);
+    if (!std::isfinite(to) && i + 1 == its.size() && s.ended_unix_s) to = *s.ended_unix_s;
+    out[i] = (to - from) / 60.0;
+  }
+  return out;
+}
+
+std::string table_section(const std::vector<Iteration>& its, const CycleSummary& s) {
   std::string h =
       "<h2>Table 1: the plate per iteration</h2>\n<table class=\"rows\">\n<tr><th>iter</th>"
       "<th>max mm</th><th>RMS mm</th><th>accepted</th><th>passes</th><th>turn over</th>"
-      "<th>heating min</th><th>scan min</th><th>machine min</th><th>compute s</th>"
+      "<th>heating min</th><th>scan min</th><th>cell min</th><th>compute s</th>"
       "<th>compare</th><th>job</th></tr>\n";
-  double heating_total = 0, machine_total = 0;
-  for (const Iteration& it : its) {
+  const std::vector<double> cell = cell_minutes(its, s);
+  double heating_total = 0, cell_total = 0;
+  for (std::size_t i = 0; i < its.size(); ++i) {
+    const Iteration& it = its[i];
     const json& r = it.row;
-    const double heating = number_in(r, "heating_min"), scan = number_in(r, "scan_min");
-    const double machine = (std::isfinite(heating) ? heating : 0) + (std::isfinite(scan) ? scan : 0);
+    const double heating = number_in(r, "heating_min");
+    double scan = number_in(r, "scan_min");
+    if (scan == 0) scan = std::numeric_limits<double>::quiet_NaN();  // the scanner did not say
     heating_total += std::isfinite(heating) ? heating : 0;
-    machine_total += machine;
+    cell_total += std::isfinite(cell[i]) ? cell[i] : 0;
     const std::string folder = "iteration-" + std::to_string(it.number);
     std::string accepted = "-";
     if (r.value("within_tolerance", false)) {
@@ -202,19 +230,23 @@ std::string table_section(const std::vector<Iteration>& its) {
          "</td><td>" + fixed(number_in(r, "rms_mm"), 2) + "</td><td>" + accepted + "</td><td>" +
          fixed(number_in(r, "passes"), 0) + "</td><td>" +
          (r.value("turn_over", false) ? "yes" : "-") + "</td><td>" + fixed(heating, 1) +
-         "</td><td>" + fixed(scan, 1) + "</td><td>" + fixed(machine, 1) + "</td><td>" +
+         "</td><td>" + fixed(scan, 1) + "</td><td>" + fixed(cell[i], 1) + "</td><td>" +
          fixed(number_in(r, "compute_s"), 2) + "</td><td>" +
-         (it.has_report ? "<a href=\"" + folder + "/index.html\">" + folder + "/index.html</a>"
+         (it.has_report ? "<a href=\"" + folder + "/index.html\">deviation map</a>"
                         : std::string("-")) +
          "</td><td>" +
-         (it.has_job ? "<a href=\"" + folder + "/job.json\">" + folder + "/job.json</a>"
-                     : std::string("-")) +
+         (it.has_job ? "<a href=\"" + folder + "/job.json\">job.json</a>" : std::string("-")) +
          "</td></tr>\n";
   }
   h += "<tr class=\"total\"><td>all</td><td></td><td></td><td></td><td></td><td></td><td>" +
-       fixed(heating_total, 1) + "</td><td></td><td>" + fixed(machine_total, 1) +
+       fixed(heating_total, 1) + "</td><td></td><td>" +
+       (s.recorded.empty() ? "-" : fixed(cell_total, 1)) +
        "</td><td></td><td></td><td></td></tr>\n";
-  return h + "</table>\n";
+  return h +
+         "</table>\n<p class=\"legend\">heating: the job's passes at their planned "
+         "speeds; scan: the gantry's scan; cell: the wall time from this scan's record to "
+         "the next one's (the last: to the cycle's end), heating, turn-over and scan "
+         "included.</p>\n";
 }
 
 // Max and RMS against iteration, the tolerance lines dashed in the same colours.
@@ -273,8 +305,9 @@ std::string plot_section(const std::vector<Iteration>& its, const CycleSummary& 
   };
   series("max_mm", s.tolerance_max_mm, "#c0392b", "max");
   series("rms_mm", s.tolerance_rms_mm, "#2e6fba", "RMS");
-  return h + "</svg>\n<p class=\"legend\"><span style=\"color:#c0392b\">&#9632; max</span> "
-             "<span style=\"color:#2e6fba\">&#9632; RMS</span>, mm; dashed: the tolerances</p>\n";
+  return h +
+         "</svg>\n<p class=\"legend\"><span style=\"color:#c0392b\">&#9632; max</span> "
+         "<span style=\"color:#2e6fba\">&#9632; RMS</span>, mm; dashed: the tolerances</p>\n";
 }
 
 std::string model_section(const std::vector<Iteration>& its) {
@@ -318,15 +351,20 @@ std::string job_drawing(const Iteration& it) {
   std::string h = "<figure><figcaption>iteration " + std::to_string(it.number) + ": " +
                   std::to_string(it.passes.size()) + " passes (<a href=\"" + folder +
                   "/job.json\">job.json</a>)</figcaption>\n";
-  if (!std::isfinite(x0)) return h + "<p>no pass</p></figure>\n";
+  if (!std::isfinite(x0)) {
+    return h +
+           (it.row.value("turn_over", false) ? "<p>no pass: a turn-over only</p>"
+                                             : "<p>no pass</p>") +
+           "</figure>\n";
+  }
   const double margin = std::max(20.0, 0.03 * std::max(x1 - x0, y1 - y0));
   x0 -= margin, y0 -= margin, x1 += margin, y1 += margin;
   constexpr double kWidthPx = 420;
   const double height_px = kWidthPx * (y1 - y0) / std::max(x1 - x0, 1e-9);
   const double stroke = std::max(x1 - x0, y1 - y0) / 250.0;
   h += "<svg class=\"job\" width=\"" + fixed(kWidthPx, 0) + "\" height=\"" +
-       fixed(std::min(height_px, 900.0), 0) + "\" viewBox=\"" + fixed(x0, 1) + " " +
-       fixed(-y1, 1) + " " + fixed(x1 - x0, 1) + " " + fixed(y1 - y0, 1) +
+       fixed(std::min(height_px, 900.0), 0) + "\" viewBox=\"" + fixed(x0, 1) + " " + fixed(-y1, 1) +
+       " " + fixed(x1 - x0, 1) + " " + fixed(y1 - y0, 1) +
        "\" preserveAspectRatio=\"xMidYMid meet\" xmlns=\"http://www.w3.org/2000/svg\">\n";
   h += "<rect x=\"" + fixed(x0 + margin / 2, 1) + "\" y=\"" + fixed(-y1 + margin / 2, 1) +
        "\" width=\"" + fixed(x1 - x0 - margin, 1) + "\" height=\"" + fixed(y1 - y0 - margin, 1) +
@@ -335,11 +373,11 @@ std::string job_drawing(const Iteration& it) {
     std::string points;
     for (const auto& [x, y] : p.xy_mm) points += fixed(x, 1) + "," + fixed(-y, 1) + " ";
     h += "<polyline class=\"pass\" fill=\"none\" stroke=\"" +
-         std::string(p.shrink ? "#d98c1f" : "#c0392b") + "\" stroke-width=\"" +
-         fixed(stroke, 2) + "\"" +
-         (p.bottom ? " stroke-dasharray=\"" + fixed(4 * stroke, 2) + " " + fixed(2 * stroke, 2) +
-                         "\""
-                   : std::string()) +
+         std::string(p.shrink ? "#d98c1f" : "#c0392b") + "\" stroke-width=\"" + fixed(stroke, 2) +
+         "\"" +
+         (p.bottom
+              ? " stroke-dasharray=\"" + fixed(4 * stroke, 2) + " " + fixed(2 * stroke, 2) + "\""
+              : std::string()) +
          " points=\"" + points + "\"/>\n";
   }
   return h + "</svg></figure>\n";
@@ -375,7 +413,7 @@ std::string page_of(const std::vector<Iteration>& its, const CycleSummary& s) {
       "</style>\n</head>\n<body>\n<h1>" +
       title + "</h1>\n";
   h += summary_section(s);
-  h += table_section(its);
+  h += table_section(its, s);
   h += plot_section(its, s);
   h += model_section(its);
   h += alarms_section(s);
@@ -385,8 +423,8 @@ std::string page_of(const std::vector<Iteration>& its, const CycleSummary& s) {
 
 // A synced temporary file in the folder renamed over the page, then the folder synced.
 Result<void> write_atomically(const fs::path& file, const std::string& text) {
-  std::string pattern = (file.parent_path() / ("." + file.filename().string() + ".tmp-XXXXXX"))
-                            .string();
+  std::string pattern =
+      (file.parent_path() / ("." + file.filename().string() + ".tmp-XXXXXX")).string();
   const int fd = ::mkstemp(pattern.data());
   if (fd < 0) return tl::unexpected(io_error(file.parent_path(), "create a file in it", errno));
   const auto fail = [&](std::string_view what, int err) {

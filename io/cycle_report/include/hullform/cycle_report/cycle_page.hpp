@@ -6,8 +6,8 @@
 ///
 ///   - the cycle: plate, design, started / ended (UTC), the stop reason, the tolerances;
 ///   - the paper's Table 1 for this plate: max / RMS per iteration, the accepted figures,
-///     passes, heating, scan and machine minutes, and the links to each iteration's compare
-///     report (iteration-K/index.html) and job (iteration-K/job.json);
+///     passes, heating and scan minutes, the cell's wall time, and the links to each iteration's
+///     compare report (iteration-K/index.html) and job (iteration-K/job.json);
 ///   - max and RMS against iteration drawn with the two tolerance lines;
 ///   - the process model's constants (C_theta, C_T) as calibration moved them;
 ///   - every alarm with its time;
@@ -38,6 +38,13 @@ struct CycleSummary {
     std::string text;
   };
   std::vector<Alarm> alarms;  ///< oldest first
+  /// When each iteration's scan was recorded: the cell's wall time of iteration K runs from
+  /// its record to the next one's (the last one's to the end). Empty: not shown.
+  struct Recorded {
+    int iteration = 0;
+    double unix_s = 0;
+  };
+  std::vector<Recorded> recorded;
 };
 
 /// Reads DIR/iteration-*/row.json (and job.json where there is one) and writes DIR/index.html
