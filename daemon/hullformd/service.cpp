@@ -19,7 +19,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using nlohmann::json;
 
-constexpr int kSoftwareVersion = 10;  // 0.10
 // A device counts as lost after this many polls in a row went unanswered (about 1.5 s at the
 // monitor's pace): one dropped reply is a link's ordinary life, not an alarm.
 constexpr int kPollsBeforeLost = 6;
@@ -116,6 +115,15 @@ void kill_at(const char* point) {
   }
 }
 
+}  // namespace
+
+std::string read_text(const std::filesystem::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+namespace {
+
 std::vector<geometry::Vec3> points_of(const drivers::ScanResult& scan) {
   std::vector<geometry::Vec3> out;
   out.reserve(scan.points_mm.size());
@@ -209,17 +217,7 @@ Result<void> Service::open() {
 
   for (auto* device : {&gantry_, &head_}) {
     device->name = device == &gantry_ ? "gantry" : "head";
-    auto configured = cell_.device(device->name);
-    if (!configured) return tl::unexpected(configured.error());
-    auto map = drivers::load_register_map((*configured)->map);
-    if (!map) return tl::unexpected(map.error());
-    device->map = std::move(*map);
-    device->unit = (*configured)->unit;
-    device->link = std::make_unique<drivers::Link>(io_, drivers::link_options(**configured));
-    if (auto beat =
-            drivers::attach_heartbeat(*device->link, device->map, device->unit, kHeartbeatPeriod);
-        !beat)
-      return tl::unexpected(beat.error());
+    if (auto opened = open_device(*device, cell_); !opened) return opened;
   }
   if (cell_.plc) {
     auto plc = PlcInterface::start(*cell_.plc, kSoftwareVersion);
@@ -243,6 +241,23 @@ Result<void> Service::open() {
   tick();
   poll_devices();
   return {};
+}
+
+Result<void> Service::open_device(DeviceLink& device, const config::CellConfig& cell) {
+  auto configured = cell.device(device.name);
+  if (!configured) return tl::unexpected(configured.error());
+  auto map = drivers::load_register_map((*configured)->map);
+  if (!map) return tl::unexpected(map.error());
+  // The old link's thread joins before its map goes: its jobs read the map by address.
+  if (device.link) device.link->stop();
+  device.map = std::move(*map);
+  device.map_text = read_text((*configured)->map);
+  device.unit = (*configured)->unit;
+  device.link = std::make_unique<drivers::Link>(io_, drivers::link_options(**configured));
+  device.live = false;
+  device.failures = 0;
+  device.activity_at = {};
+  return drivers::attach_heartbeat(*device.link, device.map, device.unit, kHeartbeatPeriod);
 }
 
 // === Commands
@@ -1124,6 +1139,8 @@ void Service::tick() {
   ++host_heartbeat_;
   publish();
   if (shutting_down_) return;
+  if (pending_cell_) apply_pending();
+  if (on_tick_) on_tick_(check_health());
   tick_timer_.expires_after(options_.tick);
   tick_timer_.async_wait([this](const boost::system::error_code& ec) {
     if (!ec) tick();

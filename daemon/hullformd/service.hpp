@@ -38,6 +38,9 @@
 
 namespace hullform::daemon {
 
+/// What the PLC reads as software_version: 0.10.
+inline constexpr int kSoftwareVersion = 10;
+
 /// Latched alarms: the bits of plc.yaml's alarm_word.
 enum class Alarm : int {
   Estop = 0,
@@ -54,6 +57,9 @@ enum class Alarm : int {
   AmbiguousCompare = 11,
 };
 [[nodiscard]] std::string_view name(Alarm alarm);
+
+/// A file's bytes ("" when it cannot be read).
+[[nodiscard]] std::string read_text(const std::filesystem::path& file);
 
 /// Why a cycle ended: plc.yaml's stop_reason codes and the texts of reports and the store.
 struct StopCause {
@@ -84,6 +90,12 @@ struct Refusal {
   std::string message;
 };
 
+/// What the tick's health checks found: the loop ran and each link's thread answered lately.
+struct Health {
+  bool ok = true;
+  std::string why;  ///< the first check that failed
+};
+
 struct ServiceOptions {
   std::string config_file;
   std::chrono::milliseconds tick{100};  ///< PLC registers, interlocks, host heartbeat
@@ -104,6 +116,21 @@ class Service {
   /// an interrupted cycle (if the store holds one) waiting for an operator's decision.
   [[nodiscard]] Result<void> open();
 
+  /// SIGHUP with the cell file read again: the cycle's tolerances and budget, the scan and the
+  /// designs apply now; link, map, PLC and process-model changes wait for Stopped or Idle; the
+  /// store and the control socket need a restart. Logs what it did.
+  void reload(config::CellConfig next);
+
+  /// Called at the end of every tick, after its checks (the service manager's watchdog and
+  /// status line ride on the control loop itself).
+  void on_tick(std::function<void(const Health&)> hook) { on_tick_ = std::move(hook); }
+
+  /// Test hook (HULLFORMD_STALL_S): has `device`'s link thread run a job that sleeps.
+  void stall_link(const std::string& device, std::chrono::milliseconds how_long);
+
+  /// "STATE phase plate pass k/n links": what `systemctl status` shows.
+  [[nodiscard]] std::string status_line() const;
+
   /// SIGTERM / SIGINT: heater off first, the gantry parked, the store closed; then `done`.
   void shut_down(std::function<void()> done);
 
@@ -111,11 +138,14 @@ class Service {
   struct DeviceLink {
     std::string name;
     drivers::RegisterMap map;
+    std::string map_text;  ///< the map file as loaded (a reload sees an edited map)
     int unit = 1;
     std::unique_ptr<drivers::Link> link;
     bool live = false;  ///< the last poll was answered
     int failures = 0;   ///< polls failed in a row
     bool poll_in_flight = false;
+    std::uint64_t activity = 0;  ///< the link thread's transactions and connects so far
+    std::chrono::steady_clock::time_point activity_at{};  ///< when `activity` last moved
   };
 
   struct CycleRun {
@@ -179,6 +209,10 @@ class Service {
 
   // --- monitoring
   void tick();
+  [[nodiscard]] Health check_health();
+  // --- reload
+  [[nodiscard]] Result<void> open_device(DeviceLink& device, const config::CellConfig& cell);
+  void apply_pending();
   void poll_devices();
   void check_interlocks();
   void latch(Alarm alarm, const std::string& why);
@@ -249,6 +283,10 @@ class Service {
   bool head_estop_ = false;
   bool gantry_estop_ = false;
   bool shutting_down_ = false;
+
+  // Reload and the service manager.
+  std::optional<config::CellConfig> pending_cell_;  ///< waits for Stopped or Idle
+  std::function<void(const Health&)> on_tick_;
 };
 
 }  // namespace hullform::daemon
