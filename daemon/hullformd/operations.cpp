@@ -3,6 +3,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <string>
 #include <thread>
@@ -66,8 +67,10 @@ std::string Service::status_line() const {
   if (phase_ != Phase::None) line += " " + std::string(name(phase_));
   if (run_) {
     line += " plate=" + run_->plate_id + " iteration " + std::to_string(last_iteration_);
+    // Counted from 1 for people (status's "pass" is the head's 0-based index).
     if (run_->pass_count > 0)
-      line += " pass " + std::to_string(run_->pass) + "/" + std::to_string(run_->pass_count);
+      line += " pass " + std::to_string(std::min(run_->pass + 1, run_->pass_count)) + "/" +
+              std::to_string(run_->pass_count);
   }
   line += std::string(" gantry=") + (gantry_.live ? "up" : "down");
   line += std::string(" head=") + (head_.live ? "up" : "down");

@@ -26,3 +26,7 @@ endforeach()
 hf_scenario(006_sigterm_mid_pass 006-sigterm-mid-pass/test.py)
 hf_scenario(007_operator_permission 007-operator-permission/test.py)
 hf_scenario(008_ambiguous_compare_holds 008-ambiguous-compare-holds/test.py)
+hf_scenario(009_systemd_notify 009-systemd-notify/test.py)
+hf_scenario(010_systemd_run 010-systemd-run/test.py)
+# Skipped (77) with the reason where systemd is not PID 1 or the test is not root.
+set_tests_properties(scenario_010_systemd_run PROPERTIES SKIP_RETURN_CODE 77)

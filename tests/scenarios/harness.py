@@ -126,10 +126,12 @@ scan: {area_mm: [%.0f, %.0f, %.0f, %.0f], line_spacing_mm: 10, point_spacing_mm:
         return (min(xs) - margin_mm, min(ys) - margin_mm, max(xs) + margin_mm,
                 max(ys) + margin_mm)
 
-    def start_daemon(self, env_extra=None):
+    def start_daemon(self, env_extra=None, env_unset=()):
         env = dict(os.environ)
         if env_extra:
             env.update(env_extra)
+        for name in env_unset:
+            env.pop(name, None)
         args = [self.daemon_bin, "--config", self.cell_file()]
         for s in self.extra_sets:
             args += ["--set", s]
