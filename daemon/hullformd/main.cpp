@@ -152,9 +152,8 @@ int main(int argc, char** argv) {
   options.config_file = config_file;
   hullform::daemon::Service service(io, std::move(*cell), options);
   Notifier notifier(service);
-  service.on_tick([&notifier](const hullform::daemon::Health& health) {
-    notifier.after_tick(health);
-  });
+  service.on_tick(
+      [&notifier](const hullform::daemon::Health& health) { notifier.after_tick(health); });
   if (auto opened = service.open(); !opened) {
     spdlog::critical("{}", opened.error().message);
     std::fprintf(stderr, "hullformd: error: %s\n", opened.error().message.c_str());

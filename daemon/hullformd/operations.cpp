@@ -54,8 +54,8 @@ Health Service::check_health() {
       health.ok = false;
       health.why =
           device->name + "'s link thread has not run a transaction for " +
-          std::to_string(std::chrono::duration_cast<std::chrono::seconds>(now - device->activity_at)
-                             .count()) +
+          std::to_string(
+              std::chrono::duration_cast<std::chrono::seconds>(now - device->activity_at).count()) +
           " s";
     }
   }
@@ -122,8 +122,8 @@ void Service::reload(config::CellConfig next) {
                cell_.cycle.tolerance_max_mm, cell_.cycle.tolerance_rms_mm,
                cell_.cycle.max_iterations);
 
-  bool waits = !same_plc(next.plc, cell_.plc) ||
-               next.cycle.process_model != cell_.cycle.process_model;
+  bool waits =
+      !same_plc(next.plc, cell_.plc) || next.cycle.process_model != cell_.cycle.process_model;
   for (const DeviceLink* device : {&gantry_, &head_}) {
     const config::DeviceConfig* now = next.find(device->name);
     waits = waits || !same_device(cell_.find(device->name), now) ||
@@ -184,8 +184,8 @@ void Service::apply_pending() {
       if (!model) spdlog::error("reload: {}", model.error().message);
     }
     cell_.cycle.process_model = next.cycle.process_model;
-    spdlog::info("reload: process model {}", base_model_ ? cell_.cycle.process_model.string()
-                                                         : std::string("built-in"));
+    spdlog::info("reload: process model {}",
+                 base_model_ ? cell_.cycle.process_model.string() : std::string("built-in"));
   }
   cell_.devices = std::move(devices);
 }

@@ -1152,7 +1152,10 @@ void Service::poll_devices() {
   const auto record = [this](DeviceLink& device, bool answered, const std::string& why) {
     device.poll_in_flight = false;
     if (answered) {
-      if (!device.live) spdlog::info("{} live at {}", device.name, device.link->endpoint());
+      // One line down, one line back with the count: a night's outage is two lines.
+      if (!device.live)
+        spdlog::info("{} live at {} ({} polls failed before)", device.name,
+                     device.link->endpoint(), device.failures);
       device.live = true;
       device.failures = 0;
     } else if (++device.failures >= kPollsBeforeLost && device.live) {

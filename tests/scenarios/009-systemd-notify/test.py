@@ -123,6 +123,39 @@ def check_link_stall(cell, notify):
         f["STATUS"], answered, t_well - t_sick))
 
 
+def log_lines(cell):
+    with open(os.path.join(cell.dir, "hullformd.log")) as f:
+        return f.read().splitlines()
+
+
+def check_outage(cell, notify):
+    """The whole simulated cell frozen for a while: each link writes one line down and one
+    back with the count of failed polls, and the watchdog goes on (the daemon is healthy)."""
+    before = len(log_lines(cell))
+    os.kill(cell.sim.pid, signal.SIGSTOP)
+    frozen = time.monotonic()
+    time.sleep(5.0)
+    os.kill(cell.sim.pid, signal.SIGCONT)
+    thawed = time.monotonic()
+    cell.wait_ready(30)
+    time.sleep(0.5)
+    lines = log_lines(cell)[before:]
+    for device in ("gantry", "head"):
+        lost = [l for l in lines if " %s lost: " % device in l]
+        back = [re.search(r" %s live at .* \((\d+) polls failed before\)" % device, l)
+                for l in lines]
+        back = [m for m in back if m]
+        check(len(lost) == 1 and len(back) == 1,
+              "%s: %d lost and %d live lines for one outage:\n%s" % (
+                  device, len(lost), len(back), "\n".join(lines)))
+        check(int(back[0].group(1)) >= 6, "%s came back after %s failed polls only" % (
+            device, back[0].group(1)))
+    check(len(lines) <= 12, "%d log lines for a 5 s outage:\n%s" % (len(lines), "\n".join(lines)))
+    kept = watchdogs(notify, frozen + 1, thawed)
+    check(len(kept) >= 4, "the watchdog stopped in a device outage (%d)" % len(kept))
+    print("5 s outage: %d log lines, WATCHDOG=1 kept (%d)" % (len(lines), len(kept)))
+
+
 def sighup(cell, notify, text):
     with open(os.path.join(cell.dir, "cell.yaml"), "w") as f:
         f.write(text)
@@ -211,6 +244,7 @@ def run(cell):
         with open(os.path.join(cell.dir, "cell.yaml")) as f:
             good = f.read()
         check_reload(cell, notify, good)
+        check_outage(cell, notify)
         run_cycle_and_sigterm(cell, notify, good)
         print("%d notify messages" % len(notify.messages))
     finally:
