@@ -1154,8 +1154,8 @@ void Service::poll_devices() {
     if (answered) {
       // One line down, one line back with the count: a night's outage is two lines.
       if (!device.live)
-        spdlog::info("{} live at {} ({} polls failed before)", device.name,
-                     device.link->endpoint(), device.failures);
+        spdlog::info("{} live at {} ({} polls failed before)", device.name, device.link->endpoint(),
+                     device.failures);
       device.live = true;
       device.failures = 0;
     } else if (++device.failures >= kPollsBeforeLost && device.live) {
