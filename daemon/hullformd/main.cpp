@@ -56,6 +56,14 @@ void set_up_logging(const std::string& level) {
   spdlog::set_level(spdlog::level::from_str(level));
 }
 
+// A start that fails: journald gets it at its priority, a terminal the plain line.
+void report_failure(const std::string& message) {
+  if (under_systemd())
+    spdlog::critical("{}", message);
+  else
+    std::fprintf(stderr, "hullformd: error: %s\n", message.c_str());
+}
+
 // The service manager's side: status lines on change, the watchdog kept only while the control
 // loop's health checks pass. sd_notify is a no-op without $NOTIFY_SOCKET.
 class Notifier {
@@ -143,8 +151,7 @@ int main(int argc, char** argv) {
 
   auto cell = hullform::config::load_cell_config(config_file, overrides);
   if (!cell) {
-    spdlog::critical("{}", cell.error().message);
-    std::fprintf(stderr, "hullformd: error: %s\n", cell.error().message.c_str());
+    report_failure(cell.error().message);
     return kExitConfig;
   }
   boost::asio::io_context io;
@@ -155,8 +162,7 @@ int main(int argc, char** argv) {
   service.on_tick(
       [&notifier](const hullform::daemon::Health& health) { notifier.after_tick(health); });
   if (auto opened = service.open(); !opened) {
-    spdlog::critical("{}", opened.error().message);
-    std::fprintf(stderr, "hullformd: error: %s\n", opened.error().message.c_str());
+    report_failure(opened.error().message);
     return opened.error().code == hullform::ErrorCode::InvalidConfig ? kExitConfig : kExitFailed;
   }
   // Config loaded, store open, reconcile under way, control socket listening.

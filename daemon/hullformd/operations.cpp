@@ -82,6 +82,10 @@ std::string Service::status_line() const {
 }
 
 void Service::reload(config::CellConfig next) {
+  if (shutting_down_) {
+    spdlog::info("reload of {} ignored: shutting down", next.source);
+    return;
+  }
   // Everything that can fail is checked before anything changes: a bad file changes nothing.
   if (!next.cycle.process_model.empty() && next.cycle.process_model != cell_.cycle.process_model) {
     if (auto model = io::read_process_model(next.cycle.process_model); !model) {
