@@ -180,7 +180,16 @@ def check_reload(cell, notify, good):
     sighup(cell, notify, good.replace("max_iterations: %d" % cell.max_iterations,
                                       "max_iterations: 4"))
     check(cell.status()["max_iterations"] == 4, "a good reload did not apply the budget")
-    print("SIGHUP: bad file kept the old config, good file applied max_iterations 4")
+    # A link change in Stopped applies at once: the head's link is opened again and comes up.
+    head = good.index("  head:")
+    sighup(cell, notify, good[:head] + good[head:].replace("response_timeout_ms: 300}",
+                                                            "response_timeout_ms: 350}", 1))
+    check("reload: head now at" in cell.daemon_tail(20),
+          "a link change in Stopped did not apply:\n" + cell.daemon_tail(10))
+    check("reload: gantry" not in cell.daemon_tail(20), "an unchanged link was opened again")
+    cell.wait_ready(20)
+    print("SIGHUP: bad file kept the old config, good file applied max_iterations 4 and the "
+          "head's link")
 
 
 def run_cycle_and_sigterm(cell, notify, good):
