@@ -1188,8 +1188,12 @@ void Service::tick() {
     if (plc_in_.heartbeat != plc_heartbeat_seen_) {
       plc_heartbeat_seen_ = plc_in_.heartbeat;
       plc_heartbeat_at_ = now;
-      if (!plc_ever_seen_) spdlog::info("PLC heartbeat seen");
-      plc_ever_seen_ = true;
+      // The PLC's other inputs (e-stop, permission, plate) count from its second heartbeat
+      // on: the first may land before the same scan of the PLC writes them.
+      if (plc_beats_seen_ < 2 && ++plc_beats_seen_ == 2) {
+        spdlog::info("PLC heartbeat seen");
+        plc_ever_seen_ = true;
+      }
     }
     if (plc_in_.command_seq != 0 && plc_in_.command_seq != command_ack_seq_) {
       const auto cmd = command_from_code(plc_in_.command);

@@ -274,6 +274,7 @@ class Service {
   std::uint16_t host_heartbeat_ = 0;
   std::uint16_t plc_heartbeat_seen_ = 0;
   bool plc_ever_seen_ = false;
+  int plc_beats_seen_ = 0;
   std::chrono::steady_clock::time_point plc_heartbeat_at_{};
   std::uint16_t command_ack_seq_ = 0;
   int command_result_ = 0;

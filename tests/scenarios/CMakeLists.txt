@@ -13,7 +13,7 @@ endfunction()
 hf_scenario(001_sample_plate_to_tolerance 001-sample-plate-to-tolerance/test.py)
 hf_scenario(002_saddle_to_tolerance 002-saddle-to-tolerance/test.py)
 hf_scenario(003_foreign_plc_start_and_hold 003-foreign-plc-start-and-hold/test.py)
-foreach(phase scanning heating turning-over)
+foreach(phase scanning comparing planning heating turning-over)
   foreach(action drop_connection freeze delay_replies exception corrupt_transaction_id alarm
                  estop power_cycle move_plate)
     hf_scenario(004_fault_${action}_at_${phase} 004-faults-at-every-phase/test.py ${action}

@@ -14,7 +14,8 @@ from pymodbus.client import ModbusTcpClient  # noqa: E402
 
 # config/registers/plc.yaml, as `hullform registers plc.yaml` lists it.
 PLC_HEARTBEAT, UNIT_MODE, PLATE_ID, COMMAND = 0, 1, 10, 26
-COMMAND_ACK_SEQ, COMMAND_RESULT, STATE, PHASE, ALARM_WORD = 11, 12, 14, 15, 17
+COMMAND_ACK_SEQ, COMMAND_RESULT, STATE, PHASE, STATUS_WORD, ALARM_WORD = 11, 12, 14, 15, 16, 17
+HEARTBEAT_FRESH_BIT = 4
 HEATER_PERMISSION, ESTOP_OK, PLATE_PRESENT = 0, 1, 2
 RESET, START, STOP, HOLD = 1, 2, 3, 4
 IDLE, EXECUTE, HELD, STOPPED = 4, 6, 11, 2
@@ -90,6 +91,11 @@ def run(cell):
         plc.client.write_coils(HEATER_PERMISSION, [True, True, True], slave=1)
     plc.thread.start()
     try:
+        # As a PLC program would: command only once hullformd reports the heartbeat fresh.
+        deadline = time.time() + 20
+        while not plc.inputs(STATUS_WORD)[0] & (1 << HEARTBEAT_FRESH_BIT):
+            check(time.time() < deadline, "hullformd never reported the PLC heartbeat fresh")
+            time.sleep(0.05)
         check(plc.command(RESET) == 2, "Reset was refused")
         plc.wait_state(IDLE, 20)
         check(plc.command(START, "sample-plate") == 2, "Start was refused")

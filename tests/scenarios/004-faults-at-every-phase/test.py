@@ -18,6 +18,7 @@ DESIGN = os.path.join(harness.SOURCE_DIR, "data/samples/plate.yaml")
 PHASE_EVENTS = {
     "scanning": "{event: scan_started}",
     "comparing": "{event: scan_done}",
+    "planning": "{event: command, name: begin}",
     "heating": "{event: pass_started}",
     "turning-over": "{event: turn_over_started}",
 }
@@ -37,6 +38,9 @@ ACTIONS = {
 # that stops answering for longer than a heartbeat, or an alarm, holds it; an e-stop aborts it.
 RIDES_THROUGH = {"drop_connection", "delay_replies", "corrupt_transaction_id", "move_plate"}
 ABORTS = {"estop"}
+# While a job is uploaded (planning), a cut link or a corrupted reply may end the upload: the
+# cycle is then held for the operator with nothing heated, or it rides through.
+MAY_HOLD = {("planning", "drop_connection"), ("planning", "corrupt_transaction_id")}
 
 
 def device_for(action, phase):
@@ -53,7 +57,7 @@ def run_case(cell, action, phase):
     cell.wait_state("Idle", 30)
     cell.ctl("start", "--plate", "sample-plate", "--design", DESIGN)
     fired = cell.wait_event(lambda e: e.get("event") == "fault", 240, "the fault")
-    if action in RIDES_THROUGH:
+    if action in RIDES_THROUGH and (phase, action) not in MAY_HOLD:
         # The cycle goes on: the next scan after the fault is taken and compared.
         cell.wait_event(lambda e: e.get("event") == "scan_done" and e["wall_s"] > fired["wall_s"],
                         240, "a scan after the fault")
@@ -62,6 +66,15 @@ def run_case(cell, action, phase):
               "the cycle did not ride through %s: %s %s" % (action, s["state"], s["alarms"]))
         return
     want = ["Aborted"] if action in ABORTS else ["Held", "Aborted"]
+    if (phase, action) in MAY_HOLD:
+        deadline = time.time() + 240
+        while time.time() < deadline:
+            if any(e.get("event") == "scan_done" and e["wall_s"] > fired["wall_s"]
+                   for e in cell.events()):
+                return  # rode through
+            if cell.status()["state"] in ("Held", "Aborted"):
+                break
+            time.sleep(0.1)
     final = cell.wait_state(want + ["Complete", "Stopped"], 60)
     if final["state"] == "Complete":
         # The fault came too late to matter (the cycle had ended): nothing to judge.
