@@ -638,6 +638,8 @@ TEST(CellConfig, NoInputEndsInAnExceptionAndEveryErrorNamesItsSource) {
            std::string(200, '.') + "=1", "devices.head.map="}) {
     check(example, {set});
   }
+  // Characters that mean something to YAML, and some that do not.
+  constexpr std::string_view kNoise = " :-{}[]&*!|>'\"#,?\n\t0a.";
   std::mt19937 random(15);
   for (int k = 0; k < 1500; ++k) {
     std::string text = example;
@@ -649,7 +651,7 @@ TEST(CellConfig, NoInputEndsInAnExceptionAndEveryErrorNamesItsSource) {
           text.erase(at, 1 + random() % 8);
           break;
         case 1:
-          text[at] = " :-{}[]&*!|>'\"#,?\n\t0a."[random() % 24];
+          text[at] = kNoise[random() % kNoise.size()];
           break;
         default:
           text.insert(at, text.substr(random() % text.size(), 1 + random() % 16));
