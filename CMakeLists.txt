@@ -45,6 +45,10 @@ add_subdirectory(core)
 # config/ (typed YAML reading, register maps) and drivers/ (the register-map codec) come
 # before io/ and tools/, which read YAML and maps through them.
 add_subdirectory(config)
+if(HULLFORM_DRIVERS_ONLY)
+  # The heating job's plain types, which the head's driver uploads (forming/ adds it otherwise).
+  add_subdirectory(forming/job)
+endif()
 add_subdirectory(drivers)
 if(NOT HULLFORM_DRIVERS_ONLY)
   add_subdirectory(geometry)
