@@ -10,8 +10,8 @@ function(hf_scenario NAME SCRIPT)
     ENVIRONMENT "TMPDIR=${CMAKE_CURRENT_BINARY_DIR}")
 endfunction()
 
-hf_scenario(001_sample_plate_to_tolerance 001-sample-plate-to-tolerance/test.py)
-hf_scenario(002_saddle_to_tolerance 002-saddle-to-tolerance/test.py)
+hf_scenario(001_sample_plate_to_tolerance 001-plate-to-tolerance/test.py sample-plate)
+hf_scenario(002_saddle_to_tolerance 001-plate-to-tolerance/test.py saddle)
 hf_scenario(003_foreign_plc_start_and_hold 003-foreign-plc-start-and-hold/test.py)
 foreach(phase scanning comparing planning heating turning-over)
   foreach(action drop_connection freeze delay_replies exception corrupt_transaction_id alarm

@@ -1,5 +1,10 @@
-"""A full overnight cycle on the sample plate: reset and start by the operator, scans, compares,
-jobs and turn-overs by the crane, until the simulator's plate is within tolerance."""
+"""A full overnight cycle on one shipped plate: reset and start by the operator, scans, compares,
+jobs and turn-overs by the crane, until the simulator's plate is within tolerance, and the
+morning report written.
+
+Usage: test.py BUILD_DIR PLATE   (PLATE: sample-plate or saddle; one plate a run, so ctest runs
+them in parallel)
+"""
 import os
 import subprocess
 import sys
@@ -9,7 +14,12 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import harness  # noqa: E402
 from harness import check  # noqa: E402
 
-DESIGN = os.path.join(harness.SOURCE_DIR, "data/samples/plate.yaml")
+# Each plate: its design, its thickness and the simulator's scenario that loads it.
+PLATES = {
+    "sample-plate": ("data/samples/plate.yaml", 29, "sample-plate.yaml"),
+    "saddle": ("data/samples/saddle.yaml", 25, "saddle.yaml"),
+}
+
 
 def within_tolerance_truth(cell, design):
     """The simulator's plate within 10 mm max and 3 mm RMS at some placement (least squares or
@@ -64,17 +74,19 @@ def check_morning_report(cell):
     print("morning report: %s (%d iterations)" % (page, len(folders)))
 
 
-def run(cell):
+def run(cell, plate):
+    design_file, thickness_mm, _ = PLATES[plate]
+    design = os.path.join(harness.SOURCE_DIR, design_file)
     cell.start_sim()
     cell.start_daemon()
     cell.wait_ready()
     cell.ctl("reset")
     cell.wait_state("Idle", 30)
-    cell.ctl("start", "--plate", "sample-plate", "--design", DESIGN, "--thickness-mm", "29")
+    cell.ctl("start", "--plate", plate, "--design", design, "--thickness-mm", str(thickness_mm))
     final = cell.wait_state(["Complete", "Aborted", "Held", "Stopped"], 400)
     check(final["state"] == "Complete", "the cycle ended in %s: %s" % (final["state"], final))
     check(final["stop_reason"] == "within tolerance", "stop reason %s" % final["stop_reason"])
-    max_mm, rms_mm = within_tolerance_truth(cell, DESIGN)
+    max_mm, rms_mm = within_tolerance_truth(cell, design)
     runs = cell.passes_seen()
     check(runs, "the head ran no pass")
     for key, seen in runs.items():
@@ -85,4 +97,10 @@ def run(cell):
         max_mm, rms_mm, len(runs), cell.sim_state().get("turn_overs", 0)))
 
 
-harness.main(run, scenario="sample-plate.yaml", time_scale=400)
+def main():
+    build, plate = sys.argv[1], sys.argv[2]
+    sys.argv = [sys.argv[0], build]
+    harness.main(lambda cell: run(cell, plate), scenario=PLATES[plate][2], time_scale=400)
+
+
+main()
