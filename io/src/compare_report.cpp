@@ -16,6 +16,7 @@
 #include "compare_report_detail.hpp"
 #include "file_util.hpp"
 #include "hullform/core/expects.hpp"
+#include "hullform/core/html.hpp"
 
 namespace hullform::io {
 
@@ -141,38 +142,6 @@ std::string signed_fixed(double value, int decimals) {
   std::string s = fixed(value, decimals);
   if (s.front() != '-' && s.find_first_not_of("0.") != std::string::npos) s.insert(0, "+");
   return s;
-}
-
-std::string xml_escape(std::string_view text) {
-  std::string out;
-  out.reserve(text.size());
-  for (const char c : text) {
-    switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      case '\'':
-        out += "&#39;";
-        break;
-      default:
-        // Control bytes are not allowed in XML 1.0 text.
-        if (static_cast<unsigned char>(c) < 0x20 && c != '\n' && c != '\t') {
-          out += '?';
-        } else {
-          out += c;
-        }
-    }
-  }
-  return out;
 }
 
 // === Colour
@@ -347,7 +316,6 @@ namespace {
 
 using detail::append_double;
 using detail::fixed;
-using detail::xml_escape;
 
 std::string points_csv(const detail::ReportData& data) {
   const CompareReportInput& in = *data.input;
@@ -441,8 +409,8 @@ std::string index_html(const detail::ReportData& data) {
   const geometry::RegistrationResult& r = *in.result;
   const geometry::DeviationStats& s = r.stats;
   const std::string title =
-      "Compare report: " + xml_escape(in.scan_name.empty() ? "scan" : in.scan_name) + " vs " +
-      xml_escape(in.design_name.empty() ? "design" : in.design_name);
+      "Compare report: " + html_escaped(in.scan_name.empty() ? "scan" : in.scan_name) + " vs " +
+      html_escaped(in.design_name.empty() ? "design" : in.design_name);
   std::string h;
   h += "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>";
   h += title;
@@ -468,8 +436,8 @@ std::string index_html(const detail::ReportData& data) {
        fixed(s.rms_mm, 2) + " mm.</p>\n";
 
   h += "<h2>Summary</h2>\n<table>\n";
-  h += html_row("design", xml_escape(in.design_name));
-  h += html_row("scan", xml_escape(in.scan_name));
+  h += html_row("design", html_escaped(in.design_name));
+  h += html_row("scan", html_escaped(in.scan_name));
   h += html_row("points", std::to_string(data.size()) + " (" + std::to_string(data.rejected) +
                               " rejected by the robust fit)");
   h += html_row("max deviation", fixed(s.max_mm, 2) + " mm");

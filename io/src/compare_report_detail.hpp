@@ -40,8 +40,6 @@ struct PlanView {
 [[nodiscard]] std::string fixed(double value, int decimals);
 /// The same with an explicit sign ("+1.2", "-3.4", "0.0").
 [[nodiscard]] std::string signed_fixed(double value, int decimals);
-/// Text escaped for XML / HTML content and attributes.
-[[nodiscard]] std::string xml_escape(std::string_view text);
 
 // === Colour
 

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "compare_report_detail.hpp"
+#include "hullform/core/html.hpp"
 
 namespace hullform::io::detail {
 
@@ -80,7 +81,7 @@ class Svg {
     }
     attrs(extra);
     out_ += '>';
-    out_ += xml_escape(text);
+    out_ += html_escaped(text);
     out_ += "</text>\n";
   }
   void polyline(const std::vector<Vec2>& pts, std::string_view stroke, double width,

@@ -165,7 +165,8 @@ TEST_F(CyclePage, ThePageHoldsTheRowsStopReasonAlarmsAndLinks) {
   EXPECT_LT(html.find("<tr><td>0</td>", table_at), html.find("<tr><td>1</td>", table_at));
   EXPECT_NE(html.find("within tolerance"), std::string::npos);
   EXPECT_NE(html.find("2026-12-25 00:15:30 UTC"), std::string::npos) << "the alarm's time";
-  EXPECT_NE(html.find("HeadLinkLost: the head's link is down &lt;3 polls&gt;"), std::string::npos)
+  EXPECT_NE(html.find("HeadLinkLost: the head&#39;s link is down &lt;3 polls&gt;"),
+            std::string::npos)
       << "the alarm's text, escaped";
   EXPECT_NE(html.find("href=\"iteration-0/index.html\""), std::string::npos);
   EXPECT_NE(html.find("href=\"iteration-1/index.html\""), std::string::npos);

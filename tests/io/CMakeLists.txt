@@ -9,7 +9,8 @@ hf_add_test(NAME io_occt_surface SRCS occt_surface_test.cpp DEPS hullform::io_pr
 hf_add_test(NAME io_child_process SRCS child_process_test.cpp DEPS hullform::io_private)
 hf_add_test(NAME io_points SRCS point_text_test.cpp point_ply_test.cpp DEPS hullform::io)
 # The compare report (SVG maps, CSV, JSON, HTML).
-hf_add_test(NAME io_compare_report SRCS compare_report_test.cpp DEPS hullform::io)
+hf_add_test(NAME io_compare_report SRCS compare_report_test.cpp html_text_test.cpp
+  DEPS hullform::io)
 # The mapping CSV between `hullform map` and `hullform plan`.
 hf_add_test(NAME io_mapping_file SRCS mapping_file_test.cpp DEPS hullform::io)
 # Heating jobs (JSON) and process-model constants (YAML), the forming files.

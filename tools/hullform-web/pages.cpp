@@ -8,6 +8,7 @@
 #include <string_view>
 #include <vector>
 
+#include "hullform/core/html.hpp"
 #include "hullform/daemon/packml.hpp"
 
 namespace hullform::web {
@@ -36,7 +37,7 @@ std::string yes_no(const json& value) {
   return value.get<bool>() ? "yes" : "no";
 }
 
-std::string cell(const std::string& text) { return "<td>" + html_escape(text) + "</td>"; }
+std::string cell(const std::string& text) { return "<td>" + html_escaped(text) + "</td>"; }
 
 constexpr std::string_view kStyle = R"(<style>
 body{font-family:sans-serif;margin:1.5em;color:#222}
@@ -50,7 +51,7 @@ progress{width:20em}
 </style>)";
 
 std::string head(const std::string& title) {
-  return "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>" + html_escape(title) +
+  return "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>" + html_escaped(title) +
          "</title>" + std::string(kStyle) + "</head><body>\n";
 }
 
@@ -78,7 +79,7 @@ std::string iteration_table(const json& report, const std::string& files_base) {
       std::sort(names.begin(), names.end());
       for (const std::string& name : names) {
         const std::string href = files_base + "iteration-" + n + "/" + name;
-        out += "<a href=\"" + html_escape(href) + "\">" + html_escape(name) + "</a> ";
+        out += "<a href=\"" + html_escaped(href) + "\">" + html_escaped(name) + "</a> ";
       }
     }
     out += "</td></tr>\n";
@@ -98,7 +99,7 @@ std::string links_table(const json& links) {
                                  link.value("device_errors", std::uint64_t{0}) +
                                  link.value("exceptions", std::uint64_t{0});
     out += "<tr>" + cell(name) + "<td class=\"" + (up ? "up" : "down") + "\">" +
-           html_escape(link.value("state", "")) + "</td>" + cell(text_of(link, "endpoint")) +
+           html_escaped(link.value("state", "")) + "</td>" + cell(text_of(link, "endpoint")) +
            cell(text_of(link, "requests")) + cell(std::to_string(errors)) +
            cell(text_of(link, "reconnects")) +
            cell(number(link.value("latency_p99_ms", json()), "%.1f")) +
@@ -115,7 +116,7 @@ std::string alarms_list(const json& status) {
   if (alarms.empty()) return "<p id=\"alarms\">No active alarm.</p>\n";
   std::string out = "<ul id=\"alarms\">";
   for (const json& a : alarms)
-    out += "<li class=\"alarm\">" + html_escape(a.is_string() ? a.get<std::string>() : a.dump()) +
+    out += "<li class=\"alarm\">" + html_escaped(a.is_string() ? a.get<std::string>() : a.dump()) +
            "</li>";
   return out + "</ul>\n";
 }
@@ -230,45 +231,19 @@ void status_metrics(Metrics& m, const json& s) {
 
 }  // namespace
 
-std::string html_escape(const std::string& text) {
-  std::string out;
-  out.reserve(text.size());
-  for (char c : text) {
-    switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      case '\'':
-        out += "&#39;";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out;
-}
-
 std::string now_fragment(const json& status, const std::optional<json>& report) {
   const std::string cycle = text_of(status, "cycle_id");
   const std::string phase = text_of(status, "phase");
   std::string out =
-      "<p class=\"state\"><span id=\"state\">" + html_escape(text_of(status, "state")) + "</span>" +
-      (phase.empty() ? "" : " / <span id=\"phase\">" + html_escape(phase) + "</span>") +
+      "<p class=\"state\"><span id=\"state\">" + html_escaped(text_of(status, "state")) +
+      "</span>" +
+      (phase.empty() ? "" : " / <span id=\"phase\">" + html_escaped(phase) + "</span>") +
       "</p>\n<table id=\"cycle\">";
   out += "<tr><th>plate</th>" + cell(text_of(status, "plate_id")) + "</tr>";
   out += "<tr><th>cycle</th><td>" +
          (cycle.empty()
               ? std::string("-")
-              : "<a href=\"/cycles/" + html_escape(cycle) + "\">" + html_escape(cycle) + "</a>") +
+              : "<a href=\"/cycles/" + html_escaped(cycle) + "\">" + html_escaped(cycle) + "</a>") +
          "</td></tr>";
   out += "<tr><th>iteration</th>" +
          cell(text_of(status, "iteration") + " of at most " + text_of(status, "max_iterations")) +
@@ -301,7 +276,7 @@ std::string now_fragment(const json& status, const std::optional<json>& report) 
 
 std::string down_fragment(const std::string& why) {
   return "<p class=\"state down\" id=\"state\">hullformd does not answer</p>\n<p>" +
-         html_escape(why) + "</p>\n";
+         html_escaped(why) + "</p>\n";
 }
 
 std::string index_page(const std::string& fragment) {
@@ -331,7 +306,7 @@ setInterval(refresh, 1000);
 
 std::string report_page(const json& report, const std::string& files_base) {
   const std::string id = text_of(report, "cycle_id");
-  std::string out = head("hullform cycle " + id) + "<h1>Cycle " + html_escape(id) + "</h1>\n";
+  std::string out = head("hullform cycle " + id) + "<h1>Cycle " + html_escaped(id) + "</h1>\n";
   out += "<table id=\"cycle\">";
   for (const char* key :
        {"plate_id", "design", "thickness_mm", "started_unix_s", "ended_unix_s", "stop_reason"})
@@ -340,7 +315,7 @@ std::string report_page(const json& report, const std::string& files_base) {
   const std::string dir = text_of(report, "artifacts");
   std::error_code ec;
   if (!dir.empty() && std::filesystem::exists(std::filesystem::path(dir) / "index.html", ec))
-    out += "<p><a href=\"" + html_escape(files_base) + "index.html\">The cycle's report</a></p>\n";
+    out += "<p><a href=\"" + html_escaped(files_base) + "index.html\">The cycle's report</a></p>\n";
   out += "<h2>Iterations</h2>\n" + iteration_table(report, files_base);
   return out +
          "<p><a href=\"/\">the cell now</a> · <a href=\"/cycles\">cycles</a></p>\n</body></html>\n";
@@ -352,8 +327,8 @@ std::string history_page(const json& history) {
                     "<th>started</th><th>ended</th><th>stop reason</th></tr>\n";
   for (const json& c : history.value("cycles", json::array())) {
     const std::string id = text_of(c, "cycle_id");
-    out += "<tr><td><a href=\"/cycles/" + html_escape(id) + "\">" + html_escape(id) + "</a></td>" +
-           cell(text_of(c, "plate_id")) + cell(text_of(c, "started_unix_s")) +
+    out += "<tr><td><a href=\"/cycles/" + html_escaped(id) + "\">" + html_escaped(id) +
+           "</a></td>" + cell(text_of(c, "plate_id")) + cell(text_of(c, "started_unix_s")) +
            cell(text_of(c, "ended_unix_s")) + cell(text_of(c, "stop_reason")) + "</tr>\n";
   }
   return out + "</table>\n<p><a href=\"/\">the cell now</a></p>\n</body></html>\n";

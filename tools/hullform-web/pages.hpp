@@ -9,9 +9,6 @@
 
 namespace hullform::web {
 
-/// Text made safe inside HTML elements and attribute values.
-[[nodiscard]] std::string html_escape(const std::string& text);
-
 /// The cell now: state, phase, plate, iteration, the pass with its progress, the last figures,
 /// the cycle's iteration table (from `report`, when a cycle is known), links and alarms.
 [[nodiscard]] std::string now_fragment(const nlohmann::json& status,

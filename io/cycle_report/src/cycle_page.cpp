@@ -23,6 +23,8 @@
 #include <system_error>
 #include <vector>
 
+#include "hullform/core/html.hpp"
+
 namespace hullform::cycle_report {
 namespace {
 
@@ -46,29 +48,6 @@ struct Iteration {
   bool has_job = false;
   std::vector<Path2> passes;
 };
-
-std::string escaped(std::string_view text) {
-  std::string out;
-  for (const char c : text) {
-    switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out;
-}
 
 std::string fixed(double value, int digits) {
   if (!std::isfinite(value)) return "-";
@@ -172,14 +151,14 @@ std::string summary_section(const CycleSummary& s) {
   const auto fact = [&h](std::string_view key, const std::string& value) {
     h += "<tr><th>" + std::string(key) + "</th><td>" + value + "</td></tr>\n";
   };
-  fact("plate", escaped(s.plate_id));
-  fact("design", escaped(s.design));
+  fact("plate", html_escaped(s.plate_id));
+  fact("design", html_escaped(s.design));
   fact("started", utc_text(s.started_unix_s));
   fact("ended", s.ended_unix_s ? utc_text(*s.ended_unix_s) : "not yet");
   if (s.ended_unix_s)
     fact("duration", fixed((*s.ended_unix_s - s.started_unix_s) / 60.0, 1) + " min");
   fact("stop reason", "<strong class=\"stop\">" +
-                          escaped(s.stop_reason.empty() ? "-" : s.stop_reason) + "</strong>");
+                          html_escaped(s.stop_reason.empty() ? "-" : s.stop_reason) + "</strong>");
   fact("tolerance",
        "max " + fixed(s.tolerance_max_mm, 2) + " mm, RMS " + fixed(s.tolerance_rms_mm, 2) + " mm");
   return h + "</table>\n";
@@ -222,7 +201,7 @@ std::string table_section(const std::vector<Iteration>& its, const CycleSummary&
     const std::string folder = "iteration-" + std::to_string(it.number);
     std::string accepted = "-";
     if (r.value("within_tolerance", false)) {
-      accepted = "within (" + escaped(r.value("accepted_at", std::string())) + ": max " +
+      accepted = "within (" + html_escaped(r.value("accepted_at", std::string())) + ": max " +
                  fixed(number_in(r, "accepted_max_mm"), 2) + ", RMS " +
                  fixed(number_in(r, "accepted_rms_mm"), 2) + ")";
     }
@@ -333,7 +312,8 @@ std::string alarms_section(const CycleSummary& s) {
   if (s.alarms.empty()) return h + "<p>No alarm during the cycle.</p>\n";
   h += "<table class=\"rows alarms\">\n<tr><th>time</th><th>alarm</th></tr>\n";
   for (const auto& alarm : s.alarms)
-    h += "<tr><td>" + utc_text(alarm.unix_s) + "</td><td>" + escaped(alarm.text) + "</td></tr>\n";
+    h += "<tr><td>" + utc_text(alarm.unix_s) + "</td><td>" + html_escaped(alarm.text) +
+         "</td></tr>\n";
   return h + "</table>\n";
 }
 
@@ -401,8 +381,8 @@ std::string jobs_section(const std::vector<Iteration>& its) {
 
 std::string page_of(const std::vector<Iteration>& its, const CycleSummary& s) {
   const std::string title = "Cycle " + std::to_string(s.cycle_id) + ": plate " +
-                            escaped(s.plate_id) + " - " +
-                            escaped(s.stop_reason.empty() ? "open" : s.stop_reason);
+                            html_escaped(s.plate_id) + " - " +
+                            html_escaped(s.stop_reason.empty() ? "open" : s.stop_reason);
   std::string h =
       "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>" + title +
       "</title>\n<style>\nbody{font-family:sans-serif;margin:1.5em;color:#222}"
