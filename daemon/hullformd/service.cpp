@@ -1085,19 +1085,7 @@ void Service::settle_pass(std::function<void()> then) {
   on_device<HeadReading>(head_, read_head, [this, then = std::move(then)](Result<HeadReading> r) {
     if (r) {
       head_reading_ = *r;
-      auto settled = reconcile(*store_, r->progress, now_unix_s());
-      if (settled) {
-        for (const auto& s : *settled) {
-          spdlog::info("pass {} of job {}: {} ({:.2f} heated): {}", s.before.pass_index,
-                       s.before.job_id, name(s.after.status), s.after.fraction_done,
-                       s.after.reason);
-          event("pass_settled", {{"job_id", s.before.job_id},
-                                 {"pass", s.before.pass_index},
-                                 {"status", name(s.after.status)},
-                                 {"fraction", s.after.fraction_done},
-                                 {"reason", s.after.reason}});
-        }
-        reconciled_ = true;
+      if (auto settled = settle_from_head(*r, "")) {
         if (run_) run_->heating = false;
       } else {
         spdlog::warn("settling the pass: {}", settled.error().message);
@@ -1108,6 +1096,23 @@ void Service::settle_pass(std::function<void()> then) {
     }
     then();
   });
+}
+
+Result<std::size_t> Service::settle_from_head(const HeadReading& reading, std::string_view when) {
+  auto settled = reconcile(*store_, reading.progress, now_unix_s());
+  if (!settled) return tl::unexpected(settled.error());
+  for (const auto& s : *settled) {
+    spdlog::info("pass {} of job {} settled{}: {} ({:.2f} heated): {}", s.before.pass_index,
+                 s.before.job_id, when, name(s.after.status), s.after.fraction_done,
+                 s.after.reason);
+    event("pass_settled", {{"job_id", s.before.job_id},
+                           {"pass", s.before.pass_index},
+                           {"status", name(s.after.status)},
+                           {"fraction", s.after.fraction_done},
+                           {"reason", s.after.reason}});
+  }
+  reconciled_ = true;
+  return settled->size();
 }
 
 // === Monitoring
@@ -1245,22 +1250,9 @@ void Service::poll_devices() {
       head_reading_ = *r;
       // The e-stop chain as the head sees it: open now, or opened since the last reset.
       head_estop_ = starts_with_word(r->state, "e-stop") || (r->alarm_word & 1u) != 0;
-      if (!reconciled_) {
-        auto settled = reconcile(*store_, r->progress, now_unix_s());
-        if (settled) {
-          for (const auto& s : *settled) {
-            spdlog::warn("pass {} of job {} settled after the restart: {} ({:.2f}): {}",
-                         s.before.pass_index, s.before.job_id, name(s.after.status),
-                         s.after.fraction_done, s.after.reason);
-            event("pass_settled", {{"job_id", s.before.job_id},
-                                   {"pass", s.before.pass_index},
-                                   {"status", name(s.after.status)},
-                                   {"fraction", s.after.fraction_done},
-                                   {"reason", s.after.reason}});
-          }
-          reconciled_ = true;
-        }
-      }
+      // Until the store's passes are settled after a restart, each poll tries again (a failed
+      // try is not logged: the next poll's reading may settle them).
+      if (!reconciled_) (void)settle_from_head(*r, " after the restart");
     });
   }
   if (!gantry_.poll_in_flight) {

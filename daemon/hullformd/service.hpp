@@ -208,6 +208,9 @@ class Service {
   // --- the head: heater off, and settling our pass from its own progress
   void heater_off(bool abort_job, std::function<void()> then);
   void settle_pass(std::function<void()> then);
+  /// The store's unsettled passes settled from `reading` (the head's own progress), each logged
+  /// (`when` ends the line: " after the restart") and told as a `pass_settled` event; how many.
+  Result<std::size_t> settle_from_head(const HeadReading& reading, std::string_view when);
 
   // --- monitoring
   void tick();
