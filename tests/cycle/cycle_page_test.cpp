@@ -21,44 +21,20 @@
 #include "hullform/cycle/step.hpp"
 #include "hullform/cycle_report/iteration.hpp"
 #include "hullform/geometry/sampling.hpp"
-#include "sample_plate.hpp"
+#include "two_steps.hpp"
 
 namespace hullform::cycle_report {
 namespace {
 
 namespace fs = std::filesystem;
+using cycle::test::hidden_in;
+using cycle::test::text_of;
 using geometry::Vec3;
-
-std::vector<Vec3> scan_of(const geometry::BSplineSurface& surface, std::uint64_t seed) {
-  geometry::SampleOptions o;
-  o.count = 1500;
-  o.noise_sigma_mm = 0.3;
-  o.seed = seed;
-  std::vector<Vec3> points;
-  for (const auto& s : geometry::sample_surface(surface, o)) points.push_back(s.point);
-  return points;
-}
-
-std::string text_of(const fs::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  std::ostringstream out;
-  out << in.rdbuf();
-  return out.str();
-}
 
 std::size_t count_of(const std::string& text, const std::string& what) {
   std::size_t n = 0;
   for (auto at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
   return n;
-}
-
-std::vector<std::string> hidden_in(const fs::path& dir) {
-  std::vector<std::string> out;
-  for (const auto& entry : fs::directory_iterator(dir)) {
-    const std::string name = entry.path().filename().string();
-    if (!name.empty() && name[0] == '.') out.push_back(name);
-  }
-  return out;
 }
 
 std::string two_decimals(double v) {
@@ -70,33 +46,12 @@ std::string two_decimals(double v) {
 class CyclePage : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    cycle::PlateOptions o;
-    o.thickness_mm = 29.0;
-    o.node_rows = o.node_cols = 12;
-    auto prepared = cycle::prepare_plate(cycle::test::sample_plate(), o);
-    ASSERT_TRUE(prepared) << prepared.error().message;
-    plate_ = new cycle::PreparedPlate(std::move(*prepared));
-    cycle::CycleOptions options;
-    options.scanner_noise_mm = 0.3;
-    options.plate_id = "sample";
-    options.threads = 1;
-    flat_scan_ = new std::vector<Vec3>(scan_of(plate_->development().developed_surface, 5));
-    auto flat = cycle::step(*plate_, {}, *flat_scan_, options);
-    ASSERT_TRUE(flat) << flat.error().message;
-    flat_ = new cycle::StepResult(std::move(*flat));
-    design_scan_ = new std::vector<Vec3>(scan_of(plate_->design(), 3));
-    cycle::CycleState second;
-    second.iteration = 1;
-    auto done = cycle::step(*plate_, second, *design_scan_, options);
-    ASSERT_TRUE(done) << done.error().message;
-    done_ = new cycle::StepResult(std::move(*done));
-  }
-  static void TearDownTestSuite() {
-    delete done_;
-    delete design_scan_;
-    delete flat_;
-    delete flat_scan_;
-    delete plate_;
+    const auto& steps = cycle::test::two_steps();
+    plate_ = &steps.plate;
+    flat_scan_ = &steps.flat_scan;
+    flat_ = &steps.flat;
+    design_scan_ = &steps.design_scan;
+    done_ = &steps.done;
   }
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
@@ -139,11 +94,11 @@ class CyclePage : public ::testing::Test {
   fs::path dir_;
 
  private:
-  static inline cycle::PreparedPlate* plate_ = nullptr;
-  static inline cycle::StepResult* flat_ = nullptr;
-  static inline cycle::StepResult* done_ = nullptr;
-  static inline std::vector<Vec3>* flat_scan_ = nullptr;
-  static inline std::vector<Vec3>* design_scan_ = nullptr;
+  static inline const cycle::PreparedPlate* plate_ = nullptr;
+  static inline const cycle::StepResult* flat_ = nullptr;
+  static inline const cycle::StepResult* done_ = nullptr;
+  static inline const std::vector<Vec3>* flat_scan_ = nullptr;
+  static inline const std::vector<Vec3>* design_scan_ = nullptr;
 };
 
 TEST_F(CyclePage, ThePageHoldsTheRowsStopReasonAlarmsAndLinks) {

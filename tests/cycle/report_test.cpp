@@ -24,82 +24,27 @@
 #include "hullform/io/mapping_file.hpp"
 #include "hullform/io/point_file.hpp"
 #include "hullform/io/surface_file.hpp"
-#include "sample_plate.hpp"
+#include "two_steps.hpp"
 
 namespace hullform::cycle_report {
 namespace {
 
 namespace fs = std::filesystem;
+using cycle::test::hidden_in;
+using cycle::test::text_of;
 using geometry::Vec3;
-
-Eigen::Isometry3d on_the_bed() {
-  Eigen::Isometry3d cell_from_plate = Eigen::Isometry3d::Identity();
-  cell_from_plate.linear() =
-      Eigen::AngleAxisd(0.43633231299858238, Vec3::UnitZ()).toRotationMatrix();
-  cell_from_plate.translation() = Vec3(800.0, -300.0, 120.0);
-  return cell_from_plate;
-}
-
-std::vector<Vec3> scan_of(const geometry::BSplineSurface& surface, std::uint64_t seed) {
-  geometry::SampleOptions o;
-  o.count = 1500;
-  o.noise_sigma_mm = 0.3;
-  o.seed = seed;
-  std::vector<Vec3> points;
-  for (const auto& s : geometry::sample_surface(surface, o, on_the_bed()))
-    points.push_back(s.point);
-  return points;
-}
-
-std::string text_of(const fs::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  std::ostringstream out;
-  out << in.rdbuf();
-  return out.str();
-}
-
-// Hidden entries of `dir`: the temporary folders a write leaves if it does not clean up.
-std::vector<std::string> hidden_in(const fs::path& dir) {
-  std::vector<std::string> out;
-  for (const auto& entry : fs::directory_iterator(dir)) {
-    const std::string name = entry.path().filename().string();
-    if (!name.empty() && name[0] == '.') out.push_back(name);
-  }
-  return out;
-}
 
 // One plate and two steps for the suite: the flat plate as delivered (a job is planned) and a
 // scan of the design itself (within tolerance, no job).
 class IterationReport : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    cycle::PlateOptions o;
-    o.thickness_mm = 29.0;
-    o.node_rows = o.node_cols = 12;
-    auto prepared = cycle::prepare_plate(cycle::test::sample_plate(), o);
-    ASSERT_TRUE(prepared) << prepared.error().message;
-    plate_ = new cycle::PreparedPlate(std::move(*prepared));
-    cycle::CycleOptions options;
-    options.scanner_noise_mm = 0.3;
-    options.plate_id = "sample";
-    options.threads = 1;
-    flat_scan_ = new std::vector<Vec3>(scan_of(plate_->development().developed_surface, 5));
-    auto flat = cycle::step(*plate_, {}, *flat_scan_, options);
-    ASSERT_TRUE(flat) << flat.error().message;
-    flat_ = new cycle::StepResult(std::move(*flat));
-    design_scan_ = new std::vector<Vec3>(scan_of(plate_->design(), 3));
-    cycle::CycleState second;  // the design's face up, as delivered, one job later
-    second.iteration = 1;
-    auto done = cycle::step(*plate_, second, *design_scan_, options);
-    ASSERT_TRUE(done) << done.error().message;
-    done_ = new cycle::StepResult(std::move(*done));
-  }
-  static void TearDownTestSuite() {
-    delete done_;
-    delete design_scan_;
-    delete flat_;
-    delete flat_scan_;
-    delete plate_;
+    const auto& steps = cycle::test::two_steps();
+    plate_ = &steps.plate;
+    flat_scan_ = &steps.flat_scan;
+    flat_ = &steps.flat;
+    design_scan_ = &steps.design_scan;
+    done_ = &steps.done;
   }
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
@@ -121,11 +66,11 @@ class IterationReport : public ::testing::Test {
   fs::path dir_;
 
  private:
-  static inline cycle::PreparedPlate* plate_ = nullptr;
-  static inline cycle::StepResult* flat_ = nullptr;
-  static inline cycle::StepResult* done_ = nullptr;
-  static inline std::vector<Vec3>* flat_scan_ = nullptr;
-  static inline std::vector<Vec3>* design_scan_ = nullptr;
+  static inline const cycle::PreparedPlate* plate_ = nullptr;
+  static inline const cycle::StepResult* flat_ = nullptr;
+  static inline const cycle::StepResult* done_ = nullptr;
+  static inline const std::vector<Vec3>* flat_scan_ = nullptr;
+  static inline const std::vector<Vec3>* design_scan_ = nullptr;
 };
 
 TEST_F(IterationReport, TheRowCarriesTheStepsFiguresJobAndModel) {
