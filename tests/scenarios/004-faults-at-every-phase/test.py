@@ -38,9 +38,18 @@ ACTIONS = {
 # that stops answering for longer than a heartbeat, or an alarm, holds it; an e-stop aborts it.
 RIDES_THROUGH = {"drop_connection", "delay_replies", "corrupt_transaction_id", "move_plate"}
 ABORTS = {"estop"}
-# While a job is uploaded (planning), a cut link or a corrupted reply may end the upload: the
-# cycle is then held for the operator with nothing heated, or it rides through.
-MAY_HOLD = {("planning", "drop_connection"), ("planning", "corrupt_transaction_id")}
+# Faults whose outcome depends on what the device is doing when the fault lands, where holding
+# and riding through are both right, and each is judged:
+# - while a job is uploaded (planning), a cut link or a corrupted reply may end the upload: the
+#   cycle is held for the operator with nothing heated, or the upload's retries carry it;
+# - a gantry frozen or power-cycled at its scan's end (comparing) either meets the reading of the
+#   scan's last pages (their re-reads absorb a short freeze; a power cycle loses the scan: held)
+#   or an idle gantry, which comes back as it was;
+# - a head power-cycled during a turn-over is idle: it comes back clean, with no job to lose, and
+#   the next job is uploaded whole.
+MAY_HOLD = {("planning", "drop_connection"), ("planning", "corrupt_transaction_id"),
+            ("comparing", "freeze"), ("comparing", "power_cycle"),
+            ("turning-over", "power_cycle")}
 
 
 def device_for(action, phase):
