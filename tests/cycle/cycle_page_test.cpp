@@ -43,34 +43,17 @@ std::string two_decimals(double v) {
   return text;
 }
 
-class CyclePage : public ::testing::Test {
+class CyclePage : public cycle::test::TwoStepsTest {
  protected:
-  static void SetUpTestSuite() {
-    const auto& steps = cycle::test::two_steps();
-    plate_ = &steps.plate;
-    flat_scan_ = &steps.flat_scan;
-    flat_ = &steps.flat;
-    design_scan_ = &steps.design_scan;
-    done_ = &steps.done;
-  }
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("hullform_cycle_page_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
   // The two iterations' folders as the cell leaves them; the rows are returned.
   std::vector<IterationRow> write_two_iterations() {
     const ArtifactNames names{"plate.yaml", "sample scan", 10.0};
-    std::vector<IterationRow> rows{row_of(*plate_, *flat_, flat_scan_->size(), 10.0),
-                                   row_of(*plate_, *done_, design_scan_->size(), 10.0)};
+    std::vector<IterationRow> rows{row_of(plate(), flat(), flat_scan().size(), 10.0),
+                                   row_of(plate(), done(), design_scan().size(), 10.0)};
     rows[0].scan_min = 3.5;
     rows[1].scan_min = 3.25;
-    EXPECT_TRUE(write_iteration_artifacts(dir_, *plate_, *flat_, *flat_scan_, rows[0], names));
-    EXPECT_TRUE(write_iteration_artifacts(dir_, *plate_, *done_, *design_scan_, rows[1], names));
+    EXPECT_TRUE(write_iteration_artifacts(dir_, plate(), flat(), flat_scan(), rows[0], names));
+    EXPECT_TRUE(write_iteration_artifacts(dir_, plate(), done(), design_scan(), rows[1], names));
     return rows;
   }
 
@@ -89,16 +72,7 @@ class CyclePage : public ::testing::Test {
     return s;
   }
 
-  static std::size_t planned_passes() { return flat_->plan->job.passes.size(); }
-
-  fs::path dir_;
-
- private:
-  static inline const cycle::PreparedPlate* plate_ = nullptr;
-  static inline const cycle::StepResult* flat_ = nullptr;
-  static inline const cycle::StepResult* done_ = nullptr;
-  static inline const std::vector<Vec3>* flat_scan_ = nullptr;
-  static inline const std::vector<Vec3>* design_scan_ = nullptr;
+  static std::size_t planned_passes() { return flat().plan->job.passes.size(); }
 };
 
 TEST_F(CyclePage, ThePageHoldsTheRowsStopReasonAlarmsAndLinks) {

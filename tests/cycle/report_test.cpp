@@ -36,41 +36,10 @@ using geometry::Vec3;
 
 // One plate and two steps for the suite: the flat plate as delivered (a job is planned) and a
 // scan of the design itself (within tolerance, no job).
-class IterationReport : public ::testing::Test {
+class IterationReport : public cycle::test::TwoStepsTest {
  protected:
-  static void SetUpTestSuite() {
-    const auto& steps = cycle::test::two_steps();
-    plate_ = &steps.plate;
-    flat_scan_ = &steps.flat_scan;
-    flat_ = &steps.flat;
-    design_scan_ = &steps.design_scan;
-    done_ = &steps.done;
-  }
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("hullform_cycle_report_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  static const cycle::PreparedPlate& plate() { return *plate_; }
-  static const cycle::StepResult& flat() { return *flat_; }
-  static const cycle::StepResult& done() { return *done_; }
-  static const std::vector<Vec3>& flat_scan() { return *flat_scan_; }
-  static const std::vector<Vec3>& design_scan() { return *design_scan_; }
   static IterationRow flat_row() { return row_of(plate(), flat(), flat_scan().size(), 10.0); }
   static ArtifactNames names() { return {"plate.yaml", "sample scan 0", 10.0}; }
-
-  fs::path dir_;
-
- private:
-  static inline const cycle::PreparedPlate* plate_ = nullptr;
-  static inline const cycle::StepResult* flat_ = nullptr;
-  static inline const cycle::StepResult* done_ = nullptr;
-  static inline const std::vector<Vec3>* flat_scan_ = nullptr;
-  static inline const std::vector<Vec3>* design_scan_ = nullptr;
 };
 
 TEST_F(IterationReport, TheRowCarriesTheStepsFiguresJobAndModel) {

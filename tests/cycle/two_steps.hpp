@@ -6,6 +6,9 @@
 /// itself one job later (within tolerance, no job). Both scans lie rotated and shifted on the
 /// bed, as the cell's scanner gives them. Also the small file helpers both suites use.
 
+#include <gtest/gtest.h>
+#include <unistd.h>
+
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
@@ -92,5 +95,28 @@ inline std::vector<std::string> hidden_in(const std::filesystem::path& dir) {
   }
   return out;
 }
+
+// A suite over the two steps, each test in a fresh folder of its own (removed after it).
+class TwoStepsTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() { (void)two_steps(); }
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() /
+           ("hullform_cycle_report_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->test_suite_name() + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+
+  static const PreparedPlate& plate() { return two_steps().plate; }
+  static const StepResult& flat() { return two_steps().flat; }
+  static const StepResult& done() { return two_steps().done; }
+  static const std::vector<geometry::Vec3>& flat_scan() { return two_steps().flat_scan; }
+  static const std::vector<geometry::Vec3>& design_scan() { return two_steps().design_scan; }
+
+  std::filesystem::path dir_;
+};
 
 }  // namespace hullform::cycle::test

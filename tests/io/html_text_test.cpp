@@ -1,7 +1,7 @@
 // The escaping every page of hullform shares (core/html.hpp).
-#include "hullform/core/html.hpp"
-
 #include <gtest/gtest.h>
+
+#include "hullform/core/html.hpp"
 
 namespace {
 
@@ -11,8 +11,10 @@ TEST(HtmlText, EachMarkupCharacterBecomesItsEntity) {
 }
 
 TEST(HtmlText, PlainTextAndUtf8PassUnchanged) {
-  EXPECT_EQ(hullform::html_escaped("P-1042 stbd bow, 25 mm, \xc2\xb1" "10 mm"),
-            "P-1042 stbd bow, 25 mm, \xc2\xb1" "10 mm");
+  EXPECT_EQ(hullform::html_escaped("P-1042 stbd bow, 25 mm, \xc2\xb1"
+                                   "10 mm"),
+            "P-1042 stbd bow, 25 mm, \xc2\xb1"
+            "10 mm");
   EXPECT_EQ(hullform::html_escaped(""), "");
 }
 
