@@ -5,12 +5,13 @@
 // symmetric plates, each at seeded random placements on the bed (any yaw, either side up,
 // tilted up to 10 degrees), with 0, 5 and 10 % gross outliers (20-200 mm off the plate), 1433
 // points, sigma 0.5 mm. Against the known placement it counts wrong basins (a design corner more
-// than 25 mm from where the placement puts it), how many of those the compare reported
-// `ambiguous` (the daemon then asks the operator instead of heating), how many compares it
-// reported ambiguous, on plates that a half turn maps onto themselves to within the scanner's
-// noise (no scan can place those) and on the others, the smallest margin of a right unambiguous
-// compare and the time per compare. Exits 1 if any compare put the plate in a wrong basin
-// without calling it ambiguous.
+// than 25 mm from where the placement puts it, and not a slide within the placement's own
+// basin: see in_placements_basin; those are counted as `slid`), how many of those the compare
+// reported `ambiguous` (the daemon then asks the operator instead of heating), how many
+// compares it reported ambiguous, on plates that a half turn maps onto themselves to within the
+// scanner's noise (no scan can place those) and on the others, the smallest margin of a right
+// unambiguous compare and the time per compare. Exits 1 if any compare put the plate in a wrong
+// basin without calling it ambiguous.
 //
 //   build/bench/pose_search [--placements N] [--seed K] [--points N] [--only NAME] [--verbose]
 //
