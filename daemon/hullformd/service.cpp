@@ -494,10 +494,11 @@ void Service::starting(json args, bool resuming) {
         last_stop_.reset();
         last_figures_.reset();
         last_within_ = false;
-        event("cycle_started", {{"cycle_id", run_->cycle_id},
-                                {"plate_id", run_->plate_id},
-                                {"design", run_->design},
-                                {"resumed", resuming}});
+        // A new cycle's cycle_started is the store's, in the transaction that begins it.
+        if (resuming)
+          event("cycle_resumed", {{"cycle_id", run_->cycle_id},
+                                  {"plate_id", run_->plate_id},
+                                  {"design", run_->design}});
         on_device<drivers::CommandOutcome>(
             gantry_,
             [timeout = options_.command_timeout](drivers::DeviceIo& io) {
@@ -802,7 +803,6 @@ void Service::on_pass_progress(Result<HeadReading> reading) {
   if (ours && p.last_done_pass == run_->pass && !(p.heater_on && p.run_pass_index == run_->pass)) {
     if (auto r = store_->mark_done(run_->job_id, run_->pass, now_unix_s()); !r)
       spdlog::error("{}", r.error().message);
-    event("pass_done", {{"job_id", run_->job_id}, {"pass", run_->pass}});
     kill_at("done");
     run_->heating = false;
     run_->pass_fraction = 1.0;
@@ -932,7 +932,6 @@ void Service::finish(StopCause cause) {
   if (auto ended = store_->end_cycle(run_->cycle_id, cause.text, now_unix_s()); !ended)
     spdlog::error("{}", ended.error().message);
   write_morning_report(run_->cycle_id, cause.text);
-  event("cycle_ended", {{"cycle_id", run_->cycle_id}, {"stop_reason", cause.text}});
   last_stop_ = cause;
   enter(*completing);
   on_device<drivers::CommandOutcome>(
@@ -972,7 +971,6 @@ void Service::stopping(StopCause cause) {
             if (auto ended = store_->end_cycle(run_->cycle_id, cause.text, now_unix_s()); !ended)
               spdlog::warn("{}", ended.error().message);
             write_morning_report(run_->cycle_id, cause.text);
-            event("cycle_ended", {{"cycle_id", run_->cycle_id}, {"stop_reason", cause.text}});
             run_.reset();
           } else if (interrupted_cycle_) {
             // A stop in Idle ends the interrupted cycle: the operator decided not to resume it.
@@ -1006,7 +1004,6 @@ void Service::aborting(StopCause cause) {
         if (auto ended = store_->end_cycle(run_->cycle_id, cause.text, now_unix_s()); !ended)
           spdlog::warn("{}", ended.error().message);
         write_morning_report(run_->cycle_id, cause.text);
-        event("cycle_ended", {{"cycle_id", run_->cycle_id}, {"stop_reason", cause.text}});
         run_.reset();
       }
       last_stop_ = cause;
