@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <boost/asio/post.hpp>
 #include <cmath>
 #include <cstdlib>
@@ -25,6 +26,8 @@ using nlohmann::json;
 constexpr int kPollsBeforeLost = 6;
 constexpr auto kMonitorPeriod = std::chrono::milliseconds(250);
 constexpr auto kHeartbeatPeriod = std::chrono::milliseconds(200);
+// The longest gap between two head readings over which a heater seen on counts as on.
+constexpr auto kHeaterGapMax = kPollsBeforeLost * kMonitorPeriod;
 
 // plc.yaml's command_result and command_reason codes.
 constexpr int kResultDone = 2, kResultRefused = 3;
@@ -770,7 +773,7 @@ void Service::on_pass_progress(Result<HeadReading> reading) {
     poll_pass();
     return;
   }
-  head_reading_ = *reading;
+  note_head(*reading);
   const HeadProgress& p = reading->progress;
   const std::uint16_t seq = run_->start_command->seq;
   const bool ours = p.run_job_id == run_->job_id;
@@ -1239,7 +1242,7 @@ void Service::poll_devices() {
     on_device<HeadReading>(head_, read_head, [this, record](Result<HeadReading> r) {
       record(head_, r.has_value(), r ? "" : r.error().message);
       if (!r) return;
-      head_reading_ = *r;
+      note_head(*r);
       // The e-stop chain as the head sees it: open now, or opened since the last reset.
       head_estop_ = starts_with_word(r->state, "e-stop") || (r->alarm_word & 1u) != 0;
       if (!reconciled_) {
@@ -1274,6 +1277,19 @@ void Service::poll_devices() {
   timer->async_wait([this, timer](const boost::system::error_code& ec) {
     if (!ec) poll_devices();
   });
+}
+
+void Service::note_head(const HeadReading& reading) {
+  const auto now = Clock::now();
+  // The heater counts as on from a reading that saw it on to the next reading, for at most a
+  // lost link's span (past that, hullformd does not know).
+  if (heater_seen_on_)
+    heater_on_s_ +=
+        std::chrono::duration<double>(std::min<Clock::duration>(now - head_read_at_, kHeaterGapMax))
+            .count();
+  heater_seen_on_ = reading.progress.heater_on;
+  head_read_at_ = now;
+  head_reading_ = reading;
 }
 
 void Service::publish() {
@@ -1360,6 +1376,8 @@ json Service::status() const {
                     {"exceptions", c.exceptions}};
   }
   out["links"] = links;
+  out["heater_on_s"] = heater_on_s_;
+  out["store_writes"] = store_ ? store_->writes() : 0;
   return out;
 }
 

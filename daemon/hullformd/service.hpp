@@ -220,6 +220,8 @@ class Service {
   void latch(Alarm alarm, const std::string& why);
   [[nodiscard]] std::optional<std::string> pass_interlock() const;
   [[nodiscard]] bool plc_fresh() const;
+  /// A reading of the head: kept, and the heater's on-time counted from it.
+  void note_head(const HeadReading& reading);
   void publish();
   [[nodiscard]] nlohmann::json status() const;
   [[nodiscard]] Result<nlohmann::json> history(const nlohmann::json& args) const;
@@ -281,6 +283,10 @@ class Service {
   int command_reason_ = 0;
   std::uint16_t turn_over_request_ = 0;
   std::optional<HeadReading> head_reading_;
+  // Seconds the head's heater_on was seen set since hullformd started (status heater_on_s).
+  double heater_on_s_ = 0;
+  bool heater_seen_on_ = false;
+  std::chrono::steady_clock::time_point head_read_at_{};
   bool reconciled_ = false;
   nlohmann::json pending_start_;
   bool head_estop_ = false;

@@ -130,7 +130,8 @@ Result<void> exec(sqlite3* db, const std::filesystem::path& file, const char* sq
 /// BEGIN IMMEDIATE ... COMMIT, rolled back unless committed.
 class Transaction {
  public:
-  Transaction(sqlite3* db, const std::filesystem::path& file) : db_(db), file_(file) {}
+  Transaction(sqlite3* db, const std::filesystem::path& file, std::uint64_t& writes)
+      : db_(db), file_(file), writes_(writes) {}
   Transaction(const Transaction&) = delete;
   Transaction& operator=(const Transaction&) = delete;
   ~Transaction() {
@@ -143,13 +144,17 @@ class Transaction {
   }
   Result<void> commit() {
     auto committed = exec(db_, file_, "COMMIT");
-    if (committed) open_ = false;
+    if (committed) {
+      open_ = false;
+      ++writes_;
+    }
     return committed;
   }
 
  private:
   sqlite3* db_;
   const std::filesystem::path& file_;
+  std::uint64_t& writes_;
   bool open_ = false;
 };
 
@@ -281,7 +286,7 @@ Result<Store> Store::open(const std::filesystem::path& dir) {
 
 Result<std::int64_t> Store::begin_cycle(std::string_view plate_id, std::string_view design,
                                         double thickness_mm, double now_unix_s) {
-  Transaction transaction(db_.get(), file_);
+  Transaction transaction(db_.get(), file_, writes_);
   if (auto begun = transaction.begin(); !begun) return tl::unexpected(begun.error());
   Statement insert(db_.get(),
                    "INSERT INTO cycles (plate_id, design, thickness_mm, started_unix_s) "
@@ -303,7 +308,7 @@ Result<std::int64_t> Store::begin_cycle(std::string_view plate_id, std::string_v
 
 Result<void> Store::end_cycle(std::int64_t cycle_id, std::string_view stop_reason,
                               double now_unix_s) {
-  Transaction transaction(db_.get(), file_);
+  Transaction transaction(db_.get(), file_, writes_);
   if (auto begun = transaction.begin(); !begun) return begun;
   Statement update(db_.get(),
                    "UPDATE cycles SET ended_unix_s = ?2, stop_reason = ?3 "
@@ -364,6 +369,7 @@ Result<void> Store::record_iteration(const IterationRecord& iteration) {
   if (insert.step() != SQLITE_DONE) {
     return tl::unexpected(sqlite_error(file_, db_.get(), "record iteration"));
   }
+  if (sqlite3_get_autocommit(db_.get()) != 0) ++writes_;  // committed on its own
   return {};
 }
 
@@ -394,7 +400,7 @@ Result<std::uint32_t> Store::next_job_id() const {
 
 Result<void> Store::plan_job(std::int64_t cycle_id, int iteration, std::uint32_t job_id,
                              int pass_count, double now_unix_s) {
-  Transaction transaction(db_.get(), file_);
+  Transaction transaction(db_.get(), file_, writes_);
   if (auto begun = transaction.begin(); !begun) return begun;
   for (int pass = 0; pass < pass_count; ++pass) {
     Statement insert(db_.get(),
@@ -424,7 +430,7 @@ Result<void> Store::move_pass(std::uint32_t job_id, int pass_index,
                               std::initializer_list<PassStatus> from, PassStatus to,
                               double fraction_done, std::string_view reason,
                               std::optional<std::uint16_t> command_seq, double now_unix_s) {
-  Transaction transaction(db_.get(), file_);
+  Transaction transaction(db_.get(), file_, writes_);
   if (auto begun = transaction.begin(); !begun) return begun;
   const std::string which =
       "pass " + std::to_string(pass_index) + " of job " + std::to_string(job_id);
@@ -530,6 +536,8 @@ Result<void> Store::append_event(std::string_view kind, std::string_view detail_
   if (insert.step() != SQLITE_DONE) {
     return tl::unexpected(sqlite_error(file_, db_.get(), "append event"));
   }
+  // Outside a transaction the insert committed on its own; inside one, the commit counts.
+  if (sqlite3_get_autocommit(db_.get()) != 0) ++writes_;
   return {};
 }
 

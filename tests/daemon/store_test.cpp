@@ -142,6 +142,25 @@ TEST_F(StoreTest, AMoveThePassesStateForbidsIsRefusedAndChangesNothing) {
   EXPECT_EQ(store.events(100).value().size(), events_before);
 }
 
+TEST_F(StoreTest, CountsEachCommittedWriteOnceAndNoRefusedOne) {
+  Store store = open();
+  EXPECT_EQ(store.writes(), 0u);
+  const auto cycle_id = store.begin_cycle("P-1", "d.yaml", 20.0, 0.0).value();
+  EXPECT_EQ(store.writes(), 1u);  // the cycle and its event: one transaction
+  const auto job_id = store.next_job_id().value();
+  ASSERT_TRUE(store.plan_job(cycle_id, 1, job_id, 3, 1.0));
+  EXPECT_EQ(store.writes(), 2u);  // three passes and an event: one transaction
+  ASSERT_TRUE(store.mark_commanded(job_id, 0, 7, 2.0));
+  ASSERT_TRUE(store.append_event("alarm", "{}", 2.5, cycle_id));
+  ASSERT_TRUE(store.record_iteration({cycle_id, 1, 12.0, 3.0, 2.6}));
+  EXPECT_EQ(store.writes(), 5u);
+  EXPECT_FALSE(store.mark_done(job_id, 1, 3.0));   // refused: planned, not commanded
+  EXPECT_EQ(store.cycles(10).value().size(), 1u);  // reads write nothing
+  EXPECT_EQ(store.writes(), 5u);
+  ASSERT_TRUE(store.end_cycle(cycle_id, "within tolerance", 4.0));
+  EXPECT_EQ(store.writes(), 6u);
+}
+
 TEST_F(StoreTest, UnsettledPassesAreTheOnesThatMayHaveHeated) {
   Store store = open();
   const auto cycle_id = store.begin_cycle("P-1", "d.yaml", 20.0, 0.0).value();

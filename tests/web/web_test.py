@@ -51,7 +51,8 @@ def main():
         "iteration": 2, "job_id": 7, "pass": 4, "passes": 9, "pass_fraction": 0.5,
         "last_max_mm": 12.5, "last_rms_mm": 3.25, "within_tolerance": False,
         "stop_reason": None, "alarms": ["heartbeat <lost>"], "alarm_word": 2,
-        "interrupted_cycle": None, "max_iterations": 5,
+        "interrupted_cycle": None, "max_iterations": 5, "heater_on_s": 754.25,
+        "store_writes": 61,
         "links": {
             "gantry": {"state": "up", "endpoint": "127.0.0.1:1502", "requests": 120, "good": 117,
                        "timeouts": 2, "transport_errors": 1, "protocol_errors": 0,
@@ -113,6 +114,10 @@ def main():
                      'hullform_link_reconnects_total{link="gantry"} 1',
                      'hullform_link_latency_p99_seconds{link="gantry"} 0.0045',
                      'hullform_link_up{link="head"} 0', "hullform_plc_heartbeat_fresh 1",
+                     "# TYPE hullform_heater_on_seconds_total counter",
+                     "hullform_heater_on_seconds_total 754.25",
+                     "# TYPE hullform_store_writes_total counter",
+                     "hullform_store_writes_total 61",
                      'hullform_cycles{stop_reason="within tolerance"} 2',
                      'hullform_cycles{stop_reason="running"} 1'):
             check(text in body.split("\n") or text in body, "/metrics has %r" % text)

@@ -214,6 +214,17 @@ void status_metrics(Metrics& m, const json& s) {
     m.family("hullform_last_rms_deviation_mm", "gauge", "The last compare's RMS deviation.");
     m.sample("hullform_last_rms_deviation_mm", "", as_number(s["last_rms_mm"]));
   }
+  // Counters since hullformd started; a daemon that does not report them gets no sample.
+  if (s.value("heater_on_s", json()).is_number()) {
+    m.family("hullform_heater_on_seconds_total", "counter",
+             "Seconds hullformd saw the head's heater on (its heater_on register).");
+    m.sample("hullform_heater_on_seconds_total", "", as_number(s["heater_on_s"]));
+  }
+  if (s.value("store_writes", json()).is_number()) {
+    m.family("hullform_store_writes_total", "counter",
+             "Write transactions the store committed (each synced to disk).");
+    m.sample("hullform_store_writes_total", "", as_number(s["store_writes"]));
+  }
   m.family("hullform_alarms_active", "gauge", "Latched alarms.");
   m.sample("hullform_alarms_active", "",
            static_cast<double>(s.value("alarms", json::array()).size()));

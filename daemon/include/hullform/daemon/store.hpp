@@ -80,6 +80,8 @@ class Store {
   ~Store();
 
   [[nodiscard]] const std::filesystem::path& file() const { return file_; }
+  /// Write transactions committed since the store was opened (each one synced to disk).
+  [[nodiscard]] std::uint64_t writes() const { return writes_; }
 
   // --- cycles and iterations
 
@@ -144,6 +146,7 @@ class Store {
   };
   std::unique_ptr<sqlite3, Closer> db_;
   std::filesystem::path file_;
+  std::uint64_t writes_ = 0;
 };
 
 }  // namespace hullform::daemon
