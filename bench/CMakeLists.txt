@@ -124,3 +124,16 @@ list(APPEND _hf_benches bench_forming)
 
 # Every bench program built, for `cmake --build ... --target bench` and scripts/bench.
 add_custom_target(bench DEPENDS ${_hf_benches})
+# bench/soak: a python driver (it starts processes, reads /proc and the SQLite store and parses
+# the simulator's JSON Lines, all with python's standard library), started by a wrapper written
+# here so that `build/bench/soak` runs it with this build's hullformd, hullformctl and
+# hullform-sim. Its 200 cycles are a bench (scripts/bench); this test runs three, so that the
+# bench keeps working (label soak, about a minute).
+file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/soak
+  CONTENT "#!/bin/sh\n# bench/soak.py with the programs of ${CMAKE_BINARY_DIR}\nHULLFORM_SOAK_COMMAND=\"$0 $*\" exec /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/soak.py --build ${CMAKE_BINARY_DIR} \"$@\"\n"
+  FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ
+    WORLD_EXECUTE)
+add_test(NAME soak_three_cycles COMMAND ${CMAKE_CURRENT_BINARY_DIR}/soak --cycles 3)
+set_tests_properties(soak_three_cycles PROPERTIES TIMEOUT 300 LABELS soak
+  ENVIRONMENT "TMPDIR=${CMAKE_CURRENT_BINARY_DIR}")
+add_dependencies(bench hullformd hullformctl hullform-sim)

@@ -15,7 +15,8 @@ the simulator's event log) and prints the figures with a verdict:
 
 Exit 0 when every judged verdict holds, 1 otherwise, 2 when the cell could not run.
 The cell is tests/scenarios/harness.py's (the scenario tests' loopback cell).
-Run with Debian's python3: only the standard library is used.
+Run `build/bench/soak [--cycles N]` (the wrapper the build writes: this script with the build's
+programs), or this script with Debian's python3 and `--build DIR`.
 """
 
 import argparse
@@ -283,6 +284,31 @@ def check_store(cell, cycles_run, cycle_ids):
     return problems, lines
 
 
+def check_counters(cell, status):
+    """hullformd's heater_on_s and store_writes against the store, while it idles: every write
+    transaction adds one event row or one iteration row, and a pass journalled running was
+    seen with the heater on."""
+    problems = []
+    db = sqlite3.connect("file:%s?mode=ro" % os.path.join(cell.store_dir, "hullform.db"),
+                         uri=True)
+    events = db.execute("SELECT COUNT(*) FROM events").fetchone()[0]
+    iterations = db.execute("SELECT COUNT(*) FROM iterations").fetchone()[0]
+    running = db.execute("SELECT COUNT(*) FROM events WHERE kind = 'pass_running'").fetchone()[0]
+    db.close()
+    writes = status.get("store_writes")
+    heater_on_s = status.get("heater_on_s")
+    if writes != events + iterations:
+        problems.append("store_writes %s, the store holds %d events and %d iteration rows"
+                        % (writes, events, iterations))
+    if running > 0 and not (isinstance(heater_on_s, (int, float)) and heater_on_s > 0):
+        problems.append("heater_on_s %s although %d passes were seen running"
+                        % (heater_on_s, running))
+    line = ("hullformd's counters: store_writes %s (store: %d events + %d iteration rows), "
+            "heater_on_s %s (wall seconds; %d passes seen running)"
+            % (writes, events, iterations, heater_on_s, running))
+    return problems, line
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--build", default=os.path.join(SOURCE_DIR, "build"),
@@ -338,9 +364,10 @@ def main():
                       "stop: %s" % (i, args.cycles, cycle_s[-1], passes[-1], rss[-1], fds[-1],
                                     log_bytes[-1], final.get("stop_reason")), flush=True)
         wall_s = time.time() - started
-        status = cell.status()
         sampler.stop.set()
         wait_reports(cell, cycle_ids)
+        status = cell.status()
+        counters_problems, counters_line = check_counters(cell, status)
         cell.kill_daemon(harness.signal.SIGTERM)
         cell.daemon = None
 
@@ -348,8 +375,7 @@ def main():
         print()
         print("%d cycles in %.0f s (%.1f s a cycle, %d passes in all)"
               % (args.cycles, wall_s, wall_s / args.cycles, sum(passes)))
-        print("hullformd's own counts: heater_on_s %s, store_writes %s"
-              % (status.get("heater_on_s"), status.get("store_writes")))
+        print(counters_line)
         verdicts = [drift_line("RSS (cycle ends)", "KiB", rss, judged),
                     drift_line("open descriptors", "fds", fds, judged)]
         print("peaks between samples: RSS %d KiB, %d fds" % (sampler.peak_rss_kib,
@@ -366,6 +392,7 @@ def main():
         print("store (%s):" % os.path.join(cell.store_dir, "hullform.db"))
         for line in lines:
             print("  " + line)
+        problems += counters_problems
         for p in problems:
             print("  PROBLEM: " + p)
         print("store: %s" % ("PASS (no lost or duplicated record)" if not problems else "FAIL"))
