@@ -1,7 +1,8 @@
 """The status page in a real browser: Debian's headless Chromium loads hullform-web's page
 while the simulated cell runs a cycle (hullform-sim serve + hullformd, tests/scenarios/harness.py)
 and the test reads what the browser shows: the daemon's state and a row of the iteration table.
-A screenshot of the page stays in the test's build folder (status-page.png).
+A screenshot of the page stays in the test's build folder (status-page.png). Then, once the
+head has finished a pass, /metrics from the real daemon counts heater-on seconds and store writes.
 
 `browser_test.py BUILD_DIR ARTEFACTS_DIR`; exit 77 (skipped) when Chromium is missing or
 cannot run here."""
@@ -96,6 +97,33 @@ def refreshes_in_browser(build, browser, work):
         daemon.close()
 
 
+def metric(text, name):
+    for line in text.split("\n"):
+        if line.startswith(name + " "):
+            return float(line.split()[1])
+    return None
+
+
+def counters_after_a_pass(cell, url):
+    """/metrics from the real daemon once the simulator's head has finished a pass: the heater
+    was on (hullformd polls the head every 100 ms during a pass) and the store journalled it."""
+    import urllib.request
+    cell.wait_event(lambda e: e.get("device") == "head" and e["event"] == "pass_done", 300,
+                    "a pass done by the head")
+    deadline = time.time() + 30
+    while True:
+        text = urllib.request.urlopen(url + "metrics", timeout=10).read().decode()
+        heater_s = metric(text, "hullform_heater_on_seconds_total")
+        writes = metric(text, "hullform_store_writes_total")
+        if (heater_s or 0) > 0 or time.time() > deadline:
+            break
+        time.sleep(0.2)
+    check(heater_s is not None and heater_s > 0,
+          "hullform_heater_on_seconds_total %s after a pass" % heater_s)
+    check(writes is not None and writes > 0, "hullform_store_writes_total %s after a pass" % writes)
+    return heater_s, writes
+
+
 def run(cell, browser):
     refreshes_in_browser(cell.build, browser, cell.dir)
     cell.start_sim()
@@ -134,6 +162,9 @@ def run(cell, browser):
         check(os.path.exists(shot) and os.path.getsize(shot) > 1000, "no screenshot at " + shot)
         print("the browser showed state %s, %d iteration row(s) (iteration %s: max %s mm); "
               "screenshot %s" % (state.group(1), len(rows), rows[0][0], rows[0][1], shot))
+        heater_s, writes = counters_after_a_pass(cell, url)
+        print("/metrics after the head's first pass: heater on %.2f s, %d store writes"
+              % (heater_s, writes))
     finally:
         web.terminate()
         web.wait(timeout=10)
