@@ -305,7 +305,9 @@ def check_counters(cell, status):
                         % (heater_on_s, running))
     line = ("hullformd's counters: store_writes %s (store: %d events + %d iteration rows), "
             "heater_on_s %s (wall seconds; %d passes seen running)"
-            % (writes, events, iterations, heater_on_s, running))
+            % (writes, events, iterations,
+               "%.1f" % heater_on_s if isinstance(heater_on_s, (int, float)) else heater_on_s,
+               running))
     return problems, line
 
 
