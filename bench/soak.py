@@ -284,6 +284,21 @@ def check_store(cell, cycles_run, cycle_ids):
     return problems, lines
 
 
+def simulated_heater_on_s(cell):
+    """Wall seconds between the head's heater_on and heater_off events (what hullformd's
+    heater_on_s estimates from its polls)."""
+    total, on_at = 0.0, None
+    for e in cell.events():
+        if e.get("device") != "head":
+            continue
+        if e["event"] == "heater_on" and on_at is None:
+            on_at = e["wall_s"]
+        elif e["event"] == "heater_off" and on_at is not None:
+            total += e["wall_s"] - on_at
+            on_at = None
+    return total
+
+
 def check_counters(cell, status):
     """hullformd's heater_on_s and store_writes against the store, while it idles: every write
     transaction adds one event row or one iteration row, and a pass journalled running was
@@ -304,10 +319,11 @@ def check_counters(cell, status):
         problems.append("heater_on_s %s although %d passes were seen running"
                         % (heater_on_s, running))
     line = ("hullformd's counters: store_writes %s (store: %d events + %d iteration rows), "
-            "heater_on_s %s (wall seconds; %d passes seen running)"
+            "heater_on_s %s (wall seconds; %d passes seen running; the simulator's heater_on to "
+            "heater_off events: %.1f s)"
             % (writes, events, iterations,
                "%.1f" % heater_on_s if isinstance(heater_on_s, (int, float)) else heater_on_s,
-               running))
+               running, simulated_heater_on_s(cell)))
     return problems, line
 
 
