@@ -52,10 +52,12 @@ def machine():
     return "%d cores (nproc), %s, Linux %s" % (os.cpu_count() or 0, model, platform.release())
 
 
-def rss_kib(pid):
+def rss_kib(pid, field="VmRSS"):
+    """VmRSS, or its parts RssAnon (the heap and stacks: what a leak grows) and RssFile (the
+    program's and libraries' pages read in so far)."""
     with open("/proc/%d/status" % pid) as f:
         for line in f:
-            if line.startswith("VmRSS:"):
+            if line.startswith(field + ":"):
                 return int(line.split()[1])
     return 0
 
@@ -362,7 +364,8 @@ def main():
                                                                  args.time_scale))
         sampler = Sampler(pid)
         sampler.start()
-        rss, fds, log_bytes, cycle_s, cycle_ids, passes = [], [], [], [], [], []
+        rss, anon, file_backed, fds = [], [], [], []
+        log_bytes, cycle_s, cycle_ids, passes = [], [], [], []
         log_before = os.path.getsize(log_path)
         started = time.time()
         for i in range(1, args.cycles + 1):
@@ -372,6 +375,8 @@ def main():
             cycle_ids.append(final["cycle_id"])
             passes.append(final.get("passes", 0))
             rss.append(rss_kib(pid))
+            anon.append(rss_kib(pid, "RssAnon"))
+            file_backed.append(rss_kib(pid, "RssFile"))
             fds.append(open_fds(pid))
             end_cycle(cell)
             size = os.path.getsize(log_path)
@@ -396,6 +401,9 @@ def main():
         print(counters_line)
         verdicts = [drift_line("RSS (cycle ends)", "KiB", rss, judged),
                     drift_line("open descriptors", "fds", fds, judged)]
+        print("RSS's parts (not judged): RssAnon first tenth %.0f KiB, last tenth %.0f KiB; "
+              "RssFile first tenth %.0f KiB, last tenth %.0f KiB"
+              % (decile_means(anon) + decile_means(file_backed)))
         print("peaks between samples: RSS %d KiB, %d fds" % (sampler.peak_rss_kib,
                                                             sampler.peak_fds))
         first, last = decile_means(log_bytes)
