@@ -179,7 +179,8 @@ def end_cycle(cell):
 
 
 def wait_reports(cell, cycle_ids, timeout_s=60.0):
-    """The worker writes each cycle's page after its iteration files: wait for the last."""
+    """The worker writes each cycle's page after its iteration files: wait for the last
+    (the check of the store then finds it missing if it never comes)."""
     deadline = time.time() + timeout_s
     page = os.path.join(cell.store_dir, "cycles", str(cycle_ids[-1]), "index.html")
     while not os.path.exists(page) and time.time() < deadline:
@@ -374,6 +375,9 @@ def main():
             cycle_s.append(time.time() - t0)
             cycle_ids.append(final["cycle_id"])
             passes.append(final.get("passes", 0))
+            # Sampled once the worker has written the cycle's page (its last work of the
+            # cycle), so that every sample is taken at the same quiet point.
+            wait_reports(cell, cycle_ids[-1:])
             rss.append(rss_kib(pid))
             anon.append(rss_kib(pid, "RssAnon"))
             file_backed.append(rss_kib(pid, "RssFile"))
