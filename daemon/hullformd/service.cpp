@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <boost/asio/post.hpp>
 #include <cmath>
 #include <cstdlib>
@@ -25,6 +26,8 @@ using nlohmann::json;
 constexpr int kPollsBeforeLost = 6;
 constexpr auto kMonitorPeriod = std::chrono::milliseconds(250);
 constexpr auto kHeartbeatPeriod = std::chrono::milliseconds(200);
+// The longest gap between two head readings over which a heater seen on counts as on.
+constexpr auto kHeaterGapMax = kPollsBeforeLost * kMonitorPeriod;
 
 // plc.yaml's command_result and command_reason codes.
 constexpr int kResultDone = 2, kResultRefused = 3;
@@ -494,10 +497,11 @@ void Service::starting(json args, bool resuming) {
         last_stop_.reset();
         last_figures_.reset();
         last_within_ = false;
-        event("cycle_started", {{"cycle_id", run_->cycle_id},
-                                {"plate_id", run_->plate_id},
-                                {"design", run_->design},
-                                {"resumed", resuming}});
+        // A new cycle's cycle_started is the store's, in the transaction that begins it.
+        if (resuming)
+          event("cycle_resumed", {{"cycle_id", run_->cycle_id},
+                                  {"plate_id", run_->plate_id},
+                                  {"design", run_->design}});
         on_device<drivers::CommandOutcome>(
             gantry_,
             [timeout = options_.command_timeout](drivers::DeviceIo& io) {
@@ -769,7 +773,7 @@ void Service::on_pass_progress(Result<HeadReading> reading) {
     poll_pass();
     return;
   }
-  head_reading_ = *reading;
+  note_head(*reading);
   const HeadProgress& p = reading->progress;
   const std::uint16_t seq = run_->start_command->seq;
   const bool ours = p.run_job_id == run_->job_id;
@@ -802,7 +806,6 @@ void Service::on_pass_progress(Result<HeadReading> reading) {
   if (ours && p.last_done_pass == run_->pass && !(p.heater_on && p.run_pass_index == run_->pass)) {
     if (auto r = store_->mark_done(run_->job_id, run_->pass, now_unix_s()); !r)
       spdlog::error("{}", r.error().message);
-    event("pass_done", {{"job_id", run_->job_id}, {"pass", run_->pass}});
     kill_at("done");
     run_->heating = false;
     run_->pass_fraction = 1.0;
@@ -932,7 +935,6 @@ void Service::finish(StopCause cause) {
   if (auto ended = store_->end_cycle(run_->cycle_id, cause.text, now_unix_s()); !ended)
     spdlog::error("{}", ended.error().message);
   write_morning_report(run_->cycle_id, cause.text);
-  event("cycle_ended", {{"cycle_id", run_->cycle_id}, {"stop_reason", cause.text}});
   last_stop_ = cause;
   enter(*completing);
   on_device<drivers::CommandOutcome>(
@@ -972,7 +974,6 @@ void Service::stopping(StopCause cause) {
             if (auto ended = store_->end_cycle(run_->cycle_id, cause.text, now_unix_s()); !ended)
               spdlog::warn("{}", ended.error().message);
             write_morning_report(run_->cycle_id, cause.text);
-            event("cycle_ended", {{"cycle_id", run_->cycle_id}, {"stop_reason", cause.text}});
             run_.reset();
           } else if (interrupted_cycle_) {
             // A stop in Idle ends the interrupted cycle: the operator decided not to resume it.
@@ -1006,7 +1007,6 @@ void Service::aborting(StopCause cause) {
         if (auto ended = store_->end_cycle(run_->cycle_id, cause.text, now_unix_s()); !ended)
           spdlog::warn("{}", ended.error().message);
         write_morning_report(run_->cycle_id, cause.text);
-        event("cycle_ended", {{"cycle_id", run_->cycle_id}, {"stop_reason", cause.text}});
         run_.reset();
       }
       last_stop_ = cause;
@@ -1247,7 +1247,7 @@ void Service::poll_devices() {
     on_device<HeadReading>(head_, read_head, [this, record](Result<HeadReading> r) {
       record(head_, r.has_value(), r ? "" : r.error().message);
       if (!r) return;
-      head_reading_ = *r;
+      note_head(*r);
       // The e-stop chain as the head sees it: open now, or opened since the last reset.
       head_estop_ = starts_with_word(r->state, "e-stop") || (r->alarm_word & 1u) != 0;
       // Until the store's passes are settled after a restart, each poll tries again (a failed
@@ -1269,6 +1269,19 @@ void Service::poll_devices() {
   timer->async_wait([this, timer](const boost::system::error_code& ec) {
     if (!ec) poll_devices();
   });
+}
+
+void Service::note_head(const HeadReading& reading) {
+  const auto now = Clock::now();
+  // The heater counts as on from a reading that saw it on to the next reading, for at most a
+  // lost link's span (past that, hullformd does not know).
+  if (heater_seen_on_)
+    heater_on_s_ +=
+        std::chrono::duration<double>(std::min<Clock::duration>(now - head_read_at_, kHeaterGapMax))
+            .count();
+  heater_seen_on_ = reading.progress.heater_on;
+  head_read_at_ = now;
+  head_reading_ = reading;
 }
 
 void Service::publish() {
@@ -1355,6 +1368,8 @@ json Service::status() const {
                     {"exceptions", c.exceptions}};
   }
   out["links"] = links;
+  out["heater_on_s"] = heater_on_s_;
+  out["store_writes"] = store_ ? store_->writes() : 0;
   return out;
 }
 
