@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <numbers>
 #include <string>
 
 #include "candidates.hpp"
@@ -407,6 +408,35 @@ HeatingPass finish_pass(const Candidate& c, const Eigen::Isometry3d& cell_from_p
   return pass;
 }
 
+// Where the crane's turn-over leaves the plate: 180 degrees about the bed's X axis through
+// the middle of the plate, its face that is up now down on the bed where the other lay. Its
+// resting tilt stays: a plate level on the bed before is level after. The nodes lie on the
+// design's face, `up_face_offset_mm` below the face that is up; the strain analysis leaves
+// nodes near the outline without a normal, but they still mark where the plate ends.
+Eigen::Isometry3d turned_over_pose(const StrainField& field,
+                                   const Eigen::Isometry3d& cell_from_plate, double thickness_mm,
+                                   double up_face_offset_mm) {
+  Eigen::AlignedBox3d box;
+  std::vector<Vec3> up_face;
+  double bed_z_mm = std::numeric_limits<double>::infinity();
+  const Vec3 up_cell = cell_from_plate.linear() * field.up_plate;
+  for (const NodeStrain& node : field.nodes) {
+    const Vec3 n = node.valid ? Vec3(cell_from_plate.linear() * node.normal) : up_cell;
+    const Vec3 p = cell_from_plate * node.position_mm + up_face_offset_mm * n;
+    box.extend(p - 0.5 * thickness_mm * n);
+    up_face.push_back(p);
+    if (node.valid) bed_z_mm = std::min(bed_z_mm, (p - thickness_mm * n).z());
+  }
+  if (up_face.empty() || !std::isfinite(bed_z_mm)) return cell_from_plate;
+  const Vec3 middle = box.center();
+  const Eigen::Isometry3d flip = Eigen::Translation3d(middle) *
+                                 Eigen::AngleAxisd(std::numbers::pi, Vec3::UnitX()) *
+                                 Eigen::Translation3d(-middle);
+  double lowest_mm = std::numeric_limits<double>::infinity();
+  for (const Vec3& p : up_face) lowest_mm = std::min(lowest_mm, (flip * p).z());
+  return Eigen::Translation3d(0.0, 0.0, bed_z_mm - lowest_mm) * flip * cell_from_plate;
+}
+
 StrainOptions strain_analysis_options(const PlanOptions& options) {
   StrainOptions analysis = options.strain;
   if (options.mid_surface_membrane) {
@@ -495,23 +525,49 @@ Result<PlanResult> plan_once(StrainField analysed, const PlanOptions& options, d
   job.cell_from_plate = options.cell_from_plate;
   job.turn_over_after = other_face_counts;
   std::vector<const Candidate*> emitted;
-  if (!summary.deferred) {
+  std::vector<const Candidate*> emitted_after;
+  if (options.both_faces) {
+    summary.deferred = false;
+    emitted = execution_order(up_face, centre, plan.params.lines.separation_factor,
+                              summary.close_successions);
+    if (other_face_counts) {
+      job.cell_from_plate_after_turn_over = turned_over_pose(
+          field, options.cell_from_plate, options.thickness_mm, options.strain.measured_offset_mm);
+      emitted_after = execution_order(other_face, centre, plan.params.lines.separation_factor,
+                                      summary.close_successions);
+    }
+  } else if (!summary.deferred) {
     emitted = execution_order(up_face, centre, plan.params.lines.separation_factor,
                               summary.close_successions);
   }
-  for (const Candidate* c : emitted) {
-    HeatingPass pass =
-        finish_pass(*c, options.cell_from_plate, sampler, options.thickness_mm, true);
-    pass.index = static_cast<int>(job.passes.size());
+  const auto emit = [&](const Candidate& c, bool after_turn_over) -> Result<HeatingPass> {
+    HeatingPass pass = after_turn_over ? finish_pass(c, job.cell_from_plate_after_turn_over,
+                                                     sampler, options.thickness_mm, false)
+                                       : finish_pass(c, options.cell_from_plate, sampler,
+                                                     options.thickness_mm, true);
+    // After the turn-over the face it heats is up: the head heats it from above.
+    pass.side = PlateSide::Top;
+    pass.index = static_cast<int>(job.pass_count());
     if (auto ok = check_pass(pass, options.limits); !ok) {
       return make_error(ok.error().code, "pass " + std::to_string(pass.index) + " (" +
-                                             to_string(pass.kind) + ", " +
+                                             to_string(pass.kind) +
+                                             (after_turn_over ? ", after the turn-over, " : ", ") +
                                              std::to_string(std::lround(pass.length_mm())) +
                                              " mm): " + ok.error().message);
     }
     (pass.kind == PassKind::Bending ? summary.bending_passes : summary.shrink_passes)++;
     if (pass.capped) ++summary.capped_passes;
-    job.passes.push_back(std::move(pass));
+    return pass;
+  };
+  for (const Candidate* c : emitted) {
+    auto pass = emit(*c, false);
+    if (!pass) return tl::unexpected(pass.error());
+    job.passes.push_back(std::move(*pass));
+  }
+  for (const Candidate* c : emitted_after) {
+    auto pass = emit(*c, true);
+    if (!pass) return tl::unexpected(pass.error());
+    job.passes_after_turn_over.push_back(std::move(*pass));
   }
   if (summary.deferred) {
     for (const Candidate* c : up_face) {
@@ -519,10 +575,13 @@ Result<PlanResult> plan_once(StrainField analysed, const PlanOptions& options, d
           finish_pass(*c, options.cell_from_plate, sampler, options.thickness_mm, true));
     }
   }
-  for (const Candidate* c : other_face) {
-    result.deferred_passes.push_back(
-        finish_pass(*c, options.cell_from_plate, sampler, options.thickness_mm, false));
+  if (emitted_after.empty()) {
+    for (const Candidate* c : other_face) {
+      result.deferred_passes.push_back(
+          finish_pass(*c, options.cell_from_plate, sampler, options.thickness_mm, false));
+    }
   }
+  for (const Candidate* c : emitted_after) emitted.push_back(c);
 
   // The predicted after-shape: the curvature need left after this job's passes.
   const auto delivered = bending_effect(emitted, field, plan.params);
@@ -571,7 +630,7 @@ Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOpt
       analyse_strain(grid, up_in_plate(options.cell_from_plate), strain_analysis_options(options));
   if (!analysed) return tl::unexpected(analysed.error());
   auto first = plan_once(*analysed, options, options.gain);
-  if (!first || !options.structural_compensation || first->job.passes.empty()) return first;
+  if (!first || !options.structural_compensation || first->job.pass_count() == 0) return first;
   const auto share = bending_share(*first, grid, options);
   if (!share || !(*share > 0.0)) return first;  // no prediction: the free plate's plan stands
   first->summary.response_share = *share;
