@@ -390,18 +390,20 @@ double rms(const std::vector<double>& values, const StrainField& field) {
   return count > 0 ? std::sqrt(sum / count) : 0.0;
 }
 
+// The candidates' paths lie on the nodes, the design's face, which is up_face_offset_mm below
+// the face that is up: a pass is drawn on the face it heats (on a steep flank an offset along
+// the normal moves the path across the bed, and the head and the plant place it vertically).
 HeatingPass finish_pass(const Candidate& c, const Eigen::Isometry3d& cell_from_plate,
-                        const FieldSampler& sampler, double thickness_mm, bool on_this_face) {
+                        const FieldSampler& sampler, double thickness_mm, double up_face_offset_mm,
+                        bool on_this_face) {
   HeatingPass pass = c.pass;
-  if (!on_this_face) {
-    // The other face's pass, drawn where it will run: on the bottom face.
-    pass.side = PlateSide::Bottom;
+  pass.side = on_this_face ? PlateSide::Top : PlateSide::Bottom;
+  const double offset_mm = on_this_face ? up_face_offset_mm : up_face_offset_mm - thickness_mm;
+  if (offset_mm != 0.0) {
     for (std::size_t k = 0; k < pass.path_plate_mm.size(); ++k) {
       const auto f = sampler.frame(c.vertex_uv[k]);
-      if (f) pass.path_plate_mm[k] -= thickness_mm * f->normal;
+      if (f) pass.path_plate_mm[k] += offset_mm * f->normal;
     }
-  } else {
-    pass.side = PlateSide::Top;
   }
   pass.path_cell_mm.clear();
   for (const Vec3& p : pass.path_plate_mm) pass.path_cell_mm.push_back(cell_from_plate * p);
@@ -541,10 +543,12 @@ Result<PlanResult> plan_once(StrainField analysed, const PlanOptions& options, d
                               summary.close_successions);
   }
   const auto emit = [&](const Candidate& c, bool after_turn_over) -> Result<HeatingPass> {
-    HeatingPass pass = after_turn_over ? finish_pass(c, job.cell_from_plate_after_turn_over,
-                                                     sampler, options.thickness_mm, false)
-                                       : finish_pass(c, options.cell_from_plate, sampler,
-                                                     options.thickness_mm, true);
+    HeatingPass pass =
+        after_turn_over
+            ? finish_pass(c, job.cell_from_plate_after_turn_over, sampler, options.thickness_mm,
+                          options.strain.measured_offset_mm, false)
+            : finish_pass(c, options.cell_from_plate, sampler, options.thickness_mm,
+                          options.strain.measured_offset_mm, true);
     // After the turn-over the face it heats is up: the head heats it from above.
     pass.side = PlateSide::Top;
     pass.index = static_cast<int>(job.pass_count());
@@ -571,14 +575,16 @@ Result<PlanResult> plan_once(StrainField analysed, const PlanOptions& options, d
   }
   if (summary.deferred) {
     for (const Candidate* c : up_face) {
-      result.deferred_passes.push_back(
-          finish_pass(*c, options.cell_from_plate, sampler, options.thickness_mm, true));
+      result.deferred_passes.push_back(finish_pass(*c, options.cell_from_plate, sampler,
+                                                   options.thickness_mm,
+                                                   options.strain.measured_offset_mm, true));
     }
   }
   if (emitted_after.empty()) {
     for (const Candidate* c : other_face) {
-      result.deferred_passes.push_back(
-          finish_pass(*c, options.cell_from_plate, sampler, options.thickness_mm, false));
+      result.deferred_passes.push_back(finish_pass(*c, options.cell_from_plate, sampler,
+                                                   options.thickness_mm,
+                                                   options.strain.measured_offset_mm, false));
     }
   }
   for (const Candidate* c : emitted_after) emitted.push_back(c);
