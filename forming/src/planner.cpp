@@ -412,22 +412,28 @@ HeatingPass finish_pass(const Candidate& c, const Eigen::Isometry3d& cell_from_p
 
 // Where the crane's turn-over leaves the plate: 180 degrees about the bed's X axis through
 // the middle of the plate, its face that is up now down on the bed where the other lay. Its
-// resting tilt stays: a plate level on the bed before is level after. The nodes lie on the
-// design's face, `up_face_offset_mm` below the face that is up; the strain analysis leaves
-// nodes near the outline without a normal, but they still mark where the plate ends.
-Eigen::Isometry3d turned_over_pose(const StrainField& field,
+// resting tilt stays: a plate level on the bed before is level after. The middle is taken from
+// the measured points the scan's surface gives the grid's nodes (the strain analysis leaves
+// those near the outline without a normal, and its nodes lie on the design's face); nodes
+// whose line missed the measured surface are left out, their point is only the nearest one.
+Eigen::Isometry3d turned_over_pose(const geometry::MappingGrid& grid, const StrainField& field,
                                    const Eigen::Isometry3d& cell_from_plate, double thickness_mm,
                                    double up_face_offset_mm) {
+  const Vec3 up_cell = cell_from_plate.linear() * field.up_plate;
   Eigen::AlignedBox3d box;
   std::vector<Vec3> up_face;
-  double bed_z_mm = std::numeric_limits<double>::infinity();
-  const Vec3 up_cell = cell_from_plate.linear() * field.up_plate;
-  for (const NodeStrain& node : field.nodes) {
-    const Vec3 n = node.valid ? Vec3(cell_from_plate.linear() * node.normal) : up_cell;
-    const Vec3 p = cell_from_plate * node.position_mm + up_face_offset_mm * n;
-    box.extend(p - 0.5 * thickness_mm * n);
+  for (const geometry::MappingNode& node : grid.nodes) {
+    if (node.kind == geometry::CorrespondenceCase::None) continue;
+    const Vec3 p = cell_from_plate * node.measured_point;
+    box.extend(p - 0.5 * thickness_mm * up_cell);
     up_face.push_back(p);
-    if (node.valid) bed_z_mm = std::min(bed_z_mm, (p - thickness_mm * n).z());
+  }
+  double bed_z_mm = std::numeric_limits<double>::infinity();
+  for (const NodeStrain& node : field.nodes) {
+    if (!node.valid) continue;
+    const Vec3 n = cell_from_plate.linear() * node.normal;
+    const Vec3 p = cell_from_plate * node.position_mm + up_face_offset_mm * n;
+    bed_z_mm = std::min(bed_z_mm, (p - thickness_mm * n).z());
   }
   if (up_face.empty() || !std::isfinite(bed_z_mm)) return cell_from_plate;
   const Vec3 middle = box.center();
@@ -453,7 +459,8 @@ StrainOptions strain_analysis_options(const PlanOptions& options) {
 
 // One plan on the analysed strain field asking for `asked_share` of the required change (the
 // gain, or the gain compensated for the plate's own answer).
-Result<PlanResult> plan_once(StrainField analysed, const PlanOptions& options, double asked_share) {
+Result<PlanResult> plan_once(const geometry::MappingGrid& grid, StrainField analysed,
+                             const PlanOptions& options, double asked_share) {
   const double power = options.power_kw > 0.0 ? options.power_kw : options.limits.max_power_kw;
   auto model = ProcessModel::create(options.model, options.thickness_mm, power, options.limits);
   if (!model) return tl::unexpected(model.error());
@@ -533,8 +540,9 @@ Result<PlanResult> plan_once(StrainField analysed, const PlanOptions& options, d
     emitted = execution_order(up_face, centre, plan.params.lines.separation_factor,
                               summary.close_successions);
     if (other_face_counts) {
-      job.cell_from_plate_after_turn_over = turned_over_pose(
-          field, options.cell_from_plate, options.thickness_mm, options.strain.measured_offset_mm);
+      job.cell_from_plate_after_turn_over =
+          turned_over_pose(grid, field, options.cell_from_plate, options.thickness_mm,
+                           options.strain.measured_offset_mm);
       emitted_after = execution_order(other_face, centre, plan.params.lines.separation_factor,
                                       summary.close_successions);
     }
@@ -635,7 +643,7 @@ Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOpt
   auto analysed =
       analyse_strain(grid, up_in_plate(options.cell_from_plate), strain_analysis_options(options));
   if (!analysed) return tl::unexpected(analysed.error());
-  auto first = plan_once(*analysed, options, options.gain);
+  auto first = plan_once(grid, *analysed, options, options.gain);
   if (!first || !options.structural_compensation || first->job.pass_count() == 0) return first;
   const auto share = bending_share(*first, grid, options);
   if (!share || !(*share > 0.0)) return first;  // no prediction: the free plate's plan stands
@@ -644,7 +652,7 @@ Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOpt
   const double asked =
       std::clamp(options.gain / *share, options.gain, options.max_compensated_gain);
   if (asked <= options.gain * 1.01) return first;
-  auto second = plan_once(std::move(*analysed), options, asked);
+  auto second = plan_once(grid, std::move(*analysed), options, asked);
   if (second) second->summary.response_share = *share;
   return second;
 }
