@@ -223,7 +223,6 @@ Result<StepResult> step(const PreparedPlate& plate, const CycleState& state,
   // Plan the next job for the face that is up.
   forming::PlanOptions plan;
   plan.plate_id = options.plate_id;
-  plan.both_faces = options.both_faces;
   plan.thickness_mm = plate.thickness_mm();
   plan.model = out.model;
   plan.cell_from_plate = mapped->dual.reference_from_scan.inverse();

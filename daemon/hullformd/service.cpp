@@ -565,10 +565,6 @@ void Service::after_scan(Result<drivers::ScanResult> scan) {
   options.max_iterations = cell_.cycle.max_iterations;
   options.scanner_noise_mm = cell_.scan.noise_mm;
   options.plate_id = run_->plate_id;
-  // The head runs a job's up-face passes, then the crane turns the plate and the next scan
-  // follows: the other face's passes of a both-face job would be planned and never run (and
-  // calibrated on as if they had). docs/design-notes.md: "Both-face jobs in the cell".
-  options.both_faces = false;
   auto plate = run_->plate;
   const cycle::CycleState state = run_->state;
   on_worker<cycle::StepResult>(

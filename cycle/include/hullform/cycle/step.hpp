@@ -53,11 +53,6 @@ struct CycleOptions {
   /// Calibrate C_T from the change of the plate's mid-surface area inside its outline between
   /// the scans (forming::CalibrationOptions::shrink_from_outline).
   bool shrink_from_outline = true;
-  /// Plan jobs that heat both faces around their turn-over (forming::PlanOptions::both_faces):
-  /// the driver runs `passes`, the turn-over and `passes_after_turn_over` before the next scan.
-  /// A driver that runs only `passes` before its scan sets it false, and then gets jobs that
-  /// turn the plate over with nothing after it.
-  bool both_faces = true;
 };
 
 /// The job a step planned, as the cell ran it, and what it was planned from: the next step
