@@ -135,7 +135,7 @@ std::optional<Result<forming::CalibrationResult>> calibrate(const PreparedPlate&
                                                             const Comparison& comparison,
                                                             const Mapping& mapping,
                                                             const CycleOptions& options) {
-  if (!state.last || state.last->job.pass_count() == 0) return std::nullopt;
+  if (!state.last || state.last->job.passes.empty()) return std::nullopt;
   const LastJob& last = *state.last;
   const double last_offset_mm = last.flipped ? plate.thickness_mm() : 0.0;
   const bool turned_since = last.flipped != state.flipped;

@@ -516,10 +516,6 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
                                            const ProcessConstants& constants,
                                            const CalibrationOptions& options,
                                            const MappingGrid* before_grid) {
-  if (!job.passes_after_turn_over.empty()) {
-    return calibrate_fields(both_faces_as_planned(job), before, after, constants, options,
-                            before_grid);
-  }
   if (auto ok = check_constants(constants); !ok) return tl::unexpected(ok.error());
   if (before.rows != after.rows || before.cols != after.cols ||
       before.nodes.size() != after.nodes.size()) {
@@ -587,14 +583,11 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
     const Eigen::Matrix3d strain_made =
         b.to_plate(b.membrane_strain) - a.to_plate(a.membrane_strain);
     for (const NodeBand& band : bands[k]) {
-      // Folds toward the heated face: the pooled sums below add both faces' passes of a
-      // both-face job instead of cancelling one against the other.
-      const double toward = job.passes[band.pass].side == PlateSide::Top ? 1.0 : -1.0;
-      const double pred_k =
-          toward * (expected_change.empty() ? band.free_curvature_per_mm
-                                            : band.across.dot(expected_change[k] * band.across));
+      const double pred_k = expected_change.empty()
+                                ? band.free_curvature_per_mm
+                                : band.across.dot(expected_change[k] * band.across);
       const double pred_e = band.strain;
-      const double obs_k = toward * band.across.dot(curvature_made * band.across);
+      const double obs_k = band.across.dot(curvature_made * band.across);
       const double obs_e = band.across.dot(strain_made * band.across);
       const double w = band.weight;
       Sums& ck = curvature[band.pass];
@@ -610,8 +603,7 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
       ce.predicted += w * pred_e;
       ce.weight += w;
       if (!membrane_change.empty()) {
-        membrane_fold[band.pass].predicted +=
-            w * toward * band.across.dot(membrane_change[k] * band.across);
+        membrane_fold[band.pass].predicted += w * band.across.dot(membrane_change[k] * band.across);
       }
       ++band_nodes[band.pass];
     }
@@ -657,17 +649,9 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
         split_by_shape(bands, valid, observed_change, expected_change, membrane_change, options);
   }
   if (rms_k >= options.min_curvature_signal_per_m) {
-    // A both-face job's second half lands on the plate its first half has bent, which the
-    // plate model (loaded on the scanned shape) does not see: where the faces' bands meet, a
-    // few passes read several times their fold and the pooled sum follows them (0.61 on the
-    // sample plate against a plant answering as modelled, every other pass within 25 %). The
-    // passes' median is not moved by them.
-    const bool both_faces =
-        std::any_of(job.passes.begin(), job.passes.end(),
-                    [](const HeatingPass& pass) { return pass.side == PlateSide::Bottom; });
-    result.angle_ratio = expected_change.empty() || both_faces ? median_ratio(curvature, used)
-                                                               : pooled_fold_ratio(curvature, used);
-    if (split && split->supported && !both_faces) {
+    result.angle_ratio = expected_change.empty() ? median_ratio(curvature, used)
+                                                 : pooled_fold_ratio(curvature, used);
+    if (split && split->supported) {
       // The fold the bending part made: the observed fold less the membrane part's at the
       // ratio the shape showed, over the bending part's predicted fold.
       double observed = 0.0, predicted = 0.0, membrane = 0.0;
@@ -745,23 +729,9 @@ Result<CalibrationResult> calibrate_fields(const HeatingJob& job, const StrainFi
 
 }  // namespace
 
-HeatingJob both_faces_as_planned(const HeatingJob& job) {
-  HeatingJob out = job;
-  for (HeatingPass pass : job.passes_after_turn_over) {
-    pass.side = pass.side == PlateSide::Top ? PlateSide::Bottom : PlateSide::Top;
-    out.passes.push_back(std::move(pass));
-  }
-  out.passes_after_turn_over.clear();
-  out.turn_over_after = false;
-  return out;
-}
-
 InherentLoad job_inherent_load(const HeatingJob& job, const StrainField& field,
                                const ProcessConstants& constants,
                                const CalibrationOptions& options) {
-  if (!job.passes_after_turn_over.empty()) {
-    return job_inherent_load(both_faces_as_planned(job), field, constants, options);
-  }
   const auto strip = strips(job, field.up_plate);
   return inherent_load(job, field, node_bands(job, strip, field, field, constants, options),
                        options.overlap_angle_factor);
@@ -771,9 +741,6 @@ Result<double> predicted_bending_share(const HeatingJob& job, const StrainField&
                                        const geometry::MappingGrid& grid,
                                        const ProcessConstants& constants,
                                        const CalibrationOptions& options) {
-  if (!job.passes_after_turn_over.empty()) {
-    return predicted_bending_share(both_faces_as_planned(job), field, grid, constants, options);
-  }
   if (auto ok = check_constants(constants); !ok) return tl::unexpected(ok.error());
   if (!(job.thickness_mm > 0.0)) {
     return make_error(ErrorCode::InvalidInput, "bending share: the job has no thickness");

@@ -5,7 +5,6 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
-#include <numbers>
 #include <string>
 
 #include "candidates.hpp"
@@ -390,59 +389,22 @@ double rms(const std::vector<double>& values, const StrainField& field) {
   return count > 0 ? std::sqrt(sum / count) : 0.0;
 }
 
-// The candidates' paths lie on the nodes, the design's face, which is up_face_offset_mm below
-// the face that is up: a pass is drawn on the face it heats (on a steep flank an offset along
-// the normal moves the path across the bed, and the head and the plant place it vertically).
 HeatingPass finish_pass(const Candidate& c, const Eigen::Isometry3d& cell_from_plate,
-                        const FieldSampler& sampler, double thickness_mm, double up_face_offset_mm,
-                        bool on_this_face) {
+                        const FieldSampler& sampler, double thickness_mm, bool on_this_face) {
   HeatingPass pass = c.pass;
-  pass.side = on_this_face ? PlateSide::Top : PlateSide::Bottom;
-  const double offset_mm = on_this_face ? up_face_offset_mm : up_face_offset_mm - thickness_mm;
-  if (offset_mm != 0.0) {
+  if (!on_this_face) {
+    // The other face's pass, drawn where it will run: on the bottom face.
+    pass.side = PlateSide::Bottom;
     for (std::size_t k = 0; k < pass.path_plate_mm.size(); ++k) {
       const auto f = sampler.frame(c.vertex_uv[k]);
-      if (f) pass.path_plate_mm[k] += offset_mm * f->normal;
+      if (f) pass.path_plate_mm[k] -= thickness_mm * f->normal;
     }
+  } else {
+    pass.side = PlateSide::Top;
   }
   pass.path_cell_mm.clear();
   for (const Vec3& p : pass.path_plate_mm) pass.path_cell_mm.push_back(cell_from_plate * p);
   return pass;
-}
-
-// Where the crane's turn-over leaves the plate: 180 degrees about the bed's X axis through
-// the middle of the plate, its face that is up now down on the bed where the other lay. Its
-// resting tilt stays: a plate level on the bed before is level after. The middle is taken from
-// the measured points the scan's surface gives the grid's nodes (the strain analysis leaves
-// those near the outline without a normal, and its nodes lie on the design's face); nodes
-// whose line missed the measured surface are left out, their point is only the nearest one.
-Eigen::Isometry3d turned_over_pose(const geometry::MappingGrid& grid, const StrainField& field,
-                                   const Eigen::Isometry3d& cell_from_plate, double thickness_mm,
-                                   double up_face_offset_mm) {
-  const Vec3 up_cell = cell_from_plate.linear() * field.up_plate;
-  Eigen::AlignedBox3d box;
-  std::vector<Vec3> up_face;
-  for (const geometry::MappingNode& node : grid.nodes) {
-    if (node.kind == geometry::CorrespondenceCase::None) continue;
-    const Vec3 p = cell_from_plate * node.measured_point;
-    box.extend(p - 0.5 * thickness_mm * up_cell);
-    up_face.push_back(p);
-  }
-  double bed_z_mm = std::numeric_limits<double>::infinity();
-  for (const NodeStrain& node : field.nodes) {
-    if (!node.valid) continue;
-    const Vec3 n = cell_from_plate.linear() * node.normal;
-    const Vec3 p = cell_from_plate * node.position_mm + up_face_offset_mm * n;
-    bed_z_mm = std::min(bed_z_mm, (p - thickness_mm * n).z());
-  }
-  if (up_face.empty() || !std::isfinite(bed_z_mm)) return cell_from_plate;
-  const Vec3 middle = box.center();
-  const Eigen::Isometry3d flip = Eigen::Translation3d(middle) *
-                                 Eigen::AngleAxisd(std::numbers::pi, Vec3::UnitX()) *
-                                 Eigen::Translation3d(-middle);
-  double lowest_mm = std::numeric_limits<double>::infinity();
-  for (const Vec3& p : up_face) lowest_mm = std::min(lowest_mm, (flip * p).z());
-  return Eigen::Translation3d(0.0, 0.0, bed_z_mm - lowest_mm) * flip * cell_from_plate;
 }
 
 StrainOptions strain_analysis_options(const PlanOptions& options) {
@@ -459,8 +421,7 @@ StrainOptions strain_analysis_options(const PlanOptions& options) {
 
 // One plan on the analysed strain field asking for `asked_share` of the required change (the
 // gain, or the gain compensated for the plate's own answer).
-Result<PlanResult> plan_once(const geometry::MappingGrid& grid, StrainField analysed,
-                             const PlanOptions& options, double asked_share) {
+Result<PlanResult> plan_once(StrainField analysed, const PlanOptions& options, double asked_share) {
   const double power = options.power_kw > 0.0 ? options.power_kw : options.limits.max_power_kw;
   auto model = ProcessModel::create(options.model, options.thickness_mm, power, options.limits);
   if (!model) return tl::unexpected(model.error());
@@ -534,68 +495,34 @@ Result<PlanResult> plan_once(const geometry::MappingGrid& grid, StrainField anal
   job.cell_from_plate = options.cell_from_plate;
   job.turn_over_after = other_face_counts;
   std::vector<const Candidate*> emitted;
-  std::vector<const Candidate*> emitted_after;
-  if (options.both_faces) {
-    summary.deferred = false;
-    emitted = execution_order(up_face, centre, plan.params.lines.separation_factor,
-                              summary.close_successions);
-    if (other_face_counts) {
-      job.cell_from_plate_after_turn_over =
-          turned_over_pose(grid, field, options.cell_from_plate, options.thickness_mm,
-                           options.strain.measured_offset_mm);
-      emitted_after = execution_order(other_face, centre, plan.params.lines.separation_factor,
-                                      summary.close_successions);
-    }
-  } else if (!summary.deferred) {
+  if (!summary.deferred) {
     emitted = execution_order(up_face, centre, plan.params.lines.separation_factor,
                               summary.close_successions);
   }
-  const auto emit = [&](const Candidate& c, bool after_turn_over) -> Result<HeatingPass> {
+  for (const Candidate* c : emitted) {
     HeatingPass pass =
-        after_turn_over
-            ? finish_pass(c, job.cell_from_plate_after_turn_over, sampler, options.thickness_mm,
-                          options.strain.measured_offset_mm, false)
-            : finish_pass(c, options.cell_from_plate, sampler, options.thickness_mm,
-                          options.strain.measured_offset_mm, true);
-    // After the turn-over the face it heats is up: the head heats it from above.
-    pass.side = PlateSide::Top;
-    pass.index = static_cast<int>(job.pass_count());
+        finish_pass(*c, options.cell_from_plate, sampler, options.thickness_mm, true);
+    pass.index = static_cast<int>(job.passes.size());
     if (auto ok = check_pass(pass, options.limits); !ok) {
       return make_error(ok.error().code, "pass " + std::to_string(pass.index) + " (" +
-                                             to_string(pass.kind) +
-                                             (after_turn_over ? ", after the turn-over, " : ", ") +
+                                             to_string(pass.kind) + ", " +
                                              std::to_string(std::lround(pass.length_mm())) +
                                              " mm): " + ok.error().message);
     }
     (pass.kind == PassKind::Bending ? summary.bending_passes : summary.shrink_passes)++;
     if (pass.capped) ++summary.capped_passes;
-    return pass;
-  };
-  for (const Candidate* c : emitted) {
-    auto pass = emit(*c, false);
-    if (!pass) return tl::unexpected(pass.error());
-    job.passes.push_back(std::move(*pass));
-  }
-  for (const Candidate* c : emitted_after) {
-    auto pass = emit(*c, true);
-    if (!pass) return tl::unexpected(pass.error());
-    job.passes_after_turn_over.push_back(std::move(*pass));
+    job.passes.push_back(std::move(pass));
   }
   if (summary.deferred) {
     for (const Candidate* c : up_face) {
-      result.deferred_passes.push_back(finish_pass(*c, options.cell_from_plate, sampler,
-                                                   options.thickness_mm,
-                                                   options.strain.measured_offset_mm, true));
+      result.deferred_passes.push_back(
+          finish_pass(*c, options.cell_from_plate, sampler, options.thickness_mm, true));
     }
   }
-  if (emitted_after.empty()) {
-    for (const Candidate* c : other_face) {
-      result.deferred_passes.push_back(finish_pass(*c, options.cell_from_plate, sampler,
-                                                   options.thickness_mm,
-                                                   options.strain.measured_offset_mm, false));
-    }
+  for (const Candidate* c : other_face) {
+    result.deferred_passes.push_back(
+        finish_pass(*c, options.cell_from_plate, sampler, options.thickness_mm, false));
   }
-  for (const Candidate* c : emitted_after) emitted.push_back(c);
 
   // The predicted after-shape: the curvature need left after this job's passes.
   const auto delivered = bending_effect(emitted, field, plan.params);
@@ -643,8 +570,8 @@ Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOpt
   auto analysed =
       analyse_strain(grid, up_in_plate(options.cell_from_plate), strain_analysis_options(options));
   if (!analysed) return tl::unexpected(analysed.error());
-  auto first = plan_once(grid, *analysed, options, options.gain);
-  if (!first || !options.structural_compensation || first->job.pass_count() == 0) return first;
+  auto first = plan_once(*analysed, options, options.gain);
+  if (!first || !options.structural_compensation || first->job.passes.empty()) return first;
   const auto share = bending_share(*first, grid, options);
   if (!share || !(*share > 0.0)) return first;  // no prediction: the free plate's plan stands
   first->summary.response_share = *share;
@@ -652,7 +579,7 @@ Result<PlanResult> plan_heating(const geometry::MappingGrid& grid, const PlanOpt
   const double asked =
       std::clamp(options.gain / *share, options.gain, options.max_compensated_gain);
   if (asked <= options.gain * 1.01) return first;
-  auto second = plan_once(grid, std::move(*analysed), options, asked);
+  auto second = plan_once(std::move(*analysed), options, asked);
   if (second) second->summary.response_share = *share;
   return second;
 }

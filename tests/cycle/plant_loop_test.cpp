@@ -19,21 +19,6 @@
 namespace hullform::cycle {
 namespace {
 
-// Runs a job as the cell does: its passes, the crane's turn-over when asked, the passes after
-// the turn-over.
-void run_job(plant::Plant& plate, const forming::HeatingJob& job) {
-  if (!job.passes.empty()) {
-    const auto heated = plate.heat(job);
-    ASSERT_TRUE(heated) << heated.error().message;
-  }
-  if (!job.turn_over_after) return;
-  plate.turn_over();
-  if (!job.passes_after_turn_over.empty()) {
-    const auto heated = plate.heat(job.after_turn_over());
-    ASSERT_TRUE(heated) << heated.error().message;
-  }
-}
-
 TEST(CycleWithThePlant, TheCalibrationAStepMakesIsPlannedWithAndCarriedIntoTheNext) {
   PlateOptions plate_options;
   plate_options.thickness_mm = 29.0;
@@ -88,8 +73,11 @@ TEST(CycleWithThePlant, TheCalibrationAStepMakesIsPlannedWithAndCarriedIntoTheNe
     }
     if (!stepped->plan) break;
     const forming::HeatingJob& job = stepped->plan->job;
-    run_job(plate, job);
-    if (HasFatalFailure()) return;
+    if (!job.passes.empty()) {
+      const auto heated = plate.heat(job);
+      ASSERT_TRUE(heated) << heated.error().message;
+    }
+    if (job.turn_over_after) plate.turn_over();
     EXPECT_EQ(stepped->next.flipped, !plate.initial_face_up()) << "the state follows the crane";
     state = stepped->next;
   }
@@ -147,8 +135,10 @@ TEST(CycleWithThePlant, OnlyShrinkageOffNeverDrivesEitherConstantAway) {
               std::abs(start_shrink - plant_shrink) + 1e-12);
     if (!stepped->plan) break;
     const forming::HeatingJob& job = stepped->plan->job;
-    run_job(plate, job);
-    if (HasFatalFailure()) return;
+    if (!job.passes.empty()) {
+      ASSERT_TRUE(plate.heat(job));
+    }
+    if (job.turn_over_after) plate.turn_over();
     state = stepped->next;
   }
   EXPECT_GE(calibrations, 1) << "a job with passes ran and was rescanned";
@@ -222,93 +212,15 @@ TEST(CycleWithThePlant, OnlyShrinkageOffLearnsShrinkFromTheOutline) {
     }
     if (!stepped->plan) break;
     const forming::HeatingJob& job = stepped->plan->job;
-    run_job(plate, job);
-    if (HasFatalFailure()) return;
+    if (!job.passes.empty()) {
+      ASSERT_TRUE(plate.heat(job));
+    }
+    if (job.turn_over_after) plate.turn_over();
     state = stepped->next;
   }
   EXPECT_GE(updates, 1) << "a job with passes ran and its outline change was seen\n" << notes;
   // λ = 0.5: each update on a true ratio halves the gap.
   EXPECT_LT(std::abs(state.model.shrink_coefficient - plant_shrink), 0.3 * start_gap) << notes;
-}
-
-// A job with passes on both faces, planned from one scan: the plant runs the up face's passes,
-// is turned over by the crane and runs the other face's, landing where the planner expected
-// the plate; the rescan after it shows the bending the planner predicted for both halves,
-// within the plant's scatter (7 % per pass), with the plant answering as the model does.
-TEST(CycleWithThePlant, ABothFaceJobRunsAndItsPredictionHolds) {
-  PlateOptions plate_options;
-  plate_options.thickness_mm = 29.0;
-  plate_options.node_rows = plate_options.node_cols = 20;
-  auto prepared = prepare_plate(test::sample_plate(), plate_options);
-  ASSERT_TRUE(prepared) << prepared.error().message;
-
-  plant::PlantOptions plant_options;
-  plant_options.thickness_mm = 29.0;
-  plant_options.target_edge_mm = 25.0;
-  plant_options.truth.scatter = 0.07;
-  plant_options.truth.seed = 11;
-  Eigen::Isometry3d on_bed = Eigen::Isometry3d::Identity();
-  on_bed.translation() = geometry::Vec3(300.0, -100.0, 0.0);
-  auto made =
-      plant::Plant::create(prepared->development().developed_surface, on_bed, plant_options);
-  ASSERT_TRUE(made) << made.error().message;
-  plant::Plant plate = std::move(*made);
-  plant::ScannerOptions scanner;
-  scanner.spacing_mm = 15.0;
-  scanner.noise_mm = 0.3;
-
-  CycleOptions options;
-  options.scanner_noise_mm = 0.3;
-  options.max_iterations = 2;
-  CycleState state;
-  auto scan = plate.scan(scanner, 300);
-  ASSERT_TRUE(scan) << scan.error().message;
-  const auto planned = step(*prepared, state, scan->points_cell_mm, options);
-  ASSERT_TRUE(planned) << planned.error().message;
-  ASSERT_TRUE(planned->plan);
-  const forming::HeatingJob& job = planned->plan->job;
-  ASSERT_TRUE(job.turn_over_after);
-  ASSERT_FALSE(job.passes.empty()) << "the sample plate's up face has work";
-  ASSERT_FALSE(job.passes_after_turn_over.empty()) << "and so has its other face";
-  for (const auto& pass : job.passes_after_turn_over) {
-    EXPECT_EQ(pass.side, forming::PlateSide::Top) << "the head heats from above";
-  }
-
-  ASSERT_TRUE(plate.heat(job));
-  const Eigen::Isometry3d before_turn = plate.cell_from_plate();
-  plate.turn_over();
-  // Where the crane put the plate against where the planner drew the passes: the crane's
-  // move, as the plant made it and as the job assumed it, takes the passes' points to within
-  // a few millimetres of each other on the bed.
-  const Eigen::Isometry3d crane = plate.cell_from_plate() * before_turn.inverse();
-  const Eigen::Isometry3d assumed =
-      job.cell_from_plate_after_turn_over * job.cell_from_plate.inverse();
-  for (const auto& pass : job.passes_after_turn_over) {
-    for (const geometry::Vec3& p : pass.path_cell_mm) {
-      const geometry::Vec3 before = assumed.inverse() * p;
-      EXPECT_LT((crane * before - p).head<2>().norm(), 10.0) << "pass " << pass.index;
-    }
-  }
-  const auto second = plate.heat(job.after_turn_over());
-  ASSERT_TRUE(second) << second.error().message;
-  for (std::size_t k = 0; k < second->passes.size(); ++k) {
-    EXPECT_GT(second->passes[k].path_on_plate_mm, 0.9 * job.passes_after_turn_over[k].length_mm())
-        << "pass " << second->passes[k].index << " runs on the plate";
-  }
-
-  state = planned->next;
-  EXPECT_TRUE(state.flipped);
-  auto rescan = plate.scan(scanner, 301);
-  ASSERT_TRUE(rescan) << rescan.error().message;
-  const auto after = step(*prepared, state, rescan->points_cell_mm, options);
-  ASSERT_TRUE(after) << after.error().message;
-  ASSERT_TRUE(after->calibration);
-  ASSERT_TRUE(*after->calibration) << after->calibration->error().message;
-  const forming::CalibrationResult& c = **after->calibration;
-  EXPECT_EQ(c.passes.size(), job.pass_count()) << "both halves are calibrated on";
-  EXPECT_NEAR(c.angle_ratio, 1.0, 0.15) << c.note;
-  EXPECT_LT(after->comparison.acceptance.least_squares.rms_mm,
-            0.6 * planned->comparison.acceptance.least_squares.rms_mm);
 }
 
 }  // namespace

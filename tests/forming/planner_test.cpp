@@ -9,7 +9,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <numbers>
 
 #include "grids.hpp"
@@ -58,20 +57,6 @@ double chord_deviation(const HeatingPass& p) {
 }
 
 // What the head needs of every pass, whatever the shape.
-void expect_runnable(const HeatingJob& job, const PlanOptions& o);
-
-// The passes after the turn-over, as the head gets them once the plate is turned.
-// Their indices count on from the passes before it.
-void expect_runnable_after_turn_over(const HeatingJob& job, PlanOptions o) {
-  o.cell_from_plate = job.cell_from_plate_after_turn_over;
-  HeatingJob after = job.after_turn_over();
-  for (std::size_t k = 0; k < after.passes.size(); ++k) {
-    EXPECT_EQ(after.passes[k].index, static_cast<int>(job.passes.size() + k));
-    after.passes[k].index = static_cast<int>(k);
-  }
-  expect_runnable(after, o);
-}
-
 void expect_runnable(const HeatingJob& job, const PlanOptions& o) {
   EXPECT_TRUE(check_job(job, o.limits));
   for (const HeatingPass& p : job.passes) {
@@ -250,46 +235,11 @@ TEST(Planner, LinesFollowTheAxis) {
   }
 }
 
-TEST(Planner, BendingTowardTheBottomFaceIsHeatedAfterTheTurnOverInTheSameJob) {
+TEST(Planner, BendingTowardTheBottomFaceAsksForTheTurnOverFirst) {
   const PlanOptions o = options();
   const PlanResult r = plan(
       make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(-5000.0), test::flat()), o);
   EXPECT_TRUE(r.job.passes.empty());
-  EXPECT_TRUE(r.job.turn_over_after);
-  EXPECT_FALSE(r.summary.deferred);
-  EXPECT_TRUE(r.deferred_passes.empty());
-  ASSERT_EQ(r.job.passes_after_turn_over.size(), 7u);
-  EXPECT_EQ(r.job.pass_count(), 7u);
-  EXPECT_EQ(r.job.prediction.other_face_passes, 7);
-  EXPECT_GT(r.job.prediction.improvement, 0.5) << "the prediction counts the other face's passes";
-  EXPECT_GT(r.job.heating_time_s(), 0.0);
-  // Turned about the bed's X axis, the plate's bottom face (−z) is up.
-  const Eigen::Isometry3d& turned = r.job.cell_from_plate_after_turn_over;
-  EXPECT_GT((turned.linear() * -Vec3::UnitZ()).z(), 0.999);
-  for (std::size_t k = 0; k < r.job.passes_after_turn_over.size(); ++k) {
-    const HeatingPass& p = r.job.passes_after_turn_over[k];
-    EXPECT_EQ(p.side, PlateSide::Top) << "it heats the face up after the turn-over";
-    for (std::size_t v = 0; v < p.path_plate_mm.size(); ++v) {
-      EXPECT_NEAR(p.path_plate_mm[v].z(), -kThickness, 1e-9);  // on the bottom face
-      EXPECT_LT((turned * p.path_plate_mm[v] - p.path_cell_mm[v]).norm(), 1e-9);
-    }
-  }
-  // The lowest point of the turned plate rests where the bottom face lay (z = -thickness).
-  double lowest_mm = std::numeric_limits<double>::infinity();
-  for (const HeatingPass& p : r.job.passes_after_turn_over) {
-    for (const Vec3& v : p.path_cell_mm) lowest_mm = std::min(lowest_mm, v.z() - kThickness);
-  }
-  EXPECT_NEAR(lowest_mm, -kThickness, 1.0);
-  expect_runnable_after_turn_over(r.job, o);
-}
-
-TEST(Planner, WithoutBothFacesBendingTowardTheBottomFaceAsksForTheTurnOverFirst) {
-  PlanOptions o = options();
-  o.both_faces = false;
-  const PlanResult r = plan(
-      make_grid(kRows, kCols, kWidth, kLength, test::cylinder_across_x(-5000.0), test::flat()), o);
-  EXPECT_TRUE(r.job.passes.empty());
-  EXPECT_TRUE(r.job.passes_after_turn_over.empty());
   EXPECT_TRUE(r.job.turn_over_after);
   EXPECT_TRUE(r.summary.deferred);
   EXPECT_EQ(r.summary.up_face_passes, 0);
@@ -323,21 +273,18 @@ TEST(Planner, SaddleNeedsBothFaces) {
     EXPECT_TRUE(r.job.turn_over_after);
     EXPECT_FALSE(r.summary.deferred);  // equal work on both faces: the up face goes first
     ASSERT_FALSE(r.job.passes.empty());
-    EXPECT_FALSE(r.job.passes_after_turn_over.empty()) << "the other face in the same job";
-    EXPECT_TRUE(r.deferred_passes.empty());
-    expect_runnable_after_turn_over(r.job, o);
+    int bottom = 0;
+    for (const HeatingPass& p : r.deferred_passes) bottom += p.side == PlateSide::Bottom;
+    EXPECT_GT(bottom, 0);
     if (membrane) continue;
     // Concave up across x: top lines run along y; concave down across y: bottom lines along x.
     for (const HeatingPass& p : r.job.passes) EXPECT_GT(std::abs(direction(p).y()), 0.95);
-    for (const HeatingPass& p : r.job.passes_after_turn_over) {
-      EXPECT_GT(std::abs(direction(p).x()), 0.95);
-    }
+    for (const HeatingPass& p : r.deferred_passes) EXPECT_GT(std::abs(direction(p).x()), 0.95);
   }
 }
 
-TEST(Planner, WithoutBothFacesTheFaceWithMoreWorkGoesFirstAndNeverTwiceInARow) {
+TEST(Planner, TheFaceWithMoreWorkGoesFirstAndNeverTwiceInARow) {
   PlanOptions o = options();
-  o.both_faces = false;
   o.membrane_correction = false;
   // Little to bend toward the top (20 m across x), much toward the bottom (4 m across y).
   const auto grid =

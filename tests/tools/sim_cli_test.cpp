@@ -8,7 +8,6 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -135,30 +134,23 @@ TEST_F(SimCli, APlantTheJobsCannotBetterStopsForNoProgressBeforeTheBudget) {
   // One run for both: the table on stdout, the JSON summary in the report.
   const SimRun r = run("form " + scenario + " --iterations 5 --report " + (dir_ / "r").string());
   ASSERT_EQ(r.status, 3) << r.out << r.err;
+  EXPECT_NE(r.out.find("# NOT within tolerance after 3 scans, stopped: no progress for two "
+                       "iterations;"),
+            std::string::npos)
+      << r.out;
   std::ifstream summary(dir_ / "r" / "summary.json");
   const auto j = nlohmann::json::parse(summary);
   EXPECT_EQ(j["stop_reason"], "no progress for two iterations");
   EXPECT_FALSE(j["within_tolerance"].get<bool>());
   const auto& rows = j["iterations"];
-  ASSERT_GE(rows.size(), 3u) << "the first scan and two without progress";
-  ASSERT_LT(rows.size(), 6u) << "stopped before the budget's last scan";
-  EXPECT_NE(r.out.find("# NOT within tolerance after " + std::to_string(rows.size()) +
-                       " scans, stopped: no progress for two iterations;"),
-            std::string::npos)
-      << r.out;
-  // The last two scans better neither the best largest deviation nor the best RMS before them.
-  const std::size_t stalled = rows.size() - 2;
-  double best_rms_mm = rows[0]["rms_mm"].get<double>();
-  double best_max_mm = rows[0]["max_mm"].get<double>();
-  for (std::size_t k = 1; k < stalled; ++k) {
-    best_rms_mm = std::min(best_rms_mm, rows[k]["rms_mm"].get<double>());
-    best_max_mm = std::min(best_max_mm, rows[k]["max_mm"].get<double>());
-  }
-  for (std::size_t k = stalled; k < rows.size(); ++k) {
+  ASSERT_EQ(rows.size(), 3u) << "the first scan and two without progress";
+  const double best_rms_mm = rows[0]["rms_mm"].get<double>();
+  const double best_max_mm = rows[0]["max_mm"].get<double>();
+  for (std::size_t k = 1; k < rows.size(); ++k) {
     EXPECT_GT(rows[k]["rms_mm"].get<double>(), 0.98 * best_rms_mm) << "scan " << k;
     EXPECT_GT(rows[k]["max_mm"].get<double>(), 0.98 * best_max_mm) << "scan " << k;
   }
-  EXPECT_GT(rows[rows.size() - 1]["passes"].get<int>(), 0) << "a job was planned but not run";
+  EXPECT_GT(rows[2]["passes"].get<int>(), 0) << "a job was planned but not run";
 }
 
 // The closed loop on each shipped scenario (plant constants 10-30 % off the planner's, scattered

@@ -106,28 +106,21 @@ Result<LoopResult> run_form_loop(const Scenario& s, const geometry::BSplineSurfa
     }
 
     // The cell runs the job; the crane turns the plate when asked.
-    // A both-face job's second half runs once the plate is turned, without a scan between.
     const forming::HeatingJob& job = stepped->plan->job;
-    const auto run = [&](const forming::HeatingJob& half, const char* which) -> Result<void> {
-      if (half.passes.empty()) return {};
-      const auto failed = [&](const Error& e) {
-        return make_error(e.code, "heating job " + std::to_string(k) + which + ": " + e.message);
-      };
-      auto uploaded = sim_cell::job_as_uploaded(*head_map, half);
-      if (!uploaded) return failed(uploaded.error());
+    if (!job.passes.empty()) {
+      auto uploaded = sim_cell::job_as_uploaded(*head_map, job);
+      if (!uploaded)
+        return make_error(uploaded.error().code,
+                          "heating job " + std::to_string(k) + ": " + uploaded.error().message);
       auto heated = plate.heat(*uploaded);
-      if (!heated) return failed(heated.error());
-      return {};
-    };
-    if (auto ran = run(job, ""); !ran) return tl::unexpected(ran.error());
+      if (!heated)
+        return make_error(heated.error().code,
+                          "heating job " + std::to_string(k) + ": " + heated.error().message);
+      if (auto written = write_state(k + 1); !written) return tl::unexpected(written.error());
+    }
     if (job.turn_over_after) {
       plate.turn_over();
       ++result.turn_overs;
-      if (auto ran = run(job.after_turn_over(), " (after the turn-over)"); !ran)
-        return tl::unexpected(ran.error());
-    }
-    if (job.pass_count() > 0) {
-      if (auto written = write_state(k + 1); !written) return tl::unexpected(written.error());
     }
     state = std::move(stepped->next);
   }

@@ -93,7 +93,7 @@ IterationRow row_of(const cycle::PreparedPlate& plate, const cycle::StepResult& 
   }
   row.accepted_at = cycle::to_string(acceptance.at);
   if (step.plan) {
-    row.passes = static_cast<int>(step.plan->job.pass_count());
+    row.passes = static_cast<int>(step.plan->job.passes.size());
     row.heating_min = step.plan->job.heating_time_s() / 60.0;
     row.turn_over = step.plan->job.turn_over_after;
   }

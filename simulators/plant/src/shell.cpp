@@ -747,14 +747,8 @@ ShellSolveReport DiscreteShell::solve(const ShellSolveOptions& options) {
       report.converged = true;
       break;
     }
-    // A factorisation costs about twenty solves: renew it once the old one needs many. Near
-    // equilibrium the energy's change is lost in rounding and the line search accepts any
-    // step; a step on an old factorisation that raised the residual is then renewed too (on
-    // a 1.1 m bowl 92 mm deep such steps raised it 5 % each for the last 15 of 60 iterations).
-    if (!fresh &&
-        (cg_iterations > kRefactorAfterCgIterations || report.final_residual_n > previous)) {
-      c.factor_valid = false;
-    }
+    // A factorisation costs about twenty solves: renew it once the old one needs many.
+    if (!fresh && cg_iterations > kRefactorAfterCgIterations) c.factor_valid = false;
     const double ratio = report.final_residual_n / previous;
     forcing = std::clamp(ratio * ratio, 1e-6, 1e-2);
   }

@@ -209,16 +209,9 @@ struct CalibrationResult {
   std::string note;  ///< why a constant was left alone, for the log
 };
 
-/// A job's passes of both faces in one list as the face up when it was planned sees them:
-/// passes_after_turn_over become `bottom` passes (their plate-frame paths already lie on that
-/// face), in the order they run. What calibration and the plate model load for a both-face
-/// job; a job without them is returned as it is.
-[[nodiscard]] HeatingJob both_faces_as_planned(const HeatingJob& job);
-
 /// Calibrates from two strain fields of the same node grid, both analysed with the job's up
-/// face (a both-face job's passes through both_faces_as_planned). InvalidInput when the grids
-/// differ in size, the fields were analysed with different up faces, the job has no thickness, or
-/// `constants` is invalid.
+/// face. InvalidInput when the grids differ in size, the fields were analysed with different
+/// up faces, the job has no thickness, or `constants` is invalid.
 [[nodiscard]] Result<CalibrationResult> calibrate(const HeatingJob& job, const StrainField& before,
                                                   const StrainField& after,
                                                   const ProcessConstants& constants,

@@ -32,17 +32,14 @@
 ///    (§5(a)6a): along parallel lines it is compatible, and subtracting it made spurious
 ///    shrink lines on a plain cylinder (the slower outer lines shrink more); whatever it does
 ///    to the shape shows in the next scan.
-/// 5. Sides and order: both faces are planned from the same scan. When the other face has
-///    work (at least min_turn_over_heating_s of it), `turn_over_after` is set and, with
-///    both_faces, its passes are the job's passes_after_turn_over: drawn on the other face in
-///    the plate frame, in the cell frame of the pose the crane's turn-over is expected to give
-///    (180° about the bed's X axis through the plate's middle, back down where it lay), and
-///    counted in the job's prediction with the up face's. A turn-over then costs a crane move,
-///    not a scan. Without both_faces the job carries only the up face's passes and the other
-///    face's are planned after the rescan; the face with more work goes first: when the up
-///    face's heating time is below defer_ratio (0.5) times the other face's, the job has no
-///    passes and only asks for the turn-over. On a still flat plate the registration cannot
-///    tell the faces apart, so the loop must give
+/// 5. Sides and order: the job carries only passes for the face that is up (all `top`); when
+///    the other face has work (at least min_turn_over_heating_s of it), `turn_over_after` is
+///    set. The face with more work goes first:
+///    when the up face's heating time is below defer_ratio (0.5) times the other face's, the
+///    job has no passes and only asks for the turn-over. Right after that turn-over the face
+///    now up has at least twice the other's work, so a job is never deferred twice in a
+///    row, provided the up face in the plate frame is right after the turn-over: on a still
+///    flat plate the registration cannot tell the faces apart, so the loop must give
 ///    cell_from_plate the face its own turn count says is up. Passes run bending before shrink,
 ///    each group from the middle outward, each pass at least 2 s from the one before when the plate
 ///    allows. No track is heated twice in one job: of two passes of a face on one track (within a
@@ -121,10 +118,7 @@ struct PlanOptions {
   /// Membrane strain on the mid-surface (strain.thickness_mm = thickness_mm), where heating
   /// shrinks; false: on the design's face (StrainOptions::thickness_mm as given).
   bool mid_surface_membrane = true;
-  /// A job heats both faces (step 5): the other face's passes run after the turn-over, planned
-  /// from the same scan. false: they wait for the rescan after it, and defer_ratio applies.
-  bool both_faces = true;
-  double defer_ratio = 0.5;  ///< see step 5 of the file comment (without both_faces)
+  double defer_ratio = 0.5;  ///< see step 5 of the file comment; 0 never defers
   /// The other face asks for a turn-over only when its passes would heat at least this long
   /// (about one pass): a remnant (overshoot, scan noise) is not worth a turn-over and a
   /// rescan, and is left to later iterations.

@@ -11,10 +11,9 @@
 
 namespace hullform::forming {
 
-/// Which face of the plate a pass heats, as the plate lies on the bed when the pass runs.
-/// The head heats from above, so the planner's passes are all `Top`: a job's `passes` heat the
-/// face up when the job is made, its `passes_after_turn_over` the other face, up once the
-/// crane has turned the plate.
+/// Which face of the plate a pass heats, as the plate lies on the bed when the job is made.
+/// The head heats from above, so a job's passes are all `Top`; when the other face needs work
+/// the job says `turn_over_after` and those passes are planned after the rescan.
 enum class PlateSide { Top, Bottom };
 
 /// Why a pass is there.
@@ -32,10 +31,8 @@ struct HeatingPass {
   int index = 0;  ///< order of execution, 0-based
   PassKind kind = PassKind::Bending;
   PlateSide side = PlateSide::Top;
-  /// The path on the face it heats, in the plate (reference) frame and in the cell frame;
-  /// the same vertices. At least two. After a turn-over the plate frame's path lies on the
-  /// face that was down when the job was made, and the cell frame is the plate's predicted
-  /// pose after the turn-over (HeatingJob::cell_from_plate_after_turn_over).
+  /// The path on the plate's top face, in the plate (reference) frame and in the cell frame;
+  /// the same vertices. At least two.
   std::vector<Eigen::Vector3d> path_plate_mm;
   std::vector<Eigen::Vector3d> path_cell_mm;
   /// Travel speed per segment: speed_mm_s[k] applies from vertex k to k+1.
@@ -85,40 +82,16 @@ struct HeatingJob {
   /// Maps the plate (reference) frame of path_plate_mm into the cell frame of path_cell_mm.
   Eigen::Isometry3d cell_from_plate = Eigen::Isometry3d::Identity();
   std::vector<HeatingPass> passes;
-  /// The other face needs work too: turn the plate over after these passes, then run
-  /// passes_after_turn_over (when there are any), then rescan. A job may have no passes and
-  /// this set: the other face's work comes first.
+  /// The other face needs work too: turn the plate over after these passes, then rescan.
+  /// A job may have no passes and this set: the other face has clearly more work and goes
+  /// first (forming/planner.hpp, step 5).
   bool turn_over_after = false;
-  /// The other face's passes, run in order once the crane has turned the plate over (only
-  /// with turn_over_after). Planned from the same scan as `passes` and the plate model's
-  /// prediction of what they do: a turn-over costs a crane move, not a scan. Each is `top` (it
-  /// heats the face up after the turn-over), its index counts on from the last of `passes`,
-  /// and its cell-frame path assumes the plate lies as cell_from_plate_after_turn_over says.
-  std::vector<HeatingPass> passes_after_turn_over;
-  /// Where the planner expects the plate after the crane's turn-over: 180 degrees about the
-  /// bed's X axis through the middle of the plate, back on the bed resting as before.
-  Eigen::Isometry3d cell_from_plate_after_turn_over = Eigen::Isometry3d::Identity();
   JobPrediction prediction;
 
-  [[nodiscard]] std::size_t pass_count() const {
-    return passes.size() + passes_after_turn_over.size();
-  }
-  /// Heating time of both faces' passes.
   [[nodiscard]] double heating_time_s() const {
     double time_s = 0.0;
     for (const auto& pass : passes) time_s += pass.heating_time_s();
-    for (const auto& pass : passes_after_turn_over) time_s += pass.heating_time_s();
     return time_s;
-  }
-  /// The passes after the turn-over as a job of their own, as the cell runs them once the
-  /// plate is turned: same plate, the predicted pose, no further turn-over.
-  [[nodiscard]] HeatingJob after_turn_over() const {
-    HeatingJob out;
-    out.plate_id = plate_id;
-    out.thickness_mm = thickness_mm;
-    out.cell_from_plate = cell_from_plate_after_turn_over;
-    out.passes = passes_after_turn_over;
-    return out;
   }
 };
 
