@@ -5,18 +5,16 @@
 // symmetric plates, each at seeded random placements on the bed (any yaw, either side up,
 // tilted up to 10 degrees), with 0, 5 and 10 % gross outliers (20-200 mm off the plate), 1433
 // points, sigma 0.5 mm. Against the known placement it counts wrong basins (a design corner more
-// than 25 mm from where the placement puts it, and not a slide within the placement's own
-// basin: see in_placements_basin; those are counted as `slid`), how many of those the compare
-// reported `ambiguous` (the daemon then asks the operator instead of heating), how many
-// compares it reported ambiguous, on plates that a half turn maps onto themselves to within the
-// scanner's noise (no scan can place those) and on the others, the smallest margin of a right
-// unambiguous compare and the time per compare. Exits 1 if any compare put the plate in a wrong
-// basin without calling it ambiguous.
+// than 25 mm from where the placement puts it), how many of those the compare reported
+// `ambiguous` (the daemon then asks the operator instead of heating), how many compares it
+// reported ambiguous, on plates that a half turn maps onto themselves to within the scanner's
+// noise (no scan can place those) and on the others, the smallest margin of a right unambiguous
+// compare and the time per compare. Exits 1 if any compare put the plate in a wrong basin
+// without calling it ambiguous.
 //
 //   build/bench/pose_search [--placements N] [--seed K] [--points N] [--only NAME] [--verbose]
 //
-// --only runs the plates whose name contains NAME, on the scans the full run gives them;
-// --verbose prints every compare.
+// --only runs the plates whose name contains NAME; --verbose prints every compare.
 
 #include <algorithm>
 #include <chrono>
@@ -44,13 +42,6 @@ using hullform::testing::plate_with;
 using Clock = std::chrono::steady_clock;
 
 constexpr double kWrongBasinMm = 25.0;
-// Two poses the scan fits this close (the difference of their sums of squared distances, in
-// noise variances: the 99th percentile of chi-squared with the pose's 6 degrees of freedom) are
-// one basin to the scan.
-constexpr double kSameFitChi2 = 16.8;
-// ...and slid by at most this share of the plate's diagonal (a turned or mirrored placement
-// moves a corner by about the plate's width or more).
-constexpr double kSlideShare = 0.1;
 constexpr double kNoiseMm = 0.5;
 // A plate is "nearly developable" when its largest |Gaussian curvature| is below this
 // (1/mm^2; a cylinder of any radius has 0, the sample plate reaches 4e-7, the strip of a
@@ -62,7 +53,6 @@ constexpr double kSymmetricWithinMm = kNoiseMm;
 // Hull strips whose half-turned copy fits them to this RMS (mm): at most this many are kept.
 constexpr double kExactTwinMm = 0.01;
 constexpr int kExactTwinStrips = 12;
-constexpr double kOutlierShares[] = {0.0, 0.05, 0.10};
 
 struct Plate {
   std::string name;
@@ -194,14 +184,13 @@ std::vector<Plate> plates() {
 
 struct Tally {
   int compares = 0, wrong = 0, wrong_flagged = 0, ambiguous = 0, failed = 0;
-  int slid = 0;  // a corner > kWrongBasinMm off, but in the placement's basin
   int symmetric_compares = 0, symmetric_ambiguous = 0;  // on plates symmetric within the noise
   double time_ms = 0, worst_ms = 0;
   double smallest_clear_margin = 1e300;  // right and not ambiguous
   double largest_right_error_mm = 0;
   void add(const Tally& t) {
     compares += t.compares, wrong += t.wrong, wrong_flagged += t.wrong_flagged;
-    ambiguous += t.ambiguous, failed += t.failed, time_ms += t.time_ms, slid += t.slid;
+    ambiguous += t.ambiguous, failed += t.failed, time_ms += t.time_ms;
     symmetric_compares += t.symmetric_compares, symmetric_ambiguous += t.symmetric_ambiguous;
     worst_ms = std::max(worst_ms, t.worst_ms);
     smallest_clear_margin = std::min(smallest_clear_margin, t.smallest_clear_margin);
@@ -210,64 +199,19 @@ struct Tally {
 };
 
 void print_header() {
-  std::printf("\n%-26s %8s %6s %8s %9s %13s %6s %5s %8s %9s %10s %8s\n", "", "compares", "wrong",
-              "wrong+a", "ambiguous", "of them symm.", "failed", "slid", "ms/each", "worst ms",
+  std::printf("\n%-26s %8s %6s %8s %9s %13s %6s %8s %9s %10s %8s\n", "", "compares", "wrong",
+              "wrong+a", "ambiguous", "of them symm.", "failed", "ms/each", "worst ms",
               "min margin", "max err");
 }
 
 void print_row(const char* label, const Tally& t) {
   char symmetric[32];
   std::snprintf(symmetric, sizeof symmetric, "%d/%d", t.symmetric_ambiguous, t.symmetric_compares);
-  std::printf("%-26s %8d %6d %8d %9d %13s %6d %5d %8.2f %9.1f %10.3f %8.2f\n", label, t.compares,
-              t.wrong - t.wrong_flagged, t.wrong_flagged, t.ambiguous, symmetric, t.failed, t.slid,
+  std::printf("%-26s %8d %6d %8d %9d %13s %6d %8.2f %9.1f %10.3f %8.2f\n", label, t.compares,
+              t.wrong - t.wrong_flagged, t.wrong_flagged, t.ambiguous, symmetric, t.failed,
               t.compares > 0 ? t.time_ms / t.compares : 0.0, t.worst_ms,
               t.smallest_clear_margin > 1e299 ? 0.0 : t.smallest_clear_margin,
               t.largest_right_error_mm);
-}
-
-// Whether a compare's pose more than kWrongBasinMm from the placement still lies in the
-// placement's basin: the same refinement started at the placement itself ends within
-// kWrongBasinMm of it, or within kSlideShare of the plate's diagonal and the scan fits it as
-// well as that optimum (their squared distances over the points both keep differ by less than
-// kSameFitChi2 noise variances: no scan with this noise tells the two apart). A long, nearly
-// developable strip slides along its length within its basin, held only by its ends; a turned or
-// mirrored placement fits worse by hundreds of noise variances.
-bool in_placements_basin(const hullform::geometry::FootpointSolver& solver,
-                         const std::vector<Vec3>& scan, const Eigen::Isometry3d& placement,
-                         const hullform::geometry::RegistrationResult& found) {
-  hullform::geometry::RegistrationOptions o;
-  o.design_from_scan_hint = placement.inverse();
-  const auto settled = hullform::geometry::register_scan(solver, scan, o);
-  if (!settled) return false;
-  const double gap_mm = corner_error_mm(solver.surface(), found.design_from_scan,
-                                        settled->design_from_scan.inverse());
-  if (gap_mm <= kWrongBasinMm) return true;
-  // Turned, mirrored or slid by a good share of the plate: another basin, however well it fits
-  // (a symmetric plate's twins fit exactly as well).
-  const ParamDomain d = solver.surface().domain();
-  const double diagonal_mm =
-      (solver.surface().point(d.u_min, d.v_min) - solver.surface().point(d.u_max, d.v_max)).norm();
-  if (gap_mm > kSlideShare * diagonal_mm) return false;
-  double worse = 0;
-  for (std::size_t i = 0; i < scan.size(); ++i) {
-    if (found.weights[i] <= 0 || settled->weights[i] <= 0) continue;
-    const double a = found.footpoints[i].distance_mm, b = settled->footpoints[i].distance_mm;
-    worse += (a * a - b * b) / (kNoiseMm * kNoiseMm);
-  }
-  return worse < kSameFitChi2;
-}
-
-// Draws the scans of a plate --only leaves out, as a full run draws them: the plates it keeps
-// then see the same placements, scans and outliers as in the full run.
-void skip_plate(const Plate& plate, int placements, std::size_t points, std::uint64_t& scan_seed,
-                std::mt19937_64& rng) {
-  for (int p = 0; p < placements; ++p) {
-    const Eigen::Isometry3d placement = hullform::testing::random_placement(rng, 10.0);
-    for (const double share : kOutlierShares) {
-      hullform::testing::scan_with_outliers(plate.surface, placement, points, kNoiseMm, share,
-                                            ++scan_seed, rng);
-    }
-  }
 }
 
 }  // namespace
@@ -302,16 +246,14 @@ int main(int argc, char** argv) {
   Tally by_kind[3];    // nearly developable, doubly curved, (nearly) symmetric sample shapes
   Tally by_aspect[3];  // hull strips 1:1, 2-3:1, 4.3-6:1
   Tally by_outliers[3];
+  const double shares[] = {0.0, 0.05, 0.10};
   std::printf(
       "pose_search: %zu plates x %d placements x 3 outlier shares, %zu points, "
       "sigma %.1f mm, seed %llu\n",
       all.size(), placements, points, kNoiseMm, static_cast<unsigned long long>(seed));
   std::uint64_t scan_seed = seed * 1000003;
   for (const Plate& plate : all) {
-    if (!only.empty() && plate.name.find(only) == std::string::npos) {
-      skip_plate(plate, placements, points, scan_seed, rng);
-      continue;
-    }
+    if (!only.empty() && plate.name.find(only) == std::string::npos) continue;
     const hullform::geometry::FootpointSolver solver(plate.surface);
     const bool sample_shape = plate.name.find('#') == std::string::npos;
     const double gaussian = hullform::testing::max_abs_gaussian(plate.surface);
@@ -323,7 +265,7 @@ int main(int argc, char** argv) {
       const Eigen::Isometry3d placement = hullform::testing::random_placement(rng, 10.0);
       for (int o = 0; o < 3; ++o) {
         const std::vector<Vec3> scan = hullform::testing::scan_with_outliers(
-            plate.surface, placement, points, kNoiseMm, kOutlierShares[o], ++scan_seed, rng);
+            plate.surface, placement, points, kNoiseMm, shares[o], ++scan_seed, rng);
         Tally t;
         t.compares = 1;
         t.symmetric_compares = symmetric ? 1 : 0;
@@ -340,9 +282,7 @@ int main(int argc, char** argv) {
             error = std::min(error, corner_error_mm(plate.surface, r->design_from_scan,
                                                     placement * half_turn(plate.surface, 0)));
           }
-          const bool far = error > kWrongBasinMm;
-          const bool wrong = far && !in_placements_basin(solver, scan, placement, *r);
-          t.slid = far && !wrong ? 1 : 0;
+          const bool wrong = error > kWrongBasinMm;
           t.ambiguous = r->ambiguous ? 1 : 0;
           t.symmetric_ambiguous = symmetric && r->ambiguous ? 1 : 0;
           t.wrong = wrong ? 1 : 0;
@@ -350,12 +290,12 @@ int main(int argc, char** argv) {
           if (!wrong) t.largest_right_error_mm = error;
           if (!wrong && !r->ambiguous && r->basin_margin)
             t.smallest_clear_margin = *r->basin_margin;
-          if (verbose || (wrong && !r->ambiguous) || t.slid) {
+          if (verbose || (wrong && !r->ambiguous)) {
             std::printf(
                 "  %s %s placement %d outliers %.0f%%: corner error %.1f mm, margin %.3f "
                 "(%.1f standard errors)%s, rms %.2f mm, %.1f ms\n",
-                wrong ? (r->ambiguous ? "wrong (ambiguous)" : "WRONG") : (far ? "slid" : "right"),
-                plate.name.c_str(), p, 100 * kOutlierShares[o], error, r->basin_margin.value_or(-1),
+                wrong ? (r->ambiguous ? "wrong (ambiguous)" : "WRONG") : "right",
+                plate.name.c_str(), p, 100 * shares[o], error, r->basin_margin.value_or(-1),
                 r->basin_margin_standard_errors, r->ambiguous ? " ambiguous" : "", r->stats.rms_mm,
                 ms);
           }
@@ -388,15 +328,10 @@ int main(int argc, char** argv) {
   for (const Tally& t : by_kind) total.add(t);
   print_row("all", total);
   std::printf(
-      "(wrong: a corner > %.0f mm off and not in the placement's basin, not reported "
-      "ambiguous; wrong+a: wrong and reported ambiguous; of them symm.: ambiguous compares / "
-      "compares of plates whose half-turned copy fits them within %.1f mm RMS, which no scan "
-      "can place; slid: a corner > %.0f mm off but in the placement's basin (the refinement "
-      "from the placement ends within %.0f mm of it, or within %.0f %% of the plate's diagonal "
-      "and the scan fits both within chi2 %.1f noise variances); min margin: smallest basin_margin "
-      "of a right, unambiguous compare; "
-      "max err: largest corner error of a right one, mm)\n",
-      kWrongBasinMm, kSymmetricWithinMm, kWrongBasinMm, kWrongBasinMm, 100 * kSlideShare,
-      kSameFitChi2);
+      "(wrong: a corner > %.0f mm off, not reported ambiguous; wrong+a: wrong and reported "
+      "ambiguous; of them symm.: ambiguous compares / compares of plates whose half-turned copy "
+      "fits them within %.1f mm RMS, which no scan can place; min margin: smallest basin_margin "
+      "of a right, unambiguous compare; max err: largest corner error of a right one, mm)\n",
+      kWrongBasinMm, kSymmetricWithinMm);
   return total.wrong - total.wrong_flagged > 0 ? 1 : 0;
 }

@@ -159,9 +159,8 @@ void Aligner::add_outer(Mat6& h, const Vec6& j, double w) {
   }
 }
 
-Aligner::Step Aligner::damped_step(const NormalEquations& ne, double lambda, double scale,
-                                   Damping damping) const {
-  const Vec6 delta = scale * damped_solve(ne, lambda, damping);
+Aligner::Step Aligner::damped_step(const NormalEquations& ne, double lambda, double scale) const {
+  const Vec6 delta = scale * damped_solve(ne, lambda);
   Step step;
   step.update = update_transform(delta, ne.c);
   step.moved_mm = displacement_mm(delta);
@@ -172,19 +171,11 @@ Aligner::Step Aligner::damped_step(const NormalEquations& ne, double lambda, dou
   return step;
 }
 
-Vec6 Aligner::damped_solve(const NormalEquations& ne, double lambda, Damping damping) {
+Vec6 Aligner::damped_solve(const NormalEquations& ne, double lambda) {
   Mat6 h = ne.h;
   // A touch of damping always: a flat plate's weak directions (in-plane slide) stay finite.
   const double floor = 1e-12 * (h.diagonal().maxCoeff() + 1.0);
-  const double rotation = ne.h.diagonal().head<3>().maxCoeff();
-  const double translation = ne.h.diagonal().tail<3>().maxCoeff();
-  for (int k = 0; k < 6; ++k) {
-    double scale = ne.h(k, k);
-    if (damping == Damping::AllDirections) {
-      scale = std::max(scale, kWeakDampingShare * (k < 3 ? rotation : translation));
-    }
-    h(k, k) += lambda * scale + floor;
-  }
+  for (int k = 0; k < 6; ++k) h(k, k) += lambda * h(k, k) + floor;
   return h.ldlt().solve(-ne.g);
 }
 

@@ -28,10 +28,6 @@ using Vec6 = Eigen::Matrix<double, 6, 1>;
 // pose's 1-sigma uncertainty: what is left changes the answer by far less than the noise does.
 constexpr double kConvergedSigmaFraction = 0.05;
 
-// The least damping of a direction in a Levenberg-Marquardt trial, as a share of the largest
-// curvature of its kind (Aligner::Damping).
-constexpr double kWeakDampingShare = 0.01;
-
 // Scans above this size are refined on nested subsets first (a tenth of the points, then a
 // hundredth...), so the full scan is projected only for the last few steps: each projection
 // of a million points costs as much as a whole compare of a thousand.
@@ -134,20 +130,10 @@ class Aligner {
     double predicted_decrease = 0;
     Vec6 direction = Vec6::Zero();  // unit (rotation x radius, translation), in mm
   };
-  // Marquardt's damping scales each direction by the curvature the data give it. A direction
-  // they hardly hold (a flat plate's slide and turn in its plane, held by its edge points
-  // alone) is then hardly damped: far from the answer (a corner candidate tilted by a stray
-  // return at a scan corner) the step runs along it by a plate's length however large lambda
-  // grows, every trial fails and the candidate never moves. AllDirections damps each direction
-  // by at least kWeakDampingShare of the largest curvature of its kind (rotation, translation),
-  // so that a large lambda shortens every step; Marquardt alone is kept for telling whether a
-  // pose has converged (a slide damped that way would look finished before it is).
-  enum class Damping { Marquardt, AllDirections };
-  [[nodiscard]] Step damped_step(const NormalEquations& ne, double lambda, double scale = 1.0,
-                                 Damping damping = Damping::Marquardt) const;
-  // The solution of (H + lambda D) delta = -g, D = diag(H) (see Damping).
-  [[nodiscard]] static Vec6 damped_solve(const NormalEquations& ne, double lambda,
-                                         Damping damping = Damping::Marquardt);
+  [[nodiscard]] Step damped_step(const NormalEquations& ne, double lambda,
+                                 double scale = 1.0) const;
+  // The solution of (H + lambda diag(H)) delta = -g.
+  [[nodiscard]] static Vec6 damped_solve(const NormalEquations& ne, double lambda);
 
   // The largest displacement a small motion (rotation about some centre on the scan, then
   // translation) causes on the scan, in mm.

@@ -2,8 +2,6 @@
 // tangent planes): the default refinement of a compare.
 
 #include <cmath>
-#include <limits>
-#include <utility>
 
 #include "aligner.hpp"
 
@@ -28,17 +26,17 @@ Aligner::StepReport Aligner::lm_step(const Eigen::Isometry3d& t, const std::vect
   const double before = weighted_squares(w);
   double growth = 2.0;
   for (int attempt = 0; attempt < max_attempts_; ++attempt) {
-    if (attempt == 0 && damped_step(ne, lambda).moved_mm < small_mm) {
+    Step step = damped_step(ne, lambda);
+    if (attempt == 0 && step.moved_mm < small_mm) {
       report.converged = true;
       return report;
     }
-    const Step step = damped_step(ne, lambda, 1.0, Damping::AllDirections);
     // Across the plate's outline the distance is not quadratic in the slide (points come
     // in over the edge as it moves), and Gauss-Newton then undershoots by a steady ratio
     // along one direction; take the whole geometric series in one go when it does.
     const double ratio = attempt == 0 ? steady_ratio(step) : 0.0;
     if (ratio > 0) {
-      const Step longer = damped_step(ne, lambda, 1.0 / (1.0 - ratio), Damping::AllDirections);
+      const Step longer = damped_step(ne, lambda, 1.0 / (1.0 - ratio));
       project(longer.update * t);
       if (weighted_squares(w) < before) {
         remember_step(longer);
@@ -105,12 +103,10 @@ Refinement Aligner::refine_point_to_plane(const Eigen::Isometry3d& t, int max_it
   if (gate_sigmas <= 0 || gated()) return refine_plane(t, max_iterations);
   // The trimmed optimum is only a waypoint: within the pose's 1-sigma of it, the gate's edge
   // moves by a small share of the noise (as in the banded refinement), and the gated fit that
-  // follows converges fully from there (to the cap, if one is set: not the waypoint's concern).
+  // follows converges fully from there.
   converged_fraction_ = 1.0;
-  const double cap_mm = std::exchange(converged_cap_mm_, std::numeric_limits<double>::infinity());
   const Refinement fit = refine_plane(t, max_iterations);
   converged_fraction_ = kConvergedSigmaFraction;
-  converged_cap_mm_ = cap_mm;
   gate_from_trimmed(gate_sigmas);
   const Refinement gated_fit = refine_plane(fit.pose, max_iterations);
   return {gated_fit.pose, fit.iterations + gated_fit.iterations, gated_fit.converged};

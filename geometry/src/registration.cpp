@@ -28,13 +28,6 @@ using detail::Refinement;
 // changes its distance by about e^2 x curvature, and the pose step by less (1e-12 mm here), but
 // the step of machine precision costs each point one more evaluation of the surface per pass.
 constexpr double kRefineFootpointTolerance_mm = 1e-6;
-// The refinement has converged when its step is below a share of the pose's 1-sigma, but never
-// above this: along the slide of a long, nearly developable strip the normal equations hold the
-// pose by the few points near its ends, their sigma runs to hundreds of mm while the distances
-// of the points crossing the ends rise steeply, and a step of 10-40 mm there was taken for
-// convergence (a 6 m strip's refinement took no step at all: it ended wherever the pose
-// search had left it).
-constexpr double kRefineConvergedCap_mm = 0.1;
 
 // The options' problems as an InvalidInput error naming the option, or nothing. The trimmed
 // fit keeps between a tenth and all of the points: fewer leaves too few to tell a pose by.
@@ -268,7 +261,6 @@ Result<RegistrationResult> register_scan(const FootpointSolver& design, std::spa
   }
 
   Aligner aligner(design, scan, options);
-  aligner.set_converged_cap(kRefineConvergedCap_mm);
   if (!hints.empty()) aligner.set_hints(std::move(hints));
   if (corrector) aligner.set_hint_corrector(&*corrector);
   // A small scan's refinement needs no last digit of its footpoints (see

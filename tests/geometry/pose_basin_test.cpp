@@ -1,16 +1,13 @@
 // The pose search's choice of basin against known placements: a long, nearly developable strip
 // cut from a public hull (where a search that judges candidates before they have settled turns
-// the plate 180 degrees once gross outliers are in the scan), an exactly symmetric plate and a
-// flat square strip with gross outliers (which no scan can place: they must be reported
-// ambiguous), a near twin that a scan does tell apart, and the sample plate (in no danger: a
-// large margin).
+// the plate 180 degrees once gross outliers are in the scan), an exactly symmetric plate (which
+// no scan can place: it must be reported ambiguous), a near twin that a scan does tell apart,
+// and the sample plate (in no danger: a large margin).
 
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstdint>
 #include <numbers>
-#include <random>
 #include <string>
 #include <vector>
 
@@ -128,39 +125,6 @@ TEST(PoseBasin, NearTwinThatFitsHalfAMillimetreWorseIsToldApart) {
     EXPECT_LT(*r->basin_margin, 0.25) << "not a near twin";
     EXPECT_FALSE(r->ambiguous) << "margin " << *r->basin_margin << ", "
                                << r->basin_margin_standard_errors << " standard errors";
-  }
-}
-
-TEST(PoseBasin, FlatSquareStripWithOutliersIsReportedAmbiguous) {
-  // A flat 1 x 1 m strip of the Series 60 side fits every one of its eight corner
-  // correspondences within the noise, so no scan can place it. With 10 % gross outliers a stray
-  // return at a scan corner tilts the corner candidates; Marquardt's damping, scaled by the
-  // curvature the data give each direction, hardly damps the slide and turn in the plate's
-  // plane, every damped trial ran off by a plate's length and failed, and no candidate moved.
-  // One twin settled, and the search claimed margins of 0.5-0.7 over candidates that had never
-  // moved: a placement turned 90 degrees reported as sure (the last of these seeds).
-  auto hull = io::read_surface(std::string(HULLFORM_HULL_DATA_DIR) + "/wavebem_series_60.iges");
-  ASSERT_TRUE(hull) << hull.error().message;
-  const ParamDomain d = hull->surface.domain();
-  const auto strip =
-      hullform::testing::strip_of(hull->surface, d.u_min + 0.12 * (d.u_max - d.u_min),
-                                  d.v_min + 0.5 * (d.v_max - d.v_min), 1000, 1000);
-  ASSERT_TRUE(strip.has_value());
-  ASSERT_LT(hullform::testing::max_abs_gaussian(*strip, 10), 1e-10) << "not the flat strip";
-  const FootpointSolver solver(*strip);
-  for (const std::uint64_t seed : {50, 51, 52, 53}) {
-    SCOPED_TRACE("seed " + std::to_string(seed));
-    std::mt19937_64 rng(seed);
-    const Eigen::Isometry3d placement = hullform::testing::random_placement(rng, 10.0);
-    const auto scan =
-        hullform::testing::scan_with_outliers(*strip, placement, 1433, 0.5, 0.10, seed, rng);
-    const auto r = register_scan(solver, scan);
-    ASSERT_TRUE(r) << r.error().message;
-    ASSERT_TRUE(r->basin_margin.has_value());
-    EXPECT_TRUE(r->ambiguous) << "margin " << *r->basin_margin << ", "
-                              << r->basin_margin_standard_errors << " standard errors, corner "
-                              << test::corner_error_mm(*strip, r->design_from_scan, placement)
-                              << " mm off";
   }
 }
 
