@@ -1,6 +1,7 @@
 """bench/soak: cycles back to back through the real hullformd and `hullform-sim serve`.
 
-One hullformd and one simulated cell stay up for the whole run; each cycle is reset, start,
+One hullformd stays up for the whole run; each cycle gets a fresh simulated cell (a fresh plate,
+on the same ports: hullformd's links reconnect as after a plate change) and is reset, start,
 one iteration (scan, compare, plan, heat its passes, the closing scan) and Complete. Between
 cycles the bench samples hullformd's resident memory and open file descriptors
 (/proc/PID/status, /proc/PID/fd) and the bytes its stderr grew by. At the end it stops

@@ -69,6 +69,14 @@ TEST_F(SimCli, ScenarioErrorsNameTheFileLineAndKey) {
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("'design'"), std::string::npos) << r.err;
 
+  // An empty design (here an unterminated quote YAML reads as "") is no design either, not the
+  // scenario's own folder.
+  const std::string empty_design = write("i.yaml", "design: '");
+  r = run("form " + empty_design);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("i.yaml:1:9: 'design' (a surface file) is required"), std::string::npos)
+      << r.err;
+
   // A wrong type is an error with its place, not an exception that ends the program.
   const std::string list_name = write("f.yaml", "design: " + plate_ + "\nname: [a]\n");
   r = run("form " + list_name);

@@ -86,7 +86,7 @@ Result<Scenario> parse_scenario(std::string_view text, const std::filesystem::pa
     s.name = *text_value;
   }
   const auto design = fields->get("design");
-  if (!design || !design->IsScalar()) {
+  if (!design || !design->IsScalar() || design->Scalar().empty()) {
     return reader.fail(design ? *design : root, "'design' (a surface file) is required");
   }
   s.design_file = design->Scalar();
