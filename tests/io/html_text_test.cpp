@@ -1,6 +1,8 @@
 // The escaping every page of hullform shares (core/html.hpp).
 #include <gtest/gtest.h>
 
+#include <string>
+
 #include "hullform/core/html.hpp"
 
 namespace {
@@ -16,6 +18,13 @@ TEST(HtmlText, PlainTextAndUtf8PassUnchanged) {
             "P-1042 stbd bow, 25 mm, \xc2\xb1"
             "10 mm");
   EXPECT_EQ(hullform::html_escaped(""), "");
+}
+
+TEST(HtmlText, ControlCharactersXmlForbidsBecomeQuestionMarks) {
+  EXPECT_EQ(hullform::html_escaped(std::string("a\x01"
+                                               "b\tc\nd\x1f",
+                                               8)),
+            "a?b\tc\nd?");
 }
 
 TEST(HtmlText, AnEntityInTheTextIsEscapedAgainNotTrusted) {

@@ -9,7 +9,9 @@
 
 namespace hullform {
 
-/// `text` with & < > " ' replaced by their entities; every other byte (UTF-8 included) as is.
+/// `text` with & < > " ' replaced by their entities and the control characters XML does not
+/// allow (below 0x20 but tab and newline) by '?', so an SVG stays well-formed; every other byte
+/// (UTF-8 included) as is.
 [[nodiscard]] inline std::string html_escaped(std::string_view text) {
   std::string out;
   out.reserve(text.size());
@@ -31,7 +33,7 @@ namespace hullform {
         out += "&#39;";
         break;
       default:
-        out += c;
+        out += static_cast<unsigned char>(c) < 0x20 && c != '\n' && c != '\t' ? '?' : c;
     }
   }
   return out;
