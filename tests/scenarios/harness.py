@@ -39,7 +39,7 @@ class Cell:
     """One simulated cell and one hullformd, in a temporary folder of their own."""
 
     def __init__(self, build_dir, scenario, time_scale=200.0, faults=None, plc=True,
-                 max_iterations=5, extra_sets=(), keep=False):
+                 max_iterations=5, extra_sets=(), keep=False, base_dir=None):
         self.build = os.path.abspath(build_dir)
         self.sim_bin = os.path.join(self.build, "tools/hullform-sim/hullform-sim")
         self.daemon_bin = os.path.join(self.build, "daemon/hullformd/hullformd")
@@ -47,7 +47,8 @@ class Cell:
         self.hullform_bin = os.path.join(self.build, "tools/hullform/hullform")
         self.scenario = os.path.join(SOURCE_DIR, "scenarios", scenario) \
             if not os.path.isabs(scenario) else scenario
-        self.dir = tempfile.mkdtemp(prefix="hullform-scenario-", dir=os.environ.get("TMPDIR"))
+        self.dir = tempfile.mkdtemp(prefix="hullform-scenario-",
+                                    dir=base_dir or os.environ.get("TMPDIR"))
         self.events_file = os.path.join(self.dir, "events.jsonl")
         self.state_dir = os.path.join(self.dir, "sim-state")
         self.store_dir = os.path.join(self.dir, "store")

@@ -28,4 +28,6 @@ def run(cell):
     cell.wait_state("Idle", 30)
 
 
-harness.main(run, scenario="sample-plate.yaml", time_scale=100)
+# Another uid must reach the control socket: the cell's folder goes under /tmp, since the build
+# tree may lie in a folder only root can enter (a checkout made by `mktemp -d` is 0700).
+harness.main(run, scenario="sample-plate.yaml", time_scale=100, base_dir="/tmp")
